@@ -1,0 +1,1 @@
+//! legible studies
