@@ -1,1 +1,21 @@
 #![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod completion;
+pub mod eq8;
+pub mod error;
+pub mod goal_posterior;
+pub mod stats;
+
+pub use completion::trajectory_completion;
+pub use eq8::{
+    Eq8Normaliser, Eq8Summary, NormaliserMode, Rollout, distance_legibility, summarise_rollouts,
+};
+pub use error::{MetricsError, Result};
+pub use goal_posterior::{
+    GoalPosterior, GoalPosteriorConfig, OptimalPathModel, PosteriorCurves, Weighting,
+};
+pub use stats::{
+    BoxStats, MeanStd, PMethod, TestResult, box_stats, mann_whitney_u, mean_std, welch_t_test,
+    wilcoxon_signed_rank,
+};
