@@ -34,21 +34,24 @@ pub fn sample_gaussian(
     rng: &mut impl Rng,
 ) -> Vec<Vec<f64>> {
     let n = mean.len();
+    debug_assert_eq!(l.shape(), (n, n));
+    // nalgebra stores L column-major: accumulate column by column (x_i = θ_i + Σ_{j≤i} L_ij z_j,
+    // summed in order j = 0, 1, …).
+    let l = l.as_slice();
     let mut z = vec![0.0; n];
     (0..k)
         .map(|_| {
             for zi in z.iter_mut() {
                 *zi = rng.sample(StandardNormal);
             }
-            (0..n)
-                .map(|i| {
-                    let mut acc = mean[i];
-                    for (j, &zj) in z.iter().enumerate().take(i + 1) {
-                        acc += l[(i, j)] * zj;
-                    }
-                    acc
-                })
-                .collect()
+            let mut x = mean.to_vec();
+            for (j, &zj) in z.iter().enumerate() {
+                let col = &l[j * n + j..(j + 1) * n];
+                for (xi, &lij) in x[j..].iter_mut().zip(col) {
+                    *xi += lij * zj;
+                }
+            }
+            x
         })
         .collect()
 }
