@@ -41,16 +41,31 @@ pub fn distance_legibility(path: &[[f64; 3]], goals: &[[f64; 3]], target: usize)
     check_finite_points("path", path)?;
     check_finite_points("goals", goals)?;
     let mut total = 0.0;
-    for (k, s) in path.iter().enumerate() {
-        let mut inner = 0.0;
-        for (g, goal) in goals.iter().enumerate() {
-            if g != target {
-                inner += dist(goal, s);
-            }
+    for (g, goal) in goals.iter().enumerate() {
+        if g != target {
+            total += weighted_distance_sum(path, goal);
         }
-        total += inner / (k + 1) as f64;
     }
     Ok(total)
+}
+
+/// Σ_i ‖g − s_i‖ / i, in 4 independent lanes so the square roots and divisions pipeline (and vectorise).
+fn weighted_distance_sum(path: &[[f64; 3]], g: &[f64; 3]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let chunks = path.chunks_exact(4);
+    let rest = chunks.remainder();
+    for (c, chunk) in chunks.enumerate() {
+        let base = (4 * c + 1) as f64;
+        for l in 0..4 {
+            acc[l] += dist(g, &chunk[l]) / (base + l as f64);
+        }
+    }
+    let done = path.len() - rest.len();
+    let mut tail = 0.0;
+    for (j, s) in rest.iter().enumerate() {
+        tail += dist(g, s) / (done + j + 1) as f64;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// How an [`Eq8Normaliser`] takes its range from the dataset.
@@ -325,6 +340,59 @@ pub fn summarise_rollouts(
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+    use proptest::prelude::*;
+
+    /// Eq. 8 written literally: Σ_i Σ_{g≠g*} ‖g − s_i‖ / i.
+    fn naive(path: &[[f64; 3]], goals: &[[f64; 3]], target: usize) -> f64 {
+        let mut l = 0.0;
+        for (i, s) in path.iter().enumerate() {
+            for (g, goal) in goals.iter().enumerate() {
+                if g != target {
+                    l += dist(goal, s) / (i + 1) as f64;
+                }
+            }
+        }
+        l
+    }
+
+    fn point() -> impl Strategy<Value = [f64; 3]> {
+        prop::array::uniform3(-1.0f64..1.0)
+    }
+
+    proptest! {
+        #[test]
+        fn matches_the_literal_formula_and_is_translation_invariant(
+            path in prop::collection::vec(point(), 1..45),
+            goals in prop::collection::vec(point(), 1..4),
+            shift in point(),
+            t in 0usize..4,
+        ) {
+            let target = t % goals.len();
+            let l = distance_legibility(&path, &goals, target).unwrap();
+            prop_assert!((l - naive(&path, &goals, target)).abs() <= 1e-12 * l.max(1.0));
+            let mv = |v: &[[f64; 3]]| -> Vec<[f64; 3]> {
+                v.iter().map(|p| [p[0] + shift[0], p[1] + shift[1], p[2] + shift[2]]).collect()
+            };
+            let l2 = distance_legibility(&mv(&path), &mv(&goals), target).unwrap();
+            prop_assert!((l - l2).abs() <= 1e-9 * l.max(1.0));
+        }
+
+        #[test]
+        fn normaliser_sends_dataset_min_to_0_and_max_to_1(
+            scores in prop::collection::vec(-1e3f64..1e3, 2..40),
+        ) {
+            let lo = scores.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            prop_assume!(hi > lo);
+            let n = Eq8Normaliser::fit_global(&scores).unwrap();
+            prop_assert_eq!(n.normalise(lo, 0).unwrap(), 0.0);
+            prop_assert_eq!(n.normalise(hi, 0).unwrap(), 1.0);
+            for s in &scores {
+                let v = n.normalise(*s, 0).unwrap();
+                prop_assert!((0.0..=1.0).contains(&v));
+            }
+        }
+    }
 
     #[test]
     fn hand_computed_two_goals() {

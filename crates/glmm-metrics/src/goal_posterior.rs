@@ -290,12 +290,13 @@ impl GoalPosterior {
         }
     }
 
-    /// Writes P(g | ξ_{S→Q}) into `out` given the prefix cost `c` = C[ξ_{S→Q}] (Eq. 2, log-sum-exp).
-    fn posterior_into(&self, start: &[f64; 3], q: &[f64; 3], c: f64, out: &mut [f64]) {
+    /// Writes P(g | ξ_{S→Q}) into `out` given the prefix cost `c` = C[ξ_{S→Q}] and `v_start[g]` = V_g(S)
+    /// (Eq. 2, normalised with log-sum-exp).
+    fn posterior_into(&self, v_start: &[f64], q: &[f64; 3], c: f64, out: &mut [f64]) {
         let beta = self.cfg.beta;
         let mut max = f64::NEG_INFINITY;
         for (g, goal) in self.goals.iter().enumerate() {
-            let l = -beta * (c + self.v(q, goal)) + beta * self.v(start, goal) + self.log_prior[g];
+            let l = -beta * (c + self.v(q, goal)) + beta * v_start[g] + self.log_prior[g];
             out[g] = l;
             max = max.max(l);
         }
@@ -304,9 +305,34 @@ impl GoalPosterior {
             *l = (*l - max).exp();
             sum += *l;
         }
+        let inv = 1.0 / sum;
         for p in out.iter_mut() {
-            *p /= sum;
+            *p *= inv;
         }
+    }
+
+    /// Walks the timed path once, calling `f(k, C[ξ_{S→x_k}], P(· | ξ_{S→x_k}))` at every sample.
+    fn walk(
+        &self,
+        times: &[f64],
+        positions: &[[f64; 3]],
+        mut f: impl FnMut(usize, f64, &[f64]),
+    ) -> Result<()> {
+        check_timed_path(times, positions)?;
+        let start = positions[0];
+        let v_start: Vec<f64> = self.goals.iter().map(|g| self.v(&start, g)).collect();
+        let mut p = vec![0.0; self.goals.len()];
+        let mut c = 0.0;
+        for k in 0..times.len() {
+            if k > 0 {
+                let (a, b) = (&positions[k - 1], &positions[k]);
+                let d2 = (b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2);
+                c += 0.5 * d2 / (times[k] - times[k - 1]);
+            }
+            self.posterior_into(&v_start, &positions[k], c, &mut p);
+            f(k, c, &p);
+        }
+        Ok(())
     }
 
     /// P(g | ξ_{S→Q}) for a path from `start` whose current point is `q` (C cancels, so only S and Q matter).
@@ -316,8 +342,9 @@ impl GoalPosterior {
     pub fn posterior(&self, start: [f64; 3], q: [f64; 3]) -> Result<Vec<f64>> {
         check_finite_points("start", &[start])?;
         check_finite_points("q", &[q])?;
+        let v_start: Vec<f64> = self.goals.iter().map(|g| self.v(&start, g)).collect();
         let mut out = vec![0.0; self.goals.len()];
-        self.posterior_into(&start, &q, 0.0, &mut out);
+        self.posterior_into(&v_start, &q, 0.0, &mut out);
         Ok(out)
     }
 
@@ -326,23 +353,12 @@ impl GoalPosterior {
     /// # Errors
     /// Fewer than 2 samples; length mismatch; non-finite values; times not strictly increasing.
     pub fn curves(&self, times: &[f64], positions: &[[f64; 3]]) -> Result<PosteriorCurves> {
-        check_timed_path(times, positions)?;
-        let n_goals = self.goals.len();
-        let start = positions[0];
         let mut probabilities = Vec::with_capacity(times.len());
         let mut path_cost = Vec::with_capacity(times.len());
-        let mut c = 0.0;
-        for k in 0..times.len() {
-            if k > 0 {
-                let (a, b) = (&positions[k - 1], &positions[k]);
-                let d2 = (b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2);
-                c += 0.5 * d2 / (times[k] - times[k - 1]);
-            }
-            let mut p = vec![0.0; n_goals];
-            self.posterior_into(&start, &positions[k], c, &mut p);
-            probabilities.push(p);
+        self.walk(times, positions, |_, c, p| {
+            probabilities.push(p.to_vec());
             path_cost.push(c);
-        }
+        })?;
         Ok(PosteriorCurves {
             times: times.to_vec(),
             probabilities,
@@ -362,8 +378,30 @@ impl GoalPosterior {
                 n_goals: self.goals.len(),
             });
         }
-        self.curves(times, positions)?
-            .legibility(target, self.cfg.weighting)
+        // streaming form of PosteriorCurves::legibility (same arithmetic, no per-sample allocation)
+        let w = self.cfg.weighting;
+        let (t0, t_end) = (
+            times.first().copied().unwrap_or(0.0),
+            times.last().copied().unwrap_or(0.0),
+        );
+        let (mut num, mut den) = (0.0, 0.0);
+        let (mut prev_f, mut prev_p) = (0.0, 0.0);
+        self.walk(times, positions, |k, _, p| {
+            let f1 = w.weight(times[k], t0, t_end);
+            if k > 0 {
+                let dt = times[k] - times[k - 1];
+                num += 0.5 * (prev_f * prev_p + f1 * p[target]) * dt;
+                den += 0.5 * (prev_f + f1) * dt;
+            }
+            (prev_f, prev_p) = (f1, p[target]);
+        })?;
+        if den.is_nan() || den <= 0.0 {
+            return Err(MetricsError::Degenerate {
+                what: "Eq. 1 legibility",
+                reason: format!("integral of f(t) is {den}"),
+            });
+        }
+        Ok(num / den)
     }
 }
 
