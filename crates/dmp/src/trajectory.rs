@@ -15,6 +15,26 @@ pub struct Trajectory {
     pub(crate) positions: Vec<f64>,
     pub(crate) velocities: Vec<f64>,
     pub(crate) accelerations: Vec<f64>,
+    /// Work space of [`crate::Dmp::integrate_into`] (forcing terms on the grid); not part of the
+    /// trajectory's value.
+    #[serde(skip)]
+    pub(crate) scratch: Scratch,
+}
+
+/// Reusable work buffer; compares equal to any other and prints as `..`.
+#[derive(Clone, Default)]
+pub(crate) struct Scratch(pub(crate) Vec<f64>);
+
+impl PartialEq for Scratch {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for Scratch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("..")
+    }
 }
 
 impl Trajectory {
