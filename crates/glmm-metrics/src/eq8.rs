@@ -173,6 +173,37 @@ impl Eq8Normaliser {
         }
     }
 
+    /// Fits on a dataset of rollouts/demonstrations: every successful one (`lifted.is_some()`) is scored
+    /// with g* = the lifted goal, failures are skipped (as in [`summarise_rollouts`]). In `PerTarget` mode
+    /// the number of targets is the episodes' goal count, which must be the same for all.
+    ///
+    /// # Errors
+    /// No successful rollout; inconsistent goal counts (`PerTarget`); any [`distance_legibility`] error;
+    /// as [`Eq8Normaliser::fit`].
+    pub fn fit_rollouts(rollouts: &[Rollout<'_>], mode: NormaliserMode) -> Result<Self> {
+        let mut scores = Vec::with_capacity(rollouts.len());
+        let mut targets = Vec::with_capacity(rollouts.len());
+        let n_targets = rollouts.first().map_or(0, |r| r.goals.len());
+        for r in rollouts {
+            let Some(lifted) = r.lifted else { continue };
+            if mode == NormaliserMode::PerTarget && r.goals.len() != n_targets {
+                return Err(MetricsError::LengthMismatch {
+                    what: "goals",
+                    expected: n_targets,
+                    found: r.goals.len(),
+                });
+            }
+            scores.push(distance_legibility(r.path, r.goals, lifted)?);
+            targets.push(lifted);
+        }
+        if scores.is_empty() {
+            return Err(MetricsError::Empty {
+                what: "successful rollouts",
+            });
+        }
+        Self::fit(&scores, &targets, n_targets, mode)
+    }
+
     /// The mode this normaliser was fitted in.
     pub fn mode(&self) -> NormaliserMode {
         self.mode
@@ -533,6 +564,54 @@ mod tests {
             n.normalise(f64::NAN, 0),
             Err(MetricsError::NonFinite { what: "score", .. })
         ));
+    }
+
+    #[test]
+    fn fit_rollouts_uses_successes_and_lifted_goal() {
+        let goals = [[0.0, 0.0, 0.0], [3.0, 4.0, 0.0]];
+        let path = [[3.0, 4.0, 12.0], [0.0, 0.0, 0.0], [3.0, 0.0, 0.0]];
+        let short = [[0.0, 0.0, 0.0]];
+        let demos = [
+            Rollout {
+                path: &path,
+                goals: &goals,
+                lifted: Some(0),
+                commanded: None,
+            }, // 15.8333…
+            Rollout {
+                path: &path,
+                goals: &goals,
+                lifted: Some(1),
+                commanded: None,
+            }, // 14
+            Rollout {
+                path: &short,
+                goals: &goals,
+                lifted: Some(0),
+                commanded: None,
+            }, // 5
+            Rollout {
+                path: &short,
+                goals: &goals,
+                lifted: None,
+                commanded: None,
+            }, // skipped
+        ];
+        let n = Eq8Normaliser::fit_rollouts(&demos, NormaliserMode::Global).unwrap();
+        let (lo, hi) = n.range(0).unwrap();
+        assert_relative_eq!(lo, 5.0, epsilon = 1e-12);
+        assert_relative_eq!(hi, 12.0 + 2.5 + 4.0 / 3.0, epsilon = 1e-12);
+        // per target: target 1 has a single score, so its range is empty → typed error
+        assert!(matches!(
+            Eq8Normaliser::fit_rollouts(&demos, NormaliserMode::PerTarget),
+            Err(MetricsError::Degenerate { .. })
+        ));
+        assert_eq!(
+            Eq8Normaliser::fit_rollouts(&demos[3..], NormaliserMode::Global),
+            Err(MetricsError::Empty {
+                what: "successful rollouts"
+            })
+        );
     }
 
     #[test]
