@@ -223,7 +223,14 @@ impl Dmp {
             });
         }
         check_positive("dt", dt)?;
-        let n = (duration / dt).round() as usize + 1;
-        self.integrate(dt, n, integrator)
+        let steps = (duration / dt).round();
+        if steps >= crate::rollout::MAX_SAMPLES as f64 {
+            return Err(Error::InvalidParameter {
+                field: "duration",
+                value: duration,
+                reason: "duration / dt exceeds the sample limit (rollout::MAX_SAMPLES)",
+            });
+        }
+        self.integrate(dt, steps as usize + 1, integrator)
     }
 }

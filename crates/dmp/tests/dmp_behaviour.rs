@@ -332,3 +332,55 @@ fn serde_round_trip_validates() {
     let bad = json.replace("[1.0,2.0,3.0,4.0,5.0,6.0]", "[1.0,2.0]");
     assert!(serde_json::from_str::<Dmp>(&bad).is_err());
 }
+
+#[test]
+fn integrate_duration_covers_the_interval() {
+    let dmp = Dmp::new(DmpConfig::default(), &[0.0], &[1.0], 1.0).unwrap();
+    let tr = dmp.integrate_duration(1.5, 0.01, Integrator::Rk4).unwrap();
+    assert_eq!(tr.len(), 151);
+    assert_eq!(tr, dmp.integrate(0.01, 151, Integrator::Rk4).unwrap());
+    assert_eq!(
+        dmp.integrate_duration(0.0, 0.01, Integrator::Rk4)
+            .unwrap()
+            .len(),
+        1
+    );
+    assert!(matches!(
+        dmp.integrate_duration(1e300, 0.01, Integrator::Rk4),
+        Err(Error::InvalidParameter {
+            field: "duration",
+            ..
+        })
+    ));
+    assert!(matches!(
+        dmp.integrate_duration(-1.0, 0.01, Integrator::Rk4),
+        Err(Error::InvalidParameter {
+            field: "duration",
+            ..
+        })
+    ));
+}
+
+/// Against scipy: a 1-D DMP (defaults, B = 3), τ = 1.2, y0 = 0.2, g = 1, θ = [35, −60, 80],
+/// integrated by `scipy.integrate.solve_ivp(method="DOP853", rtol=atol=1e-12)` on the first-order
+/// form τẏ = z, τż = α(β(g − y) − z) + s f(s), kernels `np.linspace(exp(-4), 1, 3)`,
+/// σ = sqrt(Δc²/(−8 ln 0.7)) (scipy 1.17.1, numpy 2.4.6). Values (t, y, ẏ):
+const SCIPY_REFERENCE: [(f64, f64, f64); 4] = [
+    (0.3, 0.7773452241984856, 0.6847031610352303),
+    (0.6, 0.9340160349310971, 0.389726931812751),
+    (1.2, 1.0059330441109413, -0.004319960566935631),
+    (1.8, 1.0014187700471717, -0.0043638833675730465),
+];
+
+#[test]
+fn matches_scipy_solve_ivp() {
+    let mut dmp = Dmp::new(DmpConfig::default(), &[0.2], &[1.0], 1.2).unwrap();
+    dmp.set_weights(&[35.0, -60.0, 80.0]).unwrap();
+    let tr = dmp.integrate(0.001, 1801, Integrator::Rk4).unwrap();
+    for (t, y, v) in SCIPY_REFERENCE {
+        let i = (t / 0.001_f64).round() as usize;
+        assert_relative_eq!(tr.times()[i], t, epsilon = 1e-12);
+        assert_relative_eq!(tr.position(i)[0], y, epsilon = 1e-9);
+        assert_relative_eq!(tr.velocity(i)[0], v, epsilon = 1e-8);
+    }
+}
