@@ -1,0 +1,335 @@
+//! Loading a robot description (URDF): parsing, validation, mesh resolution.
+//!
+//! Staged like rapier's own loader: [`UrdfLoadOptions`] → [`RobotDescription`] (parsed and
+//! checked) → [`RobotDescription::chain`] (f64 kinematics) and
+//! [`crate::physics::PhysicsWorld::insert_robot`] (rapier bodies).
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+
+use crate::error::{Result, SimError};
+use crate::kinematics::{ChainJoint, JointKind, KinematicChain};
+
+/// The bundled Franka Panda description (primitive collision geometry, no meshes).
+pub const PANDA_URDF: &str = include_str!("../assets/panda.urdf");
+
+/// Options for loading a URDF.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct UrdfLoadOptions {
+    /// Folder that relative mesh paths are resolved against. `None`: the URDF file's folder
+    /// (or the current directory for inline strings).
+    pub mesh_dir: Option<PathBuf>,
+    /// `package://name/...` → folder that `name` maps to.
+    pub packages: BTreeMap<String, PathBuf>,
+}
+
+/// A mesh referenced by the URDF, resolved to an existing file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResolvedMesh {
+    /// The link that references it.
+    pub link: String,
+    /// The filename as written in the URDF.
+    pub filename: String,
+    /// The file it resolved to (exists).
+    pub path: PathBuf,
+    /// `true` for a `<collision>` mesh, `false` for a `<visual>` one.
+    pub collision: bool,
+}
+
+/// A parsed and validated URDF.
+#[derive(Clone, Debug)]
+pub struct RobotDescription {
+    pub(crate) robot: urdf_rs::Robot,
+    meshes: Vec<ResolvedMesh>,
+    root: String,
+}
+
+fn pose_to_isometry(p: &urdf_rs::Pose) -> Isometry3<f64> {
+    let [x, y, z] = p.xyz.0;
+    let [r, pi, ya] = p.rpy.0;
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_euler_angles(r, pi, ya),
+    )
+}
+
+fn check_finite(element: &str, field: &'static str, values: &[f64]) -> Result<()> {
+    for &v in values {
+        if !v.is_finite() {
+            return Err(SimError::InvalidUrdfValue {
+                element: element.to_string(),
+                field,
+                value: v,
+            });
+        }
+    }
+    Ok(())
+}
+
+impl RobotDescription {
+    /// The bundled Franka Panda (`assets/panda.urdf`).
+    pub fn panda() -> Self {
+        Self::from_urdf_str(PANDA_URDF, &UrdfLoadOptions::default())
+            .unwrap_or_else(|e| unreachable!("bundled panda.urdf is valid: {e}"))
+    }
+
+    /// Reads and validates a URDF file. Relative meshes resolve against the file's folder
+    /// unless `opts.mesh_dir` is set.
+    pub fn from_file(path: impl AsRef<Path>, opts: &UrdfLoadOptions) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut opts = opts.clone();
+        if opts.mesh_dir.is_none() {
+            opts.mesh_dir = Some(path.parent().unwrap_or(Path::new(".")).to_path_buf());
+        }
+        Self::parse(&text, &opts, &path.display().to_string())
+    }
+
+    /// Parses and validates URDF text.
+    pub fn from_urdf_str(xml: &str, opts: &UrdfLoadOptions) -> Result<Self> {
+        Self::parse(xml, opts, "<string>")
+    }
+
+    fn parse(xml: &str, opts: &UrdfLoadOptions, origin: &str) -> Result<Self> {
+        let robot = urdf_rs::read_from_string(xml).map_err(|e| SimError::MalformedUrdf {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        if robot.links.is_empty() {
+            return Err(SimError::MalformedUrdf {
+                origin: origin.to_string(),
+                message: "no <link> element".into(),
+            });
+        }
+        let mut link_names: HashMap<&str, usize> = HashMap::new();
+        for (i, l) in robot.links.iter().enumerate() {
+            if link_names.insert(l.name.as_str(), i).is_some() {
+                return Err(SimError::NotATree {
+                    reason: format!("link `{}` declared twice", l.name),
+                });
+            }
+        }
+        let mut parent_of: HashMap<&str, &str> = HashMap::new();
+        for j in &robot.joints {
+            for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+                if !link_names.contains_key(link.as_str()) {
+                    return Err(SimError::MissingLink {
+                        joint: j.name.clone(),
+                        role,
+                        link: link.clone(),
+                    });
+                }
+            }
+            use urdf_rs::JointType as T;
+            match j.joint_type {
+                T::Revolute | T::Continuous | T::Prismatic | T::Fixed => {}
+                T::Floating | T::Planar | T::Spherical => {
+                    return Err(SimError::UnsupportedJoint {
+                        joint: j.name.clone(),
+                        joint_type: format!("{:?}", j.joint_type).to_lowercase(),
+                    });
+                }
+            }
+            check_finite(&j.name, "origin", &j.origin.xyz.0)?;
+            check_finite(&j.name, "origin rpy", &j.origin.rpy.0)?;
+            check_finite(&j.name, "axis", &j.axis.xyz.0)?;
+            if matches!(j.joint_type, T::Revolute | T::Prismatic) {
+                check_finite(&j.name, "limit", &[j.limit.lower, j.limit.upper])?;
+                if j.limit.lower > j.limit.upper {
+                    return Err(SimError::InvalidUrdfValue {
+                        element: j.name.clone(),
+                        field: "limit lower (> upper)",
+                        value: j.limit.lower,
+                    });
+                }
+            }
+            if j.joint_type != T::Fixed && Vector3::from(j.axis.xyz.0).norm() < 1e-9 {
+                return Err(SimError::InvalidUrdfValue {
+                    element: j.name.clone(),
+                    field: "axis norm",
+                    value: 0.0,
+                });
+            }
+            if let Some(prev) = parent_of.insert(j.child.link.as_str(), j.parent.link.as_str()) {
+                return Err(SimError::NotATree {
+                    reason: format!(
+                        "link `{}` has two parents (`{}` and `{}`)",
+                        j.child.link, prev, j.parent.link
+                    ),
+                });
+            }
+        }
+        let roots: Vec<&str> = robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !parent_of.contains_key(n))
+            .collect();
+        if roots.len() != 1 {
+            return Err(SimError::NotATree {
+                reason: format!("expected exactly one root link, found {roots:?}"),
+            });
+        }
+        // Cycle check: walking up from every link must reach the root.
+        for l in &robot.links {
+            let mut cur = l.name.as_str();
+            let mut n = 0;
+            while let Some(p) = parent_of.get(cur) {
+                cur = p;
+                n += 1;
+                if n > robot.links.len() {
+                    return Err(SimError::NotATree {
+                        reason: format!("cycle through link `{}`", l.name),
+                    });
+                }
+            }
+        }
+        let root = roots[0].to_string();
+        let mut meshes = Vec::new();
+        for l in &robot.links {
+            let geoms = l
+                .collision
+                .iter()
+                .map(|c| (&c.geometry, true))
+                .chain(l.visual.iter().map(|v| (&v.geometry, false)));
+            for (g, collision) in geoms {
+                if let urdf_rs::Geometry::Mesh { filename, .. } = g {
+                    let path = resolve_mesh(&l.name, filename, opts)?;
+                    meshes.push(ResolvedMesh {
+                        link: l.name.clone(),
+                        filename: filename.clone(),
+                        path,
+                        collision,
+                    });
+                }
+            }
+        }
+        Ok(Self {
+            robot,
+            meshes,
+            root,
+        })
+    }
+
+    /// The robot's name attribute.
+    pub fn name(&self) -> &str {
+        &self.robot.name
+    }
+
+    /// The root link (the one no joint has as child).
+    pub fn root_link(&self) -> &str {
+        &self.root
+    }
+
+    /// All link names, in file order.
+    pub fn link_names(&self) -> Vec<&str> {
+        self.robot.links.iter().map(|l| l.name.as_str()).collect()
+    }
+
+    /// All meshes the URDF references, resolved to existing files.
+    pub fn meshes(&self) -> &[ResolvedMesh] {
+        &self.meshes
+    }
+
+    /// The serial chain from the root link to `tip`, checked to have `expected_dof` moving
+    /// joints (revolute, continuous or prismatic).
+    pub fn chain(&self, tip: &str, expected_dof: usize) -> Result<KinematicChain> {
+        if !self.robot.links.iter().any(|l| l.name == tip) {
+            return Err(SimError::LinkNotFound {
+                link: tip.to_string(),
+            });
+        }
+        let mut rev = Vec::new();
+        let mut cur = tip.to_string();
+        while cur != self.root {
+            let j = self
+                .robot
+                .joints
+                .iter()
+                .find(|j| j.child.link == cur)
+                .unwrap_or_else(|| unreachable!("validated tree"));
+            rev.push(j);
+            cur = j.parent.link.clone();
+        }
+        rev.reverse();
+        let joints: Vec<ChainJoint> = rev
+            .iter()
+            .map(|j| {
+                use urdf_rs::JointType as T;
+                let kind = match j.joint_type {
+                    T::Revolute => JointKind::Revolute,
+                    T::Continuous => JointKind::Continuous,
+                    T::Prismatic => JointKind::Prismatic,
+                    _ => JointKind::Fixed,
+                };
+                let (lower, upper) = match kind {
+                    JointKind::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
+                    _ => (j.limit.lower, j.limit.upper),
+                };
+                ChainJoint {
+                    name: j.name.clone(),
+                    child: j.child.link.clone(),
+                    kind,
+                    origin: pose_to_isometry(&j.origin),
+                    axis: Unit::new_normalize(if kind == JointKind::Fixed {
+                        Vector3::z()
+                    } else {
+                        Vector3::from(j.axis.xyz.0)
+                    }),
+                    lower,
+                    upper,
+                    velocity: j.limit.velocity,
+                }
+            })
+            .collect();
+        let found = joints.iter().filter(|j| j.kind != JointKind::Fixed).count();
+        if found != expected_dof {
+            return Err(SimError::WrongDof {
+                root: self.root.clone(),
+                tip: tip.to_string(),
+                expected: expected_dof,
+                found,
+            });
+        }
+        Ok(KinematicChain::new(self.root.clone(), joints))
+    }
+}
+
+/// Resolves a URDF mesh filename to an existing path.
+fn resolve_mesh(link: &str, filename: &str, opts: &UrdfLoadOptions) -> Result<PathBuf> {
+    let path = if let Some(rest) = filename.strip_prefix("package://") {
+        let (package, inner) = rest.split_once('/').unwrap_or((rest, ""));
+        let Some(dir) = opts.packages.get(package) else {
+            return Err(SimError::UnmappedPackage {
+                link: link.to_string(),
+                filename: filename.to_string(),
+                package: package.to_string(),
+            });
+        };
+        dir.join(inner)
+    } else {
+        let f = filename.strip_prefix("file://").unwrap_or(filename);
+        let p = Path::new(f);
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            opts.mesh_dir
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("."))
+                .join(p)
+        }
+    };
+    if !path.is_file() {
+        return Err(SimError::MissingMesh {
+            link: link.to_string(),
+            filename: filename.to_string(),
+            resolved: path,
+        });
+    }
+    Ok(path)
+}
