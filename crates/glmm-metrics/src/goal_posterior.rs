@@ -1,7 +1,7 @@
 //! Dragan's goal inference and legibility (Dragan, Lee & Srinivasa 2013; GLMM Eq. 1–3, cited by both papers).
 //!
 //! * Eq. 2: P(g | ξ_{S→Q}) ∝ exp(−β(C[ξ_{S→Q}] + V_g(Q))) / exp(−β V_g(S)) · P(g)
-//! * Eq. 3: C[ξ] = ½ ∫ ‖ξ'(t)‖² dt, evaluated exactly for the piecewise-linear interpolation of the timed
+//! * Eq. 3: C\[ξ\] = ½ ∫ ‖ξ'(t)‖² dt, evaluated exactly for the piecewise-linear interpolation of the timed
 //!   samples: Σ_k ½ ‖x_{k+1} − x_k‖² / (t_{k+1} − t_k).
 //! * V_g(X) = the cost of the cheapest path from X to g. Under C the cheapest path is the straight line at
 //!   constant speed, but its cost depends on how long it may take (with a free duration it tends to 0), so
