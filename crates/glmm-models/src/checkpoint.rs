@@ -1,0 +1,212 @@
+//! Checkpoint files: one safetensors file per checkpoint, written atomically (temp file in the
+//! same directory + fsync + rename).
+//!
+//! * tensors `param/<name>` — the model weights (f32, PyTorch layout, names from the config's
+//!   [`crate::mlp::ParamSpec`]s);
+//! * tensors `adam_m/<name>`, `adam_v/<name>` — Adam moments;
+//! * metadata key `legible` — JSON with `format_version`, `kind` (`"vae"` /
+//!   `"legibility_classifier"`), `model` (the model config), `train` (the training config),
+//!   `normaliser` (observation layout, mean, std), `windows`, `adam_step` and `state` (epoch,
+//!   step, RNG, sampler, loss history, best evaluation).
+//!
+//! The same file serves inference ([`load_trained`]) and resumption ([`crate::training::Trainer::resume`]).
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::adam::Adam;
+use crate::error::{ModelsError, Result};
+use crate::mlp::ParamSet;
+use crate::training::{TrainConfig, TrainableModel, Trained, Trainer, TrainerState};
+use crate::windows::{ObsNormaliser, WindowConfig};
+
+/// Version of the checkpoint layout.
+pub const FORMAT_VERSION: u32 = 1;
+const META_KEY: &str = "legible";
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Meta {
+    format_version: u32,
+    kind: String,
+    model: serde_json::Value,
+    train: TrainConfig,
+    normaliser: ObsNormaliser,
+    windows: WindowConfig,
+    adam_step: u64,
+    state: TrainerState,
+}
+
+fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// Writes `bytes` to `path` atomically.
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let io = |source| ModelsError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&dir).map_err(io)?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "checkpoint".into());
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(io)?;
+        f.write_all(bytes).map_err(io)?;
+        f.sync_all().map_err(io)?;
+    }
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+pub(crate) fn save_trainer<M: TrainableModel>(t: &Trainer<M>, path: &Path) -> Result<()> {
+    let params = t.model.params().to_host()?;
+    let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::with_capacity(params.len() * 3);
+    for (i, (name, shape, data)) in params.iter().enumerate() {
+        owned.push((format!("param/{name}"), shape.clone(), f32_bytes(data)));
+        owned.push((format!("adam_m/{name}"), shape.clone(), f32_bytes(&t.adam.first_moments()[i])));
+        owned.push((format!("adam_v/{name}"), shape.clone(), f32_bytes(&t.adam.second_moments()[i])));
+    }
+    let meta = Meta {
+        format_version: FORMAT_VERSION,
+        kind: M::KIND.to_string(),
+        model: serde_json::to_value(t.model.config())?,
+        train: t.train.clone(),
+        normaliser: t.normaliser.clone(),
+        windows: t.windows.clone(),
+        adam_step: t.adam.step_count(),
+        state: t.state.clone(),
+    };
+    let mut info = HashMap::new();
+    info.insert(META_KEY.to_string(), serde_json::to_string(&meta)?);
+    let views = owned
+        .iter()
+        .map(|(n, s, b)| {
+            safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), b)
+                .map(|v| (n.clone(), v))
+        })
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(|e| ModelsError::MalformedCheckpoint {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+    let bytes = safetensors::serialize(views, Some(info)).map_err(|e| ModelsError::MalformedCheckpoint {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    write_atomic(path, &bytes)
+}
+
+type Tensors = HashMap<String, (Vec<usize>, Vec<f32>)>;
+
+fn read(path: &Path) -> Result<(Meta, Tensors)> {
+    let bad = |reason: String| ModelsError::MalformedCheckpoint {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let bytes = std::fs::read(path).map_err(|source| ModelsError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let st = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
+    let (_, md) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
+    let json = md
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get(META_KEY))
+        .ok_or_else(|| bad(format!("no `{META_KEY}` metadata (not a legible checkpoint)")))?;
+    let meta: Meta = serde_json::from_str(json).map_err(|e| bad(format!("metadata: {e}")))?;
+    if meta.format_version != FORMAT_VERSION {
+        return Err(bad(format!(
+            "format_version {} (this build reads {FORMAT_VERSION})",
+            meta.format_version
+        )));
+    }
+    meta.normaliser.validate()?;
+    let mut tensors = HashMap::new();
+    for (name, view) in st.tensors() {
+        if view.dtype() != safetensors::Dtype::F32 {
+            return Err(bad(format!("tensor `{name}` is {:?}, expected F32", view.dtype())));
+        }
+        let data: Vec<f32> = view
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        tensors.insert(name, (view.shape().to_vec(), data));
+    }
+    Ok((meta, tensors))
+}
+
+fn split(tensors: Tensors, prefix: &str) -> Tensors {
+    tensors
+        .into_iter()
+        .filter_map(|(k, v)| k.strip_prefix(prefix).map(|s| (s.to_string(), v)))
+        .collect()
+}
+
+fn model_from<M: TrainableModel>(path: &Path, meta: &Meta, tensors: &Tensors) -> Result<M> {
+    if meta.kind != M::KIND {
+        return Err(ModelsError::CheckpointMismatch {
+            path: path.to_path_buf(),
+            reason: format!("checkpoint holds a `{}`, expected a `{}`", meta.kind, M::KIND),
+        });
+    }
+    let cfg: M::Config = serde_json::from_value(meta.model.clone()).map_err(|e| ModelsError::CheckpointMismatch {
+        path: path.to_path_buf(),
+        reason: format!("model config does not parse as {}: {e}", M::KIND),
+    })?;
+    M::validate(&cfg)?;
+    let params = ParamSet::from_named(&M::specs(&cfg), split(tensors.clone(), "param/"), path)?;
+    M::bind(&cfg, params)
+}
+
+/// Loads a model (any checkpoint written by the trainer) for inference.
+pub fn load_trained<M: TrainableModel>(path: &Path) -> Result<Trained<M>> {
+    let (meta, tensors) = read(path)?;
+    let model = model_from::<M>(path, &meta, &tensors)?;
+    Ok(Trained {
+        model,
+        normaliser: meta.normaliser,
+        windows: meta.windows,
+    })
+}
+
+/// Loads a model and errors unless its config equals `expected`.
+pub fn load_trained_expecting<M: TrainableModel>(path: &Path, expected: &M::Config) -> Result<Trained<M>> {
+    let t = load_trained::<M>(path)?;
+    if t.model.config() != expected {
+        return Err(ModelsError::CheckpointMismatch {
+            path: path.to_path_buf(),
+            reason: format!("model config differs: checkpoint {:?}, expected {:?}", t.model.config(), expected),
+        });
+    }
+    Ok(t)
+}
+
+pub(crate) fn load_trainer<M: TrainableModel>(path: &Path) -> Result<Trainer<M>> {
+    let (meta, tensors) = read(path)?;
+    let model = model_from::<M>(path, &meta, &tensors)?;
+    let specs = M::specs(model.config());
+    let m = ParamSet::from_named(&specs, split(tensors.clone(), "adam_m/"), path)?;
+    let v = ParamSet::from_named(&specs, split(tensors, "adam_v/"), path)?;
+    let to_vecs = |p: ParamSet| -> Result<Vec<Vec<f32>>> { Ok(p.to_host()?.into_iter().map(|(_, _, d)| d).collect()) };
+    let adam = Adam::from_parts(meta.train.adam.clone(), meta.adam_step, to_vecs(m)?, to_vecs(v)?)?;
+    Ok(Trainer {
+        model,
+        train: meta.train,
+        adam,
+        state: meta.state,
+        normaliser: meta.normaliser,
+        windows: meta.windows,
+    })
+}

@@ -1,0 +1,124 @@
+//! The crate's error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in `glmm-models`.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ModelsError {
+    /// A configuration field is out of range.
+    #[error("invalid config field `{field}`: {reason}")]
+    InvalidConfig {
+        /// Dotted field name, e.g. `prior.n_modes`.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// Input data (demos, observations, goals) is malformed.
+    #[error("invalid input `{what}`: {reason}")]
+    InvalidInput {
+        /// Which input, e.g. `demos[3].actions`.
+        what: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A non-finite value (NaN or ±∞) was found in the input.
+    #[error("non-finite value in `{what}` at index {index}: {value}")]
+    NonFinite {
+        /// Which input.
+        what: String,
+        /// Flat index of the first bad value.
+        index: usize,
+        /// The bad value.
+        value: f64,
+    },
+    /// The observation layout of a dataset differs from the model's.
+    #[error("observation layout mismatch: model expects {expected}, got {found}")]
+    LayoutMismatch {
+        /// The model's layout, rendered as `key:dim, ...`.
+        expected: String,
+        /// The offered layout.
+        found: String,
+    },
+    /// A dimension does not match.
+    #[error("dimension mismatch in `{what}`: expected {expected}, got {found}")]
+    DimensionMismatch {
+        /// What was measured.
+        what: String,
+        /// Expected size.
+        expected: usize,
+        /// Offered size.
+        found: usize,
+    },
+    /// A checkpoint does not fit the requested model (kind, config or tensor shapes).
+    #[error("checkpoint {path:?} does not match: {reason}")]
+    CheckpointMismatch {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
+    /// A checkpoint file is unreadable or malformed.
+    #[error("malformed checkpoint {path:?}: {reason}")]
+    MalformedCheckpoint {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A training loss became NaN or infinite.
+    #[error("training diverged at step {step}: loss {loss}")]
+    Diverged {
+        /// Gradient step at which it happened.
+        step: u64,
+        /// The non-finite loss value.
+        loss: f64,
+    },
+    /// An I/O error, with the file it concerned.
+    #[error("I/O error on {path:?}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An error from candle.
+    #[error("candle: {0}")]
+    Candle(#[from] candle_core::Error),
+    /// A JSON (de)serialisation error.
+    #[error("json: {0}")]
+    Json(#[from] serde_json::Error),
+    /// An error raised by a caller-supplied evaluation hook.
+    #[error("evaluation hook failed: {0}")]
+    Hook(String),
+}
+
+/// The crate's result type.
+pub type Result<T> = std::result::Result<T, ModelsError>;
+
+pub(crate) fn invalid_config(field: impl Into<String>, reason: impl Into<String>) -> ModelsError {
+    ModelsError::InvalidConfig {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+pub(crate) fn invalid_input(what: impl Into<String>, reason: impl Into<String>) -> ModelsError {
+    ModelsError::InvalidInput {
+        what: what.into(),
+        reason: reason.into(),
+    }
+}
+
+/// Returns an error naming the first non-finite value of `xs`.
+pub(crate) fn check_finite(what: &str, xs: &[f64]) -> Result<()> {
+    match xs.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(ModelsError::NonFinite {
+            what: what.to_string(),
+            index,
+            value: xs[index],
+        }),
+        None => Ok(()),
+    }
+}

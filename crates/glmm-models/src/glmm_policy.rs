@@ -1,0 +1,481 @@
+//! Policies over f64 observations (GLMM §4.1 and the two baselines).
+//!
+//! * [`GlmmPolicy`]: at each planning step compute the VAE prior p(z | s_t) once, draw N latents
+//!   (N = 64 default), decode them in one batch into N proposals τ (T_p × 4 windows), score each
+//!   with the classifier's log P(g* | s_t, τ) in one batch, and return the first T_a actions of
+//!   the best (T_a = 1 default, executed open loop). Options beyond the paper (its §7): pick the
+//!   n-th best ([`GlmmConfig::pick_rank`]) and drop proposals the VAE itself finds unlikely
+//!   ([`OodFilter`]).
+//! * [`VaePolicy`]: plain VAE or G-VAE — sample one proposal from the prior and execute its first
+//!   T_a actions (robomimic's test-time behaviour, extended to the 10-step window).
+//!
+//! Observations are normalised with the statistics stored with each model and converted to f32
+//! here (the crate's edge); inference runs on host snapshots of the weights
+//! ([`crate::vae::HostVae`], [`crate::legibility_classifier::HostClassifier`]) with
+//! single-threaded gemm, so a policy is independent of further training of its source model.
+
+use std::collections::VecDeque;
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ModelsError, Result, invalid_config, invalid_input};
+use crate::gmm_prior::GaussianMixture;
+use crate::legibility_classifier::{HostClassifier, LegibilityClassifier, log_softmax_rows};
+use crate::mlp::HostMlp;
+use crate::training::Trained;
+use crate::vae::{HostVae, Vae};
+use crate::windows::ObsNormaliser;
+
+/// Out-of-distribution filter applied to the N proposals before ranking.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub enum OodFilter {
+    /// Keep every proposal (the paper).
+    #[default]
+    None,
+    /// Keep proposals whose latent has prior log-density log p(z | s) at or above the given
+    /// empirical quantile (in [0, 1)) of the batch (e.g. 0.25 drops the least likely quarter).
+    LatentDensityQuantile {
+        /// Quantile in [0, 1).
+        quantile: f64,
+    },
+    /// Keep proposals with log p(z | s) ≥ `min_log_density`.
+    LatentDensityMin {
+        /// Absolute threshold (nats).
+        min_log_density: f64,
+    },
+    /// Re-encode each decoded proposal with the VAE encoder, q(z | τ, s), and keep those whose
+    /// posterior mean μ(τ) has prior log-density at or above the given batch quantile: a
+    /// reconstruction-based "does the VAE recognise this window" score.
+    ReencodedDensityQuantile {
+        /// Quantile in [0, 1).
+        quantile: f64,
+    },
+}
+
+impl OodFilter {
+    fn validate(&self) -> Result<()> {
+        match *self {
+            OodFilter::LatentDensityQuantile { quantile } | OodFilter::ReencodedDensityQuantile { quantile } => {
+                if !(0.0..1.0).contains(&quantile) {
+                    return Err(invalid_config("glmm.ood_filter.quantile", format!("must be in [0, 1), got {quantile}")));
+                }
+            }
+            OodFilter::LatentDensityMin { min_log_density } => {
+                if min_log_density.is_nan() {
+                    return Err(invalid_config("glmm.ood_filter.min_log_density", "NaN"));
+                }
+            }
+            OodFilter::None => {}
+        }
+        Ok(())
+    }
+}
+
+/// GLMM policy configuration (defaults: the paper, N = 64, T_a = 1, best proposal, no filter).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct GlmmConfig {
+    /// Proposals per planning step N.
+    pub n_proposals: usize,
+    /// Actions executed per plan T_a (≤ T_p).
+    pub action_horizon: usize,
+    /// 0 = the best proposal, 1 = the second best, … (the paper's §7 "n-th highest"). If fewer
+    /// proposals survive the filter, the worst surviving one is used.
+    pub pick_rank: usize,
+    /// OOD filter.
+    pub ood_filter: OodFilter,
+}
+
+impl Default for GlmmConfig {
+    fn default() -> Self {
+        Self {
+            n_proposals: 64,
+            action_horizon: 1,
+            pick_rank: 0,
+            ood_filter: OodFilter::None,
+        }
+    }
+}
+
+impl GlmmConfig {
+    /// Checks every field (`horizon` = the VAE's T_p).
+    pub fn validate(&self, horizon: usize) -> Result<()> {
+        if self.n_proposals == 0 {
+            return Err(invalid_config("glmm.n_proposals", "must be ≥ 1"));
+        }
+        if self.action_horizon == 0 || self.action_horizon > horizon {
+            return Err(invalid_config(
+                "glmm.action_horizon",
+                format!("must be in 1..={horizon}, got {}", self.action_horizon),
+            ));
+        }
+        if self.pick_rank >= self.n_proposals {
+            return Err(invalid_config(
+                "glmm.pick_rank",
+                format!("{} must be < n_proposals {}", self.pick_rank, self.n_proposals),
+            ));
+        }
+        self.ood_filter.validate()
+    }
+}
+
+/// One GLMM planning step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GlmmPlan {
+    /// The first T_a actions of the chosen proposal (each action_dim long).
+    pub actions: Vec<Vec<f64>>,
+    /// Index of the chosen proposal.
+    pub chosen: usize,
+    /// Rank actually used (may be below `pick_rank` if the filter left fewer proposals).
+    pub rank_used: usize,
+    /// log P(g* | s, τ_i) of every proposal.
+    pub scores: Vec<f32>,
+    /// Whether each proposal survived the OOD filter.
+    pub kept: Vec<bool>,
+    /// The OOD score of each proposal (log-density used by the filter; empty without filter).
+    pub ood_scores: Vec<f64>,
+    /// All proposals, N × (T_p · action_dim) row-major, in [−1, 1].
+    pub proposals: Vec<f32>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct Work {
+    pre: Vec<f32>,
+    pre_row: Vec<f32>,
+    mlp: [Vec<f32>; 2],
+}
+
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    obs_v: Vec<f32>,
+    obs_c: Vec<f32>,
+    cond: Vec<f32>,
+    z: Vec<f32>,
+    windows: Vec<f32>,
+    logits: Vec<f32>,
+    work: Work,
+}
+
+fn goal_check(goal: usize, n: usize) -> Result<()> {
+    if goal >= n {
+        return Err(invalid_input("goal", format!("{goal} is not < n_goals {n}")));
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+/// Fills `pre` (rows × h0) with `bias + shared · W[shared_cols]` per row, then adds
+/// `per_row · W[row_cols]`.
+fn split_first_layer(
+    mlp: &HostMlp,
+    pre: &mut Vec<f32>,
+    pre_row: &mut Vec<f32>,
+    rows: usize,
+    per_row: &[f32],
+    row_cols: std::ops::Range<usize>,
+    shared: &[f32],
+    shared_cols: std::ops::Range<usize>,
+) {
+    pre_row.clear();
+    pre_row.extend_from_slice(mlp.first_bias());
+    if !shared.is_empty() {
+        mlp.first_layer_partial(pre_row, shared, 1, shared_cols);
+    }
+    pre.clear();
+    for _ in 0..rows {
+        pre.extend_from_slice(pre_row);
+    }
+    mlp.first_layer_partial(pre, per_row, rows, row_cols);
+}
+
+/// Decodes `n` latents `z` (n × L) given the condition row into tanh windows.
+fn decode_batch(vae: &HostVae, cond: &[f32], z: &[f32], n: usize, s: &mut Work, out: &mut Vec<f32>) {
+    let l = vae.cfg.latent_dim;
+    let c = cond.len();
+    split_first_layer(&vae.decoder, &mut s.pre, &mut s.pre_row, n, z, 0..l, cond, l..l + c);
+    vae.decoder.forward_into(&[], n, Some(&s.pre), &mut s.mlp, out);
+    out.iter_mut().for_each(|v| *v = v.tanh());
+}
+
+/// The GLMM policy (VAE proposals ranked by the legibility classifier).
+#[derive(Clone, Debug)]
+pub struct GlmmPolicy {
+    vae: HostVae,
+    vae_norm: ObsNormaliser,
+    clf: HostClassifier,
+    clf_norm: ObsNormaliser,
+    cfg: GlmmConfig,
+    queue: VecDeque<Vec<f64>>,
+    s: Scratch,
+}
+
+impl GlmmPolicy {
+    /// Builds the policy from a trained VAE (plain or G-VAE; a G-VAE also receives the commanded
+    /// goal) and a trained classifier. Their observation layouts, windows and action widths must
+    /// agree.
+    pub fn new(vae: &Trained<Vae>, classifier: &Trained<LegibilityClassifier>, cfg: GlmmConfig) -> Result<Self> {
+        let vc = vae.model.config();
+        let cc = classifier.model.config();
+        cfg.validate(vc.horizon)?;
+        vae.normaliser.layout.ensure_same(&classifier.normaliser.layout)?;
+        if vc.horizon != cc.horizon || vc.action_dim != cc.action_dim || vc.obs_dim != cc.obs_dim {
+            return Err(invalid_input(
+                "glmm models",
+                format!(
+                    "VAE (obs {}, T_p {}, action {}) and classifier (obs {}, T_p {}, action {}) disagree",
+                    vc.obs_dim, vc.horizon, vc.action_dim, cc.obs_dim, cc.horizon, cc.action_dim
+                ),
+            ));
+        }
+        if vc.goal_dim != 0 && vc.goal_dim != cc.n_goals {
+            return Err(invalid_input(
+                "glmm models",
+                format!("G-VAE goal_dim {} ≠ classifier n_goals {}", vc.goal_dim, cc.n_goals),
+            ));
+        }
+        Ok(Self {
+            vae: vae.model.host()?,
+            vae_norm: vae.normaliser.clone(),
+            clf: classifier.model.host()?,
+            clf_norm: classifier.normaliser.clone(),
+            cfg,
+            queue: VecDeque::new(),
+            s: Scratch::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &GlmmConfig {
+        &self.cfg
+    }
+
+    /// Number of goals the classifier distinguishes.
+    pub fn n_goals(&self) -> usize {
+        self.clf.cfg.n_goals
+    }
+
+    /// Forgets queued actions (call at episode start).
+    pub fn reset(&mut self) {
+        self.queue.clear();
+    }
+
+    /// Next action: plans when the open-loop queue of T_a actions is empty.
+    pub fn act(&mut self, obs: &[f64], goal: usize, rng: &mut impl Rng) -> Result<Vec<f64>> {
+        if self.queue.is_empty() {
+            let plan = self.plan(obs, goal, rng)?;
+            self.queue.extend(plan.actions);
+        }
+        self.queue
+            .pop_front()
+            .ok_or_else(|| invalid_input("glmm", "empty plan"))
+    }
+
+    /// One planning step for raw observation `obs` and commanded goal `goal`.
+    pub fn plan(&mut self, obs: &[f64], goal: usize, rng: &mut impl Rng) -> Result<GlmmPlan> {
+        let n_goals = self.clf.cfg.n_goals;
+        goal_check(goal, n_goals)?;
+        let vc = self.vae.cfg.clone();
+        let n = self.cfg.n_proposals;
+        let (l, w) = (vc.latent_dim, vc.window_dim());
+        let s = &mut self.s;
+        self.vae_norm.normalise_into(obs, &mut s.obs_v)?;
+        self.clf_norm.normalise_into(obs, &mut s.obs_c)?;
+        s.cond.clear();
+        s.cond.extend_from_slice(&s.obs_v);
+        if vc.goal_dim > 0 {
+            s.cond.extend((0..vc.goal_dim).map(|g| if g == goal { 1.0 } else { 0.0 }));
+        }
+        let mix = self.vae.prior.mixture(&s.cond)?;
+        s.z.clear();
+        let mut ood_scores = Vec::new();
+        let latent_ood = matches!(
+            self.cfg.ood_filter,
+            OodFilter::LatentDensityQuantile { .. } | OodFilter::LatentDensityMin { .. }
+        );
+        for _ in 0..n {
+            let (_, z) = mix.sample(rng);
+            if latent_ood {
+                ood_scores.push(mix.log_density(&z));
+            }
+            s.z.extend(z.iter().map(|&v| v as f32));
+        }
+        let mut windows = std::mem::take(&mut s.windows);
+        decode_batch(&self.vae, &s.cond, &s.z, n, &mut s.work, &mut windows);
+        // Classifier: shared observation part once, window part per proposal.
+        let od = s.obs_c.len();
+        let wk = &mut s.work;
+        split_first_layer(&self.clf.mlp, &mut wk.pre, &mut wk.pre_row, n, &windows, od..od + w, &s.obs_c, 0..od);
+        self.clf.mlp.forward_into(&[], n, Some(&wk.pre), &mut wk.mlp, &mut s.logits);
+        log_softmax_rows(&mut s.logits, n_goals);
+        let scores: Vec<f32> = (0..n).map(|i| s.logits[i * n_goals + goal]).collect();
+        if let OodFilter::ReencodedDensityQuantile { .. } = self.cfg.ood_filter {
+            ood_scores = reencoded_density(&self.vae, &mix, &s.cond, &windows, n, &mut s.work);
+        }
+        let kept = filter(&self.cfg.ood_filter, &ood_scores, n);
+        let mut order: Vec<usize> = (0..n).filter(|&i| kept[i]).collect();
+        order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]).then(a.cmp(&b)));
+        let rank_used = self.cfg.pick_rank.min(order.len() - 1);
+        let chosen = order[rank_used];
+        let a = vc.action_dim;
+        let actions = (0..self.cfg.action_horizon)
+            .map(|t| {
+                windows[chosen * w + t * a..chosen * w + (t + 1) * a]
+                    .iter()
+                    .map(|&v| v as f64)
+                    .collect()
+            })
+            .collect();
+        let proposals = windows.clone();
+        self.s.windows = windows;
+        debug_assert_eq!(self.s.z.len(), n * l);
+        Ok(GlmmPlan {
+            actions,
+            chosen,
+            rank_used,
+            scores,
+            kept,
+            ood_scores,
+            proposals,
+        })
+    }
+}
+
+/// log p(μ(τ_i) | s) for the encoder mean of every decoded proposal.
+fn reencoded_density(
+    vae: &HostVae,
+    mix: &GaussianMixture,
+    cond: &[f32],
+    windows: &[f32],
+    n: usize,
+    s: &mut Work,
+) -> Vec<f64> {
+    let w = vae.cfg.window_dim();
+    let l = vae.cfg.latent_dim;
+    let c = cond.len();
+    split_first_layer(&vae.encoder, &mut s.pre, &mut s.pre_row, n, windows, 0..w, cond, w..w + c);
+    let mut out = Vec::new();
+    vae.encoder.forward_into(&[], n, Some(&s.pre), &mut s.mlp, &mut out);
+    (0..n)
+        .map(|i| {
+            let mu: Vec<f64> = out[i * 2 * l..i * 2 * l + l].iter().map(|&v| v as f64).collect();
+            mix.log_density(&mu)
+        })
+        .collect()
+}
+
+/// Which proposals survive `filter` given their OOD scores. Always keeps at least one (the
+/// highest-scoring) proposal.
+fn filter(filter: &OodFilter, ood: &[f64], n: usize) -> Vec<bool> {
+    let threshold = match *filter {
+        OodFilter::None => return vec![true; n],
+        OodFilter::LatentDensityQuantile { quantile } | OodFilter::ReencodedDensityQuantile { quantile } => {
+            let mut sorted = ood.to_vec();
+            sorted.sort_by(f64::total_cmp);
+            let idx = ((quantile * n as f64).floor() as usize).min(n - 1);
+            sorted[idx]
+        }
+        OodFilter::LatentDensityMin { min_log_density } => min_log_density,
+    };
+    let mut kept: Vec<bool> = ood.iter().map(|&d| d >= threshold).collect();
+    if !kept.iter().any(|&k| k) {
+        let best = (0..n).max_by(|&a, &b| ood[a].total_cmp(&ood[b])).unwrap_or(0);
+        kept[best] = true;
+    }
+    kept
+}
+
+/// Plain VAE / G-VAE policy configuration.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct VaePolicyConfig {
+    /// Actions executed per sampled window T_a (1).
+    pub action_horizon: usize,
+}
+
+impl Default for VaePolicyConfig {
+    fn default() -> Self {
+        Self { action_horizon: 1 }
+    }
+}
+
+/// Samples one proposal from the (G-)VAE prior and executes its first T_a actions.
+#[derive(Clone, Debug)]
+pub struct VaePolicy {
+    vae: HostVae,
+    norm: ObsNormaliser,
+    n_goals: usize,
+    cfg: VaePolicyConfig,
+    queue: VecDeque<Vec<f64>>,
+    s: Scratch,
+}
+
+impl VaePolicy {
+    /// Builds the policy; `n_goals` comes from the training set's window config.
+    pub fn new(vae: &Trained<Vae>, cfg: VaePolicyConfig) -> Result<Self> {
+        let vc = vae.model.config();
+        if cfg.action_horizon == 0 || cfg.action_horizon > vc.horizon {
+            return Err(invalid_config(
+                "vae_policy.action_horizon",
+                format!("must be in 1..={}, got {}", vc.horizon, cfg.action_horizon),
+            ));
+        }
+        Ok(Self {
+            vae: vae.model.host()?,
+            norm: vae.normaliser.clone(),
+            n_goals: vae.windows.n_goals,
+            cfg,
+            queue: VecDeque::new(),
+            s: Scratch::default(),
+        })
+    }
+
+    /// Whether this is the goal-conditioned variant (G-VAE).
+    pub fn is_goal_conditioned(&self) -> bool {
+        self.vae.cfg.goal_dim > 0
+    }
+
+    /// Forgets queued actions.
+    pub fn reset(&mut self) {
+        self.queue.clear();
+    }
+
+    /// Samples one window; returns it (T_p × action_dim, f64). `goal` is used by the G-VAE and
+    /// range-checked for both.
+    pub fn sample_window(&mut self, obs: &[f64], goal: usize, rng: &mut impl Rng) -> Result<Vec<f64>> {
+        goal_check(goal, self.n_goals.max(self.vae.cfg.goal_dim))?;
+        let vc = &self.vae.cfg;
+        let s = &mut self.s;
+        self.norm.normalise_into(obs, &mut s.obs_v)?;
+        s.cond.clear();
+        s.cond.extend_from_slice(&s.obs_v);
+        if vc.goal_dim > 0 {
+            s.cond.extend((0..vc.goal_dim).map(|g| if g == goal { 1.0 } else { 0.0 }));
+        }
+        let mix = self.vae.prior.mixture(&s.cond)?;
+        let (_, z) = mix.sample(rng);
+        s.z.clear();
+        s.z.extend(z.iter().map(|&v| v as f32));
+        let mut out = Vec::new();
+        decode_batch(&self.vae, &s.cond, &s.z, 1, &mut s.work, &mut out);
+        Ok(out.into_iter().map(|v| v as f64).collect())
+    }
+
+    /// Next action: samples a new window when the open-loop queue is empty.
+    pub fn act(&mut self, obs: &[f64], goal: usize, rng: &mut impl Rng) -> Result<Vec<f64>> {
+        if self.queue.is_empty() {
+            let a = self.vae.cfg.action_dim;
+            let win = self.sample_window(obs, goal, rng)?;
+            for t in 0..self.cfg.action_horizon {
+                self.queue.push_back(win[t * a..(t + 1) * a].to_vec());
+            }
+        }
+        self.queue
+            .pop_front()
+            .ok_or_else(|| ModelsError::InvalidInput {
+                what: "vae_policy".into(),
+                reason: "empty plan".into(),
+            })
+    }
+}

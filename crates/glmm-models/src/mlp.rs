@@ -1,0 +1,432 @@
+//! Multi-layer perceptrons: named, seeded parameters ([`ParamSet`]), the candle module used for
+//! training ([`Mlp`]) and an allocation-free f32 inference copy of the same weights ([`HostMlp`]).
+//!
+//! Layer `i` of an MLP with prefix `p` owns `p.l{i}.weight` (out × in, PyTorch layout) and
+//! `p.l{i}.bias`; the linear head is `p.out.weight` / `p.out.bias`. ReLU follows every hidden
+//! layer, the head is linear (robomimic's `MIMO_MLP`).
+
+use candle_core::{DType, Device, Tensor, Var};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{ModelsError, Result};
+
+/// Shape and fan-in of one named parameter tensor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamSpec {
+    /// Full name, e.g. `encoder.l0.weight`.
+    pub name: String,
+    /// Tensor shape.
+    pub shape: Vec<usize>,
+    /// Fan-in used by the PyTorch-default initialisation bound `1/sqrt(fan_in)`.
+    pub fan_in: usize,
+}
+
+/// Parameter specs of an MLP `in_dim → hidden… → out_dim` named under `prefix`.
+pub fn mlp_specs(prefix: &str, in_dim: usize, hidden: &[usize], out_dim: usize) -> Vec<ParamSpec> {
+    let mut specs = Vec::new();
+    let mut d = in_dim;
+    let mut push = |name: String, i: usize, o: usize| {
+        specs.push(ParamSpec {
+            name: format!("{name}.weight"),
+            shape: vec![o, i],
+            fan_in: i,
+        });
+        specs.push(ParamSpec {
+            name: format!("{name}.bias"),
+            shape: vec![o],
+            fan_in: i,
+        });
+    };
+    for (l, &h) in hidden.iter().enumerate() {
+        push(format!("{prefix}.l{l}"), d, h);
+        d = h;
+    }
+    push(format!("{prefix}.out"), d, out_dim);
+    specs
+}
+
+/// An ordered set of named trainable tensors (candle [`Var`]s, f32, CPU).
+///
+/// The order is the order of the model's [`ParamSpec`]s; it fixes the initialisation order, the
+/// optimiser's moment layout and the checkpoint's tensor list.
+#[derive(Clone, Debug)]
+pub struct ParamSet {
+    names: Vec<String>,
+    vars: Vec<Var>,
+}
+
+impl ParamSet {
+    /// Draws every parameter from U(−1/√fan_in, 1/√fan_in) (PyTorch's default `nn.Linear` init:
+    /// `kaiming_uniform_(a=√5)` for weights, the same bound for biases), in spec order, from `rng`.
+    pub fn init(specs: &[ParamSpec], rng: &mut ChaCha8Rng) -> Result<Self> {
+        let mut names = Vec::with_capacity(specs.len());
+        let mut vars = Vec::with_capacity(specs.len());
+        for s in specs {
+            let n: usize = s.shape.iter().product();
+            let bound = 1.0 / (s.fan_in.max(1) as f64).sqrt();
+            let data: Vec<f32> = (0..n)
+                .map(|_| rng.random_range(-bound..bound) as f32)
+                .collect();
+            vars.push(Var::from_vec(data, s.shape.as_slice(), &Device::Cpu)?);
+            names.push(s.name.clone());
+        }
+        Ok(Self { names, vars })
+    }
+
+    /// Builds a set from named f32 data, checking names and shapes against `specs` (in order).
+    /// `source` names the origin in the error (e.g. the checkpoint path).
+    pub fn from_named(
+        specs: &[ParamSpec],
+        mut tensors: std::collections::HashMap<String, (Vec<usize>, Vec<f32>)>,
+        source: &std::path::Path,
+    ) -> Result<Self> {
+        let mismatch = |reason: String| ModelsError::CheckpointMismatch {
+            path: source.to_path_buf(),
+            reason,
+        };
+        let mut names = Vec::with_capacity(specs.len());
+        let mut vars = Vec::with_capacity(specs.len());
+        for s in specs {
+            let (shape, data) = tensors
+                .remove(&s.name)
+                .ok_or_else(|| mismatch(format!("tensor `{}` is missing", s.name)))?;
+            if shape != s.shape {
+                return Err(mismatch(format!(
+                    "tensor `{}` has shape {:?}, the config implies {:?}",
+                    s.name, shape, s.shape
+                )));
+            }
+            vars.push(Var::from_vec(data, shape.as_slice(), &Device::Cpu)?);
+            names.push(s.name.clone());
+        }
+        if let Some(extra) = tensors.keys().min() {
+            return Err(mismatch(format!(
+                "unexpected tensor `{extra}` (not part of this model's config)"
+            )));
+        }
+        Ok(Self { names, vars })
+    }
+
+    /// An independent copy (new storage; later training of `self` does not affect it).
+    pub fn deep_clone(&self) -> Result<Self> {
+        let vars = self
+            .vars
+            .iter()
+            .map(|v| {
+                let t = v.as_tensor();
+                Ok(Var::from_vec(
+                    t.flatten_all()?.to_vec1::<f32>()?,
+                    t.dims(),
+                    &Device::Cpu,
+                )?)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self {
+            names: self.names.clone(),
+            vars,
+        })
+    }
+
+    /// Parameter names, in order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The trainable variables, in order.
+    pub fn vars(&self) -> &[Var] {
+        &self.vars
+    }
+
+    /// Number of scalar parameters.
+    pub fn n_scalars(&self) -> usize {
+        self.vars.iter().map(|v| v.elem_count()).sum()
+    }
+
+    /// The variable called `name`.
+    pub fn get(&self, name: &str) -> Result<&Var> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| &self.vars[i])
+            .ok_or_else(|| crate::error::invalid_input("params", format!("no parameter `{name}`")))
+    }
+
+    /// Copies every parameter out as (name, shape, data).
+    pub fn to_host(&self) -> Result<Vec<(String, Vec<usize>, Vec<f32>)>> {
+        self.names
+            .iter()
+            .zip(&self.vars)
+            .map(|(n, v)| {
+                let t = v.as_tensor();
+                Ok((n.clone(), t.dims().to_vec(), t.flatten_all()?.to_vec1::<f32>()?))
+            })
+            .collect()
+    }
+}
+
+/// One linear layer (weight out × in, bias out).
+#[derive(Clone, Debug)]
+struct Linear {
+    w: Tensor,
+    b: Tensor,
+}
+
+/// A candle MLP over `Var`s of a [`ParamSet`] (training and batched evaluation).
+#[derive(Clone, Debug)]
+pub struct Mlp {
+    layers: Vec<Linear>,
+}
+
+impl Mlp {
+    /// Binds the MLP named `prefix` with `n_hidden` hidden layers to the variables in `params`.
+    pub fn bind(params: &ParamSet, prefix: &str, n_hidden: usize) -> Result<Self> {
+        let mut layers = Vec::with_capacity(n_hidden + 1);
+        for l in 0..=n_hidden {
+            let name = if l < n_hidden {
+                format!("{prefix}.l{l}")
+            } else {
+                format!("{prefix}.out")
+            };
+            layers.push(Linear {
+                w: params.get(&format!("{name}.weight"))?.as_tensor().clone(),
+                b: params.get(&format!("{name}.bias"))?.as_tensor().clone(),
+            });
+        }
+        Ok(Self { layers })
+    }
+
+    /// Forward pass on a (batch × in) tensor; ReLU after hidden layers, linear head.
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let mut h = x.clone();
+        let last = self.layers.len() - 1;
+        for (i, l) in self.layers.iter().enumerate() {
+            h = h.matmul(&l.w.t()?)?.broadcast_add(&l.b)?;
+            if i < last {
+                h = h.relu()?;
+            }
+        }
+        Ok(h)
+    }
+}
+
+/// One host layer: `w_t` is the transposed weight (in × out, row-major) so `y = x · w_t + b`.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct HostLinear {
+    pub(crate) w_t: Vec<f32>,
+    pub(crate) b: Vec<f32>,
+    pub(crate) n_in: usize,
+    pub(crate) n_out: usize,
+}
+
+/// A snapshot of an MLP's weights for fast single-threaded f32 inference (direct `gemm` calls,
+/// fused bias + ReLU, reusable scratch buffers). Numerically equivalent to [`Mlp::forward`] up to
+/// float summation order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostMlp {
+    pub(crate) layers: Vec<HostLinear>,
+}
+
+/// `dst[rows × n] (+)= lhs[rows × k] · rhs[k × n]` (all row-major; `lhs` rows are `lhs_stride`
+/// apart). Single-threaded gemm.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn gemm_acc(
+    dst: &mut [f32],
+    lhs: &[f32],
+    lhs_stride: usize,
+    rhs: &[f32],
+    rows: usize,
+    k: usize,
+    n: usize,
+    accumulate: bool,
+) {
+    assert!(dst.len() >= rows * n && rhs.len() >= k * n);
+    assert!(rows == 0 || lhs.len() >= (rows - 1) * lhs_stride + k);
+    if rows == 0 || n == 0 {
+        return;
+    }
+    // SAFETY: the asserts above bound every access gemm makes through these strides.
+    unsafe {
+        gemm::gemm(
+            rows,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            lhs.as_ptr(),
+            1,
+            lhs_stride as isize,
+            rhs.as_ptr(),
+            1,
+            n as isize,
+            if accumulate { 1.0 } else { 0.0 },
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
+impl HostMlp {
+    /// Copies the MLP `prefix` (with `n_hidden` hidden layers) out of `params`.
+    pub fn from_params(params: &ParamSet, prefix: &str, n_hidden: usize) -> Result<Self> {
+        let mut layers = Vec::with_capacity(n_hidden + 1);
+        for l in 0..=n_hidden {
+            let name = if l < n_hidden {
+                format!("{prefix}.l{l}")
+            } else {
+                format!("{prefix}.out")
+            };
+            let w = params.get(&format!("{name}.weight"))?.as_tensor();
+            let (n_out, n_in) = w.dims2()?;
+            let w_t = w.t()?.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+            let b = params
+                .get(&format!("{name}.bias"))?
+                .as_tensor()
+                .to_dtype(DType::F32)?
+                .to_vec1::<f32>()?;
+            layers.push(HostLinear {
+                w_t,
+                b,
+                n_in,
+                n_out,
+            });
+        }
+        Ok(Self { layers })
+    }
+
+    /// Input width.
+    pub fn n_in(&self) -> usize {
+        self.layers[0].n_in
+    }
+
+    /// Output width.
+    pub fn n_out(&self) -> usize {
+        self.layers[self.layers.len() - 1].n_out
+    }
+
+    /// Forward pass of `rows` rows of `x` (row-major, `n_in` wide). If `first_pre` is given it
+    /// is the already computed first-layer pre-activation (rows × hidden0, bias included) and `x`
+    /// is ignored. Returns the output in `out` (rows × n_out).
+    pub(crate) fn forward_into(
+        &self,
+        x: &[f32],
+        rows: usize,
+        first_pre: Option<&[f32]>,
+        scratch: &mut [Vec<f32>; 2],
+        out: &mut Vec<f32>,
+    ) {
+        let n_layers = self.layers.len();
+        let [a, b] = scratch;
+        for (i, l) in self.layers.iter().enumerate() {
+            let last = i + 1 == n_layers;
+            let (src, dst): (&[f32], &mut Vec<f32>) = if i == 0 {
+                (x, if last { &mut *out } else { &mut *a })
+            } else if i % 2 == 1 {
+                (a.as_slice(), if last { &mut *out } else { &mut *b })
+            } else {
+                (b.as_slice(), if last { &mut *out } else { &mut *a })
+            };
+            dst.clear();
+            match (i, first_pre) {
+                (0, Some(pre)) => dst.extend_from_slice(&pre[..rows * l.n_out]),
+                _ => {
+                    for _ in 0..rows {
+                        dst.extend_from_slice(&l.b);
+                    }
+                    gemm_acc(dst, src, l.n_in, &l.w_t, rows, l.n_in, l.n_out, true);
+                }
+            }
+            if !last {
+                for v in dst.iter_mut() {
+                    *v = v.max(0.0);
+                }
+            }
+        }
+    }
+
+    /// Convenience forward pass (allocates).
+    pub fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        let mut scratch = [Vec::new(), Vec::new()];
+        let mut out = Vec::new();
+        self.forward_into(x, rows, None, &mut scratch, &mut out);
+        out
+    }
+
+    /// First-layer pre-activation restricted to input columns `cols` (rows of `x` are
+    /// `cols.len()` wide), accumulated into `dst` (rows × hidden0). Used to split the first layer
+    /// into a per-proposal part and a shared (observation) part computed once.
+    pub(crate) fn first_layer_partial(
+        &self,
+        dst: &mut [f32],
+        x: &[f32],
+        rows: usize,
+        cols: std::ops::Range<usize>,
+    ) {
+        let l = &self.layers[0];
+        let k = cols.len();
+        let rhs = &l.w_t[cols.start * l.n_out..cols.end * l.n_out];
+        gemm_acc(dst, x, k, rhs, rows, k, l.n_out, true);
+    }
+
+    /// First layer's bias.
+    pub(crate) fn first_bias(&self) -> &[f32] {
+        &self.layers[0].b
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn host_mlp_matches_candle_mlp() {
+        let specs = mlp_specs("m", 7, &[5, 6], 3);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let params = ParamSet::init(&specs, &mut rng).unwrap();
+        let mlp = Mlp::bind(&params, "m", 2).unwrap();
+        let host = HostMlp::from_params(&params, "m", 2).unwrap();
+        let x: Vec<f32> = (0..4 * 7).map(|i| ((i as f32) * 0.37).sin()).collect();
+        let xt = Tensor::from_vec(x.clone(), (4, 7), &Device::Cpu).unwrap();
+        let want = mlp.forward(&xt).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let got = host.forward(&x, 4);
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(&want) {
+            approx::assert_abs_diff_eq!(g, w, epsilon = 1e-5);
+        }
+        // Split first layer: columns 0..3 per row + 3..7 per row gives the same result.
+        let h0 = host.layers[0].n_out;
+        let mut pre = Vec::new();
+        for _ in 0..4 {
+            pre.extend_from_slice(host.first_bias());
+        }
+        let left: Vec<f32> = (0..4).flat_map(|r| x[r * 7..r * 7 + 3].to_vec()).collect();
+        let right: Vec<f32> = (0..4).flat_map(|r| x[r * 7 + 3..r * 7 + 7].to_vec()).collect();
+        host.first_layer_partial(&mut pre, &left, 4, 0..3);
+        host.first_layer_partial(&mut pre, &right, 4, 3..7);
+        assert_eq!(pre.len(), 4 * h0);
+        let mut scratch = [Vec::new(), Vec::new()];
+        let mut out = Vec::new();
+        host.forward_into(&[], 4, Some(&pre), &mut scratch, &mut out);
+        for (g, w) in out.iter().zip(&want) {
+            approx::assert_abs_diff_eq!(g, w, epsilon = 1e-5);
+        }
+    }
+
+    #[test]
+    fn init_is_seeded_and_bounded() {
+        let specs = mlp_specs("m", 16, &[8], 2);
+        let a = ParamSet::init(&specs, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let b = ParamSet::init(&specs, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let ha = a.to_host().unwrap();
+        assert_eq!(ha, b.to_host().unwrap());
+        for (_, _, d) in &ha[..2] {
+            assert!(d.iter().all(|v| v.abs() <= 0.25));
+        }
+    }
+}
