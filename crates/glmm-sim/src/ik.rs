@@ -1,7 +1,7 @@
 //! Damped-least-squares inverse kinematics for the TCP position with a fixed (downward)
 //! orientation, respecting joint limits, with an explicit status.
 
-use nalgebra::{Matrix6, Matrix6xX, SVector, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, SimError};
@@ -131,6 +131,7 @@ pub fn ik_position(target: Vector3<f64>, q_init: &[f64; 7], cfg: &IkConfig) -> I
 }
 
 /// IK on any 7-DOF chain (see [`ik_position`]).
+#[allow(clippy::needless_range_loop)] // index-parallel arrays (q, limits, Jacobian columns)
 pub fn solve_ik_7(
     chain: &KinematicChain,
     target: Vector3<f64>,
@@ -138,14 +139,20 @@ pub fn solve_ik_7(
     cfg: &IkConfig,
 ) -> IkResult {
     assert_eq!(chain.dof(), 7, "solve_ik_7 needs a 7-DOF chain");
-    let lo: [f64; 7] = chain.lower_limits().try_into().unwrap_or([f64::NEG_INFINITY; 7]);
-    let hi: [f64; 7] = chain.upper_limits().try_into().unwrap_or([f64::INFINITY; 7]);
+    let lo: [f64; 7] = chain
+        .lower_limits()
+        .try_into()
+        .unwrap_or([f64::NEG_INFINITY; 7]);
+    let hi: [f64; 7] = chain
+        .upper_limits()
+        .try_into()
+        .unwrap_or([f64::INFINITY; 7]);
     let rd = cfg.target_rotation();
     let mut q = *q_init;
     for i in 0..7 {
         q[i] = q[i].clamp(lo[i], hi[i]);
     }
-    let mut jac = Matrix6xX::<f64>::zeros(7);
+    let mut jac = SMatrix::<f64, 6, 7>::zeros();
     let w = cfg.orientation_weight;
     let lambda2 = cfg.damping * cfg.damping;
     let mut pos_err = f64::INFINITY;
@@ -236,7 +243,11 @@ mod tests {
 
     #[test]
     fn unreachable_target_is_not_converged_with_residual() {
-        let r = ik_position(Vector3::new(2.0, 0.0, 0.3), &READY_POSE, &IkConfig::default());
+        let r = ik_position(
+            Vector3::new(2.0, 0.0, 0.3),
+            &READY_POSE,
+            &IkConfig::default(),
+        );
         match r.status {
             IkStatus::NotConverged { residual, .. } => assert!(residual > 0.5),
             s => panic!("{s:?}"),
@@ -250,7 +261,13 @@ mod tests {
             damping: f64::NAN,
             ..Default::default()
         };
-        assert!(matches!(cfg.validate(), Err(SimError::InvalidConfig { field: "damping", .. })));
+        assert!(matches!(
+            cfg.validate(),
+            Err(SimError::InvalidConfig {
+                field: "damping",
+                ..
+            })
+        ));
         assert!(IkConfig::default().validate().is_ok());
     }
 }

@@ -2,7 +2,9 @@
 
 use std::sync::OnceLock;
 
-use nalgebra::{Isometry3, Matrix6xX, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{
+    Dim, Isometry3, Matrix, StorageMut, Translation3, U6, Unit, UnitQuaternion, Vector3,
+};
 
 use crate::robot_description::RobotDescription;
 
@@ -10,7 +12,9 @@ use crate::robot_description::RobotDescription;
 pub const PANDA_DOF: usize = 7;
 
 /// Lower joint limits of the Panda (rad).
-pub const Q_MIN: [f64; 7] = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973];
+pub const Q_MIN: [f64; 7] = [
+    -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
+];
 /// Upper joint limits of the Panda (rad).
 pub const Q_MAX: [f64; 7] = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973];
 /// Joint velocity limits of the Panda (rad/s).
@@ -150,7 +154,10 @@ impl KinematicChain {
 
     /// Velocity limits of the moving joints, as written in the URDF.
     pub fn velocity_limits(&self) -> Vec<f64> {
-        self.moving.iter().map(|&i| self.joints[i].velocity).collect()
+        self.moving
+            .iter()
+            .map(|&i| self.joints[i].velocity)
+            .collect()
     }
 
     fn motion(j: &ChainJoint, q: f64) -> Isometry3<f64> {
@@ -159,9 +166,10 @@ impl KinematicChain {
                 Translation3::identity(),
                 UnitQuaternion::from_axis_angle(&j.axis, q),
             ),
-            JointKind::Prismatic => {
-                Isometry3::from_parts(Translation3::from(j.axis.into_inner() * q), UnitQuaternion::identity())
-            }
+            JointKind::Prismatic => Isometry3::from_parts(
+                Translation3::from(j.axis.into_inner() * q),
+                UnitQuaternion::identity(),
+            ),
             JointKind::Fixed => Isometry3::identity(),
         }
     }
@@ -208,7 +216,11 @@ impl KinematicChain {
 
     /// Tip pose and the 6×dof geometric Jacobian (rows: linear velocity, angular velocity)
     /// of the tip in the root frame.
-    pub fn tip_jacobian(&self, q: &[f64], jac: &mut Matrix6xX<f64>) -> Isometry3<f64> {
+    pub fn tip_jacobian<C: Dim, S: StorageMut<f64, U6, C>>(
+        &self,
+        q: &[f64],
+        jac: &mut Matrix<f64, U6, C, S>,
+    ) -> Isometry3<f64> {
         let n = self.dof();
         assert_eq!(jac.ncols(), n);
         // Axis positions and directions (world) of each moving joint.
@@ -237,7 +249,8 @@ impl KinematicChain {
                 jac.fixed_view_mut::<3, 1>(0, c).copy_from(&a);
                 jac.fixed_view_mut::<3, 1>(3, c).fill(0.0);
             } else {
-                jac.fixed_view_mut::<3, 1>(0, c).copy_from(&a.cross(&(p - o)));
+                jac.fixed_view_mut::<3, 1>(0, c)
+                    .copy_from(&a.cross(&(p - o)));
                 jac.fixed_view_mut::<3, 1>(3, c).copy_from(&a);
             }
         }

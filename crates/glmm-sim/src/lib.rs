@@ -4,12 +4,20 @@
 pub mod error;
 pub mod ik;
 pub mod kinematics;
+pub mod obs;
+pub mod osc_position;
+pub mod physics;
 pub mod robot_description;
+pub mod two_block;
 
 pub use error::{Result, SimError};
+pub use ik::{IkConfig, IkResult, IkStatus, ik_position};
 pub use kinematics::{
     FINGER_MAX, FINGER_SPEED, KinematicChain, PANDA_FRAMES, Q_MAX, Q_MIN, READY_POSE,
     ROBOSUITE_INIT_POSE, TCP_OFFSET, VELOCITY_LIMITS, fk_links, panda_chain, tcp_pose,
     tcp_position,
 };
+pub use obs::{Cube, CubeObs, OBS_DIM, OBS_LAYOUT, Obs};
+pub use osc_position::OscPositionConfig;
 pub use robot_description::{RobotDescription, UrdfLoadOptions};
+pub use two_block::{EnvState, StepInfo, StepResult, TwoBlockConfig, TwoBlockEnv};

@@ -4,6 +4,9 @@
 //! builds T_i = RotX(alpha_i) TransX(a_i) RotZ(theta_i) TransZ(d_i) from the DH table alone
 //! (flange +0.107 z, hand RotZ(-pi/4), TCP +0.1034 z). Output pasted verbatim below.
 
+// Pasted reference values keep numpy's 17 significant digits.
+#![allow(clippy::excessive_precision, clippy::approx_constant)]
+
 use approx::assert_relative_eq;
 use glmm_sim::kinematics::{HAND_FRAME, TCP_FRAME, fk_links, tcp_pose, tcp_position};
 
@@ -149,7 +152,11 @@ fn fk_matches_dh_reference_for_every_link_and_tcp() {
                 );
             }
         }
-        assert_relative_eq!(frames[HAND_FRAME].translation.vector, frames[8].translation.vector, epsilon = 1e-12);
+        assert_relative_eq!(
+            frames[HAND_FRAME].translation.vector,
+            frames[8].translation.vector,
+            epsilon = 1e-12
+        );
         let tcp = tcp_position(q);
         assert_relative_eq!(tcp, frames[TCP_FRAME].translation.vector, epsilon = 1e-12);
     }

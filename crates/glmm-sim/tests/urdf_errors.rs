@@ -30,7 +30,10 @@ fn missing_child_link_is_named() {
     let xml = TWO_LINKS.replace("<child link=\"b\"/>", "<child link=\"nope\"/>");
     match load(&xml).unwrap_err() {
         SimError::MissingLink { joint, role, link } => {
-            assert_eq!((joint.as_str(), role, link.as_str()), ("j", "child", "nope"));
+            assert_eq!(
+                (joint.as_str(), role, link.as_str()),
+                ("j", "child", "nope")
+            );
         }
         e => panic!("{e:?}"),
     }
@@ -39,7 +42,10 @@ fn missing_child_link_is_named() {
 #[test]
 fn missing_parent_link_is_named() {
     let xml = TWO_LINKS.replace("<parent link=\"a\"/>", "<parent link=\"ghost\"/>");
-    assert!(matches!(load(&xml).unwrap_err(), SimError::MissingLink { role: "parent", .. }));
+    assert!(matches!(
+        load(&xml).unwrap_err(),
+        SimError::MissingLink { role: "parent", .. }
+    ));
 }
 
 #[test]
@@ -57,14 +63,19 @@ fn floating_joint_is_unsupported() {
 #[test]
 fn planar_joint_is_unsupported() {
     let xml = TWO_LINKS.replace("type=\"revolute\"", "type=\"planar\"");
-    assert!(matches!(load(&xml).unwrap_err(), SimError::UnsupportedJoint { .. }));
+    assert!(matches!(
+        load(&xml).unwrap_err(),
+        SimError::UnsupportedJoint { .. }
+    ));
 }
 
 #[test]
 fn wrong_dof_is_reported() {
     let d = load(TWO_LINKS).unwrap();
     match d.chain("b", 7).unwrap_err() {
-        SimError::WrongDof { expected, found, .. } => assert_eq!((expected, found), (7, 1)),
+        SimError::WrongDof {
+            expected, found, ..
+        } => assert_eq!((expected, found), (7, 1)),
         e => panic!("{e:?}"),
     }
 }
@@ -72,7 +83,10 @@ fn wrong_dof_is_reported() {
 #[test]
 fn unknown_tip_link_is_reported() {
     let d = load(TWO_LINKS).unwrap();
-    assert!(matches!(d.chain("zzz", 1).unwrap_err(), SimError::LinkNotFound { .. }));
+    assert!(matches!(
+        d.chain("zzz", 1).unwrap_err(),
+        SimError::LinkNotFound { .. }
+    ));
 }
 
 #[test]
@@ -87,7 +101,10 @@ fn two_parents_is_not_a_tree() {
 #[test]
 fn limit_lower_above_upper_is_invalid() {
     let xml = TWO_LINKS.replace("lower=\"-1\" upper=\"1\"", "lower=\"2\" upper=\"1\"");
-    assert!(matches!(load(&xml).unwrap_err(), SimError::InvalidUrdfValue { .. }));
+    assert!(matches!(
+        load(&xml).unwrap_err(),
+        SimError::InvalidUrdfValue { .. }
+    ));
 }
 
 const MESH_LINK: &str = r#"<robot name="r">
@@ -124,8 +141,8 @@ fn meshes_resolve_relative_to_mesh_dir_and_package_map() {
         mesh_dir: Some(dir.path().to_path_buf()),
         ..Default::default()
     };
-    let d = RobotDescription::from_urdf_str(&MESH_LINK.replace("MESH", "meshes/l.stl"), &opts)
-        .unwrap();
+    let d =
+        RobotDescription::from_urdf_str(&MESH_LINK.replace("MESH", "meshes/l.stl"), &opts).unwrap();
     assert_eq!(d.meshes()[0].path, dir.path().join("meshes/l.stl"));
 
     let mut opts = UrdfLoadOptions::default();

@@ -1,0 +1,421 @@
+//! The rapier world and the one place where f64/nalgebra meets f32/glam.
+//!
+//! The robot is inserted through `rapier3d-urdf` as a multibody with a fixed root and
+//! kinematic joints: its joint coordinates are whatever the caller prescribes (computed in
+//! f64 by [`crate::kinematics`]); rapier only moves them with the prescribed joint velocities,
+//! so that contacts with dynamic bodies (cubes) see the arm's real motion.
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+
+use crate::error::{Result, SimError};
+use crate::robot_description::{ResolvedMesh, RobotDescription};
+
+/// Collision group of robot links.
+pub const GROUP_ROBOT: Group = Group::GROUP_1;
+/// Collision group of movable objects (cubes).
+pub const GROUP_OBJECT: Group = Group::GROUP_2;
+/// Collision group of static scenery (table, floor).
+pub const GROUP_STATIC: Group = Group::GROUP_3;
+
+/// f64 isometry → rapier pose (f32).
+pub fn to_pose(iso: &Isometry3<f64>) -> Pose {
+    let t = iso.translation.vector;
+    let q = iso.rotation.quaternion();
+    Pose::from_parts(
+        Vector::new(t.x as f32, t.y as f32, t.z as f32),
+        Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
+    )
+}
+
+/// rapier pose (f32) → f64 isometry.
+pub fn from_pose(p: &Pose) -> Isometry3<f64> {
+    let t = p.translation;
+    let r = p.rotation;
+    Isometry3::from_parts(
+        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
+        UnitQuaternion::new_normalize(Quaternion::new(
+            r.w as f64, r.x as f64, r.y as f64, r.z as f64,
+        )),
+    )
+}
+
+/// rapier vector (f32) → f64.
+pub fn from_vec(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+/// f64 → rapier vector (f32).
+pub fn to_vec(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+/// All of rapier's state that evolves (cloneable, so a world can be snapshot and restored).
+#[derive(Clone)]
+pub struct PhysicsSets {
+    /// Rigid bodies.
+    pub bodies: RigidBodySet,
+    /// Colliders.
+    pub colliders: ColliderSet,
+    /// Impulse joints (unused by the scenes, kept for completeness).
+    pub impulse_joints: ImpulseJointSet,
+    /// Multibody joints (the robot).
+    pub multibody_joints: MultibodyJointSet,
+    /// Islands.
+    pub islands: IslandManager,
+    /// Broad phase.
+    pub broad_phase: DefaultBroadPhase,
+    /// Narrow phase (contacts).
+    pub narrow_phase: NarrowPhase,
+}
+
+/// A rapier world with z-up gravity and a fixed time step.
+pub struct PhysicsWorld {
+    /// The evolving state.
+    pub sets: PhysicsSets,
+    /// Integration parameters (dt).
+    pub params: IntegrationParameters,
+    /// Gravity (m/s²).
+    pub gravity: Vector,
+    pipeline: PhysicsPipeline,
+    ccd: CCDSolver,
+    soft: SoftBodySet,
+}
+
+/// A moving joint of an inserted robot and where its coordinate lives in the multibody.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotDof {
+    /// URDF joint name.
+    pub joint: String,
+    /// Index in the multibody's generalized coordinates.
+    pub dof: usize,
+    /// Link index of the joint's child in the multibody.
+    pub link: usize,
+    /// Index into the joint coordinate vector (3 = rotation about the joint axis, 0 = slide).
+    pub coord: usize,
+}
+
+/// Handles of a robot inserted into a [`PhysicsWorld`].
+#[derive(Clone, Debug)]
+pub struct RobotHandles {
+    /// `(link name, body, colliders)` for every link rapier kept (empty links are squeezed).
+    pub links: Vec<(String, RigidBodyHandle, Vec<ColliderHandle>)>,
+    /// The multibody.
+    pub multibody: MultibodyIndex,
+    /// The moving joints.
+    pub dofs: Vec<RobotDof>,
+    /// Meshes that were found on disk but could not become colliders (no mesh loader is
+    /// compiled into `rapier3d-urdf` here); the link keeps its other geometry. Visible here
+    /// instead of being dropped silently.
+    pub meshes_without_collider: Vec<ResolvedMesh>,
+}
+
+impl RobotHandles {
+    /// Body of the link named `name`.
+    pub fn body(&self, name: &str) -> Option<RigidBodyHandle> {
+        self.links.iter().find(|l| l.0 == name).map(|l| l.1)
+    }
+
+    /// Colliders of the link named `name`.
+    pub fn colliders(&self, name: &str) -> &[ColliderHandle] {
+        self.links
+            .iter()
+            .find(|l| l.0 == name)
+            .map(|l| l.2.as_slice())
+            .unwrap_or(&[])
+    }
+
+    /// The DOF entry of joint `name`.
+    pub fn dof(&self, name: &str) -> Option<&RobotDof> {
+        self.dofs.iter().find(|d| d.joint == name)
+    }
+}
+
+impl PhysicsWorld {
+    /// An empty world stepping at `dt` seconds.
+    pub fn new(dt: f64) -> Self {
+        let params = IntegrationParameters {
+            dt: dt as f32,
+            ..Default::default()
+        };
+        let mut pipeline = PhysicsPipeline::new();
+        pipeline.counters.disable();
+        Self {
+            sets: PhysicsSets {
+                bodies: RigidBodySet::new(),
+                colliders: ColliderSet::new(),
+                impulse_joints: ImpulseJointSet::new(),
+                multibody_joints: MultibodyJointSet::new(),
+                islands: IslandManager::new(),
+                broad_phase: DefaultBroadPhase::default(),
+                narrow_phase: NarrowPhase::new(),
+            },
+            params,
+            gravity: Vector::new(0.0, 0.0, -9.81),
+            pipeline,
+            ccd: CCDSolver::new(),
+            soft: SoftBodySet::new(),
+        }
+    }
+
+    /// One physics step of `params.dt`.
+    pub fn step(&mut self) {
+        let s = &mut self.sets;
+        self.pipeline.step(
+            self.gravity,
+            &self.params,
+            &mut s.islands,
+            &mut s.broad_phase,
+            &mut s.narrow_phase,
+            &mut s.bodies,
+            &mut s.colliders,
+            &mut s.impulse_joints,
+            &mut s.multibody_joints,
+            &mut self.soft,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+    }
+
+    /// Inserts a fixed box (half extents, f64 pose) in the static group.
+    pub fn add_static_box(&mut self, pose: &Isometry3<f64>, half: Vector3<f64>) -> ColliderHandle {
+        let c = ColliderBuilder::cuboid(half.x as f32, half.y as f32, half.z as f32)
+            .position(to_pose(pose))
+            .friction(1.0)
+            .collision_groups(InteractionGroups::new(
+                GROUP_STATIC,
+                GROUP_OBJECT,
+                InteractionTestMode::And,
+            ))
+            .build();
+        self.sets.colliders.insert(c)
+    }
+
+    /// Inserts a dynamic box (half extents, density kg/m³, friction).
+    pub fn add_dynamic_box(
+        &mut self,
+        pose: &Isometry3<f64>,
+        half: Vector3<f64>,
+        density: f64,
+        friction: f64,
+    ) -> (RigidBodyHandle, ColliderHandle) {
+        let b = RigidBodyBuilder::dynamic().pose(to_pose(pose)).build();
+        let h = self.sets.bodies.insert(b);
+        let c = ColliderBuilder::cuboid(half.x as f32, half.y as f32, half.z as f32)
+            .density(density as f32)
+            .friction(friction as f32)
+            .collision_groups(InteractionGroups::new(
+                GROUP_OBJECT,
+                GROUP_ROBOT | GROUP_OBJECT | GROUP_STATIC,
+                InteractionTestMode::And,
+            ))
+            .build();
+        let ch = self
+            .sets
+            .colliders
+            .insert_with_parent(c, h, &mut self.sets.bodies);
+        (h, ch)
+    }
+
+    /// Inserts a robot description as a kinematic multibody with a fixed root at `base`.
+    pub fn insert_robot(
+        &mut self,
+        desc: &RobotDescription,
+        base: &Isometry3<f64>,
+    ) -> Result<RobotHandles> {
+        let options = UrdfLoaderOptions {
+            create_colliders_from_collision_shapes: true,
+            create_colliders_from_visual_shapes: false,
+            apply_imported_mass_props: true,
+            enable_joint_collisions: false,
+            make_roots_fixed: true,
+            shift: to_pose(base),
+            collider_blueprint: ColliderBuilder::default()
+                .density(0.0)
+                .friction(1.0)
+                .collision_groups(InteractionGroups::new(
+                    GROUP_ROBOT,
+                    GROUP_OBJECT,
+                    InteractionTestMode::And,
+                )),
+            ..Default::default()
+        };
+        // Meshes were resolved (and checked to exist) when the description was parsed; this
+        // build of rapier3d-urdf has no mesh loader, so they cannot become colliders.
+        let meshes_without_collider: Vec<ResolvedMesh> = desc
+            .meshes()
+            .iter()
+            .filter(|m| m.collision)
+            .cloned()
+            .collect();
+        let mesh_dir = std::path::Path::new(".");
+        let mut robot = UrdfRobot::from_robot(&desc.robot, options, mesh_dir);
+        // rapier 0.36 panics when building limit constraints for kinematic multibody joints
+        // (its augmented mass has no kinematic rows); limits are enforced in f64 by the
+        // controller and IK instead, so they are cleared on the rapier side.
+        for j in &mut robot.joints {
+            j.joint.limit_axes = JointAxesMask::empty();
+        }
+        let link_names: Vec<String> = robot
+            .links
+            .iter()
+            .map(|l| desc.robot.links[l.urdf_link_index].name.clone())
+            .collect();
+        let joint_src: Vec<usize> = robot
+            .joints
+            .iter()
+            .map(|j| j.source_urdf_joint_index())
+            .collect();
+        let handles = robot.insert_using_multibody_joints(
+            &mut self.sets.bodies,
+            &mut self.sets.colliders,
+            &mut self.sets.multibody_joints,
+            UrdfMultibodyOptions::JOINTS_ARE_KINEMATIC
+                | UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let links: Vec<(String, RigidBodyHandle, Vec<ColliderHandle>)> = handles
+            .links
+            .iter()
+            .zip(link_names)
+            .map(|(l, n)| (n, l.body, l.colliders.iter().map(|c| c.handle).collect()))
+            .collect();
+        let root_body = links
+            .first()
+            .map(|l| l.1)
+            .ok_or_else(|| SimError::NotATree {
+                reason: "no links".into(),
+            })?;
+        // Let rapier settle the root type (fixed) so DOF indices are final.
+        let mbs: Vec<MultibodyIndex> = handles
+            .joints
+            .iter()
+            .filter_map(|j| {
+                self.sets
+                    .multibody_joints
+                    .rigid_body_link(j.link2)
+                    .map(|l| l.multibody)
+            })
+            .collect();
+        for m in mbs {
+            if let Some(mb) = self.sets.multibody_joints.get_multibody_mut(m) {
+                mb.forward_kinematics(&self.sets.bodies, true);
+                mb.update_rigid_bodies(&mut self.sets.bodies, true);
+            }
+        }
+        let mut dofs = Vec::new();
+        let mut multibody = None;
+        for (jh, src) in handles.joints.iter().zip(joint_src) {
+            let uj = &desc.robot.joints[src];
+            use urdf_rs::JointType as T;
+            let coord = match uj.joint_type {
+                T::Revolute | T::Continuous => 3,
+                T::Prismatic => 0,
+                _ => continue,
+            };
+            let Some(link_id) = self
+                .sets
+                .multibody_joints
+                .rigid_body_link(jh.link2)
+                .copied()
+            else {
+                return Err(SimError::NotATree {
+                    reason: format!("joint `{}` did not join the multibody", uj.name),
+                });
+            };
+            multibody = Some(link_id.multibody);
+            let mb = &self.sets.multibody_joints[link_id.multibody];
+            let link = mb
+                .link(link_id.id)
+                .unwrap_or_else(|| unreachable!("link id from rapier"));
+            dofs.push(RobotDof {
+                joint: uj.name.clone(),
+                dof: link.assembly_id(),
+                link: link_id.id,
+                coord,
+            });
+        }
+        let multibody = match multibody {
+            Some(m) => m,
+            None => self
+                .sets
+                .multibody_joints
+                .rigid_body_link(root_body)
+                .map(|l| l.multibody)
+                .ok_or_else(|| SimError::WrongDof {
+                    root: desc.root_link().to_string(),
+                    tip: "-".into(),
+                    expected: 1,
+                    found: 0,
+                })?,
+        };
+        Ok(RobotHandles {
+            links,
+            multibody,
+            dofs,
+            meshes_without_collider,
+        })
+    }
+
+    /// Current joint coordinates of the robot's DOFs (f32 → f64), in `robot.dofs` order.
+    pub fn robot_coords(&self, robot: &RobotHandles, out: &mut [f64]) {
+        let mb = &self.sets.multibody_joints[robot.multibody];
+        for (o, d) in out.iter_mut().zip(&robot.dofs) {
+            let link = mb.link(d.link).unwrap_or_else(|| unreachable!());
+            *o = link.joint().coords()[d.coord] as f64;
+        }
+    }
+
+    /// Teleports the robot to coordinates `q` (in `robot.dofs` order), zero joint velocity.
+    pub fn set_robot_coords(&mut self, robot: &RobotHandles, q: &[f64]) {
+        let mut cur = [0.0; 16];
+        let n = robot.dofs.len().min(16);
+        self.robot_coords(robot, &mut cur[..n]);
+        let Some(mb) = self
+            .sets
+            .multibody_joints
+            .get_multibody_mut(robot.multibody)
+        else {
+            return;
+        };
+        let mut disp = vec![0.0f32; mb.ndofs()];
+        for (i, d) in robot.dofs.iter().enumerate().take(n) {
+            disp[d.dof] = (q[i] - cur[i]) as f32;
+        }
+        mb.apply_displacements(&disp);
+        mb.generalized_velocity_mut().fill(0.0);
+        mb.forward_kinematics(&self.sets.bodies, false);
+        mb.update_rigid_bodies(&mut self.sets.bodies, true);
+    }
+
+    /// Prescribes joint velocities (in `robot.dofs` order) for the next step.
+    pub fn set_robot_velocities(&mut self, robot: &RobotHandles, qd: &[f64]) {
+        let Some(mb) = self
+            .sets
+            .multibody_joints
+            .get_multibody_mut(robot.multibody)
+        else {
+            return;
+        };
+        let mut v = mb.generalized_velocity_mut();
+        for (i, d) in robot.dofs.iter().enumerate() {
+            v[d.dof] = qd[i] as f32;
+        }
+    }
+
+    /// World pose of a body (f64).
+    pub fn body_pose(&self, h: RigidBodyHandle) -> Isometry3<f64> {
+        from_pose(self.sets.bodies[h].position())
+    }
+
+    /// Separation distance between two colliders at their current poses (0 when touching).
+    pub fn collider_distance(&self, a: ColliderHandle, b: ColliderHandle) -> f64 {
+        let (Some(ca), Some(cb)) = (self.sets.colliders.get(a), self.sets.colliders.get(b)) else {
+            return f64::INFINITY;
+        };
+        rapier3d::parry::query::distance(ca.position(), ca.shape(), cb.position(), cb.shape())
+            .map(|d| d.distance as f64)
+            .unwrap_or(f64::INFINITY)
+    }
+}

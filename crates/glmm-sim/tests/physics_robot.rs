@@ -1,0 +1,68 @@
+//! The rapier multibody follows the f64 kinematics.
+
+use glmm_sim::RobotDescription;
+use glmm_sim::kinematics::{READY_POSE, fk_links, panda_chain};
+use glmm_sim::physics::PhysicsWorld;
+use nalgebra::Isometry3;
+
+#[test]
+fn multibody_link_poses_match_fk_after_teleport_and_velocity_steps() {
+    let mut w = PhysicsWorld::new(0.01);
+    let r = w
+        .insert_robot(&RobotDescription::panda(), &Isometry3::identity())
+        .unwrap();
+    assert_eq!(r.dofs.len(), 9);
+    let names: Vec<&str> = r.dofs.iter().map(|d| d.joint.as_str()).collect();
+    assert_eq!(
+        &names[..7],
+        &[
+            "panda_joint1",
+            "panda_joint2",
+            "panda_joint3",
+            "panda_joint4",
+            "panda_joint5",
+            "panda_joint6",
+            "panda_joint7"
+        ]
+    );
+    let mut q = [0.0; 9];
+    q[..7].copy_from_slice(&READY_POSE);
+    q[7] = 0.02;
+    q[8] = 0.02;
+    w.set_robot_coords(&r, &q);
+    let check = |w: &PhysicsWorld, q7: &[f64; 7]| {
+        let f = fk_links(q7);
+        let names = panda_chain().frame_names();
+        for (k, n) in names.iter().enumerate() {
+            if let Some(b) = r.body(n) {
+                let p = w.body_pose(b);
+                let d = (p.translation.vector - f[k].translation.vector).norm();
+                assert!(d < 1e-4, "{n}: {d}");
+                let a = p.rotation.angle_to(&f[k].rotation);
+                assert!(a < 1e-3, "{n}: rot {a}");
+            }
+        }
+    };
+    check(&w, &READY_POSE);
+    // Drive with velocities for 10 steps.
+    let qd = [0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.4, 0.0, 0.0];
+    for _ in 0..10 {
+        w.set_robot_velocities(&r, &qd);
+        w.step();
+    }
+    let mut q7 = READY_POSE;
+    for i in 0..7 {
+        q7[i] += qd[i] * 0.1;
+    }
+    let mut coords = [0.0; 9];
+    w.robot_coords(&r, &mut coords);
+    for i in 0..7 {
+        assert!(
+            (coords[i] - q7[i]).abs() < 1e-4,
+            "joint {i}: {} vs {}",
+            coords[i],
+            q7[i]
+        );
+    }
+    check(&w, &q7);
+}
