@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod button_scene;
 pub mod error;
 pub mod ik;
 pub mod kinematics;
@@ -10,6 +11,7 @@ pub mod physics;
 pub mod robot_description;
 pub mod two_block;
 
+pub use button_scene::{Button, ButtonRollout, ButtonScene, ButtonSceneConfig, JointTrajectory};
 pub use error::{Result, SimError};
 pub use ik::{IkConfig, IkResult, IkStatus, ik_position};
 pub use kinematics::{
