@@ -38,7 +38,10 @@ impl AdamConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         if !(self.lr.is_finite() && self.lr > 0.0) {
-            return Err(invalid_config("adam.lr", format!("must be finite > 0, got {}", self.lr)));
+            return Err(invalid_config(
+                "adam.lr",
+                format!("must be finite > 0, got {}", self.lr),
+            ));
         }
         for (f, b) in [("adam.beta1", self.beta1), ("adam.beta2", self.beta2)] {
             if !(0.0..1.0).contains(&b) {
@@ -46,7 +49,10 @@ impl AdamConfig {
             }
         }
         if !(self.eps.is_finite() && self.eps > 0.0) {
-            return Err(invalid_config("adam.eps", format!("must be finite > 0, got {}", self.eps)));
+            return Err(invalid_config(
+                "adam.eps",
+                format!("must be finite > 0, got {}", self.eps),
+            ));
         }
         Ok(())
     }
@@ -123,11 +129,16 @@ impl InplaceOp2 for Kernel<'_> {
         g_l: &Layout,
     ) -> candle_core::Result<()> {
         let (CpuStorage::F32(p), CpuStorage::F32(g)) = (dst, g) else {
-            return Err(candle_core::Error::Msg("adam: parameters must be f32".into()));
+            return Err(candle_core::Error::Msg(
+                "adam: parameters must be f32".into(),
+            ));
         };
-        let (Some((p0, p1)), Some((g0, g1))) = (dst_l.contiguous_offsets(), g_l.contiguous_offsets())
+        let (Some((p0, p1)), Some((g0, g1))) =
+            (dst_l.contiguous_offsets(), g_l.contiguous_offsets())
         else {
-            return Err(candle_core::Error::Msg("adam: non-contiguous tensor".into()));
+            return Err(candle_core::Error::Msg(
+                "adam: non-contiguous tensor".into(),
+            ));
         };
         let p = &mut p[p0..p1];
         let g = &g[g0..g1];
@@ -161,7 +172,12 @@ impl Adam {
     }
 
     /// Restores a saved state.
-    pub(crate) fn from_parts(cfg: AdamConfig, step: u64, m: Vec<Vec<f32>>, v: Vec<Vec<f32>>) -> Result<Self> {
+    pub(crate) fn from_parts(
+        cfg: AdamConfig,
+        step: u64,
+        m: Vec<Vec<f32>>,
+        v: Vec<Vec<f32>>,
+    ) -> Result<Self> {
         cfg.validate()?;
         Ok(Self { cfg, step, m, v })
     }

@@ -73,8 +73,16 @@ pub(crate) fn save_trainer<M: TrainableModel>(t: &Trainer<M>, path: &Path) -> Re
     let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::with_capacity(params.len() * 3);
     for (i, (name, shape, data)) in params.iter().enumerate() {
         owned.push((format!("param/{name}"), shape.clone(), f32_bytes(data)));
-        owned.push((format!("adam_m/{name}"), shape.clone(), f32_bytes(&t.adam.first_moments()[i])));
-        owned.push((format!("adam_v/{name}"), shape.clone(), f32_bytes(&t.adam.second_moments()[i])));
+        owned.push((
+            format!("adam_m/{name}"),
+            shape.clone(),
+            f32_bytes(&t.adam.first_moments()[i]),
+        ));
+        owned.push((
+            format!("adam_v/{name}"),
+            shape.clone(),
+            f32_bytes(&t.adam.second_moments()[i]),
+        ));
     }
     let meta = Meta {
         format_version: FORMAT_VERSION,
@@ -99,9 +107,11 @@ pub(crate) fn save_trainer<M: TrainableModel>(t: &Trainer<M>, path: &Path) -> Re
             path: path.to_path_buf(),
             reason: e.to_string(),
         })?;
-    let bytes = safetensors::serialize(views, Some(info)).map_err(|e| ModelsError::MalformedCheckpoint {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
+    let bytes = safetensors::serialize(views, Some(info)).map_err(|e| {
+        ModelsError::MalformedCheckpoint {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        }
     })?;
     write_atomic(path, &bytes)
 }
@@ -118,12 +128,17 @@ fn read(path: &Path) -> Result<(Meta, Tensors)> {
         source,
     })?;
     let st = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
-    let (_, md) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
+    let (_, md) =
+        safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
     let json = md
         .metadata()
         .as_ref()
         .and_then(|m| m.get(META_KEY))
-        .ok_or_else(|| bad(format!("no `{META_KEY}` metadata (not a legible checkpoint)")))?;
+        .ok_or_else(|| {
+            bad(format!(
+                "no `{META_KEY}` metadata (not a legible checkpoint)"
+            ))
+        })?;
     let meta: Meta = serde_json::from_str(json).map_err(|e| bad(format!("metadata: {e}")))?;
     if meta.format_version != FORMAT_VERSION {
         return Err(bad(format!(
@@ -135,7 +150,10 @@ fn read(path: &Path) -> Result<(Meta, Tensors)> {
     let mut tensors = HashMap::new();
     for (name, view) in st.tensors() {
         if view.dtype() != safetensors::Dtype::F32 {
-            return Err(bad(format!("tensor `{name}` is {:?}, expected F32", view.dtype())));
+            return Err(bad(format!(
+                "tensor `{name}` is {:?}, expected F32",
+                view.dtype()
+            )));
         }
         let data: Vec<f32> = view
             .data()
@@ -158,12 +176,18 @@ fn model_from<M: TrainableModel>(path: &Path, meta: &Meta, tensors: &Tensors) ->
     if meta.kind != M::KIND {
         return Err(ModelsError::CheckpointMismatch {
             path: path.to_path_buf(),
-            reason: format!("checkpoint holds a `{}`, expected a `{}`", meta.kind, M::KIND),
+            reason: format!(
+                "checkpoint holds a `{}`, expected a `{}`",
+                meta.kind,
+                M::KIND
+            ),
         });
     }
-    let cfg: M::Config = serde_json::from_value(meta.model.clone()).map_err(|e| ModelsError::CheckpointMismatch {
-        path: path.to_path_buf(),
-        reason: format!("model config does not parse as {}: {e}", M::KIND),
+    let cfg: M::Config = serde_json::from_value(meta.model.clone()).map_err(|e| {
+        ModelsError::CheckpointMismatch {
+            path: path.to_path_buf(),
+            reason: format!("model config does not parse as {}: {e}", M::KIND),
+        }
     })?;
     M::validate(&cfg)?;
     let params = ParamSet::from_named(&M::specs(&cfg), split(tensors.clone(), "param/"), path)?;
@@ -182,12 +206,19 @@ pub fn load_trained<M: TrainableModel>(path: &Path) -> Result<Trained<M>> {
 }
 
 /// Loads a model and errors unless its config equals `expected`.
-pub fn load_trained_expecting<M: TrainableModel>(path: &Path, expected: &M::Config) -> Result<Trained<M>> {
+pub fn load_trained_expecting<M: TrainableModel>(
+    path: &Path,
+    expected: &M::Config,
+) -> Result<Trained<M>> {
     let t = load_trained::<M>(path)?;
     if t.model.config() != expected {
         return Err(ModelsError::CheckpointMismatch {
             path: path.to_path_buf(),
-            reason: format!("model config differs: checkpoint {:?}, expected {:?}", t.model.config(), expected),
+            reason: format!(
+                "model config differs: checkpoint {:?}, expected {:?}",
+                t.model.config(),
+                expected
+            ),
         });
     }
     Ok(t)
@@ -199,8 +230,15 @@ pub(crate) fn load_trainer<M: TrainableModel>(path: &Path) -> Result<Trainer<M>>
     let specs = M::specs(model.config());
     let m = ParamSet::from_named(&specs, split(tensors.clone(), "adam_m/"), path)?;
     let v = ParamSet::from_named(&specs, split(tensors, "adam_v/"), path)?;
-    let to_vecs = |p: ParamSet| -> Result<Vec<Vec<f32>>> { Ok(p.to_host()?.into_iter().map(|(_, _, d)| d).collect()) };
-    let adam = Adam::from_parts(meta.train.adam.clone(), meta.adam_step, to_vecs(m)?, to_vecs(v)?)?;
+    let to_vecs = |p: ParamSet| -> Result<Vec<Vec<f32>>> {
+        Ok(p.to_host()?.into_iter().map(|(_, _, d)| d).collect())
+    };
+    let adam = Adam::from_parts(
+        meta.train.adam.clone(),
+        meta.adam_step,
+        to_vecs(m)?,
+        to_vecs(v)?,
+    )?;
     Ok(Trainer {
         model,
         train: meta.train,

@@ -57,9 +57,13 @@ pub enum OodFilter {
 impl OodFilter {
     fn validate(&self) -> Result<()> {
         match *self {
-            OodFilter::LatentDensityQuantile { quantile } | OodFilter::ReencodedDensityQuantile { quantile } => {
+            OodFilter::LatentDensityQuantile { quantile }
+            | OodFilter::ReencodedDensityQuantile { quantile } => {
                 if !(0.0..1.0).contains(&quantile) {
-                    return Err(invalid_config("glmm.ood_filter.quantile", format!("must be in [0, 1), got {quantile}")));
+                    return Err(invalid_config(
+                        "glmm.ood_filter.quantile",
+                        format!("must be in [0, 1), got {quantile}"),
+                    ));
                 }
             }
             OodFilter::LatentDensityMin { min_log_density } => {
@@ -114,7 +118,10 @@ impl GlmmConfig {
         if self.pick_rank >= self.n_proposals {
             return Err(invalid_config(
                 "glmm.pick_rank",
-                format!("{} must be < n_proposals {}", self.pick_rank, self.n_proposals),
+                format!(
+                    "{} must be < n_proposals {}",
+                    self.pick_rank, self.n_proposals
+                ),
             ));
         }
         self.ood_filter.validate()
@@ -160,7 +167,10 @@ struct Scratch {
 
 fn goal_check(goal: usize, n: usize) -> Result<()> {
     if goal >= n {
-        return Err(invalid_input("goal", format!("{goal} is not < n_goals {n}")));
+        return Err(invalid_input(
+            "goal",
+            format!("{goal} is not < n_goals {n}"),
+        ));
     }
     Ok(())
 }
@@ -191,11 +201,28 @@ fn split_first_layer(
 }
 
 /// Decodes `n` latents `z` (n × L) given the condition row into tanh windows.
-fn decode_batch(vae: &HostVae, cond: &[f32], z: &[f32], n: usize, s: &mut Work, out: &mut Vec<f32>) {
+fn decode_batch(
+    vae: &HostVae,
+    cond: &[f32],
+    z: &[f32],
+    n: usize,
+    s: &mut Work,
+    out: &mut Vec<f32>,
+) {
     let l = vae.cfg.latent_dim;
     let c = cond.len();
-    split_first_layer(&vae.decoder, &mut s.pre, &mut s.pre_row, n, z, 0..l, cond, l..l + c);
-    vae.decoder.forward_into(&[], n, Some(&s.pre), &mut s.mlp, out);
+    split_first_layer(
+        &vae.decoder,
+        &mut s.pre,
+        &mut s.pre_row,
+        n,
+        z,
+        0..l,
+        cond,
+        l..l + c,
+    );
+    vae.decoder
+        .forward_into(&[], n, Some(&s.pre), &mut s.mlp, out);
     out.iter_mut().for_each(|v| *v = v.tanh());
 }
 
@@ -215,11 +242,17 @@ impl GlmmPolicy {
     /// Builds the policy from a trained VAE (plain or G-VAE; a G-VAE also receives the commanded
     /// goal) and a trained classifier. Their observation layouts, windows and action widths must
     /// agree.
-    pub fn new(vae: &Trained<Vae>, classifier: &Trained<LegibilityClassifier>, cfg: GlmmConfig) -> Result<Self> {
+    pub fn new(
+        vae: &Trained<Vae>,
+        classifier: &Trained<LegibilityClassifier>,
+        cfg: GlmmConfig,
+    ) -> Result<Self> {
         let vc = vae.model.config();
         let cc = classifier.model.config();
         cfg.validate(vc.horizon)?;
-        vae.normaliser.layout.ensure_same(&classifier.normaliser.layout)?;
+        vae.normaliser
+            .layout
+            .ensure_same(&classifier.normaliser.layout)?;
         if vc.horizon != cc.horizon || vc.action_dim != cc.action_dim || vc.obs_dim != cc.obs_dim {
             return Err(invalid_input(
                 "glmm models",
@@ -232,7 +265,10 @@ impl GlmmPolicy {
         if vc.goal_dim != 0 && vc.goal_dim != cc.n_goals {
             return Err(invalid_input(
                 "glmm models",
-                format!("G-VAE goal_dim {} ≠ classifier n_goals {}", vc.goal_dim, cc.n_goals),
+                format!(
+                    "G-VAE goal_dim {} ≠ classifier n_goals {}",
+                    vc.goal_dim, cc.n_goals
+                ),
             ));
         }
         Ok(Self {
@@ -285,7 +321,8 @@ impl GlmmPolicy {
         s.cond.clear();
         s.cond.extend_from_slice(&s.obs_v);
         if vc.goal_dim > 0 {
-            s.cond.extend((0..vc.goal_dim).map(|g| if g == goal { 1.0 } else { 0.0 }));
+            s.cond
+                .extend((0..vc.goal_dim).map(|g| if g == goal { 1.0 } else { 0.0 }));
         }
         let mix = self.vae.prior.mixture(&s.cond)?;
         s.z.clear();
@@ -306,8 +343,19 @@ impl GlmmPolicy {
         // Classifier: shared observation part once, window part per proposal.
         let od = s.obs_c.len();
         let wk = &mut s.work;
-        split_first_layer(&self.clf.mlp, &mut wk.pre, &mut wk.pre_row, n, &windows, od..od + w, &s.obs_c, 0..od);
-        self.clf.mlp.forward_into(&[], n, Some(&wk.pre), &mut wk.mlp, &mut s.logits);
+        split_first_layer(
+            &self.clf.mlp,
+            &mut wk.pre,
+            &mut wk.pre_row,
+            n,
+            &windows,
+            od..od + w,
+            &s.obs_c,
+            0..od,
+        );
+        self.clf
+            .mlp
+            .forward_into(&[], n, Some(&wk.pre), &mut wk.mlp, &mut s.logits);
         log_softmax_rows(&mut s.logits, n_goals);
         let scores: Vec<f32> = (0..n).map(|i| s.logits[i * n_goals + goal]).collect();
         if let OodFilter::ReencodedDensityQuantile { .. } = self.cfg.ood_filter {
@@ -354,12 +402,25 @@ fn reencoded_density(
     let w = vae.cfg.window_dim();
     let l = vae.cfg.latent_dim;
     let c = cond.len();
-    split_first_layer(&vae.encoder, &mut s.pre, &mut s.pre_row, n, windows, 0..w, cond, w..w + c);
+    split_first_layer(
+        &vae.encoder,
+        &mut s.pre,
+        &mut s.pre_row,
+        n,
+        windows,
+        0..w,
+        cond,
+        w..w + c,
+    );
     let mut out = Vec::new();
-    vae.encoder.forward_into(&[], n, Some(&s.pre), &mut s.mlp, &mut out);
+    vae.encoder
+        .forward_into(&[], n, Some(&s.pre), &mut s.mlp, &mut out);
     (0..n)
         .map(|i| {
-            let mu: Vec<f64> = out[i * 2 * l..i * 2 * l + l].iter().map(|&v| v as f64).collect();
+            let mu: Vec<f64> = out[i * 2 * l..i * 2 * l + l]
+                .iter()
+                .map(|&v| v as f64)
+                .collect();
             mix.log_density(&mu)
         })
         .collect()
@@ -370,7 +431,8 @@ fn reencoded_density(
 fn filter(filter: &OodFilter, ood: &[f64], n: usize) -> Vec<bool> {
     let threshold = match *filter {
         OodFilter::None => return vec![true; n],
-        OodFilter::LatentDensityQuantile { quantile } | OodFilter::ReencodedDensityQuantile { quantile } => {
+        OodFilter::LatentDensityQuantile { quantile }
+        | OodFilter::ReencodedDensityQuantile { quantile } => {
             let mut sorted = ood.to_vec();
             sorted.sort_by(f64::total_cmp);
             let idx = ((quantile * n as f64).floor() as usize).min(n - 1);
@@ -380,7 +442,9 @@ fn filter(filter: &OodFilter, ood: &[f64], n: usize) -> Vec<bool> {
     };
     let mut kept: Vec<bool> = ood.iter().map(|&d| d >= threshold).collect();
     if !kept.iter().any(|&k| k) {
-        let best = (0..n).max_by(|&a, &b| ood[a].total_cmp(&ood[b])).unwrap_or(0);
+        let best = (0..n)
+            .max_by(|&a, &b| ood[a].total_cmp(&ood[b]))
+            .unwrap_or(0);
         kept[best] = true;
     }
     kept
@@ -443,7 +507,12 @@ impl VaePolicy {
 
     /// Samples one window; returns it (T_p × action_dim, f64). `goal` is used by the G-VAE and
     /// range-checked for both.
-    pub fn sample_window(&mut self, obs: &[f64], goal: usize, rng: &mut impl Rng) -> Result<Vec<f64>> {
+    pub fn sample_window(
+        &mut self,
+        obs: &[f64],
+        goal: usize,
+        rng: &mut impl Rng,
+    ) -> Result<Vec<f64>> {
         goal_check(goal, self.n_goals.max(self.vae.cfg.goal_dim))?;
         let vc = &self.vae.cfg;
         let s = &mut self.s;
@@ -451,7 +520,8 @@ impl VaePolicy {
         s.cond.clear();
         s.cond.extend_from_slice(&s.obs_v);
         if vc.goal_dim > 0 {
-            s.cond.extend((0..vc.goal_dim).map(|g| if g == goal { 1.0 } else { 0.0 }));
+            s.cond
+                .extend((0..vc.goal_dim).map(|g| if g == goal { 1.0 } else { 0.0 }));
         }
         let mix = self.vae.prior.mixture(&s.cond)?;
         let (_, z) = mix.sample(rng);

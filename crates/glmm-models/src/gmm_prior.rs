@@ -57,7 +57,10 @@ impl GmmPriorConfig {
         {
             return Err(invalid_config(
                 "prior.logvar_min/logvar_max",
-                format!("need finite min < max, got [{}, {}]", self.logvar_min, self.logvar_max),
+                format!(
+                    "need finite min < max, got [{}, {}]",
+                    self.logvar_min, self.logvar_max
+                ),
             ));
         }
         Ok(())
@@ -91,8 +94,8 @@ impl GmmParams {
         let (_b, _k, d) = self.means.dims3()?;
         let diff = z.unsqueeze(1)?.broadcast_sub(&self.means)?; // (B, K, D)
         let maha = (diff.sqr()? * (self.logvars.neg()?.exp()?))?;
-        let comp = ((maha + &self.logvars)?.sum(D::Minus1)? + LN_2PI * d as f64)?
-            .affine(-0.5, 0.0)?; // (B, K)
+        let comp =
+            ((maha + &self.logvars)?.sum(D::Minus1)? + LN_2PI * d as f64)?.affine(-0.5, 0.0)?; // (B, K)
         let log_w = candle_nn::ops::log_softmax(&self.logits, D::Minus1)?;
         Ok((comp + log_w)?.log_sum_exp(D::Minus1)?)
     }
@@ -167,7 +170,11 @@ impl GaussianMixture {
         logvar_max: f64,
     ) -> Result<Self> {
         let k = logits.len();
-        if k == 0 || means.len() % k != 0 || means.is_empty() || logvars.len() != means.len() {
+        if k == 0
+            || !means.len().is_multiple_of(k)
+            || means.is_empty()
+            || logvars.len() != means.len()
+        {
             return Err(invalid_input(
                 "gaussian_mixture",
                 format!(
@@ -289,7 +296,13 @@ impl HostGmmPrior {
         let means = head[..k * d].iter().map(|&v| v as f64).collect();
         let logvars = head[k * d..2 * k * d].iter().map(|&v| v as f64).collect();
         let logits: Vec<f64> = head[2 * k * d..].iter().map(|&v| v as f64).collect();
-        GaussianMixture::new(&logits, means, logvars, self.cfg.logvar_min, self.cfg.logvar_max)
+        GaussianMixture::new(
+            &logits,
+            means,
+            logvars,
+            self.cfg.logvar_min,
+            self.cfg.logvar_max,
+        )
     }
 }
 
@@ -383,8 +396,14 @@ mod tests {
         )
         .unwrap();
         assert_eq!(g.logvars, vec![-8.0, 30.0]);
-        let g = GaussianMixture::new(&[0.0, (3.0f64).ln()], vec![-10.0, 10.0], vec![-8.0, -8.0], -8.0, 30.0)
-            .unwrap();
+        let g = GaussianMixture::new(
+            &[0.0, (3.0f64).ln()],
+            vec![-10.0, 10.0],
+            vec![-8.0, -8.0],
+            -8.0,
+            30.0,
+        )
+        .unwrap();
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
         let n = 4000;
         let ones = (0..n).filter(|_| g.sample(&mut rng).0 == 1).count();

@@ -113,12 +113,18 @@ impl LegibilityClassifier {
 
     /// log P(g | s, τ) for every goal, (B, n_goals).
     pub fn log_probs(&self, obs: &Tensor, actions: &Tensor) -> Result<Tensor> {
-        Ok(candle_nn::ops::log_softmax(&self.logits(obs, actions)?, D::Minus1)?)
+        Ok(candle_nn::ops::log_softmax(
+            &self.logits(obs, actions)?,
+            D::Minus1,
+        )?)
     }
 
     /// Mean softmax cross-entropy against `targets` (B,) u32.
     pub fn loss(&self, obs: &Tensor, actions: &Tensor, targets: &Tensor) -> Result<Tensor> {
-        Ok(candle_nn::loss::cross_entropy(&self.logits(obs, actions)?, targets)?)
+        Ok(candle_nn::loss::cross_entropy(
+            &self.logits(obs, actions)?,
+            targets,
+        )?)
     }
 
     /// An f32 host snapshot for fast scoring.

@@ -18,7 +18,9 @@ pub use error::{ModelsError, Result};
 pub use glmm_policy::{GlmmConfig, GlmmPlan, GlmmPolicy, OodFilter, VaePolicy, VaePolicyConfig};
 pub use gmm_prior::{GaussianMixture, GmmPriorConfig};
 pub use legibility_classifier::{ClassifierConfig, LegibilityClassifier};
-pub use training::{EvalContext, FitOptions, FitReport, TrainConfig, TrainableModel, Trained, Trainer};
+pub use training::{
+    EvalContext, FitOptions, FitReport, TrainConfig, TrainableModel, Trained, Trainer,
+};
 pub use vae::{Reconstruction, Vae, VaeConfig};
 pub use windows::{Demo, ObsLayout, ObsNormaliser, TrainingSet, WindowConfig};
 

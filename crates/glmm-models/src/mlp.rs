@@ -11,6 +11,9 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::error::{ModelsError, Result};
 
+/// A parameter copied to the host: (name, shape, row-major data).
+pub type HostTensor = (String, Vec<usize>, Vec<f32>);
+
 /// Shape and fan-in of one named parameter tensor.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamSpec {
@@ -153,13 +156,17 @@ impl ParamSet {
     }
 
     /// Copies every parameter out as (name, shape, data).
-    pub fn to_host(&self) -> Result<Vec<(String, Vec<usize>, Vec<f32>)>> {
+    pub fn to_host(&self) -> Result<Vec<HostTensor>> {
         self.names
             .iter()
             .zip(&self.vars)
             .map(|(n, v)| {
                 let t = v.as_tensor();
-                Ok((n.clone(), t.dims().to_vec(), t.flatten_all()?.to_vec1::<f32>()?))
+                Ok((
+                    n.clone(),
+                    t.dims().to_vec(),
+                    t.flatten_all()?.to_vec1::<f32>()?,
+                ))
             })
             .collect()
     }
@@ -393,7 +400,13 @@ mod tests {
         let host = HostMlp::from_params(&params, "m", 2).unwrap();
         let x: Vec<f32> = (0..4 * 7).map(|i| ((i as f32) * 0.37).sin()).collect();
         let xt = Tensor::from_vec(x.clone(), (4, 7), &Device::Cpu).unwrap();
-        let want = mlp.forward(&xt).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let want = mlp
+            .forward(&xt)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         let got = host.forward(&x, 4);
         assert_eq!(got.len(), want.len());
         for (g, w) in got.iter().zip(&want) {
@@ -406,7 +419,9 @@ mod tests {
             pre.extend_from_slice(host.first_bias());
         }
         let left: Vec<f32> = (0..4).flat_map(|r| x[r * 7..r * 7 + 3].to_vec()).collect();
-        let right: Vec<f32> = (0..4).flat_map(|r| x[r * 7 + 3..r * 7 + 7].to_vec()).collect();
+        let right: Vec<f32> = (0..4)
+            .flat_map(|r| x[r * 7 + 3..r * 7 + 7].to_vec())
+            .collect();
         host.first_layer_partial(&mut pre, &left, 4, 0..3);
         host.first_layer_partial(&mut pre, &right, 4, 3..7);
         assert_eq!(pre.len(), 4 * h0);

@@ -166,10 +166,22 @@ impl TrainableModel for Vae {
     }
     fn check_set(cfg: &VaeConfig, set: &TrainingSet) -> Result<()> {
         dim_check("vae.obs_dim vs training set", cfg.obs_dim, set.obs_dim())?;
-        dim_check("vae.action_dim vs training set", cfg.action_dim, set.windows().action_dim)?;
-        dim_check("vae.horizon vs training set", cfg.horizon, set.windows().horizon)?;
+        dim_check(
+            "vae.action_dim vs training set",
+            cfg.action_dim,
+            set.windows().action_dim,
+        )?;
+        dim_check(
+            "vae.horizon vs training set",
+            cfg.horizon,
+            set.windows().horizon,
+        )?;
         if cfg.goal_dim != 0 {
-            dim_check("vae.goal_dim vs training set n_goals", cfg.goal_dim, set.windows().n_goals)?;
+            dim_check(
+                "vae.goal_dim vs training set n_goals",
+                cfg.goal_dim,
+                set.windows().n_goals,
+            )?;
         }
         Ok(())
     }
@@ -179,7 +191,9 @@ impl TrainableModel for Vae {
     fn batch_losses(&self, batch: &Batch, rng: &mut ChaCha8Rng) -> Result<Vec<Tensor>> {
         let b = batch.obs.dim(0)?;
         let l = self.config().latent_dim;
-        let eps: Vec<f32> = (0..b * l).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+        let eps: Vec<f32> = (0..b * l)
+            .map(|_| rng.sample::<f32, _>(StandardNormal))
+            .collect();
         let eps = Tensor::from_vec(eps, (b, l), &Device::Cpu)?;
         let goal = (self.config().goal_dim > 0).then_some(&batch.goal_one_hot);
         let ls = self.losses(&batch.obs, &batch.actions, goal, &eps)?;
@@ -206,16 +220,36 @@ impl TrainableModel for LegibilityClassifier {
         LegibilityClassifier::params(self)
     }
     fn check_set(cfg: &ClassifierConfig, set: &TrainingSet) -> Result<()> {
-        dim_check("classifier.obs_dim vs training set", cfg.obs_dim, set.obs_dim())?;
-        dim_check("classifier.action_dim vs training set", cfg.action_dim, set.windows().action_dim)?;
-        dim_check("classifier.horizon vs training set", cfg.horizon, set.windows().horizon)?;
-        dim_check("classifier.n_goals vs training set", cfg.n_goals, set.windows().n_goals)
+        dim_check(
+            "classifier.obs_dim vs training set",
+            cfg.obs_dim,
+            set.obs_dim(),
+        )?;
+        dim_check(
+            "classifier.action_dim vs training set",
+            cfg.action_dim,
+            set.windows().action_dim,
+        )?;
+        dim_check(
+            "classifier.horizon vs training set",
+            cfg.horizon,
+            set.windows().horizon,
+        )?;
+        dim_check(
+            "classifier.n_goals vs training set",
+            cfg.n_goals,
+            set.windows().n_goals,
+        )
     }
     fn loss_names() -> &'static [&'static str] {
         &["xent"]
     }
     fn batch_losses(&self, batch: &Batch, _rng: &mut ChaCha8Rng) -> Result<Vec<Tensor>> {
-        Ok(vec![self.loss(&batch.obs, &batch.actions, &batch.targets)?])
+        Ok(vec![self.loss(
+            &batch.obs,
+            &batch.actions,
+            &batch.targets,
+        )?])
     }
 }
 
@@ -365,7 +399,11 @@ impl<M: TrainableModel> Trainer<M> {
         if train.batch_size > set.len() {
             return Err(invalid_config(
                 "train.batch_size",
-                format!("{} exceeds the {} training windows", train.batch_size, set.len()),
+                format!(
+                    "{} exceeds the {} training windows",
+                    train.batch_size,
+                    set.len()
+                ),
             ));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(train.seed);
@@ -393,7 +431,12 @@ impl<M: TrainableModel> Trainer<M> {
     /// Resumes from a checkpoint written by [`Trainer::save_checkpoint`]. The checkpoint's model
     /// config, training config (except `n_epochs`/`progress`, taken from `train`), observation
     /// layout, normaliser and window config must match → otherwise a typed error.
-    pub fn resume(path: &Path, model_cfg: M::Config, train: TrainConfig, set: &TrainingSet) -> Result<Self> {
+    pub fn resume(
+        path: &Path,
+        model_cfg: M::Config,
+        train: TrainConfig,
+        set: &TrainingSet,
+    ) -> Result<Self> {
         train.validate()?;
         let mut t = crate::checkpoint::load_trainer::<M>(path)?;
         let mismatch = |reason: String| ModelsError::CheckpointMismatch {
@@ -415,10 +458,16 @@ impl<M: TrainableModel> Trainer<M> {
         }
         t.normaliser.layout.ensure_same(set.layout())?;
         if &t.normaliser != set.normaliser() {
-            return Err(mismatch("the training set's normalisation statistics differ (different demos?)".into()));
+            return Err(mismatch(
+                "the training set's normalisation statistics differ (different demos?)".into(),
+            ));
         }
         if &t.windows != set.windows() {
-            return Err(mismatch(format!("window config differs: {:?} vs {:?}", t.windows, set.windows())));
+            return Err(mismatch(format!(
+                "window config differs: {:?} vs {:?}",
+                t.windows,
+                set.windows()
+            )));
         }
         t.train = train;
         Ok(t)
@@ -487,15 +536,18 @@ impl<M: TrainableModel> Trainer<M> {
 
     /// One gradient step; returns the loss terms.
     pub fn train_step(&mut self, set: &TrainingSet) -> Result<Vec<f64>> {
-        let idx = self
-            .state
-            .sampler
-            .next_batch(set.len(), self.train.batch_size, &mut self.state.rng);
+        let idx =
+            self.state
+                .sampler
+                .next_batch(set.len(), self.train.batch_size, &mut self.state.rng);
         let batch = Batch::gather(set, &idx)?;
         let losses = self.model.batch_losses(&batch, &mut self.state.rng)?;
         let grads = losses[0].backward()?;
         let vars = self.model.params().vars();
-        let g: Vec<Option<Tensor>> = vars.iter().map(|v| grads.get(v.as_tensor()).cloned()).collect();
+        let g: Vec<Option<Tensor>> = vars
+            .iter()
+            .map(|v| grads.get(v.as_tensor()).cloned())
+            .collect();
         let values = losses
             .iter()
             .map(|l| Ok(l.to_scalar::<f32>()? as f64))
@@ -517,7 +569,11 @@ impl<M: TrainableModel> Trainer<M> {
         self.run_epoch_inner(set, None)
     }
 
-    fn run_epoch_inner(&mut self, set: &TrainingSet, bar: Option<&indicatif::ProgressBar>) -> Result<EpochRecord> {
+    fn run_epoch_inner(
+        &mut self,
+        set: &TrainingSet,
+        bar: Option<&indicatif::ProgressBar>,
+    ) -> Result<EpochRecord> {
         let names = M::loss_names();
         let mut sums = vec![0.0; names.len()];
         for _ in 0..self.train.steps_per_epoch {
@@ -532,7 +588,11 @@ impl<M: TrainableModel> Trainer<M> {
         let rec = EpochRecord {
             epoch: self.state.epoch,
             step: self.state.step,
-            losses: names.iter().zip(&sums).map(|(k, s)| (k.to_string(), s / n)).collect(),
+            losses: names
+                .iter()
+                .zip(&sums)
+                .map(|(k, s)| (k.to_string(), s / n))
+                .collect(),
             eval_score: None,
         };
         self.state.history.push(rec.clone());
@@ -565,7 +625,11 @@ impl<M: TrainableModel> Trainer<M> {
         };
         while self.state.epoch < self.train.n_epochs {
             let mut rec = self.run_epoch_inner(set, Some(&bar))?;
-            let msg: Vec<String> = rec.losses.iter().map(|(k, v)| format!("{k} {v:.4}")).collect();
+            let msg: Vec<String> = rec
+                .losses
+                .iter()
+                .map(|(k, v)| format!("{k} {v:.4}"))
+                .collect();
             bar.set_message(format!("epoch {} {}", rec.epoch, msg.join(" ")));
             if opts.eval_every > 0 && rec.epoch % opts.eval_every == 0 {
                 let ctx = EvalContext {

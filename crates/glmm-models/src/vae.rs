@@ -97,7 +97,10 @@ impl VaeConfig {
             return Err(invalid_config("decoder_hidden", "widths must be ≥ 1"));
         }
         if !(self.kl_weight.is_finite() && self.kl_weight >= 0.0) {
-            return Err(invalid_config("kl_weight", format!("must be finite ≥ 0, got {}", self.kl_weight)));
+            return Err(invalid_config(
+                "kl_weight",
+                format!("must be finite ≥ 0, got {}", self.kl_weight),
+            ));
         }
         self.prior.validate()
     }
@@ -116,7 +119,12 @@ impl VaeConfig {
             &self.encoder_hidden,
             2 * self.latent_dim,
         );
-        s.extend(mlp_specs("decoder", self.latent_dim + c, &self.decoder_hidden, self.window_dim()));
+        s.extend(mlp_specs(
+            "decoder",
+            self.latent_dim + c,
+            &self.decoder_hidden,
+            self.window_dim(),
+        ));
         s.extend(self.prior.specs(c, self.latent_dim));
         s
     }
@@ -190,7 +198,12 @@ impl Vae {
     }
 
     /// Encoder: (mean, raw logvar), each (B, latent).
-    pub fn encode(&self, actions: &Tensor, obs: &Tensor, goal: Option<&Tensor>) -> Result<(Tensor, Tensor)> {
+    pub fn encode(
+        &self,
+        actions: &Tensor,
+        obs: &Tensor,
+        goal: Option<&Tensor>,
+    ) -> Result<(Tensor, Tensor)> {
         let c = self.cond(obs, goal)?;
         let h = self.encoder.forward(&Self::cat(&[actions, &c])?)?;
         let l = self.cfg.latent_dim;
@@ -204,7 +217,11 @@ impl Vae {
     }
 
     /// The prior's mixture parameters for a batch of observations.
-    pub fn prior(&self, obs: &Tensor, goal: Option<&Tensor>) -> Result<crate::gmm_prior::GmmParams> {
+    pub fn prior(
+        &self,
+        obs: &Tensor,
+        goal: Option<&Tensor>,
+    ) -> Result<crate::gmm_prior::GmmParams> {
         self.prior.forward(&self.cond(obs, goal)?)
     }
 

@@ -34,7 +34,10 @@ impl ObsLayout {
                 return Err(invalid_input(format!("obs_layout[{i}] ({k})"), "width 0"));
             }
             if fields[..i].iter().any(|(k2, _)| k2 == k) {
-                return Err(invalid_input(format!("obs_layout[{i}]"), format!("duplicate key `{k}`")));
+                return Err(invalid_input(
+                    format!("obs_layout[{i}]"),
+                    format!("duplicate key `{k}`"),
+                ));
             }
         }
         Ok(Self { fields })
@@ -60,7 +63,11 @@ impl ObsLayout {
 
 impl std::fmt::Display for ObsLayout {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let parts: Vec<String> = self.fields.iter().map(|(k, d)| format!("{k}:{d}")).collect();
+        let parts: Vec<String> = self
+            .fields
+            .iter()
+            .map(|(k, d)| format!("{k}:{d}"))
+            .collect();
         write!(f, "[{}]", parts.join(", "))
     }
 }
@@ -139,10 +146,13 @@ impl ObsNormaliser {
     /// Mean/std over all rows of `rows` (row-major, `layout.dim()` wide).
     pub fn fit(layout: &ObsLayout, rows: &[f64]) -> Result<Self> {
         let d = layout.dim();
-        if rows.is_empty() || rows.len() % d != 0 {
+        if rows.is_empty() || !rows.len().is_multiple_of(d) {
             return Err(invalid_input(
                 "observations",
-                format!("{} values is not a positive multiple of obs_dim {d}", rows.len()),
+                format!(
+                    "{} values is not a positive multiple of obs_dim {d}",
+                    rows.len()
+                ),
             ));
         }
         let n = rows.len() / d;
@@ -202,7 +212,11 @@ impl ObsNormaliser {
         if self.mean.len() != d || self.std.len() != d {
             return Err(invalid_input(
                 "normaliser",
-                format!("mean/std lengths {}/{} differ from layout dim {d}", self.mean.len(), self.std.len()),
+                format!(
+                    "mean/std lengths {}/{} differ from layout dim {d}",
+                    self.mean.len(),
+                    self.std.len()
+                ),
             ));
         }
         check_finite("normaliser.mean", &self.mean)?;
@@ -287,10 +301,13 @@ impl TrainingSet {
     }
 
     fn check_demo(i: usize, demo: &Demo, d: usize, w: &WindowConfig) -> Result<()> {
-        if demo.obs.is_empty() || demo.obs.len() % d != 0 {
+        if demo.obs.is_empty() || !demo.obs.len().is_multiple_of(d) {
             return Err(invalid_input(
                 format!("demos[{i}].obs"),
-                format!("{} values is not a positive multiple of obs_dim {d}", demo.obs.len()),
+                format!(
+                    "{} values is not a positive multiple of obs_dim {d}",
+                    demo.obs.len()
+                ),
             ));
         }
         let t_len = demo.obs.len() / d;

@@ -24,7 +24,8 @@ fn fraction_per_mode(policy: &mut VaePolicy, goal: usize, n: usize) -> (f64, f64
 
 #[test]
 fn vae_fitted_to_bimodal_toy_samples_both_modes() {
-    let set = TrainingSet::from_demos(&bimodal_demos(40, 10, 0.8, 1), &layout(), &windows()).unwrap();
+    let set =
+        TrainingSet::from_demos(&bimodal_demos(40, 10, 0.8, 1), &layout(), &windows()).unwrap();
     // SumOverElements: with the per-element mean and kl_weight 1 the information "which mode"
     // (≈ ln 2 nats of KL) is worth less than the 0.64 reconstruction gain for ±0.8 actions, and
     // the decoder collapses to the mean — see the crate README.
@@ -36,13 +37,21 @@ fn vae_fitted_to_bimodal_toy_samples_both_modes() {
     t.fit(&set, &FitOptions::default(), no_eval).unwrap();
     let mut p = VaePolicy::new(&t.trained().unwrap(), VaePolicyConfig::default()).unwrap();
     let (neg, pos) = fraction_per_mode(&mut p, 0, 400);
-    assert!(neg > 0.25 && pos > 0.25, "modes: {neg} negative, {pos} positive");
-    assert!(neg + pos > 0.85, "too many samples between the modes: {}", 1.0 - neg - pos);
+    assert!(
+        neg > 0.25 && pos > 0.25,
+        "modes: {neg} negative, {pos} positive"
+    );
+    assert!(
+        neg + pos > 0.85,
+        "too many samples between the modes: {}",
+        1.0 - neg - pos
+    );
 }
 
 #[test]
 fn gvae_follows_the_commanded_goal() {
-    let set = TrainingSet::from_demos(&bimodal_demos(40, 10, 0.8, 2), &layout(), &windows()).unwrap();
+    let set =
+        TrainingSet::from_demos(&bimodal_demos(40, 10, 0.8, 2), &layout(), &windows()).unwrap();
     let cfg = VaeConfig {
         reconstruction: Reconstruction::SumOverElements,
         ..small_vae(2)
@@ -53,6 +62,8 @@ fn gvae_follows_the_commanded_goal() {
     assert!(p.is_goal_conditioned());
     let (neg0, _) = fraction_per_mode(&mut p, 0, 200);
     let (_, pos1) = fraction_per_mode(&mut p, 1, 200);
-    assert!(neg0 > 0.9 && pos1 > 0.9, "goal 0 → {neg0} negative, goal 1 → {pos1} positive");
+    assert!(
+        neg0 > 0.9 && pos1 > 0.9,
+        "goal 0 → {neg0} negative, goal 1 → {pos1} positive"
+    );
 }
-
