@@ -8,6 +8,7 @@ pub mod kinematics;
 pub mod obs;
 pub mod osc_position;
 pub mod physics;
+pub mod pictures;
 pub mod robot_description;
 pub mod two_block;
 
