@@ -103,10 +103,25 @@ pub enum Error {
         reason: String,
     },
 
+    /// An error of the `dmp` crate (policy training or rollout).
+    #[error(transparent)]
+    Dmp(#[from] dmp::Error),
 
+    /// An error of the `viapoint` crate.
+    #[error(transparent)]
+    Viapoint(#[from] viapoint::Error),
 
+    /// An error of the `pibb` crate.
+    #[error(transparent)]
+    Pibb(#[from] pibb::PiBBError),
 
+    /// An error of the `glmm-metrics` crate.
+    #[error(transparent)]
+    Metrics(#[from] glmm_metrics::MetricsError),
 
+    /// An error of the `glmm-sim` crate.
+    #[error(transparent)]
+    Sim(#[from] glmm_sim::SimError),
 
     /// A figure could not be drawn or written.
     #[error("{}: cannot draw figure: {reason}", file.display())]

@@ -1,5 +1,6 @@
 //! legible studies
 
+pub mod busch;
 pub mod error;
 pub mod robomimic_dataset;
 
