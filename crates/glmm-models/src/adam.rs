@@ -222,6 +222,78 @@ impl Adam {
     }
 }
 
+struct HostKernel<'a> {
+    g: &'a [f32],
+    inner: Kernel<'a>,
+}
+
+impl candle_core::InplaceOp1 for HostKernel<'_> {
+    fn name(&self) -> &'static str {
+        "adam-step-host-grad"
+    }
+
+    fn cpu_fwd(&self, dst: &mut CpuStorage, dst_l: &Layout) -> candle_core::Result<()> {
+        let CpuStorage::F32(p) = dst else {
+            return Err(candle_core::Error::Msg(
+                "adam: parameters must be f32".into(),
+            ));
+        };
+        let Some((p0, p1)) = dst_l.contiguous_offsets() else {
+            return Err(candle_core::Error::Msg(
+                "adam: non-contiguous tensor".into(),
+            ));
+        };
+        let p = &mut p[p0..p1];
+        let mut m = self.inner.m.borrow_mut();
+        let mut v = self.inner.v.borrow_mut();
+        if p.len() != self.g.len() || m.len() != p.len() || v.len() != p.len() {
+            return Err(candle_core::Error::Msg("adam: length mismatch".into()));
+        }
+        let k = &self.inner;
+        let h = Hyper {
+            lr_t: k.lr_t,
+            b1: k.b1,
+            b2: k.b2,
+            eps: k.eps,
+            sqrt_bc2: k.sqrt_bc2,
+        };
+        adam_kernel(p, self.g, &mut m, &mut v, h);
+        Ok(())
+    }
+}
+
+impl Adam {
+    /// Like [`Adam::update`] with gradients given as host buffers (parameter order and sizes).
+    pub fn update_host(&mut self, vars: &[Var], grads: &[Vec<f32>]) -> Result<()> {
+        if grads.len() != vars.len() {
+            return Err(crate::error::invalid_input(
+                "adam",
+                "one gradient per parameter expected",
+            ));
+        }
+        self.step += 1;
+        let t = self.step as i32;
+        let bc1 = 1.0 - self.cfg.beta1.powi(t);
+        let bc2 = 1.0 - self.cfg.beta2.powi(t);
+        for (i, (var, g)) in vars.iter().zip(grads).enumerate() {
+            let k = HostKernel {
+                g,
+                inner: Kernel {
+                    m: RefCell::new(&mut self.m[i]),
+                    v: RefCell::new(&mut self.v[i]),
+                    lr_t: (self.cfg.lr / bc1) as f32,
+                    b1: self.cfg.beta1 as f32,
+                    b2: self.cfg.beta2 as f32,
+                    eps: self.cfg.eps as f32,
+                    sqrt_bc2: bc2.sqrt() as f32,
+                },
+            };
+            var.as_tensor().inplace_op1(&k)?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

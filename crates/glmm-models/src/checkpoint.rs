@@ -246,5 +246,6 @@ pub(crate) fn load_trainer<M: TrainableModel>(path: &Path) -> Result<Trainer<M>>
         state: meta.state,
         normaliser: meta.normaliser,
         windows: meta.windows,
+        scratch: Default::default(),
     })
 }

@@ -10,6 +10,7 @@ pub mod legibility_classifier;
 pub mod mlp;
 pub mod training;
 pub mod vae;
+pub mod vae_backprop;
 pub mod windows;
 
 pub use adam::{Adam, AdamConfig};

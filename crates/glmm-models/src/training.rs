@@ -25,6 +25,7 @@ use crate::error::{ModelsError, Result, invalid_config};
 use crate::legibility_classifier::{ClassifierConfig, LegibilityClassifier};
 use crate::mlp::{ParamSet, ParamSpec};
 use crate::vae::{Vae, VaeConfig, one_hot};
+use crate::vae_backprop::VaeScratch;
 use crate::windows::{ObsNormaliser, TrainingSet, WindowConfig};
 
 /// Training hyper-parameters (defaults: robomimic BC-VAE / the paper).
@@ -132,6 +133,17 @@ pub trait TrainableModel: Sized + Clone {
     fn loss_names() -> &'static [&'static str];
     /// The loss terms of one batch (same order as `loss_names`); draws its noise from `rng`.
     fn batch_losses(&self, batch: &Batch, rng: &mut ChaCha8Rng) -> Result<Vec<Tensor>>;
+    /// Optional hand-written gradient (same loss, same RNG draws as `batch_losses`): returns the
+    /// loss terms and leaves the gradient in `scratch.grads`. `None` = use candle's autograd.
+    fn host_loss_and_grads(
+        &self,
+        _set: &TrainingSet,
+        _idx: &[usize],
+        _rng: &mut ChaCha8Rng,
+        _scratch: &mut VaeScratch,
+    ) -> Option<Result<Vec<f64>>> {
+        None
+    }
 }
 
 fn dim_check(what: &str, expected: usize, found: usize) -> Result<()> {
@@ -198,6 +210,39 @@ impl TrainableModel for Vae {
         let goal = (self.config().goal_dim > 0).then_some(&batch.goal_one_hot);
         let ls = self.losses(&batch.obs, &batch.actions, goal, &eps)?;
         Ok(vec![ls.total, ls.reconstruction, ls.kl])
+    }
+    fn host_loss_and_grads(
+        &self,
+        set: &TrainingSet,
+        idx: &[usize],
+        rng: &mut ChaCha8Rng,
+        scratch: &mut VaeScratch,
+    ) -> Option<Result<Vec<f64>>> {
+        let cfg = self.config();
+        let (o, a, t) = set.gather(idx);
+        let b = idx.len();
+        let eps: Vec<f32> = (0..b * cfg.latent_dim)
+            .map(|_| rng.sample::<f32, _>(StandardNormal))
+            .collect();
+        let mut goal = vec![0f32; b * cfg.goal_dim];
+        if cfg.goal_dim > 0 {
+            for (r, &ti) in t.iter().enumerate() {
+                goal[r * cfg.goal_dim + ti as usize] = 1.0;
+            }
+        }
+        Some(
+            crate::vae_backprop::loss_and_grads(
+                cfg,
+                self.params(),
+                &o,
+                &a,
+                &goal,
+                &eps,
+                b,
+                scratch,
+            )
+            .map(|v| v.to_vec()),
+        )
     }
 }
 
@@ -387,6 +432,7 @@ pub struct Trainer<M: TrainableModel> {
     pub(crate) state: TrainerState,
     pub(crate) normaliser: ObsNormaliser,
     pub(crate) windows: WindowConfig,
+    pub(crate) scratch: VaeScratch,
 }
 
 impl<M: TrainableModel> Trainer<M> {
@@ -425,6 +471,7 @@ impl<M: TrainableModel> Trainer<M> {
             },
             normaliser: set.normaliser().clone(),
             windows: set.windows().clone(),
+            scratch: VaeScratch::default(),
         })
     }
 
@@ -540,6 +587,22 @@ impl<M: TrainableModel> Trainer<M> {
             self.state
                 .sampler
                 .next_batch(set.len(), self.train.batch_size, &mut self.state.rng);
+        if let Some(values) =
+            self.model
+                .host_loss_and_grads(set, &idx, &mut self.state.rng, &mut self.scratch)
+        {
+            let values = values?;
+            if !values[0].is_finite() {
+                return Err(ModelsError::Diverged {
+                    step: self.state.step,
+                    loss: values[0],
+                });
+            }
+            self.adam
+                .update_host(self.model.params().vars(), &self.scratch.grads)?;
+            self.state.step += 1;
+            return Ok(values);
+        }
         let batch = Batch::gather(set, &idx)?;
         let losses = self.model.batch_losses(&batch, &mut self.state.rng)?;
         let grads = losses[0].backward()?;

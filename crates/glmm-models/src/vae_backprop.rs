@@ -1,0 +1,483 @@
+//! Hand-written forward + backward pass of the VAE loss (the training hot path).
+//!
+//! candle's autograd allocates a zero-filled gradient buffer per graph node and runs one
+//! allocation-heavy pass per element-wise op; for these small MLPs that overhead is larger than
+//! the matrix products themselves. This module computes exactly the loss of
+//! [`crate::vae::Vae::losses`] and its gradient with direct gemm calls on the weights held in the
+//! model's candle `Var`s (no copies), fused bias/ReLU/tanh loops and reusable buffers. The test
+//! `backprop_matches_candle_autograd` checks loss and every gradient against candle's autograd.
+
+use candle_core::{CpuStorage, Storage, Var};
+
+use crate::error::{Result, invalid_input};
+use crate::gmm_prior::LN_2PI;
+use crate::mlp::ParamSet;
+use crate::vae::{Reconstruction, VaeConfig};
+
+/// General-stride gemm: `dst (m×n, row-major) (+)= A · B` where `A[i][p] = a[i*a_rs + p*a_cs]`
+/// and `B[p][j] = b[p*b_rs + j*b_cs]`.
+#[allow(clippy::too_many_arguments)]
+fn gemm_strided(
+    dst: &mut [f32],
+    a: &[f32],
+    a_rs: usize,
+    a_cs: usize,
+    b: &[f32],
+    b_rs: usize,
+    b_cs: usize,
+    m: usize,
+    k: usize,
+    n: usize,
+    accumulate: bool,
+) {
+    assert!(dst.len() >= m * n);
+    if m == 0 || n == 0 || k == 0 {
+        if !accumulate {
+            dst[..m * n].fill(0.0);
+        }
+        return;
+    }
+    assert!(a.len() > (m - 1) * a_rs + (k - 1) * a_cs);
+    assert!(b.len() > (k - 1) * b_rs + (n - 1) * b_cs);
+    // SAFETY: the asserts bound every element gemm reads or writes through these strides.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            a.as_ptr(),
+            a_cs as isize,
+            a_rs as isize,
+            b.as_ptr(),
+            b_cs as isize,
+            b_rs as isize,
+            if accumulate { 1.0 } else { 0.0 },
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
+/// One linear layer viewed in place: weight (out × in, row-major), bias (out).
+#[derive(Clone, Copy)]
+struct LayerView<'a> {
+    w: &'a [f32],
+    b: &'a [f32],
+    n_in: usize,
+    n_out: usize,
+}
+
+/// Per-MLP activations kept for the backward pass.
+#[derive(Default, Clone, Debug)]
+struct Tape {
+    /// `inputs[l]` = input of layer l (rows × n_in); inputs[0] is the MLP input.
+    inputs: Vec<Vec<f32>>,
+    out: Vec<f32>,
+}
+
+fn mlp_forward(layers: &[LayerView<'_>], rows: usize, tape: &mut Tape) {
+    let n = layers.len();
+    tape.inputs.resize_with(n, Vec::new);
+    for (l, ly) in layers.iter().enumerate() {
+        let (before, after) = tape.inputs.split_at_mut(l + 1);
+        let x = &before[l];
+        let dst: &mut Vec<f32> = if l + 1 == n {
+            &mut tape.out
+        } else {
+            &mut after[0]
+        };
+        dst.clear();
+        for _ in 0..rows {
+            dst.extend_from_slice(ly.b);
+        }
+        gemm_strided(
+            dst, x, ly.n_in, 1, ly.w, 1, ly.n_in, rows, ly.n_in, ly.n_out, true,
+        );
+        if l + 1 < n {
+            dst.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+    }
+}
+
+/// Backward through an MLP given d(out) in `dy` (consumed). Writes weight/bias gradients into
+/// `gw[l]`, `gb[l]` (overwriting). Returns d(input) if `need_dx`.
+fn mlp_backward(
+    layers: &[LayerView<'_>],
+    tape: &Tape,
+    rows: usize,
+    mut dy: Vec<f32>,
+    gw: &mut [&mut Vec<f32>],
+    gb: &mut [&mut Vec<f32>],
+    need_dx: bool,
+) -> Option<Vec<f32>> {
+    for l in (0..layers.len()).rev() {
+        let ly = layers[l];
+        let x = &tape.inputs[l];
+        // dW (out × in) = dYᵀ · X
+        gw[l].resize(ly.n_out * ly.n_in, 0.0);
+        gemm_strided(
+            gw[l], &dy, 1, ly.n_out, x, ly.n_in, 1, ly.n_out, rows, ly.n_in, false,
+        );
+        gb[l].clear();
+        gb[l].resize(ly.n_out, 0.0);
+        for r in dy.chunks_exact(ly.n_out) {
+            gb[l].iter_mut().zip(r).for_each(|(g, d)| *g += d);
+        }
+        if l == 0 && !need_dx {
+            return None;
+        }
+        // dX (rows × in) = dY · W
+        let mut dx = vec![0f32; rows * ly.n_in];
+        gemm_strided(
+            &mut dx, &dy, ly.n_out, 1, ly.w, ly.n_in, 1, rows, ly.n_out, ly.n_in, false,
+        );
+        if l == 0 {
+            return Some(dx);
+        }
+        // Through the ReLU that produced x: x > 0 ⇔ pre-activation > 0.
+        dx.iter_mut()
+            .zip(x)
+            .for_each(|(d, &xi)| *d = if xi > 0.0 { *d } else { 0.0 });
+        dy = dx;
+    }
+    None
+}
+
+/// Splits interleaved (weight, bias) gradient buffers into two lists.
+fn split_wb(g: &mut [Vec<f32>]) -> (Vec<&mut Vec<f32>>, Vec<&mut Vec<f32>>) {
+    let mut ws = Vec::new();
+    let mut bs = Vec::new();
+    for (i, v) in g.iter_mut().enumerate() {
+        if i % 2 == 0 {
+            ws.push(v);
+        } else {
+            bs.push(v);
+        }
+    }
+    (ws, bs)
+}
+
+/// Reusable buffers of the hand-written VAE step.
+#[derive(Default, Clone, Debug)]
+pub struct VaeScratch {
+    enc: Tape,
+    dec: Tape,
+    pri: Tape,
+    /// Gradients in parameter order (same shapes as the parameters).
+    pub(crate) grads: Vec<Vec<f32>>,
+}
+
+fn f32_slice<'a>(s: &'a Storage, var: &Var) -> Result<&'a [f32]> {
+    let l = var.as_tensor().layout();
+    match (s, l.contiguous_offsets()) {
+        (Storage::Cpu(CpuStorage::F32(v)), Some((a, b))) => Ok(&v[a..b]),
+        _ => Err(invalid_input(
+            "vae parameters",
+            "expected contiguous f32 CPU tensors",
+        )),
+    }
+}
+
+/// Loss terms `[total, reconstruction, kl]` of one batch and their gradient (in
+/// `scratch.grads`, parameter order). Inputs are row-major host buffers: `obs` (B × obs_dim),
+/// `actions` (B × window), `goal` (B × goal_dim, empty for the plain VAE), `eps` (B × latent).
+#[allow(clippy::too_many_arguments)]
+pub fn loss_and_grads(
+    cfg: &VaeConfig,
+    params: &ParamSet,
+    obs: &[f32],
+    actions: &[f32],
+    goal: &[f32],
+    eps: &[f32],
+    rows: usize,
+    scratch: &mut VaeScratch,
+) -> Result<[f64; 3]> {
+    let (od, gd, l, w) = (cfg.obs_dim, cfg.goal_dim, cfg.latent_dim, cfg.window_dim());
+    let k = cfg.prior.n_modes;
+    let (lmin, lmax) = (cfg.prior.logvar_min as f32, cfg.prior.logvar_max as f32);
+    let c = od + gd;
+    if obs.len() != rows * od
+        || actions.len() != rows * w
+        || goal.len() != rows * gd
+        || eps.len() != rows * l
+    {
+        return Err(invalid_input(
+            "vae batch",
+            "buffer sizes do not match the config",
+        ));
+    }
+    let vars = params.vars();
+    let guards: Vec<_> = vars
+        .iter()
+        .map(|v| v.as_tensor().storage_and_layout().0)
+        .collect();
+    let slices = vars
+        .iter()
+        .zip(&guards)
+        .map(|(v, g)| f32_slice(g, v))
+        .collect::<Result<Vec<&[f32]>>>()?;
+    // Parameter order follows VaeConfig::specs: encoder, decoder, prior; each (weight, bias).
+    let n_enc = cfg.encoder_hidden.len() + 1;
+    let n_dec = cfg.decoder_hidden.len() + 1;
+    let n_pri = cfg.prior.hidden.len() + 1;
+    let dims = |input: usize, hidden: &[usize], out: usize| {
+        let mut d = vec![input];
+        d.extend_from_slice(hidden);
+        d.push(out);
+        d
+    };
+    let mk = |offset: usize, d: &[usize]| -> Vec<LayerView<'_>> {
+        (0..d.len() - 1)
+            .map(|i| LayerView {
+                w: slices[offset + 2 * i],
+                b: slices[offset + 2 * i + 1],
+                n_in: d[i],
+                n_out: d[i + 1],
+            })
+            .collect()
+    };
+    let enc = mk(0, &dims(w + c, &cfg.encoder_hidden, 2 * l));
+    let dec = mk(2 * n_enc, &dims(l + c, &cfg.decoder_hidden, w));
+    let pri = mk(
+        2 * (n_enc + n_dec),
+        &dims(c, &cfg.prior.hidden, cfg.prior.head_dim(l)),
+    );
+
+    // ---- forward ----
+    let row_cat = |dst: &mut Vec<f32>, parts: &[(&[f32], usize)]| {
+        dst.clear();
+        for r in 0..rows {
+            for (p, d) in parts {
+                dst.extend_from_slice(&p[r * d..(r + 1) * d]);
+            }
+        }
+    };
+    let VaeScratch {
+        enc: te,
+        dec: td,
+        pri: tp,
+        grads,
+    } = scratch;
+    te.inputs.resize_with(enc.len(), Vec::new);
+    row_cat(&mut te.inputs[0], &[(actions, w), (obs, od), (goal, gd)]);
+    mlp_forward(&enc, rows, te);
+    let h = &te.out; // rows × 2L
+    let mut z = vec![0f32; rows * l];
+    for r in 0..rows {
+        for j in 0..l {
+            let mu = h[r * 2 * l + j];
+            let lv = h[r * 2 * l + l + j];
+            z[r * l + j] = mu + (0.5 * lv).exp() * eps[r * l + j];
+        }
+    }
+    td.inputs.resize_with(dec.len(), Vec::new);
+    row_cat(&mut td.inputs[0], &[(&z, l), (obs, od), (goal, gd)]);
+    mlp_forward(&dec, rows, td);
+    tp.inputs.resize_with(pri.len(), Vec::new);
+    row_cat(&mut tp.inputs[0], &[(obs, od), (goal, gd)]);
+    mlp_forward(&pri, rows, tp);
+
+    // reconstruction
+    let recon_scale = match cfg.reconstruction {
+        Reconstruction::MeanOverElements => 1.0 / (rows * w) as f32,
+        Reconstruction::SumOverElements => 1.0 / rows as f32,
+    };
+    let mut recon = 0f64;
+    let mut d_dec = vec![0f32; rows * w];
+    for ((dd, &y), &a) in d_dec.iter_mut().zip(&td.out).zip(actions) {
+        let r = y.tanh();
+        let e = r - a;
+        recon += (e * e) as f64;
+        *dd = 2.0 * recon_scale * e * (1.0 - r * r);
+    }
+    recon *= recon_scale as f64;
+
+    // KL = mean_b [log q(z|x) − log p(z|s)]
+    let beta = cfg.kl_weight as f32;
+    let cb = beta / rows as f32;
+    let hd = cfg.prior.head_dim(l);
+    let mut kl = 0f64;
+    let mut dz_kl = vec![0f32; rows * l];
+    let mut d_enc = vec![0f32; rows * 2 * l];
+    let mut d_pri = vec![0f32; rows * hd];
+    let mut comp = vec![0f32; k];
+    for r in 0..rows {
+        let hr = &h[r * 2 * l..(r + 1) * 2 * l];
+        let zr = &z[r * l..(r + 1) * l];
+        let mut log_q = 0f32;
+        for j in 0..l {
+            let lv_raw = hr[l + j];
+            let lvc = lv_raw.clamp(lmin, lmax);
+            let inv = (-lvc).exp();
+            let dzm = zr[j] - hr[j];
+            log_q += LN_2PI as f32 + lvc + dzm * dzm * inv;
+            // ∂(cb · log_q)/∂z, ∂/∂mu, ∂/∂lv (through the clamp)
+            dz_kl[r * l + j] += -cb * dzm * inv;
+            d_enc[r * 2 * l + j] += cb * dzm * inv;
+            if lv_raw > lmin && lv_raw < lmax {
+                d_enc[r * 2 * l + l + j] += -0.5 * cb * (1.0 - dzm * dzm * inv);
+            }
+        }
+        log_q *= -0.5;
+        let hp = &tp.out[r * hd..(r + 1) * hd];
+        let logits = &hp[2 * k * l..];
+        let lmx = logits.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+        let lse_logits = lmx + logits.iter().map(|x| (x - lmx).exp()).sum::<f32>().ln();
+        for (m, cm) in comp.iter_mut().enumerate() {
+            let mut s = 0f32;
+            for j in 0..l {
+                let pl = hp[k * l + m * l + j].clamp(lmin, lmax);
+                let d = zr[j] - hp[m * l + j];
+                s += LN_2PI as f32 + pl + d * d * (-pl).exp();
+            }
+            *cm = -0.5 * s + (logits[m] - lse_logits);
+        }
+        let cmx = comp.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+        let sum: f32 = comp.iter().map(|x| (x - cmx).exp()).sum();
+        let log_p = cmx + sum.ln();
+        kl += (log_q - log_p) as f64;
+        let dp = &mut d_pri[r * hd..(r + 1) * hd];
+        for m in 0..k {
+            let gamma = (comp[m] - log_p).exp();
+            let pi = (logits[m] - lse_logits).exp();
+            dp[2 * k * l + m] = -cb * (gamma - pi);
+            for j in 0..l {
+                let pl_raw = hp[k * l + m * l + j];
+                let pl = pl_raw.clamp(lmin, lmax);
+                let inv = (-pl).exp();
+                let d = zr[j] - hp[m * l + j];
+                // −cb · γ · ∂comp/∂(·)
+                dz_kl[r * l + j] += cb * gamma * d * inv;
+                dp[m * l + j] = -cb * gamma * d * inv;
+                if pl_raw > lmin && pl_raw < lmax {
+                    dp[k * l + m * l + j] = cb * gamma * 0.5 * (1.0 - d * d * inv);
+                }
+            }
+        }
+    }
+    kl /= rows as f64;
+    let total = recon + cfg.kl_weight * kl;
+
+    // ---- backward ----
+    grads.resize_with(vars.len(), Vec::new);
+    let (g_enc, rest) = grads.split_at_mut(2 * n_enc);
+    let (g_dec, g_pri) = rest.split_at_mut(2 * n_dec);
+    let (mut dw, mut db) = split_wb(g_dec);
+    let dx_dec = mlp_backward(&dec, td, rows, d_dec, &mut dw, &mut db, true).unwrap_or_default();
+    let (mut pw, mut pb) = split_wb(g_pri);
+    let _ = n_pri;
+    mlp_backward(&pri, tp, rows, d_pri, &mut pw, &mut pb, false);
+    // dz = decoder part + KL part; reparameterisation z = mu + exp(lv/2)·eps.
+    for r in 0..rows {
+        for j in 0..l {
+            let dz = dx_dec[r * (l + c) + j] + dz_kl[r * l + j];
+            let lv = h[r * 2 * l + l + j];
+            d_enc[r * 2 * l + j] += dz;
+            d_enc[r * 2 * l + l + j] += dz * eps[r * l + j] * 0.5 * (0.5 * lv).exp();
+        }
+    }
+    let (mut ew, mut eb) = split_wb(g_enc);
+    mlp_backward(&enc, te, rows, d_enc, &mut ew, &mut eb, false);
+    drop(slices);
+    drop(guards);
+    Ok([total, recon, kl])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gmm_prior::GmmPriorConfig;
+    use crate::vae::Vae;
+    use candle_core::{Device, Tensor};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn check(cfg: VaeConfig) {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let vae = Vae::new(cfg.clone(), &mut rng).unwrap();
+        let b = 7;
+        let mut draw =
+            |n: usize, s: f32| -> Vec<f32> { (0..n).map(|_| rng.random_range(-s..s)).collect() };
+        let obs = draw(b * cfg.obs_dim, 1.0);
+        let act = draw(b * cfg.window_dim(), 0.9);
+        let eps = draw(b * cfg.latent_dim, 1.5);
+        let goal: Vec<f32> = (0..b)
+            .flat_map(|r| (0..cfg.goal_dim).map(move |g| ((r % 2) == g) as u8 as f32))
+            .collect();
+        let dev = Device::Cpu;
+        let t = |v: &Vec<f32>, c: usize| Tensor::from_vec(v.clone(), (b, c), &dev).unwrap();
+        let gt = (cfg.goal_dim > 0).then(|| t(&goal, cfg.goal_dim));
+        let ls = vae
+            .losses(
+                &t(&obs, cfg.obs_dim),
+                &t(&act, cfg.window_dim()),
+                gt.as_ref(),
+                &t(&eps, cfg.latent_dim),
+            )
+            .unwrap();
+        let want_grads = ls.total.backward().unwrap();
+        let mut scratch = VaeScratch::default();
+        let got =
+            loss_and_grads(&cfg, vae.params(), &obs, &act, &goal, &eps, b, &mut scratch).unwrap();
+        let want =
+            [&ls.total, &ls.reconstruction, &ls.kl].map(|x| x.to_scalar::<f32>().unwrap() as f64);
+        for (g, w) in got.iter().zip(&want) {
+            approx::assert_relative_eq!(g, w, epsilon = 1e-4, max_relative = 1e-4);
+        }
+        for ((name, var), g) in vae
+            .params()
+            .names()
+            .iter()
+            .zip(vae.params().vars())
+            .zip(&scratch.grads)
+        {
+            let w = want_grads
+                .get(var.as_tensor())
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap();
+            assert_eq!(w.len(), g.len(), "{name}");
+            let scale = w.iter().fold(0f32, |m, x| m.max(x.abs())).max(1e-3);
+            for (i, (a, e)) in g.iter().zip(&w).enumerate() {
+                assert!(
+                    (a - e).abs() <= 2e-4 * scale,
+                    "{name}[{i}]: hand {a} vs autograd {e} (scale {scale})"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn backprop_matches_candle_autograd() {
+        let small = |goal_dim, reconstruction, logvar_min| VaeConfig {
+            obs_dim: 5,
+            action_dim: 2,
+            horizon: 3,
+            goal_dim,
+            latent_dim: 3,
+            encoder_hidden: vec![9, 7],
+            decoder_hidden: vec![8],
+            prior: GmmPriorConfig {
+                n_modes: 4,
+                hidden: vec![6, 5],
+                logvar_min,
+                logvar_max: 30.0,
+            },
+            kl_weight: 0.7,
+            reconstruction,
+        };
+        check(small(0, Reconstruction::MeanOverElements, -8.0));
+        check(small(2, Reconstruction::SumOverElements, -8.0));
+        // A clamp that binds for many log-variances exercises the clamp's zero gradient.
+        check(small(0, Reconstruction::MeanOverElements, -0.05));
+    }
+}
