@@ -83,6 +83,23 @@ pub enum Error {
         reason: String,
     },
 
+    /// The scripted demonstrator failed every attempt at one demo (each with a new start state).
+    #[error(
+        "demonstrator: demo {demo_index} ({target}, {mode}) failed all {attempts} attempts; last: {last_failure}"
+    )]
+    DemonstratorGaveUp {
+        /// Index of the demo in the requested set.
+        demo_index: usize,
+        /// Commanded target cube.
+        target: String,
+        /// Approach mode.
+        mode: String,
+        /// Attempts made.
+        attempts: usize,
+        /// Why the last attempt failed.
+        last_failure: String,
+    },
+
     /// A configuration field is out of range.
     #[error("invalid config: field `{field}`: {reason}")]
     InvalidConfig {

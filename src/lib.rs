@@ -1,6 +1,7 @@
 //! legible studies
 
 pub mod busch;
+pub mod demonstrator;
 pub mod error;
 pub mod robomimic_dataset;
 

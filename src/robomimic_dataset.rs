@@ -6,6 +6,7 @@
 //! /data                      attrs: total (i64, Σ num_samples), env_args (JSON, variable-length UTF-8 string)
 //! /data/demo_<i>             attrs: num_samples (i64); ours, optional on read: target (i64), reset_seed (u64), mode (string)
 //! /data/demo_<i>/obs/<key>   f64, T × dim (robosuite Stack-style keys: robot0_eef_pos, cubeA_pos, ...)
+//! /data/demo_<i>/next_obs/<key>  f64, T × dim, the observation after each action (optional on read)
 //! /data/demo_<i>/actions     f64, T × 4 ([dx, dy, dz, grip] in [-1, 1])
 //! /data/demo_<i>/rewards     f64, T
 //! /data/demo_<i>/dones       i64, T (0/1)
@@ -202,6 +203,9 @@ pub struct Demo {
     pub name: String,
     /// Observation key → `T × dim` matrix.
     pub obs: BTreeMap<String, Matrix>,
+    /// `next_obs/<key>`: the observation after each action (robomimic's loader reads it unless
+    /// `hdf5_load_next_obs` is off). `None` when the file has no `next_obs` group.
+    pub next_obs: Option<BTreeMap<String, Matrix>>,
     /// `T × A` actions (A = 4 for the two-block task).
     pub actions: Matrix,
     /// `T` rewards.
@@ -298,8 +302,13 @@ impl Demo {
                 key: key("obs/<any key>"),
             });
         }
-        for (k, m) in &self.obs {
-            let ok = key(&format!("obs/{k}"));
+        let next = self
+            .next_obs
+            .iter()
+            .flatten()
+            .map(|(k, m)| ("next_obs", k, m));
+        for (group, k, m) in self.obs.iter().map(|(k, m)| ("obs", k, m)).chain(next) {
+            let ok = key(&format!("{group}/{k}"));
             if k.is_empty() || k.contains(['/', '.']) || !k.is_ascii() {
                 return Err(bad_value(
                     file,
@@ -525,6 +534,16 @@ impl Dataset {
             for (k, m) in &d.obs {
                 let ok = key(&format!("obs/{k}"));
                 write_f64(&obs, k, &[t, m.dim()], m.as_slice()).map_err(h5(&ok, Some(name)))?;
+            }
+            if let Some(next_obs) = &d.next_obs {
+                let next = g
+                    .create_group("next_obs")
+                    .map_err(h5(&key("next_obs"), Some(name)))?;
+                for (k, m) in next_obs {
+                    let ok = key(&format!("next_obs/{k}"));
+                    write_f64(&next, k, &[t, m.dim()], m.as_slice())
+                        .map_err(h5(&ok, Some(name)))?;
+                }
             }
             write_f64(&g, "actions", &[t, d.actions.dim()], d.actions.as_slice())
                 .map_err(h5(&key("actions"), Some(name)))?;
@@ -829,6 +848,28 @@ impl Reader<'_> {
         Ok((dim, values))
     }
 
+    /// Every dataset of `data/<demo>/<group>` as a `t`-row matrix.
+    fn obs_group(
+        &self,
+        f: &H5File,
+        g: &H5Group,
+        demo: &str,
+        group: &str,
+        t: usize,
+    ) -> Result<BTreeMap<String, Matrix>> {
+        let gkey = format!("data/{demo}/{group}");
+        let obs_g = self.group(g, group, Some(demo))?;
+        let mut obs = BTreeMap::new();
+        for k in obs_g
+            .dataset_names()
+            .map_err(|e| self.hdf5(&gkey, Some(demo), e))?
+        {
+            let (dim, values) = self.matrix(f, &format!("{gkey}/{k}"), demo, t)?;
+            obs.insert(k, Matrix { dim, values });
+        }
+        Ok(obs)
+    }
+
     fn demo(&self, f: &H5File, data: &H5Group, name: &str) -> Result<Demo> {
         let gkey = format!("data/{name}");
         let d = Some(name);
@@ -850,15 +891,13 @@ impl Reader<'_> {
                 return Err(self.missing(&format!("{gkey}/{k}"), d));
             }
         }
-        let obs_g = self.group(&g, "obs", d)?;
-        let mut obs = BTreeMap::new();
-        for k in obs_g
-            .dataset_names()
-            .map_err(|e| self.hdf5(&format!("{gkey}/obs"), d, e))?
-        {
-            let (dim, values) = self.matrix(f, &format!("{gkey}/obs/{k}"), name, t)?;
-            obs.insert(k, Matrix { dim, values });
-        }
+        let obs = self.obs_group(f, &g, name, "obs", t)?;
+        let subgroups = g.group_names().map_err(|e| self.hdf5(&gkey, d, e))?;
+        let next_obs = if subgroups.iter().any(|s| s == "next_obs") {
+            Some(self.obs_group(f, &g, name, "next_obs", t)?)
+        } else {
+            None
+        };
         let (a_dim, a) = self.matrix(f, &format!("{gkey}/actions"), name, t)?;
         let (r_dim, rewards) = self.matrix(f, &format!("{gkey}/rewards"), name, t)?;
         let (d_dim, dones) = self.matrix(f, &format!("{gkey}/dones"), name, t)?;
@@ -909,6 +948,7 @@ impl Reader<'_> {
         Ok(Demo {
             name: name.to_string(),
             obs,
+            next_obs,
             actions: Matrix {
                 dim: a_dim,
                 values: a,
@@ -952,6 +992,7 @@ mod tests {
         let demo = |i: usize| Demo {
             name: format!("demo_{i}"),
             obs: BTreeMap::from([("k".to_string(), Matrix::from_rows(1, &[[0.0]]).unwrap())]),
+            next_obs: None,
             actions: Matrix::from_rows(1, &[[0.0]]).unwrap(),
             rewards: vec![0.0],
             dones: vec![true],

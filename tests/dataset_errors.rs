@@ -15,6 +15,7 @@ fn small_dataset() -> Dataset {
                 "robot0_eef_pos".to_string(),
                 Matrix::new(3, (0..12).map(|j| j as f64 * 0.1 + i as f64).collect()).unwrap(),
             )]),
+            next_obs: None,
             actions: Matrix::new(4, vec![0.25; 16]).unwrap(),
             rewards: vec![0.0, 0.0, 0.0, 1.0],
             dones: vec![false, false, false, true],

@@ -26,6 +26,8 @@ fn demo(i: usize, t: usize) -> Demo {
             ("robot0_gripper_qpos".to_string(), m(2, 2)),
             ("cubeA_pos".to_string(), m(3, 3)),
         ]),
+        // Every other demo carries next_obs (robomimic's loader reads it by default).
+        next_obs: i.is_multiple_of(2).then(|| BTreeMap::from([("robot0_eef_pos".to_string(), m(7, 3))])),
         actions: Matrix::new(4, (0..t * 4).map(|j| ((j as f64) * 0.37).sin()).collect()).unwrap(),
         rewards: (0..t).map(|j| if j + 1 == t { 1.0 } else { 0.0 }).collect(),
         dones: (0..t).map(|j| j + 1 == t).collect(),
@@ -69,6 +71,7 @@ fn optional_attributes_may_be_absent() -> anyhow::Result<()> {
         d.target = None;
         d.reset_seed = None;
         d.mode = None;
+        d.next_obs = None;
     }
     ds.write_atomic(&path)?;
     assert_eq!(Dataset::read(&path)?, ds);
@@ -128,6 +131,17 @@ fn invalid_dataset_is_refused_before_touching_the_destination() -> anyhow::Resul
             assert!(reason.contains("row 1, column 1"), "{reason}");
         }
         other => panic!("expected BadValue, got {other:?}"),
+    }
+    let mut short = dataset(3);
+    let next = short.demos[0].next_obs.as_mut().unwrap();
+    let eef = next.get_mut("robot0_eef_pos").unwrap();
+    *eef = Matrix::new(3, eef.as_slice()[3..].to_vec())?;
+    match short.write_atomic(&path) {
+        Err(Error::LengthMismatch { demo, key, .. }) => {
+            assert_eq!(demo.as_deref(), Some("demo_0"));
+            assert_eq!(key, "data/demo_0/next_obs/robot0_eef_pos");
+        }
+        other => panic!("expected LengthMismatch, got {other:?}"),
     }
     let mut dup = dataset(2);
     dup.demos[1].name = "demo_0".into();
