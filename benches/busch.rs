@@ -1,5 +1,5 @@
 //! Benches of the Busch study: one trial (trajectory + observer + cost) and Experiment A with
-//! nine observers, in the kinematic button world.
+//! nine observers, in glmm-sim's button scene.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use legible::busch::{

@@ -2,7 +2,7 @@
 //! path readable to the observer that learnt it but not to a fresh one.
 
 use legible::busch::policies::min_jerk_line;
-use legible::busch::{Evaluator, KinematicButtonsConfig, ObserverParams, SimulatedObserver, Trial};
+use legible::busch::{ButtonWorld, Evaluator, ObserverParams, SimulatedObserver, Trial};
 use nalgebra::Vector3;
 use viapoint::ViapointPolicy;
 
@@ -10,9 +10,8 @@ const DT: f64 = 0.02;
 const DURATION: f64 = 3.0;
 
 fn scene() -> ([[f64; 3]; 2], [f64; 3]) {
-    let cfg = KinematicButtonsConfig::default();
-    let home = glmm_sim::tcp_position(&cfg.home_q);
-    (cfg.buttons, [home.x, home.y, home.z])
+    let scene = glmm_sim::ButtonScene::new(glmm_sim::ButtonSceneConfig::default()).unwrap();
+    (ButtonWorld::buttons(&scene), ButtonWorld::home_tcp(&scene))
 }
 
 /// A viapoint path from `home` to `goal` whose apex is offset by `offset` (m) from the line.

@@ -1,4 +1,4 @@
-//! The protocols end to end in the kinematic world: Experiment A with 2 observers and a short
+//! The protocols end to end in glmm-sim's button scene: Experiment A with 2 observers and a short
 //! schedule lowers T_subject; the same seed gives the same results for any number of threads.
 
 use legible::busch::{Experiment, ProtocolConfig, StudyConfig, run_study};

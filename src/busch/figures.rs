@@ -4,8 +4,8 @@
 //! * `fig4_experiment_a`, `fig7_experiment_b`: one observer's T_subject per trial (circles:
 //!   correct, crosses: errors), completion at the key blocks (μ ± σ over observers), box plots of
 //!   the normalised T_subject and the errors per block at the key blocks.
-//! * `fig5_dmp_paths`, `fig8_viapoint_paths`: side and top views of the initial and optimised
-//!   trajectories of the most legible observer.
+//! * `fig5_dmp_paths`, `fig8_viapoint_paths`: top and side (y–z) views of the straight, initial and
+//!   optimised trajectories of the most legible observer (glmm-sim's pictures module).
 //! * `fig10_experiment_c`: box plots of the normalised T_subject of C at the key blocks.
 //! * `fig11_experiment_d`: T_subject (μ ± σ) and error rate per trajectory type.
 //! * `learning_curve`: mean normalised T_subject over all trials (± σ band) for A, B and C.
@@ -18,8 +18,11 @@ use plotters::prelude::*;
 
 use crate::busch::analysis::{FamilyStats, KeyBlock, LearningAnalysis};
 use crate::busch::protocol::Session;
-use crate::busch::study::{LabelledPath, StudySummary};
+use crate::busch::study::{StudySummary, WorldConfig};
 use crate::error::Result;
+use glmm_sim::pictures::{
+    PathStyle, SceneSketch, SideAxis, StyledPath, draw_scene, register_fonts,
+};
 
 type DrawResult = std::result::Result<(), String>;
 
@@ -436,136 +439,59 @@ fn draw_curve<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Side (x–z) and top (x–y) views of labelled TCP paths with the buttons.
-fn draw_paths<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    paths: &[&LabelledPath],
-    buttons: &[[f64; 3]; 2],
-    home: &[f64; 3],
-) -> DrawResult {
-    root.fill(&WHITE).map_err(err)?;
-    let areas = root.split_evenly((1, 2));
-    let pts = || {
-        paths
-            .iter()
-            .flat_map(|p| p.tcp.iter())
-            .chain(buttons.iter())
-            .chain(std::iter::once(home))
-    };
-    for (k, (area, (ax, ay, xd, yd))) in areas
-        .iter()
-        .zip([(0usize, 2usize, "x (m)", "z (m)"), (1, 0, "y (m)", "x (m)")])
-        .enumerate()
-    {
-        let (x0, x1) = range_of(pts().map(|p| p[ax]), 0.1);
-        let (y0, y1) = range_of(pts().map(|p| p[ay]), 0.1);
-        // Equal scales on both axes.
-        let span = (x1 - x0).max(y1 - y0);
-        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-        let mut chart = ChartBuilder::on(area)
-            .caption(
-                format!("{title}: {}", if k == 0 { "side view" } else { "top view" }),
-                ("sans-serif", 18),
-            )
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(45)
-            .build_cartesian_2d(
-                cx - span / 2.0..cx + span / 2.0,
-                cy - span / 2.0..cy + span / 2.0,
-            )
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc(xd)
-            .y_desc(yd)
-            .draw()
-            .map_err(err)?;
-        for (b, c) in buttons.iter().enumerate() {
-            let col = if b == 0 { RED_C } else { RGBColor(230, 200, 0) };
-            chart
-                .draw_series(std::iter::once(Circle::new(
-                    (c[ax], c[ay]),
-                    8,
-                    col.filled(),
-                )))
-                .map_err(err)?;
-        }
-        chart
-            .draw_series(std::iter::once(Circle::new(
-                (home[ax], home[ay]),
-                5,
-                BLACK.filled(),
-            )))
-            .map_err(err)?;
-        for p in paths {
-            let col = if p.label.contains("optimised") {
-                if p.button == 0 { RED_C } else { ORANGE_C }
-            } else if p.label == "S" {
-                RGBColor(190, 190, 190)
-            } else {
-                GREY_C
-            };
-            let pts: Vec<(f64, f64)> = p.tcp.iter().map(|q| (q[ax], q[ay])).collect();
-            let s = if p.button == 0 {
-                chart
-                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                    .map_err(err)?
-            } else {
-                chart
-                    .draw_series(DashedLineSeries::new(pts, 8, 5, col.stroke_width(2)))
-                    .map_err(err)?
-            };
-            if k == 0 {
-                let name = format!(
-                    "{} ({})",
-                    p.label,
-                    if p.button == 0 { "red" } else { "yellow" }
-                );
-                s.label(name).legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2))
-                });
-            }
-        }
-        if k == 0 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(err)?;
-        }
-    }
-    Ok(())
-}
-
-fn paths_figures(out: &Path, summary: &StudySummary) -> Result<()> {
-    for (fam, stem) in [("DMP", "fig5_dmp_paths"), ("VP", "fig8_viapoint_paths")] {
-        let paths: Vec<&LabelledPath> = summary
+/// Figures 5 and 8: top and side views of the straight, initial and optimised paths of the most
+/// legible observer over the button scene (glmm-sim's pictures module).
+fn paths_figures(out: &Path, summary: &StudySummary, world: &WorldConfig) -> Result<()> {
+    let WorldConfig::ButtonScene(scene_cfg) = world;
+    let scene = glmm_sim::ButtonScene::new(scene_cfg.clone())?;
+    for (fam, stem, name) in [
+        ("DMP", "fig5_dmp_paths", "DMP"),
+        ("VP", "fig8_viapoint_paths", "viapoint"),
+    ] {
+        let paths: Vec<StyledPath> = summary
             .paths
             .iter()
             .filter(|p| p.label.starts_with(fam) || p.label == "S")
+            .map(|p| {
+                let color = match (p.label.contains("optimised"), p.label == "S", p.button) {
+                    (true, _, 0) => [214, 39, 40],
+                    (true, _, _) => [230, 170, 0],
+                    (_, true, _) => [190, 190, 190],
+                    _ => [110, 110, 110],
+                };
+                StyledPath {
+                    points: &p.tcp,
+                    style: PathStyle {
+                        label: format!(
+                            "{} ({})",
+                            p.label,
+                            if p.button == 0 { "red" } else { "yellow" }
+                        ),
+                        color,
+                        dashed: p.button == 1,
+                    },
+                }
+            })
             .collect();
-        if paths.is_empty() {
+        if !paths.iter().any(|p| p.style.label.starts_with(fam)) {
             continue;
         }
-        let title = format!("{fam} policies of the most legible observer");
-        both!(
-            &out.join(stem),
-            (1200, 600),
-            draw_paths,
-            &title,
-            &paths,
-            &summary.buttons,
-            &summary.home_tcp
-        )?;
+        let mut sketch = SceneSketch::buttons(&scene);
+        sketch.title = format!("{name} policies of the most legible observer");
+        sketch.side = SideAxis::YZ;
+        draw_scene(out.join(stem), &sketch, &paths)?;
     }
     Ok(())
 }
 
 /// Writes every figure the summary has data for into `out`.
-pub fn write_all(out: &Path, summary: &StudySummary) -> Result<()> {
+pub fn write_all(out: &Path, summary: &StudySummary, world: &WorldConfig) -> Result<()> {
+    if !register_fonts() {
+        return Err(crate::Error::Plot {
+            file: out.to_path_buf(),
+            reason: "glmm-sim's bundled font could not be registered".into(),
+        });
+    }
     let stem = |s: &str| -> PathBuf { out.join(s) };
     let s = &summary.sessions;
     let habituation =
@@ -645,6 +571,6 @@ pub fn write_all(out: &Path, summary: &StudySummary) -> Result<()> {
             habituation
         )?;
     }
-    paths_figures(out, summary)?;
+    paths_figures(out, summary, world)?;
     Ok(())
 }

@@ -3,7 +3,6 @@
 pub mod analysis;
 pub mod cost;
 pub mod figures;
-pub mod kinematic_world;
 pub mod observer;
 pub mod policies;
 pub mod population;
@@ -13,7 +12,6 @@ pub mod study;
 
 pub use analysis::{LearningAnalysis, PresentationAnalysis};
 pub use cost::{CostConfig, TrialCost};
-pub use kinematic_world::{KinematicButtons, KinematicButtonsConfig};
 pub use observer::{Evaluator, ObserverParams, Response, SimulatedObserver, Trial};
 pub use policies::{Execution, PolicyConfig, PolicyKind, Robot};
 pub use population::{PopulationConfig, Range};

@@ -60,14 +60,15 @@ pub struct PolicyConfig {
     pub dmp_regularisation: f64,
     /// Jerk Δt (s), Busch's 0.2.
     pub jerk_delta_t: f64,
-    /// Metres per unit of the viapoint parameter h. The paper does not give units; with 0.1 m
-    /// (decimetres), PI^BB's Σ₀ = 5 I explores h with a standard deviation of √5 dm ≈ 22 cm.
-    /// (With 5 cm the simulated Experiment B barely improves: the exploration is too narrow.)
+    /// Metres per unit of the viapoint parameter h. The paper does not give units; with 5 cm,
+    /// PI^BB's Σ₀ = 5 I explores h with a standard deviation of √5 · 5 cm ≈ 11 cm, about the
+    /// buttons' separation. (With 3 cm Experiment B barely improves; with 10 cm a third of the
+    /// optimisation trials are errors.)
     pub viapoint_h_unit: f64,
     /// Forcing-term units per unit of a DMP parameter (θ = weight / unit). The paper does not
     /// give units either; a raw weight moves a joint by only ≈ w/(αβ) = w/100 rad, so with
-    /// unit 1 Σ₀ = 5 I explores TCP deviations of ≈ 1 cm. With 10 the exploration is ≈ 5–10 cm,
-    /// the same order as the viapoint policy's.
+    /// unit 1 Σ₀ = 5 I explores TCP deviations of ≈ 1 cm. With 5 the exploration is a few cm,
+    /// the order of the buttons' separation, as for the viapoint policy.
     pub dmp_weight_unit: f64,
 }
 
@@ -80,8 +81,8 @@ impl Default for PolicyConfig {
             dmp: DmpConfig::default(),
             dmp_regularisation: 1e-8,
             jerk_delta_t: 0.2,
-            viapoint_h_unit: 0.1,
-            dmp_weight_unit: 10.0,
+            viapoint_h_unit: 0.05,
+            dmp_weight_unit: 5.0,
         }
     }
 }

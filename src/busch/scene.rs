@@ -3,7 +3,9 @@
 //! [`ButtonWorld`] is the little the protocol needs from a robot and two buttons: the home pose,
 //! where the buttons are, an IK that turns a timed TCP path into joint angles, and `play`, which
 //! executes a joint trajectory and reports when the robot pressed which button and where the TCP
-//! actually went. glmm-sim's `ButtonScene` implements it (rapier physics); a real robot could.
+//! actually went. glmm-sim's [`ButtonScene`] implements it; a real robot could.
+
+use glmm_sim::{Button, ButtonScene, JointTrajectory};
 
 use crate::error::Result;
 
@@ -35,4 +37,59 @@ pub trait ButtonWorld: Send {
     fn task_to_joints(&mut self, times: &[f64], tcp: &[[f64; 3]]) -> Result<(Vec<[f64; 7]>, bool)>;
     /// Executes a joint trajectory from `home_q` (a fresh trial: buttons released).
     fn play(&mut self, times: &[f64], q: &[[f64; 7]]) -> Result<Played>;
+}
+
+/// Depth below a button's top surface that the policies aim for (m): the press registers when the
+/// TCP reaches the surface, shortly before the motion ends.
+pub const PRESS_DEPTH: f64 = 0.005;
+
+fn button(index: usize) -> Button {
+    if index == 0 {
+        Button::Red
+    } else {
+        Button::Yellow
+    }
+}
+
+impl ButtonWorld for ButtonScene {
+    fn home_q(&self) -> [f64; 7] {
+        ButtonScene::home_q(self)
+    }
+
+    fn home_tcp(&self) -> [f64; 3] {
+        ButtonScene::home_tcp(self).into()
+    }
+
+    fn buttons(&self) -> [[f64; 3]; 2] {
+        [
+            self.button_position(Button::Red).into(),
+            self.button_position(Button::Yellow).into(),
+        ]
+    }
+
+    fn press_point(&self, index: usize) -> [f64; 3] {
+        let p = self.button_position(button(index));
+        [p.x, p.y, p.z - PRESS_DEPTH]
+    }
+
+    fn task_to_joints(&mut self, times: &[f64], tcp: &[[f64; 3]]) -> Result<(Vec<[f64; 7]>, bool)> {
+        let (traj, worst) = self.task_path_to_joints(times, tcp)?;
+        Ok((traj.q, worst.converged()))
+    }
+
+    fn play(&mut self, times: &[f64], q: &[[f64; 7]]) -> Result<Played> {
+        let rollout = ButtonScene::play(
+            self,
+            &JointTrajectory {
+                times: times.to_vec(),
+                q: q.to_vec(),
+            },
+        )?;
+        Ok(Played {
+            t_robot: rollout.t_robot,
+            pressed: rollout.pressed.map(Button::index),
+            times: rollout.times,
+            tcp: rollout.tcp,
+        })
+    }
 }

@@ -21,7 +21,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::busch::analysis::{self, LearningAnalysis, PresentationAnalysis, Test};
 use crate::busch::config_error;
-use crate::busch::kinematic_world::{KinematicButtons, KinematicButtonsConfig};
 use crate::busch::observer::{ObserverParams, SimulatedObserver};
 use crate::busch::policies::{PolicyConfig, PolicyKind, Robot};
 use crate::busch::population::PopulationConfig;
@@ -33,13 +32,13 @@ use crate::error::Result;
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub enum WorldConfig {
-    /// Forward kinematics, DLS IK and geometric press detection ([`KinematicButtons`]).
-    Kinematic(KinematicButtonsConfig),
+    /// glmm-sim's button-press scene (Panda, red and yellow button a hand-width apart).
+    ButtonScene(glmm_sim::ButtonSceneConfig),
 }
 
 impl Default for WorldConfig {
     fn default() -> Self {
-        Self::Kinematic(KinematicButtonsConfig::default())
+        Self::ButtonScene(glmm_sim::ButtonSceneConfig::default())
     }
 }
 
@@ -47,7 +46,7 @@ impl WorldConfig {
     /// Creates the world.
     pub fn build(&self) -> Result<Box<dyn ButtonWorld>> {
         match self {
-            WorldConfig::Kinematic(c) => Ok(Box::new(KinematicButtons::new(c.clone())?)),
+            WorldConfig::ButtonScene(c) => Ok(Box::new(glmm_sim::ButtonScene::new(c.clone())?)),
         }
     }
 }
@@ -675,7 +674,7 @@ fn write_outputs(out: &Path, cfg: &StudyConfig, summary: &StudySummary) -> Resul
     write_atomic(&out.join("config.json"), json(cfg)?.as_bytes())?;
     write_atomic(&out.join("tables.txt"), summary.tables().as_bytes())?;
     if cfg.figures {
-        crate::busch::figures::write_all(out, summary)?;
+        crate::busch::figures::write_all(out, summary, &cfg.world)?;
     }
     Ok(())
 }
