@@ -148,6 +148,30 @@ pub enum Error {
         /// The plotting backend's message.
         reason: String,
     },
+
+    /// An error of the `glmm-models` crate (training, checkpoints, policies).
+    #[error(transparent)]
+    Models(#[from] glmm_models::ModelsError),
+
+    /// A JSON document could not be serialised or parsed.
+    #[error("{}: JSON: {source}", file.display())]
+    Json {
+        /// The file involved.
+        file: PathBuf,
+        /// The serde_json error.
+        #[source]
+        source: serde_json::Error,
+    },
+
+    /// A field of the GLMM study configuration is out of range (`field` may be nested, e.g.
+    /// `vae.epochs`).
+    #[error("invalid study config: field `{field}`: {reason}")]
+    InvalidStudyConfig {
+        /// The offending field.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 fn demo_suffix(demo: &Option<String>) -> String {

@@ -1,0 +1,212 @@
+//! Why the orderings hold or not: how diverse GLMM's proposals are at the start states, how
+//! sure the classifier is of them, and how far each algorithm's rollouts stray from the
+//! demonstrations (the paper's §7 explanation of GLMM's failures: out-of-distribution states).
+
+use glmm_models::{GlmmConfig, GlmmPolicy, LegibilityClassifier, Trained, Vae};
+use glmm_sim::TwoBlockEnv;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::rollouts::Rollout;
+use super::seeds::{self, Stream};
+use crate::error::Result;
+
+/// Proposal statistics of GLMM's first planning step, averaged over start states and goals.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct ProposalDiversity {
+    /// Start states × goals examined.
+    pub n_states: usize,
+    /// Proposals per state.
+    pub n_proposals: usize,
+    /// Std across proposals of the commanded 10-step displacement (0.05 m per unit action), x, y,
+    /// z, in metres: how different the VAE's proposals are.
+    pub displacement_std_m: [f64; 3],
+    /// Mean P(g* | s, τ) over proposals.
+    pub p_target_mean: f64,
+    /// Mean P(g* | s, τ) of the chosen (best) proposal.
+    pub p_target_best: f64,
+    /// Mean over states of the std of P(g* | s, τ) across proposals.
+    pub p_target_std: f64,
+    /// Mean sideways (y) displacement of the chosen proposal minus the proposals' mean, signed
+    /// so that positive = away from the non-target cube.
+    pub chosen_lateral_shift_m: f64,
+}
+
+/// Proposal diversity of GLMM at the first `n_states` test start states, both goals.
+pub fn proposal_diversity(
+    env: &mut TwoBlockEnv,
+    vae: &Trained<Vae>,
+    classifier: &Trained<LegibilityClassifier>,
+    cfg: GlmmConfig,
+    master_seed: u64,
+    n_states: usize,
+) -> Result<ProposalDiversity> {
+    let n = cfg.n_proposals;
+    let mut policy = GlmmPolicy::new(vae, classifier, cfg)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seeds::derive(master_seed, Stream::EvalPolicy, 99, 0));
+    let (mut std_acc, mut p_mean, mut p_best, mut p_std, mut shift) =
+        ([0.0; 3], 0.0, 0.0, 0.0, 0.0);
+    let mut count = 0usize;
+    for i in 0..n_states {
+        let obs = env.reset(seeds::derive(master_seed, Stream::TestReset, 0, i as u64));
+        let flat = obs.to_flat();
+        for goal in 0..2 {
+            let plan = policy.plan(&flat, goal, &mut rng)?;
+            let w = plan.proposals.len() / n;
+            let disp: Vec<[f64; 3]> = (0..n)
+                .map(|k| {
+                    let mut d = [0.0; 3];
+                    for t in 0..w / 4 {
+                        for (j, dj) in d.iter_mut().enumerate() {
+                            *dj += 0.05 * plan.proposals[k * w + t * 4 + j] as f64;
+                        }
+                    }
+                    d
+                })
+                .collect();
+            let mut mean = [0.0; 3];
+            for d in &disp {
+                for j in 0..3 {
+                    mean[j] += d[j] / n as f64;
+                }
+            }
+            for (j, acc) in std_acc.iter_mut().enumerate() {
+                let var = disp.iter().map(|d| (d[j] - mean[j]).powi(2)).sum::<f64>() / n as f64;
+                *acc += var.sqrt();
+            }
+            let p: Vec<f64> = plan.scores.iter().map(|&s| (s as f64).exp()).collect();
+            let pm = p.iter().sum::<f64>() / n as f64;
+            p_mean += pm;
+            p_best += p[plan.chosen];
+            p_std += (p.iter().map(|x| (x - pm).powi(2)).sum::<f64>() / n as f64).sqrt();
+            // Sideways direction pointing from the other cube towards the target.
+            let away = (obs.cubes[goal].pos[1] - obs.cubes[1 - goal].pos[1]).signum();
+            shift += away * (disp[plan.chosen][1] - mean[1]);
+            count += 1;
+        }
+    }
+    let c = count.max(1) as f64;
+    Ok(ProposalDiversity {
+        n_states: count,
+        n_proposals: n,
+        displacement_std_m: std_acc.map(|s| s / c),
+        p_target_mean: p_mean / c,
+        p_target_best: p_best / c,
+        p_target_std: p_std / c,
+        chosen_lateral_shift_m: shift / c,
+    })
+}
+
+/// How far an algorithm's rollouts stray from the demonstrations.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct DemoDistance {
+    /// Algorithm.
+    pub name: String,
+    /// Mean over successful rollouts of the mean distance (m) from each TCP point to the nearest
+    /// demonstration TCP point.
+    pub successful_mean_m: Option<f64>,
+    /// The same over failed rollouts.
+    pub failed_mean_m: Option<f64>,
+    /// Mean over all rollouts of the largest such distance.
+    pub max_mean_m: f64,
+}
+
+fn nearest(p: &[f64; 3], demo_points: &[[f64; 3]]) -> f64 {
+    demo_points
+        .iter()
+        .map(|q| (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2))
+        .fold(f64::INFINITY, f64::min)
+        .sqrt()
+}
+
+/// Distance of each algorithm's rollouts to the demonstrations' TCP points (every 2nd demo point,
+/// every 2nd rollout point, to keep it cheap).
+pub fn demo_distance(
+    runs: &[(String, Vec<Rollout>)],
+    demo_paths: &[Vec<[f64; 3]>],
+) -> Vec<DemoDistance> {
+    let demo_points: Vec<[f64; 3]> = demo_paths
+        .iter()
+        .flat_map(|p| p.iter().step_by(2).copied())
+        .collect();
+    runs.iter()
+        .map(|(name, rs)| {
+            let (mut s, mut ns, mut f, mut nf, mut mx) = (0.0, 0usize, 0.0, 0usize, 0.0);
+            for r in rs {
+                let d: Vec<f64> = r
+                    .tcp
+                    .iter()
+                    .step_by(2)
+                    .map(|p| nearest(p, &demo_points))
+                    .collect();
+                if d.is_empty() {
+                    continue;
+                }
+                let m = d.iter().sum::<f64>() / d.len() as f64;
+                mx += d.iter().copied().fold(0.0, f64::max);
+                if r.success {
+                    s += m;
+                    ns += 1;
+                } else {
+                    f += m;
+                    nf += 1;
+                }
+            }
+            DemoDistance {
+                name: name.clone(),
+                successful_mean_m: (ns > 0).then(|| s / ns as f64),
+                failed_mean_m: (nf > 0).then(|| f / nf as f64),
+                max_mean_m: if rs.is_empty() {
+                    0.0
+                } else {
+                    mx / rs.len() as f64
+                },
+            }
+        })
+        .collect()
+}
+
+/// Everything above.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Diagnostics {
+    /// GLMM's proposals at the start states.
+    pub proposals: ProposalDiversity,
+    /// Distance of every algorithm's rollouts to the demos.
+    pub demo_distance: Vec<DemoDistance>,
+}
+
+impl Diagnostics {
+    /// A few printable lines.
+    pub fn text(&self) -> String {
+        let p = &self.proposals;
+        let mut s = format!(
+            "Diagnostics: GLMM proposals at {} start states × goals (N = {}): 10-step displacement \
+             std x/y/z = {:.3}/{:.3}/{:.3} m; P(g*|τ) mean {:.3}, chosen {:.3}, spread {:.3}; \
+             chosen proposal shifts {:+.3} m sideways away from the other cube.\n",
+            p.n_states,
+            p.n_proposals,
+            p.displacement_std_m[0],
+            p.displacement_std_m[1],
+            p.displacement_std_m[2],
+            p.p_target_mean,
+            p.p_target_best,
+            p.p_target_std,
+            p.chosen_lateral_shift_m
+        );
+        s.push_str(
+            "Distance to the nearest demo TCP point (m): successful / failed rollouts, mean max\n",
+        );
+        for d in &self.demo_distance {
+            let f = |x: Option<f64>| x.map(|v| format!("{v:.4}")).unwrap_or_else(|| "—".into());
+            s.push_str(&format!(
+                "  {:<32} {:>8} / {:>8}   {:.4}\n",
+                d.name,
+                f(d.successful_mean_m),
+                f(d.failed_mean_m),
+                d.max_mean_m
+            ));
+        }
+        s
+    }
+}

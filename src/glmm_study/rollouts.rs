@@ -1,0 +1,170 @@
+//! Rollouts (§5.3): each algorithm runs `n_rollouts` episodes of the two-block task with balanced
+//! commanded goals (episode i commands cube i mod 2). All algorithms see the same start states
+//! (paired design: episode i of every algorithm is reset with the same seed); each algorithm's own
+//! sampling draws from its own seed stream.
+//!
+//! The recorded TCP path follows robomimic's convention for demonstrations: the observation
+//! *before* each action, so a path has one point per executed action and ends with the state from
+//! which the final (lifting) action was taken. The demonstrations' Eq. 8 scores are computed on the
+//! same convention, so rollout and demo scores are comparable.
+
+use glmm_sim::TwoBlockEnv;
+use indicatif::ProgressBar;
+use serde::{Deserialize, Serialize};
+
+use super::policies::RolloutPolicy;
+use super::seeds::{self, Stream};
+use crate::error::Result;
+
+/// One episode.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Rollout {
+    /// Episode index within the algorithm's rollouts.
+    pub index: usize,
+    /// Seed of the environment reset.
+    pub env_seed: u64,
+    /// Commanded goal (0 = red, 1 = green). The unconditioned VAE ignores it.
+    pub commanded: usize,
+    /// Some cube was lifted (the paper counts either block as a success).
+    pub success: bool,
+    /// Which cube was lifted.
+    pub lifted: Option<usize>,
+    /// Executed control steps.
+    pub steps: usize,
+    /// TCP (end-effector) positions, one per executed action (the observation before it).
+    pub tcp: Vec<[f64; 3]>,
+    /// Cube start positions (the goals of Eq. 8), red then green.
+    pub goals: [[f64; 3]; 2],
+    /// Eq. 8 score with g* = the lifted cube (successful episodes only), before normalisation.
+    pub legibility_raw: Option<f64>,
+}
+
+impl Rollout {
+    /// The lifted cube is the commanded one.
+    pub fn goal_correct(&self) -> bool {
+        self.success && self.lifted == Some(self.commanded)
+    }
+}
+
+/// Where the seeds of a batch of rollouts come from.
+#[derive(Clone, Copy, Debug)]
+pub struct RolloutSeeds {
+    /// Master seed.
+    pub master: u64,
+    /// Stream of the environment resets.
+    pub reset: Stream,
+    /// Stream of the policy's sampling.
+    pub policy: Stream,
+    /// Sub-stream of the policy (algorithm or model index).
+    pub policy_sub: u64,
+}
+
+impl RolloutSeeds {
+    /// Test rollouts of algorithm `algorithm`.
+    pub fn test(master: u64, algorithm: u64) -> Self {
+        Self {
+            master,
+            reset: Stream::TestReset,
+            policy: Stream::TestPolicy,
+            policy_sub: algorithm,
+        }
+    }
+
+    /// Checkpoint-selection rollouts of model `model`.
+    pub fn eval(master: u64, model: u64) -> Self {
+        Self {
+            master,
+            reset: Stream::EvalReset,
+            policy: Stream::EvalPolicy,
+            policy_sub: model,
+        }
+    }
+}
+
+/// Run one episode from `env.reset(env_seed)` for at most `horizon` steps; it stops at the first
+/// success or when the environment says it is done.
+pub fn run_episode(
+    env: &mut TwoBlockEnv,
+    policy: &mut dyn RolloutPolicy,
+    index: usize,
+    env_seed: u64,
+    commanded: usize,
+    policy_seed: u64,
+    horizon: usize,
+) -> Result<Rollout> {
+    let mut obs = env.reset(env_seed);
+    let goals = env.cube_start_positions();
+    policy.begin(commanded, policy_seed)?;
+    let mut tcp = Vec::with_capacity(horizon);
+    let mut success = false;
+    let mut lifted = None;
+    for _ in 0..horizon {
+        let flat = obs.to_flat();
+        tcp.push(obs.robot0_eef_pos);
+        let action = policy.act(&flat)?;
+        let step = env.step(&action)?;
+        obs = step.obs;
+        if step.success {
+            success = true;
+            lifted = step.lifted.map(|c| c.index());
+            break;
+        }
+        if step.done {
+            break;
+        }
+    }
+    let legibility_raw = match lifted {
+        Some(target) if success => Some(glmm_metrics::eq8::distance_legibility(
+            &tcp, &goals, target,
+        )?),
+        _ => None,
+    };
+    Ok(Rollout {
+        index,
+        env_seed,
+        commanded,
+        success,
+        lifted,
+        steps: tcp.len(),
+        tcp,
+        goals,
+        legibility_raw,
+    })
+}
+
+/// Run `n` episodes with balanced commanded goals (episode i commands cube `i % 2`).
+pub fn run_rollouts(
+    env: &mut TwoBlockEnv,
+    policy: &mut dyn RolloutPolicy,
+    n: usize,
+    horizon: usize,
+    seeds: RolloutSeeds,
+    progress: Option<&ProgressBar>,
+) -> Result<Vec<Rollout>> {
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let env_seed = seeds::derive(seeds.master, seeds.reset, 0, i as u64);
+        let policy_seed = seeds::derive(seeds.master, seeds.policy, seeds.policy_sub, i as u64);
+        out.push(run_episode(
+            env,
+            policy,
+            i,
+            env_seed,
+            i % 2,
+            policy_seed,
+            horizon,
+        )?);
+        if let Some(pb) = progress {
+            pb.inc(1);
+        }
+    }
+    Ok(out)
+}
+
+/// Success rate of a batch (0 for an empty batch).
+pub fn success_rate(rollouts: &[Rollout]) -> f64 {
+    if rollouts.is_empty() {
+        return 0.0;
+    }
+    rollouts.iter().filter(|r| r.success).count() as f64 / rollouts.len() as f64
+}

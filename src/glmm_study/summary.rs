@@ -1,0 +1,198 @@
+//! `summary.json`: everything the study measured, deterministic for a seed (wall times go to
+//! `timings.json` instead), written atomically (temporary file in the same folder, then rename).
+
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::config::StudyConfig;
+use super::demos::DemoSummary;
+use super::diagnostics::Diagnostics;
+use super::tables::{AlgorithmResult, Comparison, Tables};
+use super::training::TrainingSummary;
+use crate::error::{Error, Result};
+
+/// The paper's reported numbers (Tables 1–2), kept beside ours for comparison.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct PaperNumbers {
+    /// Success rates, VAE / G-VAE / GLMM.
+    pub success_rate: BTreeMap<String, f64>,
+    /// Legibility mean, VAE / G-VAE / GLMM.
+    pub legibility_mean: BTreeMap<String, f64>,
+    /// Legibility std, VAE / G-VAE / GLMM.
+    pub legibility_std: BTreeMap<String, f64>,
+}
+
+impl Default for PaperNumbers {
+    fn default() -> Self {
+        let m = |v: [f64; 3]| {
+            ["VAE", "G-VAE", "GLMM"]
+                .iter()
+                .zip(v)
+                .map(|(k, x)| (k.to_string(), x))
+                .collect()
+        };
+        Self {
+            success_rate: m([0.97, 0.93, 0.86]),
+            legibility_mean: m([0.24, 0.25, 0.44]),
+            legibility_std: m([0.06, 0.11, 0.10]),
+        }
+    }
+}
+
+/// Whether the paper's orderings hold in this run.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Orderings {
+    /// GLMM's mean legibility exceeds both baselines' with Welch p < 0.01 against each.
+    pub glmm_most_legible_p01: bool,
+    /// GLMM's mean legibility exceeds both baselines' (any p).
+    pub glmm_most_legible: bool,
+    /// VAE's success rate ≥ GLMM's.
+    pub vae_success_ge_glmm: bool,
+}
+
+/// The study's result.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Summary {
+    /// Per algorithm: success_rate, legibility_mean, legibility_std, n_rollouts, goal accuracy, …
+    pub algorithms: BTreeMap<String, AlgorithmResult>,
+    /// Display order of `algorithms`.
+    pub order: Vec<String>,
+    /// Welch's t-tests on legibility, GLMM and variants vs the baselines.
+    pub comparisons: Vec<Comparison>,
+    /// Whether the paper's orderings hold.
+    pub orderings: Orderings,
+    /// The demonstrations and the fitted Eq. 8 normaliser.
+    pub demos: DemoSummary,
+    /// Per model: budget, losses, checkpoint-selection history, the chosen checkpoint.
+    pub training: Vec<TrainingSummary>,
+    /// Proposal diversity and distance to the demos.
+    pub diagnostics: Diagnostics,
+    /// The configuration that produced this.
+    pub config: StudyConfig,
+    /// The master seed.
+    pub seed: u64,
+    /// The paper's numbers, for comparison.
+    pub paper: PaperNumbers,
+}
+
+impl Summary {
+    /// Assemble from the parts.
+    pub fn new(
+        tables: &Tables,
+        demos: DemoSummary,
+        training: Vec<TrainingSummary>,
+        diagnostics: Diagnostics,
+        config: &StudyConfig,
+    ) -> Self {
+        let order = tables.algorithms.iter().map(|a| a.name.clone()).collect();
+        let algorithms = tables
+            .algorithms
+            .iter()
+            .map(|a| (a.name.clone(), a.clone()))
+            .collect();
+        Self {
+            algorithms,
+            order,
+            comparisons: tables.comparisons.clone(),
+            orderings: orderings(tables),
+            demos,
+            training,
+            diagnostics,
+            config: config.clone(),
+            seed: config.seed,
+            paper: PaperNumbers::default(),
+        }
+    }
+
+    /// Write as pretty JSON, atomically.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        write_json_atomic(path, self)
+    }
+}
+
+/// The paper's orderings, evaluated on `tables`.
+pub fn orderings(tables: &Tables) -> Orderings {
+    let leg = |n: &str| tables.get(n).and_then(|a| a.legibility_mean);
+    let p = |b: &str| {
+        tables
+            .comparisons
+            .iter()
+            .find(|c| c.a == "GLMM" && c.b == b)
+            .map(|c| c.p_value)
+    };
+    let glmm_most_legible = match (leg("GLMM"), leg("VAE"), leg("G-VAE")) {
+        (Some(g), Some(v), Some(gv)) => g > v && g > gv,
+        _ => false,
+    };
+    let p01 = matches!((p("VAE"), p("G-VAE")), (Some(a), Some(b)) if a < 0.01 && b < 0.01);
+    let sr = |n: &str| tables.get(n).map(|a| a.success_rate);
+    Orderings {
+        glmm_most_legible_p01: glmm_most_legible && p01,
+        glmm_most_legible,
+        vae_success_ge_glmm: matches!((sr("VAE"), sr("GLMM")), (Some(v), Some(g)) if v >= g),
+    }
+}
+
+/// Serialise `value` as pretty JSON to `path` via a temporary file in the same folder and a rename.
+pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let bytes = serde_json::to_vec_pretty(value).map_err(|e| Error::Json {
+        file: path.to_path_buf(),
+        source: e,
+    })?;
+    write_atomic(path, &bytes)
+}
+
+/// Write `bytes` to `path` via a temporary file in the same folder and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let io = |action: &str| {
+        let action = action.to_string();
+        move |e: std::io::Error| Error::Io {
+            file: path.to_path_buf(),
+            action,
+            source: e,
+        }
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io("create folder"))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp).map_err(io("create temporary file"))?;
+        f.write_all(bytes).map_err(io("write temporary file"))?;
+        f.sync_all().map_err(io("sync temporary file"))?;
+        std::fs::rename(&tmp, path).map_err(io("rename temporary file"))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_replaces_and_leaves_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a/b.json");
+        write_json_atomic(&p, &vec![1, 2]).unwrap();
+        write_json_atomic(&p, &vec![3]).unwrap();
+        let back: Vec<i32> = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+        assert_eq!(back, vec![3]);
+        let names: Vec<_> = std::fs::read_dir(p.parent().unwrap())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 1);
+    }
+}

@@ -1,0 +1,352 @@
+//! Table 1 (success rate) and Table 2 (Eq. 8 legibility, mean ± std) in the paper's layout, plus
+//! what the paper leaves out: goal accuracy, the number of rollouts that entered the legibility
+//! mean, box-plot statistics, the GLMM variants, and Welch's t-test of GLMM (and its variants)
+//! against each baseline.
+//!
+//! Legibility is evaluated only for successful rollouts, with g* = the block actually lifted, and
+//! normalised by the Eq. 8 normaliser fitted on the demonstrations (0 = least legible demo,
+//! 1 = most legible; not clipped, so a rollout may score outside [0, 1]).
+
+use std::fmt::Write as _;
+
+use glmm_metrics::eq8::Eq8Normaliser;
+use glmm_metrics::stats::{self, BoxStats};
+use serde::{Deserialize, Serialize};
+
+use super::rollouts::Rollout;
+use crate::error::Result;
+
+/// The results of one algorithm.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct AlgorithmResult {
+    /// Display name ("VAE", "G-VAE", "GLMM", variants).
+    pub name: String,
+    /// Rollouts run.
+    pub n_rollouts: usize,
+    /// Rollouts that lifted a block.
+    pub n_successes: usize,
+    /// Table 1: n_successes / n_rollouts.
+    pub success_rate: f64,
+    /// Rollouts that lifted the commanded block.
+    pub n_goal_correct: usize,
+    /// n_goal_correct / n_rollouts (chance is about success_rate / 2 for the unconditioned VAE).
+    pub goal_accuracy: f64,
+    /// n_goal_correct / n_successes (None without successes).
+    pub goal_accuracy_of_successes: Option<f64>,
+    /// Table 2: mean normalised legibility over the successful rollouts (None without successes).
+    pub legibility_mean: Option<f64>,
+    /// Population standard deviation (ddof = 0, numpy's `np.std`) of the same.
+    pub legibility_std: Option<f64>,
+    /// Mean raw Eq. 8 score over the successful rollouts.
+    pub legibility_raw_mean: Option<f64>,
+    /// Box-plot statistics of the normalised legibility (Fig. 4; matplotlib's convention).
+    pub legibility_box: Option<BoxStats>,
+    /// Mean episode length of the successful rollouts (control steps).
+    pub mean_steps_success: Option<f64>,
+    /// Normalised legibility of each successful rollout, in rollout order.
+    pub legibility: Vec<f64>,
+}
+
+/// Welch's t-test of `a` against `b` on the normalised legibility.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Comparison {
+    /// First algorithm (GLMM or a variant).
+    pub a: String,
+    /// Second algorithm (a baseline).
+    pub b: String,
+    /// Mean legibility of a minus that of b.
+    pub mean_difference: f64,
+    /// Welch's t statistic.
+    pub t: f64,
+    /// Two-sided p-value.
+    pub p_value: f64,
+}
+
+/// Tables 1 and 2 with the extras.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Tables {
+    /// One entry per algorithm, in display order.
+    pub algorithms: Vec<AlgorithmResult>,
+    /// GLMM and its variants against each baseline (None where a side has < 2 successes).
+    pub comparisons: Vec<Comparison>,
+}
+
+/// The baselines the comparisons are made against.
+pub const BASELINES: [&str; 2] = ["VAE", "G-VAE"];
+
+/// Score one algorithm's rollouts.
+pub fn algorithm_result(
+    name: &str,
+    rollouts: &[Rollout],
+    normaliser: &Eq8Normaliser,
+) -> Result<AlgorithmResult> {
+    let n = rollouts.len();
+    let successes: Vec<&Rollout> = rollouts.iter().filter(|r| r.success).collect();
+    let n_successes = successes.len();
+    let n_goal_correct = rollouts.iter().filter(|r| r.goal_correct()).count();
+    let mut legibility = Vec::with_capacity(n_successes);
+    let mut raw = Vec::with_capacity(n_successes);
+    for r in &successes {
+        if let (Some(score), Some(target)) = (r.legibility_raw, r.lifted) {
+            raw.push(score);
+            legibility.push(normaliser.normalise(score, target)?);
+        }
+    }
+    let (legibility_mean, legibility_std) = if legibility.is_empty() {
+        (None, None)
+    } else {
+        let ms = stats::mean_std(&legibility, 0)?;
+        (Some(ms.mean), Some(ms.std))
+    };
+    let legibility_raw_mean = if raw.is_empty() {
+        None
+    } else {
+        Some(raw.iter().sum::<f64>() / raw.len() as f64)
+    };
+    let legibility_box = if legibility.is_empty() {
+        None
+    } else {
+        Some(stats::box_stats(&legibility)?)
+    };
+    let mean_steps_success = if successes.is_empty() {
+        None
+    } else {
+        Some(successes.iter().map(|r| r.steps as f64).sum::<f64>() / n_successes as f64)
+    };
+    Ok(AlgorithmResult {
+        name: name.to_string(),
+        n_rollouts: n,
+        n_successes,
+        success_rate: if n == 0 {
+            0.0
+        } else {
+            n_successes as f64 / n as f64
+        },
+        n_goal_correct,
+        goal_accuracy: if n == 0 {
+            0.0
+        } else {
+            n_goal_correct as f64 / n as f64
+        },
+        goal_accuracy_of_successes: if n_successes == 0 {
+            None
+        } else {
+            Some(n_goal_correct as f64 / n_successes as f64)
+        },
+        legibility_mean,
+        legibility_std,
+        legibility_raw_mean,
+        legibility_box,
+        mean_steps_success,
+        legibility,
+    })
+}
+
+/// Score every algorithm and compare GLMM and its variants against the baselines.
+pub fn build(runs: &[(String, Vec<Rollout>)], normaliser: &Eq8Normaliser) -> Result<Tables> {
+    let algorithms = runs
+        .iter()
+        .map(|(name, r)| algorithm_result(name, r, normaliser))
+        .collect::<Result<Vec<_>>>()?;
+    let mut comparisons = Vec::new();
+    for a in algorithms.iter().filter(|a| a.name.starts_with("GLMM")) {
+        for b in algorithms
+            .iter()
+            .filter(|b| BASELINES.contains(&b.name.as_str()))
+        {
+            if a.legibility.len() < 2 || b.legibility.len() < 2 {
+                continue;
+            }
+            let test = stats::welch_t_test(&a.legibility, &b.legibility)?;
+            comparisons.push(Comparison {
+                a: a.name.clone(),
+                b: b.name.clone(),
+                mean_difference: a.legibility_mean.unwrap_or(f64::NAN)
+                    - b.legibility_mean.unwrap_or(f64::NAN),
+                t: test.statistic,
+                p_value: test.p_value,
+            });
+        }
+    }
+    Ok(Tables {
+        algorithms,
+        comparisons,
+    })
+}
+
+/// The paper's number style: two decimals, no leading zero (".97", "-.05").
+pub fn paper_number(x: f64) -> String {
+    let s = format!("{x:.2}");
+    if let Some(rest) = s.strip_prefix("0.") {
+        format!(".{rest}")
+    } else if let Some(rest) = s.strip_prefix("-0.") {
+        format!("-.{rest}")
+    } else {
+        s
+    }
+}
+
+fn opt(x: Option<f64>, f: impl Fn(f64) -> String) -> String {
+    x.map(f).unwrap_or_else(|| "—".to_string())
+}
+
+impl Tables {
+    /// The result of an algorithm by name.
+    pub fn get(&self, name: &str) -> Option<&AlgorithmResult> {
+        self.algorithms.iter().find(|a| a.name == name)
+    }
+
+    /// Table 1 in the paper's layout.
+    pub fn table1(&self) -> String {
+        let n = self.get("VAE").map(|a| a.n_rollouts).unwrap_or(0);
+        let mut s = format!(
+            "Table 1. Success rate of generative algorithms taken after {n} task rollouts.\n\n"
+        );
+        let _ = writeln!(s, "{:<24}SUCCESS RATE", "ALGORITHM");
+        for a in &self.algorithms {
+            let _ = writeln!(s, "{:<24}{}", a.name, paper_number(a.success_rate));
+        }
+        s
+    }
+
+    /// Table 2 in the paper's layout.
+    pub fn table2(&self) -> String {
+        let mut s = String::from(
+            "Table 2. Average legibility of generative algorithm as measured by Equation 8. \
+             Legibility of 1 corresponds to maximum legibility in training data, legibility of 0 \
+             corresponds to minimum.\n\n",
+        );
+        let _ = writeln!(s, "{:<24}AVERAGE LEGIBILITY", "ALGORITHM");
+        for a in &self.algorithms {
+            let cell = match (a.legibility_mean, a.legibility_std) {
+                (Some(m), Some(sd)) => format!("{} ± {sd:.2}", paper_number(m)),
+                _ => "— (no successful rollout)".to_string(),
+            };
+            let _ = writeln!(s, "{:<24}{}", a.name, cell);
+        }
+        s
+    }
+
+    /// Goal accuracy, legibility sample sizes, medians and the Welch tests.
+    pub fn extras(&self) -> String {
+        let mut s = String::from("Beyond the paper: goal accuracy and sample sizes.\n\n");
+        let _ = writeln!(
+            s,
+            "{:<24}{:>10}{:>12}{:>14}{:>10}{:>10}{:>12}",
+            "ALGORITHM", "SUCCESS", "GOAL ACC.", "ACC.|SUCCESS", "N(LEG.)", "MEDIAN", "MEAN STEPS"
+        );
+        for a in &self.algorithms {
+            let _ = writeln!(
+                s,
+                "{:<24}{:>10}{:>12}{:>14}{:>10}{:>10}{:>12}",
+                a.name,
+                format!("{}/{}", a.n_successes, a.n_rollouts),
+                paper_number(a.goal_accuracy),
+                opt(a.goal_accuracy_of_successes, paper_number),
+                a.legibility.len(),
+                opt(a.legibility_box.as_ref().map(|b| b.median), paper_number),
+                opt(a.mean_steps_success, |x| format!("{x:.1}")),
+            );
+        }
+        if !self.comparisons.is_empty() {
+            let _ = writeln!(s, "\nWelch's t-test on legibility (two-sided):\n");
+            for c in &self.comparisons {
+                let _ = writeln!(
+                    s,
+                    "{:<24} vs {:<8} Δmean = {:+.3}   t = {:+.3}   p = {:.3e}",
+                    c.a, c.b, c.mean_difference, c.t, c.p_value
+                );
+            }
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn rollout(index: usize, commanded: usize, lifted: Option<usize>, raw: Option<f64>) -> Rollout {
+        Rollout {
+            index,
+            env_seed: index as u64,
+            commanded,
+            success: lifted.is_some(),
+            lifted,
+            steps: 10 + index,
+            tcp: vec![[0.0; 3]; 10 + index],
+            goals: [[0.5, -0.1, 0.82], [0.5, 0.1, 0.82]],
+            legibility_raw: raw,
+        }
+    }
+
+    #[test]
+    fn failures_are_dropped_and_goal_accuracy_counts_the_commanded_block() {
+        // Normaliser: raw 1 → 0, raw 3 → 1.
+        let norm = Eq8Normaliser::fit_global(&[1.0, 3.0, 2.0]).unwrap();
+        let rs = vec![
+            rollout(0, 0, Some(0), Some(2.0)), // 0.5, correct
+            rollout(1, 1, Some(0), Some(3.0)), // 1.0, wrong block
+            rollout(2, 0, None, None),         // failure: not scored
+            rollout(3, 1, Some(1), Some(1.0)), // 0.0, correct
+        ];
+        let a = algorithm_result("X", &rs, &norm).unwrap();
+        assert_eq!(a.n_rollouts, 4);
+        assert_eq!(a.n_successes, 3);
+        assert_relative_eq!(a.success_rate, 0.75);
+        assert_eq!(a.n_goal_correct, 2);
+        assert_relative_eq!(a.goal_accuracy, 0.5);
+        assert_relative_eq!(a.goal_accuracy_of_successes.unwrap(), 2.0 / 3.0);
+        assert_eq!(a.legibility, vec![0.5, 1.0, 0.0]);
+        assert_relative_eq!(a.legibility_mean.unwrap(), 0.5, epsilon = 1e-12);
+        // population std of {0.5, 1, 0} = sqrt(1/6)
+        assert_relative_eq!(
+            a.legibility_std.unwrap(),
+            (1.0f64 / 6.0).sqrt(),
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(a.mean_steps_success.unwrap(), (10.0 + 11.0 + 13.0) / 3.0);
+    }
+
+    #[test]
+    fn comparisons_pair_glmm_variants_with_baselines_and_tables_print() {
+        let norm = Eq8Normaliser::fit_global(&[0.0, 10.0]).unwrap();
+        let mk = |base: f64| -> Vec<Rollout> {
+            (0..6)
+                .map(|i| rollout(i, i % 2, Some(i % 2), Some(base + i as f64 * 0.1)))
+                .collect()
+        };
+        let runs = vec![
+            ("VAE".to_string(), mk(2.0)),
+            ("G-VAE".to_string(), mk(2.5)),
+            ("GLMM".to_string(), mk(4.45)),
+            ("GLMM n-th best (n=2)".to_string(), mk(3.0)),
+        ];
+        let t = build(&runs, &norm).unwrap();
+        assert_eq!(t.comparisons.len(), 4);
+        let c = t
+            .comparisons
+            .iter()
+            .find(|c| c.a == "GLMM" && c.b == "VAE")
+            .unwrap();
+        assert_relative_eq!(c.mean_difference, 0.245, epsilon = 1e-12);
+        assert!(c.p_value < 1e-6, "{}", c.p_value);
+        let t1 = t.table1();
+        assert!(t1.contains("SUCCESS RATE") && t1.contains("GLMM") && t1.contains("1.00"));
+        let t2 = t.table2();
+        assert!(
+            t2.contains("AVERAGE LEGIBILITY") && t2.contains(".47 ± 0.02"),
+            "{t2}"
+        );
+        assert!(t.extras().contains("Welch"));
+    }
+
+    #[test]
+    fn paper_numbers() {
+        assert_eq!(paper_number(0.97), ".97");
+        assert_eq!(paper_number(0.044), ".04");
+        assert_eq!(paper_number(-0.05), "-.05");
+        assert_eq!(paper_number(1.0), "1.00");
+    }
+}

@@ -1,0 +1,376 @@
+//! Training the three networks (§4.2–4.3, §5.2): the VAE (GLMM's actor and the unconditioned
+//! baseline), the goal-conditioned G-VAE and the legibility classifier, all on the same windows
+//! of the demonstrations.
+//!
+//! Checkpoint selection follows the paper ("the best performing checkpoint was used") the way
+//! robomimic does it: every `eval_every_epochs` epochs (and after the last epoch) the current
+//! weights run `eval_rollouts` rollouts on evaluation seeds disjoint from the test seeds, and the
+//! checkpoint with the strictly highest success rate is kept (ties keep the earlier one). The
+//! VAE and G-VAE are evaluated as themselves; the classifier is evaluated as GLMM (the selected
+//! VAE ranked by the classifier being trained). Selection never looks at legibility.
+
+use std::path::Path;
+
+use glmm_models::{
+    AdamConfig, ClassifierConfig, FitOptions, GlmmConfig, GmmPriorConfig, LegibilityClassifier,
+    TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
+};
+use glmm_sim::TwoBlockEnv;
+use serde::{Deserialize, Serialize};
+
+use super::config::{StudyConfig, TrainingBudget};
+use super::policies::{GlmmRollout, RolloutPolicy, VaeRollout};
+use super::rollouts::{self, RolloutSeeds};
+use super::seeds::{self, Stream};
+use crate::error::{Error, Result};
+
+/// One checkpoint evaluation.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct EvalPoint {
+    /// Epoch just finished.
+    pub epoch: usize,
+    /// Success rate of the evaluation rollouts.
+    pub success_rate: f64,
+}
+
+/// What training one model did.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct TrainingSummary {
+    /// "VAE", "G-VAE" or "classifier".
+    pub model: String,
+    /// Epochs trained.
+    pub epochs: usize,
+    /// Gradient steps trained.
+    pub steps: u64,
+    /// Mean losses of the first epoch.
+    pub first_losses: Vec<(String, f64)>,
+    /// Mean losses of the last epoch.
+    pub final_losses: Vec<(String, f64)>,
+    /// Mean total loss of every epoch.
+    pub loss_curve: Vec<f64>,
+    /// Checkpoint evaluations.
+    pub evaluations: Vec<EvalPoint>,
+    /// Epoch of the checkpoint used for the test rollouts.
+    pub selected_epoch: usize,
+    /// Its evaluation success rate (None without evaluation: the last epoch is used).
+    pub selected_success_rate: Option<f64>,
+    /// Classifier only: accuracy on the training windows, overall and per third of each demo
+    /// (early / middle / late windows). Not a held-out estimate.
+    pub classifier_accuracy: Option<ClassifierAccuracy>,
+}
+
+/// Training-window accuracy of the legibility classifier.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct ClassifierAccuracy {
+    /// Over all windows.
+    pub overall: f64,
+    /// Windows starting in the first third of their demo.
+    pub early: f64,
+    /// Middle third.
+    pub middle: f64,
+    /// Last third.
+    pub late: f64,
+    /// Mean P(target | window) over the first third (how confident it is early on).
+    pub early_mean_p_target: f64,
+}
+
+/// The trained networks.
+pub struct TrainedModels {
+    /// The unconditioned VAE (baseline and GLMM's actor).
+    pub vae: Trained<Vae>,
+    /// The goal-conditioned VAE.
+    pub gvae: Trained<Vae>,
+    /// The legibility classifier.
+    pub classifier: Trained<LegibilityClassifier>,
+}
+
+fn train_config(cfg: &StudyConfig, budget: &TrainingBudget, model: u64) -> TrainConfig {
+    TrainConfig {
+        adam: AdamConfig {
+            lr: cfg.learning_rate,
+            ..AdamConfig::default()
+        },
+        batch_size: budget.batch_size,
+        steps_per_epoch: budget.steps_per_epoch,
+        n_epochs: budget.epochs,
+        seed: seeds::derive(cfg.seed, Stream::Training, model, 0),
+        progress: !cfg.quiet,
+    }
+}
+
+fn vae_config(cfg: &StudyConfig, set: &TrainingSet, goal_conditioned: bool) -> VaeConfig {
+    VaeConfig {
+        obs_dim: set.obs_dim(),
+        action_dim: set.windows().action_dim,
+        horizon: cfg.prediction_horizon,
+        goal_dim: if goal_conditioned {
+            set.windows().n_goals
+        } else {
+            0
+        },
+        latent_dim: cfg.latent_dim,
+        prior: GmmPriorConfig {
+            n_modes: cfg.n_modes,
+            ..GmmPriorConfig::default()
+        },
+        kl_weight: cfg.kl_weight,
+        reconstruction: cfg.reconstruction,
+        ..VaeConfig::default()
+    }
+}
+
+fn due(budget: &TrainingBudget, epoch: usize) -> bool {
+    budget.eval_every_epochs > 0
+        && (epoch.is_multiple_of(budget.eval_every_epochs) || epoch == budget.epochs)
+}
+
+struct Selection<M> {
+    best: Option<(f64, usize, Trained<M>)>,
+    evaluations: Vec<EvalPoint>,
+}
+
+fn summarise<M: glmm_models::TrainableModel>(
+    name: &str,
+    trainer: &Trainer<M>,
+    sel: &Selection<M>,
+) -> TrainingSummary {
+    let h = trainer.history();
+    TrainingSummary {
+        model: name.to_string(),
+        epochs: trainer.epoch(),
+        steps: trainer.step(),
+        first_losses: h.first().map(|r| r.losses.clone()).unwrap_or_default(),
+        final_losses: h.last().map(|r| r.losses.clone()).unwrap_or_default(),
+        loss_curve: h
+            .iter()
+            .map(|r| r.losses.first().map(|l| l.1).unwrap_or(f64::NAN))
+            .collect(),
+        evaluations: sel.evaluations.clone(),
+        selected_epoch: sel.best.as_ref().map(|b| b.1).unwrap_or(trainer.epoch()),
+        selected_success_rate: sel.best.as_ref().map(|b| b.0),
+        classifier_accuracy: None,
+    }
+}
+
+/// Train one (G-)VAE with rollout-based checkpoint selection.
+fn train_vae(
+    cfg: &StudyConfig,
+    set: &TrainingSet,
+    env: &mut TwoBlockEnv,
+    goal_conditioned: bool,
+    ckpt_dir: &Path,
+) -> Result<(Trained<Vae>, TrainingSummary)> {
+    let (name, budget, model_idx) = if goal_conditioned {
+        ("G-VAE", &cfg.gvae, 1)
+    } else {
+        ("VAE", &cfg.vae, 0)
+    };
+    let mut trainer: Trainer<Vae> = Trainer::new(
+        vae_config(cfg, set, goal_conditioned),
+        train_config(cfg, budget, model_idx),
+        set,
+    )?;
+    let stem = if goal_conditioned { "gvae" } else { "vae" };
+    let opts = FitOptions {
+        eval_every: if budget.eval_every_epochs > 0 { 1 } else { 0 },
+        checkpoint_path: Some(ckpt_dir.join(format!("{stem}.last.safetensors"))),
+        checkpoint_every: 0,
+        best_path: None,
+    };
+    let mut sel = Selection {
+        best: None,
+        evaluations: Vec::new(),
+    };
+    trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
+        let epoch = ctx.record.epoch;
+        if !due(budget, epoch) {
+            return Ok(None);
+        }
+        let trained = ctx.trained()?;
+        let mut policy = VaeRollout::new(&trained, cfg.action_horizon)?;
+        let rs = rollouts::run_rollouts(
+            env,
+            &mut policy as &mut dyn RolloutPolicy,
+            budget.eval_rollouts,
+            cfg.horizon,
+            RolloutSeeds::eval(cfg.seed, model_idx),
+            None,
+        )?;
+        let sr = rollouts::success_rate(&rs);
+        sel.evaluations.push(EvalPoint {
+            epoch,
+            success_rate: sr,
+        });
+        if sel.best.as_ref().is_none_or(|b| sr > b.0) {
+            sel.best = Some((sr, epoch, trained));
+        }
+        Ok(Some(sr))
+    })?;
+    let summary = summarise(name, &trainer, &sel);
+    let model = match sel.best {
+        Some((_, _, m)) => m,
+        None => trainer.trained()?,
+    };
+    Ok((model, summary))
+}
+
+/// Train the classifier, selecting the checkpoint by GLMM rollouts with `vae` as the actor.
+fn train_classifier(
+    cfg: &StudyConfig,
+    set: &TrainingSet,
+    env: &mut TwoBlockEnv,
+    vae: &Trained<Vae>,
+    ckpt_dir: &Path,
+    demo_lengths: &[usize],
+) -> Result<(Trained<LegibilityClassifier>, TrainingSummary)> {
+    let budget = &cfg.classifier;
+    let clf_cfg = ClassifierConfig {
+        obs_dim: set.obs_dim(),
+        action_dim: set.windows().action_dim,
+        horizon: cfg.prediction_horizon,
+        n_goals: set.windows().n_goals,
+        ..ClassifierConfig::default()
+    };
+    let mut trainer: Trainer<LegibilityClassifier> =
+        Trainer::new(clf_cfg, train_config(cfg, budget, 2), set)?;
+    let opts = FitOptions {
+        eval_every: if budget.eval_every_epochs > 0 { 1 } else { 0 },
+        checkpoint_path: Some(ckpt_dir.join("classifier.last.safetensors")),
+        checkpoint_every: 0,
+        best_path: None,
+    };
+    let glmm_cfg = GlmmConfig {
+        n_proposals: cfg.n_proposals,
+        action_horizon: cfg.action_horizon,
+        ..GlmmConfig::default()
+    };
+    let mut sel = Selection {
+        best: None,
+        evaluations: Vec::new(),
+    };
+    trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
+        let epoch = ctx.record.epoch;
+        if !due(budget, epoch) {
+            return Ok(None);
+        }
+        let trained = ctx.trained()?;
+        let mut policy = GlmmRollout::new(vae, &trained, glmm_cfg.clone())?;
+        let rs = rollouts::run_rollouts(
+            env,
+            &mut policy as &mut dyn RolloutPolicy,
+            budget.eval_rollouts,
+            cfg.horizon,
+            RolloutSeeds::eval(cfg.seed, 2),
+            None,
+        )?;
+        let sr = rollouts::success_rate(&rs);
+        sel.evaluations.push(EvalPoint {
+            epoch,
+            success_rate: sr,
+        });
+        if sel.best.as_ref().is_none_or(|b| sr > b.0) {
+            sel.best = Some((sr, epoch, trained));
+        }
+        Ok(Some(sr))
+    })?;
+    let mut summary = summarise("classifier", &trainer, &sel);
+    let model = match sel.best {
+        Some((_, _, m)) => m,
+        None => trainer.trained()?,
+    };
+    summary.classifier_accuracy = Some(classifier_accuracy(&model, set, demo_lengths)?);
+    Ok((model, summary))
+}
+
+/// Accuracy of `clf` on the windows of `set`, split by where in its demo each window starts
+/// (the set stores one window per time step, demo after demo; `demo_lengths` are the demos'
+/// step counts in that order).
+fn classifier_accuracy(
+    clf: &Trained<LegibilityClassifier>,
+    set: &TrainingSet,
+    demo_lengths: &[usize],
+) -> Result<ClassifierAccuracy> {
+    let host = clf.model.host()?;
+    let n_goals = set.windows().n_goals;
+    let thirds = demo_thirds(demo_lengths);
+    if thirds.len() != set.len() {
+        return Err(Error::BadValue {
+            file: Default::default(),
+            demo: None,
+            key: "demo_lengths".into(),
+            reason: format!("sum {} ≠ {} training windows", thirds.len(), set.len()),
+        });
+    }
+    let (mut hit, mut cnt) = ([0usize; 3], [0usize; 3]);
+    let mut early_p = 0.0;
+    let mut row = Vec::new();
+    for (i, &third) in thirds.iter().enumerate() {
+        let (obs, win, target) = set.window(i);
+        row.clear();
+        row.extend_from_slice(obs);
+        row.extend_from_slice(win);
+        let lp = host.log_probs(&row, 1);
+        let pred = (0..n_goals)
+            .max_by(|&a, &b| lp[a].total_cmp(&lp[b]))
+            .unwrap_or(0);
+        cnt[third] += 1;
+        if pred == target {
+            hit[third] += 1;
+        }
+        if third == 0 {
+            early_p += (lp[target] as f64).exp();
+        }
+    }
+    let frac = |h: usize, c: usize| {
+        if c == 0 {
+            f64::NAN
+        } else {
+            h as f64 / c as f64
+        }
+    };
+    Ok(ClassifierAccuracy {
+        overall: frac(hit.iter().sum(), cnt.iter().sum()),
+        early: frac(hit[0], cnt[0]),
+        middle: frac(hit[1], cnt[1]),
+        late: frac(hit[2], cnt[2]),
+        early_mean_p_target: if cnt[0] == 0 {
+            f64::NAN
+        } else {
+            early_p / cnt[0] as f64
+        },
+    })
+}
+
+/// Third (0, 1, 2) of its demo in which each window starts.
+fn demo_thirds(demo_lengths: &[usize]) -> Vec<usize> {
+    demo_lengths
+        .iter()
+        .flat_map(|&len| (0..len).map(move |t| (3 * t / len.max(1)).min(2)))
+        .collect()
+}
+
+/// Train VAE, G-VAE and the classifier; checkpoints go to `out_dir/checkpoints/`.
+pub fn train_all(
+    cfg: &StudyConfig,
+    set: &TrainingSet,
+    demo_lengths: &[usize],
+    env: &mut TwoBlockEnv,
+) -> Result<(TrainedModels, Vec<TrainingSummary>)> {
+    let ckpt_dir = cfg.out_dir.join("checkpoints");
+    std::fs::create_dir_all(&ckpt_dir).map_err(|e| Error::Io {
+        file: ckpt_dir.clone(),
+        action: "create checkpoint folder".into(),
+        source: e,
+    })?;
+    let (vae, s_vae) = train_vae(cfg, set, env, false, &ckpt_dir)?;
+    let (gvae, s_gvae) = train_vae(cfg, set, env, true, &ckpt_dir)?;
+    let (classifier, s_clf) = train_classifier(cfg, set, env, &vae, &ckpt_dir, demo_lengths)?;
+    Ok((
+        TrainedModels {
+            vae,
+            gvae,
+            classifier,
+        },
+        vec![s_vae, s_gvae, s_clf],
+    ))
+}
