@@ -160,7 +160,7 @@ impl KinematicChain {
             .collect()
     }
 
-    fn motion(j: &ChainJoint, q: f64) -> Isometry3<f64> {
+    pub(crate) fn motion(j: &ChainJoint, q: f64) -> Isometry3<f64> {
         match j.kind {
             JointKind::Revolute | JointKind::Continuous => Isometry3::from_parts(
                 Translation3::identity(),
@@ -288,4 +288,79 @@ pub fn within_limits(q: &[f64; 7]) -> bool {
     q.iter()
         .zip(Q_MIN.iter().zip(Q_MAX.iter()))
         .all(|(v, (lo, hi))| *v >= *lo && *v <= *hi)
+}
+
+/// Forward kinematics of a whole URDF tree (every link), in f64.
+///
+/// Moving joints (revolute, continuous, prismatic) take their coordinates in URDF file order;
+/// mimic tags are ignored (each moving joint has its own coordinate).
+#[derive(Clone, Debug, PartialEq)]
+pub struct KinematicTree {
+    /// Link names, parents before children.
+    names: Vec<String>,
+    /// Per link (same order): parent index, joint origin, axis, kind, coordinate index.
+    parent: Vec<Option<usize>>,
+    joint: Vec<Option<ChainJoint>>,
+    coord: Vec<Option<usize>>,
+    dof: usize,
+    dof_names: Vec<String>,
+}
+
+impl KinematicTree {
+    pub(crate) fn new(
+        names: Vec<String>,
+        parent: Vec<Option<usize>>,
+        joint: Vec<Option<ChainJoint>>,
+        coord: Vec<Option<usize>>,
+        dof_names: Vec<String>,
+    ) -> Self {
+        let dof = dof_names.len();
+        Self {
+            names,
+            parent,
+            joint,
+            coord,
+            dof,
+            dof_names,
+        }
+    }
+
+    /// Number of moving joints.
+    pub fn dof(&self) -> usize {
+        self.dof
+    }
+
+    /// Names of the moving joints, in coordinate order.
+    pub fn dof_names(&self) -> &[String] {
+        &self.dof_names
+    }
+
+    /// Link names in the order of [`Self::fk_into`]'s output.
+    pub fn link_names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Index of link `name`.
+    pub fn link_index(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| n == name)
+    }
+
+    /// Poses of every link in the root frame for coordinates `q` ([`Self::dof`] entries),
+    /// written into `out` ([`Self::link_names`] entries). Panics on wrong lengths.
+    pub fn fk_into(&self, q: &[f64], out: &mut [Isometry3<f64>]) {
+        assert_eq!(q.len(), self.dof);
+        assert_eq!(out.len(), self.names.len());
+        for i in 0..self.names.len() {
+            out[i] = match (self.parent[i], &self.joint[i]) {
+                (Some(p), Some(j)) => {
+                    let mut t = out[p] * j.origin;
+                    if let Some(c) = self.coord[i] {
+                        t *= KinematicChain::motion(j, q[c]);
+                    }
+                    t
+                }
+                _ => Isometry3::identity(),
+            };
+        }
+    }
 }

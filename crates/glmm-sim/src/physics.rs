@@ -10,6 +10,7 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 use crate::error::{Result, SimError};
+use crate::kinematics::KinematicTree;
 use crate::robot_description::{ResolvedMesh, RobotDescription};
 
 /// Collision group of robot links.
@@ -132,7 +133,116 @@ impl RobotHandles {
     }
 }
 
+/// A robot inserted as one kinematic (position-driven) rigid body per link, posed from
+/// f64 FK every step — the fast path the scenes use (see the crate Limitations).
+#[derive(Clone, Debug)]
+pub struct KinematicRobotHandles {
+    /// `(link name, index in the description's [`KinematicTree`], body, colliders)`.
+    pub links: Vec<(String, usize, RigidBodyHandle, Vec<ColliderHandle>)>,
+    /// See [`RobotHandles::meshes_without_collider`].
+    pub meshes_without_collider: Vec<ResolvedMesh>,
+    /// Robot base pose (world).
+    pub base: Isometry3<f64>,
+}
+
+impl KinematicRobotHandles {
+    /// Colliders of the link named `name`.
+    pub fn colliders(&self, name: &str) -> &[ColliderHandle] {
+        self.links
+            .iter()
+            .find(|l| l.0 == name)
+            .map(|l| l.3.as_slice())
+            .unwrap_or(&[])
+    }
+}
+
+fn robot_loader_options(base: &Isometry3<f64>) -> UrdfLoaderOptions {
+    UrdfLoaderOptions {
+        create_colliders_from_collision_shapes: true,
+        create_colliders_from_visual_shapes: false,
+        apply_imported_mass_props: true,
+        enable_joint_collisions: false,
+        make_roots_fixed: true,
+        shift: to_pose(base),
+        collider_blueprint: ColliderBuilder::default()
+            .density(0.0)
+            .friction(1.0)
+            .collision_groups(InteractionGroups::new(
+                GROUP_ROBOT,
+                GROUP_OBJECT,
+                InteractionTestMode::And,
+            )),
+        ..Default::default()
+    }
+}
+
 impl PhysicsWorld {
+    /// Inserts a robot description as kinematic position-based bodies (one per link that
+    /// rapier keeps), with colliders from rapier3d-urdf; no joints. Drive it with
+    /// [`Self::drive_kinematic_robot`].
+    pub fn insert_robot_kinematic_bodies(
+        &mut self,
+        desc: &RobotDescription,
+        tree: &KinematicTree,
+        base: &Isometry3<f64>,
+    ) -> Result<KinematicRobotHandles> {
+        let robot = UrdfRobot::from_robot(
+            &desc.robot,
+            robot_loader_options(base),
+            std::path::Path::new("."),
+        );
+        let mut links = Vec::new();
+        for link in robot.links {
+            let name = desc.robot.links[link.urdf_link_index].name.clone();
+            let Some(ti) = tree.link_index(&name) else {
+                return Err(SimError::LinkNotFound { link: name });
+            };
+            let mut body = link.body;
+            body.set_body_type(RigidBodyType::KinematicPositionBased, false);
+            let h = self.sets.bodies.insert(body);
+            let cs = link
+                .colliders
+                .into_iter()
+                .map(|c| {
+                    self.sets
+                        .colliders
+                        .insert_with_parent(c.collider, h, &mut self.sets.bodies)
+                })
+                .collect();
+            links.push((name, ti, h, cs));
+        }
+        Ok(KinematicRobotHandles {
+            links,
+            meshes_without_collider: desc
+                .meshes()
+                .iter()
+                .filter(|m| m.collision)
+                .cloned()
+                .collect(),
+            base: *base,
+        })
+    }
+
+    /// Poses the kinematic robot from tree FK poses (root frame): `teleport` places the
+    /// bodies at once (no velocity); otherwise they reach the poses over the next step.
+    pub fn drive_kinematic_robot(
+        &mut self,
+        robot: &KinematicRobotHandles,
+        tree_poses: &[Isometry3<f64>],
+        teleport: bool,
+    ) {
+        for (_, ti, h, _) in &robot.links {
+            let p = to_pose(&(robot.base * tree_poses[*ti]));
+            let b = &mut self.sets.bodies[*h];
+            if teleport {
+                b.set_position(p, false);
+                b.set_next_kinematic_position(p);
+            } else {
+                b.set_next_kinematic_position(p);
+            }
+        }
+    }
+
     /// An empty world stepping at `dt` seconds.
     pub fn new(dt: f64) -> Self {
         let params = IntegrationParameters {
@@ -225,23 +335,7 @@ impl PhysicsWorld {
         desc: &RobotDescription,
         base: &Isometry3<f64>,
     ) -> Result<RobotHandles> {
-        let options = UrdfLoaderOptions {
-            create_colliders_from_collision_shapes: true,
-            create_colliders_from_visual_shapes: false,
-            apply_imported_mass_props: true,
-            enable_joint_collisions: false,
-            make_roots_fixed: true,
-            shift: to_pose(base),
-            collider_blueprint: ColliderBuilder::default()
-                .density(0.0)
-                .friction(1.0)
-                .collision_groups(InteractionGroups::new(
-                    GROUP_ROBOT,
-                    GROUP_OBJECT,
-                    InteractionTestMode::And,
-                )),
-            ..Default::default()
-        };
+        let options = robot_loader_options(base);
         // Meshes were resolved (and checked to exist) when the description was parsed; this
         // build of rapier3d-urdf has no mesh loader, so they cannot become colliders.
         let meshes_without_collider: Vec<ResolvedMesh> = desc

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::error::{Result, SimError};
-use crate::kinematics::{ChainJoint, JointKind, KinematicChain};
+use crate::kinematics::{ChainJoint, JointKind, KinematicChain, KinematicTree};
 
 /// The bundled Franka Panda description (primitive collision geometry, no meshes).
 pub const PANDA_URDF: &str = include_str!("../assets/panda.urdf");
@@ -257,36 +257,7 @@ impl RobotDescription {
             cur = j.parent.link.clone();
         }
         rev.reverse();
-        let joints: Vec<ChainJoint> = rev
-            .iter()
-            .map(|j| {
-                use urdf_rs::JointType as T;
-                let kind = match j.joint_type {
-                    T::Revolute => JointKind::Revolute,
-                    T::Continuous => JointKind::Continuous,
-                    T::Prismatic => JointKind::Prismatic,
-                    _ => JointKind::Fixed,
-                };
-                let (lower, upper) = match kind {
-                    JointKind::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
-                    _ => (j.limit.lower, j.limit.upper),
-                };
-                ChainJoint {
-                    name: j.name.clone(),
-                    child: j.child.link.clone(),
-                    kind,
-                    origin: pose_to_isometry(&j.origin),
-                    axis: Unit::new_normalize(if kind == JointKind::Fixed {
-                        Vector3::z()
-                    } else {
-                        Vector3::from(j.axis.xyz.0)
-                    }),
-                    lower,
-                    upper,
-                    velocity: j.limit.velocity,
-                }
-            })
-            .collect();
+        let joints: Vec<ChainJoint> = rev.iter().map(|j| chain_joint(j)).collect();
         let found = joints.iter().filter(|j| j.kind != JointKind::Fixed).count();
         if found != expected_dof {
             return Err(SimError::WrongDof {
@@ -297,6 +268,65 @@ impl RobotDescription {
             });
         }
         Ok(KinematicChain::new(self.root.clone(), joints))
+    }
+}
+
+fn chain_joint(j: &urdf_rs::Joint) -> ChainJoint {
+    use urdf_rs::JointType as T;
+    let kind = match j.joint_type {
+        T::Revolute => JointKind::Revolute,
+        T::Continuous => JointKind::Continuous,
+        T::Prismatic => JointKind::Prismatic,
+        _ => JointKind::Fixed,
+    };
+    let (lower, upper) = match kind {
+        JointKind::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
+        _ => (j.limit.lower, j.limit.upper),
+    };
+    ChainJoint {
+        name: j.name.clone(),
+        child: j.child.link.clone(),
+        kind,
+        origin: pose_to_isometry(&j.origin),
+        axis: Unit::new_normalize(if kind == JointKind::Fixed {
+            Vector3::z()
+        } else {
+            Vector3::from(j.axis.xyz.0)
+        }),
+        lower,
+        upper,
+        velocity: j.limit.velocity,
+    }
+}
+
+impl RobotDescription {
+    /// FK of the whole tree; moving joints take coordinates in URDF file order.
+    pub fn tree(&self) -> KinematicTree {
+        let mut dof_names = Vec::new();
+        let mut coord_of: HashMap<&str, usize> = HashMap::new();
+        for j in &self.robot.joints {
+            if !matches!(j.joint_type, urdf_rs::JointType::Fixed) {
+                coord_of.insert(j.child.link.as_str(), dof_names.len());
+                dof_names.push(j.name.clone());
+            }
+        }
+        // Breadth-first from the root so parents come first.
+        let mut names = vec![self.root.clone()];
+        let mut parent = vec![None];
+        let mut joint = vec![None];
+        let mut coord = vec![None];
+        let mut k = 0;
+        while k < names.len() {
+            let here = names[k].clone();
+            for j in self.robot.joints.iter().filter(|j| j.parent.link == here) {
+                names.push(j.child.link.clone());
+                parent.push(Some(k));
+                joint.push(Some(chain_joint(j)));
+                coord.push(coord_of.get(j.child.link.as_str()).copied());
+            }
+            k += 1;
+        }
+        KinematicTree::new(names, parent, joint, coord, dof_names)
     }
 }
 

@@ -16,16 +16,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, SimError};
 use crate::ik::IkStatus;
-use crate::kinematics::{
-    FINGER_MAX, HAND_FRAME, PANDA_FRAMES, Q_MAX, Q_MIN, ROBOSUITE_INIT_POSE, panda_chain,
-};
+use crate::kinematics::{FINGER_MAX, KinematicTree, Q_MAX, Q_MIN, ROBOSUITE_INIT_POSE};
 use crate::obs::{Cube, CubeObs, Obs};
 use crate::osc_position::{OscPositionConfig, check_action, plan_step};
-use crate::physics::{PhysicsSets, PhysicsWorld, RobotHandles, from_vec, to_pose, to_vec};
+use crate::physics::{KinematicRobotHandles, PhysicsSets, PhysicsWorld, from_vec, to_pose, to_vec};
 use crate::robot_description::RobotDescription;
-
-/// Offset of the finger joints from the hand origin along its z (m).
-const FINGER_JOINT_Z: f64 = 0.0584;
 
 /// Settings of the two-block task. `Default` = robosuite-like values.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -270,15 +265,8 @@ impl std::fmt::Debug for EnvState {
     }
 }
 
-#[derive(Clone, Copy)]
-enum BodyFrame {
-    Chain(usize),
-    LeftFinger,
-    RightFinger,
-}
-
 struct ArmCollider {
-    frame: BodyFrame,
+    link: usize,
     local: Isometry3<f64>,
     shape: SharedShape,
 }
@@ -288,7 +276,9 @@ pub struct TwoBlockEnv {
     cfg: TwoBlockConfig,
     world: PhysicsWorld,
     pristine: PhysicsSets,
-    robot: RobotHandles,
+    robot: KinematicRobotHandles,
+    tree: KinematicTree,
+    hand_link: usize,
     base: Isometry3<f64>,
     cubes: [(RigidBodyHandle, ColliderHandle); 2],
     left_pads: Vec<ColliderHandle>,
@@ -300,7 +290,7 @@ pub struct TwoBlockEnv {
     step: usize,
     cube_start: [[f64; 3]; 2],
     synced: bool,
-    frames: Vec<Isometry3<f64>>,
+    poses: Vec<Isometry3<f64>>,
 }
 
 impl TwoBlockEnv {
@@ -310,7 +300,33 @@ impl TwoBlockEnv {
         let dt = cfg.control.period() / cfg.substeps as f64;
         let mut world = PhysicsWorld::new(dt);
         let base = Isometry3::translation(cfg.robot_base[0], cfg.robot_base[1], cfg.robot_base[2]);
-        let robot = world.insert_robot(&RobotDescription::panda(), &base)?;
+        let desc = RobotDescription::panda();
+        let tree = desc.tree();
+        let expected = [
+            "panda_joint1",
+            "panda_joint2",
+            "panda_joint3",
+            "panda_joint4",
+            "panda_joint5",
+            "panda_joint6",
+            "panda_joint7",
+            "panda_finger_joint1",
+            "panda_finger_joint2",
+        ];
+        if tree.dof_names() != expected {
+            return Err(SimError::WrongDof {
+                root: "panda_link0".into(),
+                tip: "panda_leftfinger/panda_rightfinger".into(),
+                expected: 9,
+                found: tree.dof(),
+            });
+        }
+        let hand_link = tree
+            .link_index("panda_hand")
+            .ok_or_else(|| SimError::LinkNotFound {
+                link: "panda_hand".into(),
+            })?;
+        let robot = world.insert_robot_kinematic_bodies(&desc, &tree, &base)?;
         let table_half_z = 0.025;
         world.add_static_box(
             &Isometry3::translation(0.0, 0.0, cfg.table_height - table_half_z),
@@ -338,17 +354,8 @@ impl TwoBlockEnv {
                 link: "panda_leftfinger/panda_rightfinger collision".into(),
             });
         }
-        let names = panda_chain().frame_names();
         let mut arm_colliders = Vec::new();
-        for (name, _body, colls) in &robot.links {
-            let frame = match name.as_str() {
-                "panda_leftfinger" => BodyFrame::LeftFinger,
-                "panda_rightfinger" => BodyFrame::RightFinger,
-                n => match names.iter().position(|m| *m == n) {
-                    Some(k) => BodyFrame::Chain(k),
-                    None => continue,
-                },
-            };
+        for (_name, ti, _body, colls) in &robot.links {
             for ch in colls {
                 let c = &world.sets.colliders[*ch];
                 let local = c
@@ -356,18 +363,25 @@ impl TwoBlockEnv {
                     .map(crate::physics::from_pose)
                     .unwrap_or_else(Isometry3::identity);
                 arm_colliders.push(ArmCollider {
-                    frame,
+                    link: *ti,
                     local,
                     shape: c.shared_shape().clone(),
                 });
             }
+        }
+        for c in &cubes {
+            let act = world.sets.bodies[c.0].activation_mut();
+            act.time_until_sleep = 0.5;
         }
         let pristine = world.sets.clone();
         let mut env = Self {
             cfg,
             world,
             pristine,
+            poses: vec![Isometry3::identity(); tree.link_names().len()],
             robot,
+            tree,
+            hand_link,
             base,
             cubes,
             left_pads,
@@ -379,7 +393,6 @@ impl TwoBlockEnv {
             step: 0,
             cube_start: [[0.0; 3]; 2],
             synced: false,
-            frames: vec![Isometry3::identity(); PANDA_FRAMES.len()],
         };
         env.reset(0);
         Ok(env)
@@ -454,7 +467,9 @@ impl TwoBlockEnv {
 
     fn teleport_arm(&mut self) {
         let c = self.coords9();
-        self.world.set_robot_coords(&self.robot, &c);
+        self.tree.fk_into(&c, &mut self.poses);
+        self.world
+            .drive_kinematic_robot(&self.robot, &self.poses, true);
         self.synced = true;
     }
 
@@ -494,16 +509,7 @@ impl TwoBlockEnv {
     }
 
     fn hand_world(&self, q: &[f64; 7]) -> Isometry3<f64> {
-        let mut t = Isometry3::identity();
-        // Hand frame = chain frame HAND_FRAME; compute via the chain's full FK is cheap enough.
-        let f = panda_chain().fk(q);
-        t *= f[HAND_FRAME];
-        self.base * t
-    }
-
-    fn hand_world_fast(&mut self, q: &[f64; 7]) -> Isometry3<f64> {
-        panda_chain().fk_into(q, &mut self.frames);
-        self.base * self.frames[HAND_FRAME]
+        self.base * crate::kinematics::panda_chain().fk(q)[crate::kinematics::HAND_FRAME]
     }
 
     /// Steps the environment by one control period.
@@ -550,30 +556,25 @@ impl TwoBlockEnv {
                 self.world.sets.bodies[c.0].wake_up(true);
             }
             let n = self.cfg.substeps;
-            let dt = self.cfg.control.period() / n as f64;
             let closing = w1 < w0;
             let mut w_end = w1;
-            let mut coords = [0.0; 9];
-            let mut qd = [0.0; 9];
             for k in 1..=n {
                 let s = k as f64 / n as f64;
-                let mut qk = [0.0; 7];
+                let mut c9 = [0.0; 9];
                 for i in 0..7 {
-                    qk[i] = q0[i] + s * (q1[i] - q0[i]);
+                    c9[i] = q0[i] + s * (q1[i] - q0[i]);
                 }
                 let mut wk = w0 + s * (w_end - w0);
                 if let Some(h) = self.held {
                     wk = wk.max(h.width);
                 }
-                self.world.robot_coords(&self.robot, &mut coords);
-                for i in 0..7 {
-                    qd[i] = (qk[i] - coords[i]) / dt;
-                }
-                qd[7] = (wk - coords[7]) / dt;
-                qd[8] = (wk - coords[8]) / dt;
-                self.world.set_robot_velocities(&self.robot, &qd);
+                c9[7] = wk;
+                c9[8] = wk;
+                self.tree.fk_into(&c9, &mut self.poses);
+                self.world
+                    .drive_kinematic_robot(&self.robot, &self.poses, false);
+                let hand = self.base * self.poses[self.hand_link];
                 if let Some(h) = self.held {
-                    let hand = self.hand_world_fast(&qk);
                     let rel = Isometry3::from_parts(
                         Translation3::from(Vector3::from(h.rel_translation)),
                         UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
@@ -592,7 +593,6 @@ impl TwoBlockEnv {
                     && self.held.is_none()
                     && let Some(cube) = self.touching_cube()
                 {
-                    let hand = self.hand_world_fast(&qk);
                     let cube_pose = self.world.body_pose(self.cubes[cube.index()].0);
                     let rel = hand.inverse() * cube_pose;
                     let rq = rel.rotation.quaternion();
@@ -683,10 +683,13 @@ impl TwoBlockEnv {
         }
         let mut boxes: [Option<Aabb>; 32] = [None; 32];
         for (q, w) in [(q0, w0), (q1, w1)] {
-            panda_chain().fk_into(q, &mut self.frames);
+            let mut c9 = [0.0; 9];
+            c9[..7].copy_from_slice(q);
+            c9[7] = w;
+            c9[8] = w;
+            self.tree.fk_into(&c9, &mut self.poses);
             for (k, ac) in self.arm_colliders.iter().enumerate().take(32) {
-                let body = self.body_frame(ac.frame, w);
-                let pose = to_pose(&(body * ac.local));
+                let pose = to_pose(&(self.base * self.poses[ac.link] * ac.local));
                 let bb = ac.shape.compute_aabb(&pose);
                 boxes[k] = Some(match boxes[k] {
                     Some(b) => b.merged(&bb),
@@ -698,20 +701,6 @@ impl TwoBlockEnv {
             .iter()
             .flatten()
             .any(|b| cube_boxes.iter().any(|c| c.intersects(b)))
-    }
-
-    fn body_frame(&self, f: BodyFrame, w: f64) -> Isometry3<f64> {
-        match f {
-            BodyFrame::Chain(k) => self.base * self.frames[k],
-            BodyFrame::LeftFinger => {
-                self.base * self.frames[HAND_FRAME] * Isometry3::translation(0.0, w, FINGER_JOINT_Z)
-            }
-            BodyFrame::RightFinger => {
-                self.base
-                    * self.frames[HAND_FRAME]
-                    * Isometry3::translation(0.0, -w, FINGER_JOINT_Z)
-            }
-        }
     }
 
     /// The observation now.
