@@ -1,7 +1,7 @@
 //! Benches of the Busch study: one trial (trajectory + observer + cost) and Experiment A with
 //! nine observers, in glmm-sim's button scene.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use legible::busch::{
     CostConfig, Evaluator, Experiment, PolicyConfig, PolicyKind, Robot, SimulatedObserver,
     StudyConfig, Trial, WorldConfig, run_study,
@@ -66,4 +66,10 @@ fn experiments(c: &mut Criterion) {
 }
 
 criterion_group!(benches, button_trial, experiments);
-criterion_main!(benches);
+
+fn main() {
+    // plotters renders text with ab_glyph, which needs a registered font (criterion's plots).
+    assert!(glmm_sim::pictures::register_fonts());
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
