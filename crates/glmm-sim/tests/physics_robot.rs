@@ -66,3 +66,47 @@ fn multibody_link_poses_match_fk_after_teleport_and_velocity_steps() {
     }
     check(&w, &q7);
 }
+
+#[test]
+fn kinematic_bodies_follow_tree_fk_and_fingers_slide() {
+    let desc = RobotDescription::panda();
+    let tree = desc.tree();
+    assert_eq!(tree.dof(), 9);
+    let base = Isometry3::translation(-0.56, 0.0, 0.912);
+    let mut w = PhysicsWorld::new(0.01);
+    let r = w
+        .insert_robot_kinematic_bodies(&desc, &tree, &base)
+        .unwrap();
+    let mut q = [0.0; 9];
+    q[..7].copy_from_slice(&READY_POSE);
+    q[7] = 0.03;
+    q[8] = 0.03;
+    let mut poses = vec![Isometry3::identity(); tree.link_names().len()];
+    tree.fk_into(&q, &mut poses);
+    w.drive_kinematic_robot(&r, &poses, false);
+    w.step();
+    let chain_frames = fk_links(&READY_POSE);
+    for (name, ti, body, _) in &r.links {
+        let p = w.body_pose(*body);
+        let expect = base * poses[*ti];
+        assert!(
+            (p.translation.vector - expect.translation.vector).norm() < 1e-5,
+            "{name}"
+        );
+        if let Some(k) = panda_chain().frame_names().iter().position(|n| n == name) {
+            let c = base * chain_frames[k];
+            assert!(
+                (c.translation.vector - expect.translation.vector).norm() < 1e-12,
+                "{name}"
+            );
+        }
+    }
+    // Fingers are 2 × 0.03 apart along the hand's y axis.
+    let l = poses[tree.link_index("panda_leftfinger").unwrap()]
+        .translation
+        .vector;
+    let rr = poses[tree.link_index("panda_rightfinger").unwrap()]
+        .translation
+        .vector;
+    assert!(((l - rr).norm() - 0.06).abs() < 1e-12);
+}
