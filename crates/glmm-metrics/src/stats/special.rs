@@ -143,17 +143,23 @@ fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
 
 /// Regularised incomplete beta I_x(a, b), a, b > 0, 0 ≤ x ≤ 1.
 pub fn beta_inc(a: f64, b: f64, x: f64) -> f64 {
+    beta_inc_xy(a, b, x, 1.0 - x)
+}
+
+/// I_x(a, b) given both x and y = 1 − x, so that a caller who knows y more precisely than `1.0 - x`
+/// (e.g. y = t²/(df + t²) with t² ≪ df) keeps its digits.
+fn beta_inc_xy(a: f64, b: f64, x: f64, y: f64) -> f64 {
     if x <= 0.0 {
         return 0.0;
     }
-    if x >= 1.0 {
+    if y <= 0.0 {
         return 1.0;
     }
-    let ln_front = ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln();
+    let ln_front = ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * y.ln();
     if x < (a + 1.0) / (a + b + 2.0) {
         ln_front.exp() * beta_cf(a, b, x) / a
     } else {
-        1.0 - ln_front.exp() * beta_cf(b, a, 1.0 - x) / b
+        1.0 - ln_front.exp() * beta_cf(b, a, y) / b
     }
 }
 
@@ -165,14 +171,11 @@ pub fn student_t_sf(t: f64, df: f64) -> f64 {
     if t.is_infinite() {
         return if t > 0.0 { 0.0 } else { 1.0 };
     }
-    // P(|T| > |t|) = I_{df/(df+t²)}(df/2, 1/2); computed from the small side for accuracy
+    // P(|T| > |t|) = I_{df/(df+t²)}(df/2, 1/2). `beta_inc` already evaluates the continued fraction on
+    // whichever side converges; evaluating this form directly keeps tiny tails (p ~ 1e-17) instead of
+    // cancelling them away in 1 − (1 − ε).
     let t2 = t * t;
-    let tail = if t2 < df {
-        // x = df/(df+t²) is near 1: use 1 − I_{t²/(df+t²)}(1/2, df/2)
-        1.0 - beta_inc(0.5, 0.5 * df, t2 / (df + t2))
-    } else {
-        beta_inc(0.5 * df, 0.5, df / (df + t2))
-    };
+    let tail = beta_inc_xy(0.5 * df, 0.5, df / (df + t2), t2 / (df + t2));
     if t > 0.0 {
         0.5 * tail
     } else {
@@ -194,6 +197,28 @@ mod tests {
         // 469.3360974421906 4.599479878042022
         assert_relative_eq!(ln_gamma(123.4), 469.3360974421906, max_relative = 1e-14);
         assert_relative_eq!(ln_gamma(0.01), 4.599479878042022, max_relative = 1e-13);
+    }
+
+    #[test]
+    fn student_t_tiny_tail_does_not_cancel() {
+        // Regression: Welch's test in the Busch study (t = -9.31, df = 185) returned p = 0.
+        // python3 -c "from scipy.stats import t; print(repr(t.sf(9.31,185)), repr(t.sf(0.3,185)), repr(t.sf(-2.0,7.5)))"
+        // 1.8776564584311434e-17 0.3822569872399444 0.9585515023509168
+        assert_relative_eq!(
+            student_t_sf(9.31, 185.0),
+            1.8776564584311434e-17,
+            max_relative = 1e-9
+        );
+        assert_relative_eq!(
+            student_t_sf(0.3, 185.0),
+            0.3822569872399444,
+            max_relative = 1e-12
+        );
+        assert_relative_eq!(
+            student_t_sf(-2.0, 7.5),
+            0.9585515023509168,
+            max_relative = 1e-12
+        );
     }
 
     #[test]
