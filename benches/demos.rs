@@ -36,5 +36,16 @@ fn bench_make_demos(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_make_demos);
+/// criterion draws its HTML plots with plotters, whose text backend (`ab_glyph`) has no system
+/// fonts: register glmm-sim's bundled font first.
+fn config() -> Criterion {
+    glmm_sim::pictures::register_fonts();
+    Criterion::default()
+}
+
+criterion_group! {
+    name = benches;
+    config = config();
+    targets = bench_make_demos
+}
 criterion_main!(benches);

@@ -53,7 +53,24 @@
 //!    ```
 //!    Every access returned the written values (`env_args` as a Python `str`, `num_samples` as
 //!    `numpy.int64`, the mask as `|S6`…`|S8` bytes).
-//! 2. **h5py → Rust.** Files written the way robomimic's scripts write them
+//! 2. **robomimic's own loader.** `pip install --no-deps robomimic==0.3.0` plus `tqdm termcolor
+//!    psutil tensorboardX imageio`; PyTorch wheels were not reachable, so a 10-line stand-in
+//!    package `torch` (just `torch.utils.data.Dataset`, `torch.nn.functional`) was put first on
+//!    `sys.path` — the numpy loading path used below never calls torch. Then, on the 280-demo file:
+//!    ```python
+//!    import robomimic.utils.obs_utils as ObsUtils
+//!    from robomimic.utils.dataset import SequenceDataset
+//!    keys = ["robot0_eef_pos", "robot0_gripper_qpos", "cubeA_pos", "cubeB_pos", "gripper_to_cubeA"]
+//!    ObsUtils.initialize_obs_utils_with_obs_specs({"obs": {"low_dim": keys}})
+//!    for fk in [None, "train", "valid"]:
+//!        ds = SequenceDataset(hdf5_path="demos.hdf5", obs_keys=keys,
+//!                             dataset_keys=("actions", "rewards", "dones"), seq_length=10,
+//!                             hdf5_cache_mode="all", filter_by_attribute=fk, load_next_obs=True)
+//!        item = ds[0]   # item["actions"].shape == (10, 4), item["obs"]["robot0_eef_pos"].shape == (10, 3)
+//!    ```
+//!    It loaded 280 / 252 / 28 demos (24 823 / 22 308 / 2 515 sequences). Its default
+//!    `load_next_obs=True` is why demos carry `next_obs`: without it the loader raises `KeyError`.
+//! 3. **h5py → Rust.** Files written the way robomimic's scripts write them
 //!    (`dataset_states_to_obs.py`: `ep.create_dataset("obs/<k>", data=..., compression="gzip")`,
 //!    `ep.attrs["num_samples"] = T`, `g.attrs["env_args"] = json.dumps(meta, indent=4)`;
 //!    `split_train_val.py`: `f.create_dataset("mask/train", data=np.array(keys, dtype="S"))`),

@@ -27,7 +27,9 @@ fn demo(i: usize, t: usize) -> Demo {
             ("cubeA_pos".to_string(), m(3, 3)),
         ]),
         // Every other demo carries next_obs (robomimic's loader reads it by default).
-        next_obs: i.is_multiple_of(2).then(|| BTreeMap::from([("robot0_eef_pos".to_string(), m(7, 3))])),
+        next_obs: i
+            .is_multiple_of(2)
+            .then(|| BTreeMap::from([("robot0_eef_pos".to_string(), m(7, 3))])),
         actions: Matrix::new(4, (0..t * 4).map(|j| ((j as f64) * 0.37).sin()).collect()).unwrap(),
         rewards: (0..t).map(|j| if j + 1 == t { 1.0 } else { 0.0 }).collect(),
         dones: (0..t).map(|j| j + 1 == t).collect(),
