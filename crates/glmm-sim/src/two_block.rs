@@ -620,7 +620,7 @@ impl TwoBlockEnv {
         let lifted = self.lifted();
         let success = lifted.is_some();
         let truncated = self.step >= self.cfg.horizon;
-        let g = self.base * plan.tcp_goal;
+        let g = self.base * nalgebra::Point3::from(plan.tcp_goal);
         Ok(StepResult {
             obs,
             reward: if success { 1.0 } else { 0.0 },

@@ -37,3 +37,49 @@ fn ik_reaches_grid_of_targets_within_limits() {
     let frac = ok as f64 / total as f64;
     assert!(frac >= 0.99, "reached {ok}/{total}");
 }
+
+mod props {
+    use glmm_sim::RobotDescription;
+    use glmm_sim::ik::{IkConfig, ik_position};
+    use glmm_sim::kinematics::{Q_MAX, Q_MIN, panda_chain, tcp_position, within_limits};
+    use nalgebra::{Isometry3, Vector3};
+    use proptest::prelude::*;
+
+    fn q_strategy() -> impl Strategy<Value = [f64; 7]> {
+        proptest::array::uniform7(0.0f64..1.0)
+            .prop_map(|u| std::array::from_fn(|i| Q_MIN[i] + u[i] * (Q_MAX[i] - Q_MIN[i])))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn ik_always_returns_joints_within_limits(
+            q0 in q_strategy(),
+            t in proptest::array::uniform3(-1.2f64..1.2),
+        ) {
+            let r = ik_position(Vector3::from(t), &q0, &IkConfig::default());
+            prop_assert!(within_limits(&r.q));
+            let err = (tcp_position(&r.q) - Vector3::from(t)).norm();
+            prop_assert!((err - r.status.residual()).abs() < 1e-9 || r.status.converged());
+        }
+
+        #[test]
+        fn tree_fk_agrees_with_chain_fk(q in q_strategy(), w in 0.0f64..0.04) {
+            let desc = RobotDescription::panda();
+            let tree = desc.tree();
+            let mut c = [0.0; 9];
+            c[..7].copy_from_slice(&q);
+            c[7] = w;
+            c[8] = w;
+            let mut poses = vec![Isometry3::identity(); tree.link_names().len()];
+            tree.fk_into(&c, &mut poses);
+            let chain = panda_chain();
+            let frames = chain.fk(&q);
+            for (k, n) in chain.frame_names().iter().enumerate() {
+                let ti = tree.link_index(n).unwrap();
+                prop_assert!((poses[ti].translation.vector - frames[k].translation.vector).norm() < 1e-12);
+            }
+        }
+    }
+}

@@ -249,3 +249,40 @@ fn horizon_ends_the_episode_and_reset_observation_is_sane() {
     let last = last.unwrap();
     assert!(last.done && last.info.truncated && !last.success);
 }
+
+#[test]
+fn random_actions_honour_joint_velocity_and_finger_speed_limits() {
+    use glmm_sim::kinematics::{Q_MAX, Q_MIN, VELOCITY_LIMITS};
+    let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    env.reset(77);
+    for _ in 0..300 {
+        let (q0, w0) = (env.q(), env.finger_opening());
+        let a: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.5..1.5));
+        let r = env.step(&a).unwrap();
+        let q1 = env.q();
+        for i in 0..7 {
+            assert!((q1[i] - q0[i]).abs() <= VELOCITY_LIMITS[i] * 0.05 + 1e-12);
+            assert!(q1[i] >= Q_MIN[i] && q1[i] <= Q_MAX[i]);
+        }
+        let w1 = env.finger_opening();
+        assert!((w1 - w0).abs() <= 0.2 * 0.05 + 1e-12 && (0.0..=0.04).contains(&w1));
+        // The TCP goal is clamped 1.2 cm above the table; a velocity-limited (joint-space
+        // scaled) step may dip a little below the straight line.
+        assert!(r.info.tcp_goal[2] >= 0.8 + 0.012 - 1e-9, "{:?}", r.info);
+        assert!(
+            r.obs.robot0_eef_pos[2] >= 0.8 + 0.012 - 0.003,
+            "{:?} {:?}",
+            r.obs.robot0_eef_pos,
+            r.info
+        );
+        if !r.info.velocity_limited && r.info.ik.converged() {
+            for i in 0..3 {
+                assert!((r.obs.robot0_eef_pos[i] - r.info.tcp_goal[i]).abs() < 2e-4);
+            }
+        }
+        if r.done {
+            env.reset(78);
+        }
+    }
+}
