@@ -1,1 +1,81 @@
-fn main() {}
+//! One whole rollout of the study: GLMM (64 proposals, classifier, argmax, every step) and the
+//! VAE baseline in the two-block task, for a fixed 200-step episode (`run_episode` with a
+//! 200-step horizon; the briefly trained models below do not lift a cube, so every episode runs
+//! to the horizon and the numbers are per 200 env + policy steps).
+//!
+//! `RAYON_NUM_THREADS=1 cargo bench --bench glmm`
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use glmm_models::{GlmmConfig, WindowConfig};
+use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
+use legible::glmm_study::policies::{GlmmRollout, RolloutPolicy, VaeRollout};
+use legible::glmm_study::rollouts::run_episode;
+use legible::glmm_study::{StudyConfig, TrainingBudget, demos, training};
+
+fn rollouts(c: &mut Criterion) {
+    // SAFETY: first thing in the process, before any candle call or other thread.
+    unsafe { glmm_models::set_single_compute_thread() };
+    let tmp = tempfile::tempdir().unwrap();
+    let budget = TrainingBudget {
+        epochs: 1,
+        steps_per_epoch: 50,
+        batch_size: 100,
+        eval_every_epochs: 0,
+        eval_rollouts: 0,
+    };
+    let cfg = StudyConfig {
+        n_demos: 10,
+        vae: budget.clone(),
+        gvae: budget.clone(),
+        classifier: budget,
+        out_dir: tmp.path().to_path_buf(),
+        quiet: true,
+        ..StudyConfig::default()
+    };
+    let d = demos::obtain(&cfg, &indicatif::ProgressBar::hidden()).unwrap();
+    let set =
+        glmm_models::TrainingSet::from_demos(&d.model_demos, &d.layout, &WindowConfig::default())
+            .unwrap();
+    let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
+    let (models, _) = training::train_all(&cfg, &set, &d.lengths(), &mut env).unwrap();
+    let horizon = 200;
+
+    let mut glmm =
+        GlmmRollout::new(&models.vae, &models.classifier, GlmmConfig::default()).unwrap();
+    c.bench_function("glmm_rollout_200_steps_64_proposals", |b| {
+        b.iter(|| {
+            run_episode(
+                &mut env,
+                &mut glmm as &mut dyn RolloutPolicy,
+                0,
+                7,
+                0,
+                11,
+                horizon,
+            )
+            .unwrap()
+        })
+    });
+    let mut vae = VaeRollout::new(&models.vae, 1).unwrap();
+    c.bench_function("vae_rollout_200_steps", |b| {
+        b.iter(|| {
+            run_episode(
+                &mut env,
+                &mut vae as &mut dyn RolloutPolicy,
+                0,
+                7,
+                0,
+                11,
+                horizon,
+            )
+            .unwrap()
+        })
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10);
+    targets = rollouts
+}
+criterion_main!(benches);

@@ -167,6 +167,58 @@ pub fn demo_distance(
         .collect()
 }
 
+/// Eq. 8 sums over every state of the path, so a slower episode scores higher: the Pearson
+/// correlation between episode length and normalised legibility over an algorithm's successful
+/// rollouts shows how much of Table 2 is episode length.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct LengthConfound {
+    /// Algorithm.
+    pub name: String,
+    /// Pearson r(steps, legibility) over the successful rollouts (None with < 3 or no spread).
+    pub r_steps_legibility: Option<f64>,
+}
+
+/// Pearson correlation of `x` and `y` (None with fewer than 3 pairs or zero variance).
+pub fn pearson(x: &[f64], y: &[f64]) -> Option<f64> {
+    let n = x.len().min(y.len());
+    if n < 3 {
+        return None;
+    }
+    let (mx, my) = (
+        x[..n].iter().sum::<f64>() / n as f64,
+        y[..n].iter().sum::<f64>() / n as f64,
+    );
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (a, b) = (x[i] - mx, y[i] - my);
+        sxy += a * b;
+        sxx += a * a;
+        syy += b * b;
+    }
+    (sxx > 0.0 && syy > 0.0).then(|| sxy / (sxx * syy).sqrt())
+}
+
+/// Length confound of every algorithm (`legibility[k]` belongs to the k-th successful rollout).
+pub fn length_confound(
+    runs: &[(String, Vec<Rollout>)],
+    legibility: &[Vec<f64>],
+) -> Vec<LengthConfound> {
+    runs.iter()
+        .zip(legibility)
+        .map(|((name, rs), leg)| {
+            let steps: Vec<f64> = rs
+                .iter()
+                .filter(|r| r.success && r.legibility_raw.is_some())
+                .map(|r| r.steps as f64)
+                .collect();
+            LengthConfound {
+                name: name.clone(),
+                r_steps_legibility: pearson(&steps, leg),
+            }
+        })
+        .collect()
+}
+
 /// Everything above.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Diagnostics {
@@ -174,6 +226,8 @@ pub struct Diagnostics {
     pub proposals: ProposalDiversity,
     /// Distance of every algorithm's rollouts to the demos.
     pub demo_distance: Vec<DemoDistance>,
+    /// Correlation of episode length and legibility.
+    pub length_confound: Vec<LengthConfound>,
 }
 
 impl Diagnostics {
@@ -207,6 +261,32 @@ impl Diagnostics {
                 d.max_mean_m
             ));
         }
+        s.push_str("Pearson r(episode length, legibility) over successful rollouts (Eq. 8 grows with length):\n");
+        for c in &self.length_confound {
+            s.push_str(&format!(
+                "  {:<32} {}\n",
+                c.name,
+                c.r_steps_legibility
+                    .map(|r| format!("{r:+.2}"))
+                    .unwrap_or_else(|| "—".into())
+            ));
+        }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn pearson_matches_hand_values() {
+        // numpy.corrcoef([1, 2, 3, 4], [2, 4, 5, 9])[0, 1] = 0.9647638212377321
+        let r = pearson(&[1.0, 2.0, 3.0, 4.0], &[2.0, 4.0, 5.0, 9.0]).unwrap();
+        assert_relative_eq!(r, 0.964_763_821_237_732_1, epsilon = 1e-12);
+        assert_relative_eq!(pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]).unwrap(), -1.0);
+        assert!(pearson(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]).is_none());
+        assert!(pearson(&[1.0, 2.0], &[1.0, 2.0]).is_none());
     }
 }

@@ -166,8 +166,18 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
             10.min(cfg.n_rollouts),
         )?,
         demo_distance: diagnostics::demo_distance(&runs, &demos.paths),
+        length_confound: Vec::new(),
     };
     let tables = tables::build(&runs, &demos.normaliser)?;
+    let legibility: Vec<Vec<f64>> = tables
+        .algorithms
+        .iter()
+        .map(|a| a.legibility.clone())
+        .collect();
+    let diagnostics = diagnostics::Diagnostics {
+        length_confound: diagnostics::length_confound(&runs, &legibility),
+        ..diagnostics
+    };
     let text = format!(
         "{}\n{}\n{}\n{}",
         tables.table1(),
