@@ -3,8 +3,11 @@
 //! draws GLMM Fig. 2b/2c (all demos; the top 10 % by Eq. 8), top and side views, SVG and PNG.
 //!
 //! ```text
-//! cargo run --release --example make_demos -- --n 280 --seed 0 --out demos.hdf5 [--figures DIR] [--quiet]
+//! cargo run --release --example make_demos -- --n 280 --seed 0 --out demos.hdf5 [--figures DIR | --no-figures] [--quiet]
 //! ```
+//!
+//! The figures go next to the output file unless `--figures DIR` says otherwise:
+//! `fig2b_all_demos.{svg,png}` and `fig2c_top10_eq8.{svg,png}`.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -17,8 +20,7 @@ use legible::demonstrator::{
     to_dataset, top_fraction,
 };
 
-const USAGE: &str =
-    "usage: make_demos [--n N] [--seed S] [--out FILE.hdf5] [--figures DIR] [--quiet]";
+const USAGE: &str = "usage: make_demos [--n N] [--seed S] [--out FILE.hdf5] [--figures DIR | --no-figures] [--quiet]";
 
 fn main() -> Result<()> {
     let (mut n, mut seed, mut out, mut figures, mut quiet) =
@@ -33,7 +35,8 @@ fn main() -> Result<()> {
             "--n" => n = val("--n")?.parse().context("--n")?,
             "--seed" => seed = val("--seed")?.parse().context("--seed")?,
             "--out" => out = PathBuf::from(val("--out")?),
-            "--figures" => figures = Some(PathBuf::from(val("--figures")?)),
+            "--figures" => figures = Some(Some(PathBuf::from(val("--figures")?))),
+            "--no-figures" => figures = Some(None),
             "--quiet" => quiet = true,
             "-h" | "--help" => {
                 println!("{USAGE}");
@@ -85,8 +88,14 @@ fn main() -> Result<()> {
         println!("  [{lo:.3}, {hi:.3})  {count:4}  {}", "#".repeat(count));
     }
 
-    if let Some(dir) = &figures {
-        std::fs::create_dir_all(dir).with_context(|| format!("create {}", dir.display()))?;
+    let beside_out = out.parent().map(PathBuf::from).unwrap_or_default();
+    if let Some(dir) = figures.unwrap_or(Some(beside_out)) {
+        let dir = if dir.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            dir
+        };
+        std::fs::create_dir_all(&dir).with_context(|| format!("create {}", dir.display()))?;
         let b = plot_demo_paths(
             &sim,
             &report.demos,
