@@ -348,8 +348,16 @@ fn draw_panel<DB: DrawingBackend>(
         }
         .map_err(|e| e.to_string())?;
         if top && !sp.style.label.is_empty() {
+            let dashed = sp.style.dashed;
             series.label(sp.style.label.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
+                let seg = |a: i32, b: i32| {
+                    PathElement::new(vec![(x + a, y), (x + b, y)], c.stroke_width(2))
+                };
+                if dashed {
+                    EmptyElement::at((0, 0)) + seg(0, 5) + seg(9, 14) + seg(18, 20)
+                } else {
+                    EmptyElement::at((0, 0)) + seg(0, 20) + seg(0, 0) + seg(0, 0)
+                }
             });
         }
         if let Some(first) = pts.first() {
