@@ -143,9 +143,11 @@ pub fn fig3_paths(
     stem: &Path,
 ) -> Result<Vec<PathBuf>> {
     let mut labelled = std::collections::BTreeSet::new();
-    let paths: Vec<StyledPath<'_>> = rollouts
-        .iter()
-        .filter(|r| !r.tcp.is_empty())
+    // Failures first, so the successful paths are drawn on top of them.
+    let mut ordered: Vec<&Rollout> = rollouts.iter().filter(|r| !r.tcp.is_empty()).collect();
+    ordered.sort_by_key(|r| r.success);
+    let paths: Vec<StyledPath<'_>> = ordered
+        .into_iter()
         .map(|r| {
             let (color, label) = rollout_style(r);
             let n = rollouts
