@@ -520,6 +520,21 @@ impl<M: TrainableModel> Trainer<M> {
         Ok(t)
     }
 
+    /// Resumes from `path` if that file exists, otherwise starts a fresh run (the usual
+    /// "continue after an interruption" entry point).
+    pub fn resume_or_new(
+        path: &Path,
+        model_cfg: M::Config,
+        train: TrainConfig,
+        set: &TrainingSet,
+    ) -> Result<Self> {
+        if path.exists() {
+            Self::resume(path, model_cfg, train, set)
+        } else {
+            Self::new(model_cfg, train, set)
+        }
+    }
+
     /// The model.
     pub fn model(&self) -> &M {
         &self.model

@@ -82,7 +82,16 @@ fn resume_continues_bit_identically_to_an_uninterrupted_run() {
     };
     first.fit(&s, &opts, no_eval).unwrap();
     drop(first);
-    let mut resumed = Trainer::<Vae>::resume(&ck, small_vae(0), quick_train(8, 6), &s).unwrap();
+    let fresh = Trainer::<Vae>::resume_or_new(
+        &dir.path().join("absent"),
+        small_vae(0),
+        quick_train(8, 6),
+        &s,
+    )
+    .unwrap();
+    assert_eq!(fresh.epoch(), 0);
+    let mut resumed =
+        Trainer::<Vae>::resume_or_new(&ck, small_vae(0), quick_train(8, 6), &s).unwrap();
     assert_eq!(resumed.epoch(), 2);
     let resumed_report = resumed.fit(&s, &FitOptions::default(), no_eval).unwrap();
     assert_eq!(resumed_report.history, full_report.history);
