@@ -181,3 +181,16 @@ fn write_into_missing_directory_is_an_io_error() {
     );
     assert!(!path.exists());
 }
+
+#[test]
+fn writes_are_byte_for_byte_reproducible() -> anyhow::Result<()> {
+    // No timestamps or other run-dependent bytes: same dataset, same file.
+    let dir = tempfile::tempdir()?;
+    let (a, b) = (dir.path().join("a.hdf5"), dir.path().join("b.hdf5"));
+    let ds = dataset(5);
+    ds.write_atomic(&a)?;
+    std::thread::sleep(std::time::Duration::from_millis(1100));
+    ds.write_atomic(&b)?;
+    assert_eq!(std::fs::read(&a)?, std::fs::read(&b)?);
+    Ok(())
+}
