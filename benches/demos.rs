@@ -25,6 +25,8 @@ fn bench_make_demos(c: &mut Criterion) {
     let ds = Dataset::new(demos, serde_json::json!({"env_name": "TwoBlockPick"}));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("demos.hdf5");
+    // Written once up front so `read_280` also runs on its own (`cargo bench --bench demos -- read_280`).
+    ds.write_atomic(&path).unwrap();
     let mut g = c.benchmark_group("dataset");
     g.sample_size(10);
     g.bench_function("write_atomic_280", |b| {
