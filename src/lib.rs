@@ -1,4 +1,5 @@
-//! legible studies
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
 
 pub mod busch;
 pub mod demonstrator;
