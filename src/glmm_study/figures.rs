@@ -112,7 +112,7 @@ pub fn fig4_box_plot(tables: &Tables, stem: &Path) -> Result<Vec<PathBuf>> {
     if !register_fonts() {
         return Err(plot_err(&svg, "the bundled font could not be registered"));
     }
-    let size = (160 * tables.algorithms.len().max(3) as u32 + 120, 520);
+    let size = (215 * tables.algorithms.len().max(3) as u32 + 120, 520);
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw_box_plot(&root, tables).map_err(|e| plot_err(&svg, e))?;

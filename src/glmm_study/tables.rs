@@ -202,9 +202,9 @@ impl Tables {
         let mut s = format!(
             "Table 1. Success rate of generative algorithms taken after {n} task rollouts.\n\n"
         );
-        let _ = writeln!(s, "{:<24}SUCCESS RATE", "ALGORITHM");
+        let _ = writeln!(s, "{:<30}SUCCESS RATE", "ALGORITHM");
         for a in &self.algorithms {
-            let _ = writeln!(s, "{:<24}{}", a.name, paper_number(a.success_rate));
+            let _ = writeln!(s, "{:<30}{}", a.name, paper_number(a.success_rate));
         }
         s
     }
@@ -216,13 +216,13 @@ impl Tables {
              Legibility of 1 corresponds to maximum legibility in training data, legibility of 0 \
              corresponds to minimum.\n\n",
         );
-        let _ = writeln!(s, "{:<24}AVERAGE LEGIBILITY", "ALGORITHM");
+        let _ = writeln!(s, "{:<30}AVERAGE LEGIBILITY", "ALGORITHM");
         for a in &self.algorithms {
             let cell = match (a.legibility_mean, a.legibility_std) {
                 (Some(m), Some(sd)) => format!("{} ± {sd:.2}", paper_number(m)),
                 _ => "— (no successful rollout)".to_string(),
             };
-            let _ = writeln!(s, "{:<24}{}", a.name, cell);
+            let _ = writeln!(s, "{:<30}{}", a.name, cell);
         }
         s
     }
@@ -232,13 +232,13 @@ impl Tables {
         let mut s = String::from("Beyond the paper: goal accuracy and sample sizes.\n\n");
         let _ = writeln!(
             s,
-            "{:<24}{:>10}{:>12}{:>14}{:>10}{:>10}{:>12}",
+            "{:<30}{:>10}{:>12}{:>14}{:>10}{:>10}{:>12}",
             "ALGORITHM", "SUCCESS", "GOAL ACC.", "ACC.|SUCCESS", "N(LEG.)", "MEDIAN", "MEAN STEPS"
         );
         for a in &self.algorithms {
             let _ = writeln!(
                 s,
-                "{:<24}{:>10}{:>12}{:>14}{:>10}{:>10}{:>12}",
+                "{:<30}{:>10}{:>12}{:>14}{:>10}{:>10}{:>12}",
                 a.name,
                 format!("{}/{}", a.n_successes, a.n_rollouts),
                 paper_number(a.goal_accuracy),
@@ -253,7 +253,7 @@ impl Tables {
             for c in &self.comparisons {
                 let _ = writeln!(
                     s,
-                    "{:<24} vs {:<8} Δmean = {:+.3}   t = {:+.3}   p = {:.3e}",
+                    "{:<30} vs {:<8} Δmean = {:+.3}   t = {:+.3}   p = {:.3e}",
                     c.a, c.b, c.mean_difference, c.t, c.p_value
                 );
             }
