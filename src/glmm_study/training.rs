@@ -129,6 +129,26 @@ struct Selection<M> {
     evaluations: Vec<EvalPoint>,
 }
 
+impl<M> Selection<M> {
+    fn new() -> Self {
+        Self {
+            best: None,
+            evaluations: Vec::new(),
+        }
+    }
+
+    /// Record an evaluation; keep `trained` if its success rate is strictly the best so far.
+    fn record(&mut self, epoch: usize, success_rate: f64, trained: Trained<M>) {
+        self.evaluations.push(EvalPoint {
+            epoch,
+            success_rate,
+        });
+        if self.best.as_ref().is_none_or(|b| success_rate > b.0) {
+            self.best = Some((success_rate, epoch, trained));
+        }
+    }
+}
+
 fn summarise<M: glmm_models::TrainableModel>(
     name: &str,
     trainer: &Trainer<M>,
@@ -177,10 +197,7 @@ fn train_vae(
         checkpoint_every: 0,
         best_path: None,
     };
-    let mut sel = Selection {
-        best: None,
-        evaluations: Vec::new(),
-    };
+    let mut sel = Selection::new();
     trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
         if !due(budget, epoch) {
@@ -197,13 +214,7 @@ fn train_vae(
             None,
         )?;
         let sr = rollouts::success_rate(&rs);
-        sel.evaluations.push(EvalPoint {
-            epoch,
-            success_rate: sr,
-        });
-        if sel.best.as_ref().is_none_or(|b| sr > b.0) {
-            sel.best = Some((sr, epoch, trained));
-        }
+        sel.record(epoch, sr, trained);
         Ok(Some(sr))
     })?;
     let summary = summarise(name, &trainer, &sel);
@@ -244,10 +255,7 @@ fn train_classifier(
         action_horizon: cfg.action_horizon,
         ..GlmmConfig::default()
     };
-    let mut sel = Selection {
-        best: None,
-        evaluations: Vec::new(),
-    };
+    let mut sel = Selection::new();
     trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
         if !due(budget, epoch) {
@@ -264,13 +272,7 @@ fn train_classifier(
             None,
         )?;
         let sr = rollouts::success_rate(&rs);
-        sel.evaluations.push(EvalPoint {
-            epoch,
-            success_rate: sr,
-        });
-        if sel.best.as_ref().is_none_or(|b| sr > b.0) {
-            sel.best = Some((sr, epoch, trained));
-        }
+        sel.record(epoch, sr, trained);
         Ok(Some(sr))
     })?;
     let mut summary = summarise("classifier", &trainer, &sel);
