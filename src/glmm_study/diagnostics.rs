@@ -8,6 +8,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use glmm_metrics::eq8::Eq8Normaliser;
+
 use super::rollouts::Rollout;
 use super::seeds::{self, Stream};
 use crate::error::Result;
@@ -219,6 +221,130 @@ pub fn length_confound(
         .collect()
 }
 
+/// Which cube an algorithm lifts, and how much of its Eq. 8 score the start state already fixes.
+///
+/// Eq. 8 weights state i by 1/i, so the first states — where every policy is still at the start —
+/// carry most of the weight, and d(s_1, g≠g*) · H_n (H_n = Σ_{i≤n} 1/i) is most of the score. An
+/// algorithm free to choose its cube (the unconditioned VAE) can raise that term by lifting the cube
+/// nearer to the start, which leaves the other cube farther away, without moving more legibly.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct TargetChoice {
+    /// Algorithm.
+    pub name: String,
+    /// Successful rollouts examined.
+    pub n_successes: usize,
+    /// Fraction of them that lifted the cube nearer to the start TCP position.
+    pub nearer_cube_fraction: Option<f64>,
+    /// Mean d(s_1, non-target cube) − d(s_1, lifted cube) over them (m).
+    pub start_distance_margin_m: Option<f64>,
+    /// Mean of the start term d(s_1, g≠g*) · H_n, normalised like Eq. 8 (the score a path that
+    /// never left the start would get for the same length).
+    pub start_term_normalised: Option<f64>,
+}
+
+fn dist3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Target choice of every algorithm (successful rollouts only; `normaliser` is the demos' Eq. 8 range).
+pub fn target_choice(
+    runs: &[(String, Vec<Rollout>)],
+    normaliser: &Eq8Normaliser,
+) -> Result<Vec<TargetChoice>> {
+    runs.iter()
+        .map(|(name, rs)| {
+            let (mut n, mut nearer, mut margin, mut start) = (0usize, 0usize, 0.0, 0.0);
+            for r in rs {
+                let (Some(t), true, Some(s1)) = (r.lifted, r.success, r.tcp.first()) else {
+                    continue;
+                };
+                let (d_t, d_o) = (dist3(s1, &r.goals[t]), dist3(s1, &r.goals[1 - t]));
+                let h_n: f64 = (1..=r.tcp.len()).map(|i| 1.0 / i as f64).sum();
+                n += 1;
+                nearer += usize::from(d_t < d_o);
+                margin += d_o - d_t;
+                start += normaliser.normalise(d_o * h_n, t)?;
+            }
+            let mean = |v: f64| (n > 0).then(|| v / n as f64);
+            Ok(TargetChoice {
+                name: name.clone(),
+                n_successes: n,
+                nearer_cube_fraction: mean(nearer as f64),
+                start_distance_margin_m: mean(margin),
+                start_term_normalised: mean(start),
+            })
+        })
+        .collect()
+}
+
+/// GLMM against a baseline on the same start states: the episodes both succeeded in and lifted the
+/// same cube, compared pairwise (the test rollouts are a paired design — episode i of every
+/// algorithm starts from the same reset). This removes the start-state variance and the cube
+/// choice from the comparison; Table 2's Welch test keeps both.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct PairedComparison {
+    /// The algorithm tested (GLMM or a variant).
+    pub name: String,
+    /// The baseline.
+    pub baseline: String,
+    /// Pairs used.
+    pub n_pairs: usize,
+    /// Mean of (algorithm − baseline) normalised legibility over the pairs.
+    pub mean_difference: Option<f64>,
+    /// Two-sided Wilcoxon signed-rank p-value (None with fewer than 2 pairs or all differences 0).
+    pub wilcoxon_p: Option<f64>,
+}
+
+/// Paired comparisons of `name` against each of `baselines` (names as in `runs`).
+pub fn paired_comparisons(
+    runs: &[(String, Vec<Rollout>)],
+    normaliser: &Eq8Normaliser,
+    name: &str,
+    baselines: &[&str],
+) -> Result<Vec<PairedComparison>> {
+    let find = |n: &str| runs.iter().find(|(k, _)| k == n).map(|(_, r)| r);
+    let Some(test) = find(name) else {
+        return Ok(Vec::new());
+    };
+    let score = |r: &Rollout| -> Result<Option<f64>> {
+        match (r.success, r.lifted, r.legibility_raw) {
+            (true, Some(t), Some(raw)) => Ok(Some(normaliser.normalise(raw, t)?)),
+            _ => Ok(None),
+        }
+    };
+    let mut out = Vec::new();
+    for &b in baselines {
+        let Some(base) = find(b) else { continue };
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        for (r, q) in test.iter().zip(base) {
+            if r.env_seed != q.env_seed || r.lifted != q.lifted {
+                continue;
+            }
+            if let (Some(a), Some(c)) = (score(r)?, score(q)?) {
+                x.push(a);
+                y.push(c);
+            }
+        }
+        let n = x.len();
+        let wilcoxon_p = if n >= 2 {
+            glmm_metrics::stats::wilcoxon_signed_rank(&x, &y)
+                .ok()
+                .map(|t| t.p_value)
+        } else {
+            None
+        };
+        out.push(PairedComparison {
+            name: name.to_string(),
+            baseline: b.to_string(),
+            n_pairs: n,
+            mean_difference: (n > 0)
+                .then(|| x.iter().zip(&y).map(|(a, c)| a - c).sum::<f64>() / n as f64),
+            wilcoxon_p,
+        });
+    }
+    Ok(out)
+}
+
 /// Everything above.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Diagnostics {
@@ -228,6 +354,12 @@ pub struct Diagnostics {
     pub demo_distance: Vec<DemoDistance>,
     /// Correlation of episode length and legibility.
     pub length_confound: Vec<LengthConfound>,
+    /// Which cube each algorithm lifts and the start term of its Eq. 8 score.
+    #[serde(default)]
+    pub target_choice: Vec<TargetChoice>,
+    /// GLMM against VAE and G-VAE on the same start states and the same lifted cube.
+    #[serde(default)]
+    pub paired: Vec<PairedComparison>,
 }
 
 impl Diagnostics {
@@ -271,6 +403,37 @@ impl Diagnostics {
                     .unwrap_or_else(|| "—".into())
             ));
         }
+        s.push_str(
+            "Cube choice (successes): fraction lifting the cube nearer the start, mean start-distance \
+             margin to the other cube, and the start term d(s_1, other)·H_n normalised like Eq. 8:\n",
+        );
+        let f2 =
+            |x: Option<f64>, p: usize| x.map(|v| format!("{v:.p$}")).unwrap_or_else(|| "—".into());
+        for c in &self.target_choice {
+            s.push_str(&format!(
+                "  {:<32} {:>3} successes  nearer {:>5}  margin {:>7} m  start term {:>5}\n",
+                c.name,
+                c.n_successes,
+                f2(c.nearer_cube_fraction, 2),
+                f2(c.start_distance_margin_m, 4),
+                f2(c.start_term_normalised, 2)
+            ));
+        }
+        s.push_str("Paired on the same start state and lifted cube (Wilcoxon signed-rank):\n");
+        for p in &self.paired {
+            s.push_str(&format!(
+                "  {:<28} vs {:<6} pairs {:>3}  Δmean {:>7}  p = {}\n",
+                p.name,
+                p.baseline,
+                p.n_pairs,
+                p.mean_difference
+                    .map(|v| format!("{v:+.3}"))
+                    .unwrap_or_else(|| "—".into()),
+                p.wilcoxon_p
+                    .map(|v| format!("{v:.3e}"))
+                    .unwrap_or_else(|| "—".into())
+            ));
+        }
         s
     }
 }
@@ -279,6 +442,72 @@ impl Diagnostics {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    fn rollout(seed: u64, lifted: Option<usize>, tcp: Vec<[f64; 3]>) -> Rollout {
+        let goals = [[0.0, 0.1, 0.8], [0.0, -0.1, 0.8]];
+        let legibility_raw =
+            lifted.map(|t| glmm_metrics::eq8::distance_legibility(&tcp, &goals, t).unwrap());
+        Rollout {
+            index: 0,
+            env_seed: seed,
+            commanded: lifted.unwrap_or(0),
+            success: lifted.is_some(),
+            lifted,
+            steps: tcp.len(),
+            tcp,
+            goals,
+            legibility_raw,
+        }
+    }
+
+    #[test]
+    fn target_choice_counts_the_nearer_cube_and_the_start_term() {
+        // Start 2 cm towards cube 0: lifting cube 0 is the nearer choice.
+        let tcp = vec![[0.0, 0.02, 1.0]; 3];
+        let (d0, d1) = (
+            dist3(&tcp[0], &[0.0, 0.1, 0.8]),
+            dist3(&tcp[0], &[0.0, -0.1, 0.8]),
+        );
+        let h3 = 1.0 + 0.5 + 1.0 / 3.0;
+        let norm = Eq8Normaliser::fit_global(&[0.0, 2.0]).unwrap();
+        let runs = vec![(
+            "A".to_string(),
+            vec![
+                rollout(1, Some(0), tcp.clone()),
+                rollout(2, Some(1), tcp.clone()),
+                rollout(3, None, tcp.clone()),
+            ],
+        )];
+        let c = &target_choice(&runs, &norm).unwrap()[0];
+        assert_eq!(c.n_successes, 2);
+        assert_relative_eq!(c.nearer_cube_fraction.unwrap(), 0.5);
+        assert_relative_eq!(c.start_distance_margin_m.unwrap(), 0.0, epsilon = 1e-15);
+        assert_relative_eq!(
+            c.start_term_normalised.unwrap(),
+            ((d1 + d0) * h3 / 2.0) / 2.0,
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn paired_comparison_uses_only_matching_successes() {
+        let near = |y: f64| vec![[0.0, y, 1.0]; 4];
+        let norm = Eq8Normaliser::fit_global(&[0.0, 2.0]).unwrap();
+        // GLMM is farther from cube 1 (higher y) on every matched episode.
+        let glmm: Vec<Rollout> = (0..6)
+            .map(|i| rollout(i, Some(0), near(0.05 + 0.01 * i as f64)))
+            .collect();
+        let mut base: Vec<Rollout> = (0..6).map(|i| rollout(i, Some(0), near(0.0))).collect();
+        base[4] = rollout(4, Some(1), near(0.0)); // different cube: dropped
+        base[5] = rollout(5, None, near(0.0)); // failure: dropped
+        let runs = vec![("GLMM".to_string(), glmm), ("VAE".to_string(), base)];
+        let p = paired_comparisons(&runs, &norm, "GLMM", &["VAE", "missing"]).unwrap();
+        assert_eq!(p.len(), 1);
+        assert_eq!(p[0].n_pairs, 4);
+        assert!(p[0].mean_difference.unwrap() > 0.0);
+        // scipy.stats.wilcoxon with 4 positive differences, no ties: exact p = 2/16 = 0.125.
+        assert_relative_eq!(p[0].wilcoxon_p.unwrap(), 0.125, epsilon = 1e-12);
+    }
 
     #[test]
     fn pearson_matches_hand_values() {

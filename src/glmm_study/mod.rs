@@ -167,6 +167,8 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
         )?,
         demo_distance: diagnostics::demo_distance(&runs, &demos.paths),
         length_confound: Vec::new(),
+        target_choice: Vec::new(),
+        paired: Vec::new(),
     };
     let tables = tables::build(&runs, &demos.normaliser)?;
     let legibility: Vec<Vec<f64>> = tables
@@ -176,6 +178,13 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
         .collect();
     let diagnostics = diagnostics::Diagnostics {
         length_confound: diagnostics::length_confound(&runs, &legibility),
+        target_choice: diagnostics::target_choice(&runs, &demos.normaliser)?,
+        paired: diagnostics::paired_comparisons(
+            &runs,
+            &demos.normaliser,
+            "GLMM",
+            &["VAE", "G-VAE"],
+        )?,
         ..diagnostics
     };
     let text = format!(
