@@ -124,6 +124,7 @@ impl Algorithm {
             action_horizon,
             pick_rank: 0,
             ood_filter: OodFilter::None,
+            ..Default::default()
         };
         let mut v = vec![
             Algorithm::Vae,

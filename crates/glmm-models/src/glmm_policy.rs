@@ -13,16 +13,19 @@
 //! here (the crate's edge); inference runs on host snapshots of the weights
 //! ([`crate::vae::HostVae`], [`crate::legibility_classifier::HostClassifier`]) with
 //! single-threaded gemm, so a policy is independent of further training of its source model.
+//! [`GlmmConfig::precision`] = [`InferencePrecision::Bf16`] runs the GLMM decoder and classifier in
+//! bf16 with f32 accumulation ([`crate::amx_bf16`], Intel AMX where usable); F32 is the default.
 
 use std::collections::VecDeque;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::amx_bf16::Bf16Backend;
 use crate::error::{ModelsError, Result, invalid_config, invalid_input};
 use crate::gmm_prior::GaussianMixture;
 use crate::legibility_classifier::{HostClassifier, LegibilityClassifier, log_softmax_rows};
-use crate::mlp::HostMlp;
+use crate::mlp::{Bf16Mlp, Bf16MlpScratch, HostMlp};
 use crate::training::Trained;
 use crate::vae::{HostVae, Vae};
 use crate::windows::ObsNormaliser;
@@ -77,6 +80,24 @@ impl OodFilter {
     }
 }
 
+/// Arithmetic of the GLMM policy's decoder and classifier evaluations.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum InferencePrecision {
+    /// f32 weights and activations, single-threaded f32 gemm (the default; the trained model as is).
+    #[default]
+    F32,
+    /// bf16 weights (rounded and packed once when the policy is built) and bf16-rounded layer
+    /// inputs, f32 accumulation, f32 bias / ReLU / tanh / log-softmax ([`crate::amx_bf16`]): Intel
+    /// AMX where usable, otherwise f32 gemm on the bf16-rounded operands (same math, f32 speed;
+    /// [`GlmmPolicy::bf16_backend`] says which). Applies to every layer of the decoder and the
+    /// classifier except the shared (observation / condition) part of their first layers, which is
+    /// computed once per plan in f32. The prior, the sampling and the re-encoding OOD filter stay
+    /// f32. Scores move by about 1e-3 nats (see the crate README).
+    Bf16,
+}
+
 /// GLMM policy configuration (defaults: the paper, N = 64, T_a = 1, best proposal, no filter).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -90,6 +111,9 @@ pub struct GlmmConfig {
     pub pick_rank: usize,
     /// OOD filter.
     pub ood_filter: OodFilter,
+    /// Arithmetic of the decoder and classifier (F32 default; Bf16 opt-in, faster on AMX CPUs).
+    #[serde(default)]
+    pub precision: InferencePrecision,
 }
 
 impl Default for GlmmConfig {
@@ -99,6 +123,7 @@ impl Default for GlmmConfig {
             action_horizon: 1,
             pick_rank: 0,
             ood_filter: OodFilter::None,
+            precision: InferencePrecision::F32,
         }
     }
 }
@@ -152,6 +177,7 @@ struct Work {
     pre: Vec<f32>,
     pre_row: Vec<f32>,
     mlp: [Vec<f32>; 2],
+    bf16: Bf16MlpScratch,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -175,6 +201,20 @@ fn goal_check(goal: usize, n: usize) -> Result<()> {
     Ok(())
 }
 
+/// Fills `pre_row` (h0) with the first layer's `bias + shared · W[shared_cols]` (f32).
+fn shared_first_row(
+    mlp: &HostMlp,
+    pre_row: &mut Vec<f32>,
+    shared: &[f32],
+    shared_cols: std::ops::Range<usize>,
+) {
+    pre_row.clear();
+    pre_row.extend_from_slice(mlp.first_bias());
+    if !shared.is_empty() {
+        mlp.first_layer_partial(pre_row, shared, 1, shared_cols);
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 /// Fills `pre` (rows × h0) with `bias + shared · W[shared_cols]` per row, then adds
 /// `per_row · W[row_cols]`.
@@ -188,11 +228,7 @@ fn split_first_layer(
     shared: &[f32],
     shared_cols: std::ops::Range<usize>,
 ) {
-    pre_row.clear();
-    pre_row.extend_from_slice(mlp.first_bias());
-    if !shared.is_empty() {
-        mlp.first_layer_partial(pre_row, shared, 1, shared_cols);
-    }
+    shared_first_row(mlp, pre_row, shared, shared_cols);
     pre.clear();
     for _ in 0..rows {
         pre.extend_from_slice(pre_row);
@@ -226,6 +262,14 @@ fn decode_batch(
     out.iter_mut().for_each(|v| *v = v.tanh());
 }
 
+/// The bf16 copies of the GLMM decoder (first layer: the latent columns) and classifier (first
+/// layer: the window columns).
+#[derive(Clone, Debug)]
+struct Bf16Nets {
+    decoder: Bf16Mlp,
+    classifier: Bf16Mlp,
+}
+
 /// The GLMM policy (VAE proposals ranked by the legibility classifier).
 #[derive(Clone, Debug)]
 pub struct GlmmPolicy {
@@ -234,6 +278,7 @@ pub struct GlmmPolicy {
     clf: HostClassifier,
     clf_norm: ObsNormaliser,
     cfg: GlmmConfig,
+    bf16: Option<Bf16Nets>,
     queue: VecDeque<Vec<f64>>,
     s: Scratch,
 }
@@ -271,15 +316,37 @@ impl GlmmPolicy {
                 ),
             ));
         }
+        let host_vae = vae.model.host()?;
+        let host_clf = classifier.model.host()?;
+        let bf16 = match cfg.precision {
+            InferencePrecision::F32 => None,
+            InferencePrecision::Bf16 => {
+                let od = classifier.normaliser.dim();
+                Some(Bf16Nets {
+                    decoder: Bf16Mlp::with_first_cols(&host_vae.decoder, 0..vc.latent_dim),
+                    classifier: Bf16Mlp::with_first_cols(
+                        &host_clf.mlp,
+                        od..od + cc.horizon * cc.action_dim,
+                    ),
+                })
+            }
+        };
         Ok(Self {
-            vae: vae.model.host()?,
+            vae: host_vae,
             vae_norm: vae.normaliser.clone(),
-            clf: classifier.model.host()?,
+            clf: host_clf,
             clf_norm: classifier.normaliser.clone(),
             cfg,
+            bf16,
             queue: VecDeque::new(),
             s: Scratch::default(),
         })
+    }
+
+    /// The bf16 backend the decoder and classifier run on (`None` with
+    /// [`InferencePrecision::F32`]).
+    pub fn bf16_backend(&self) -> Option<Bf16Backend> {
+        self.bf16.as_ref().map(|b| b.decoder.backend())
     }
 
     /// The configuration.
@@ -339,23 +406,40 @@ impl GlmmPolicy {
             s.z.extend(z.iter().map(|&v| v as f32));
         }
         let mut windows = std::mem::take(&mut s.windows);
-        decode_batch(&self.vae, &s.cond, &s.z, n, &mut s.work, &mut windows);
         // Classifier: shared observation part once, window part per proposal.
         let od = s.obs_c.len();
-        let wk = &mut s.work;
-        split_first_layer(
-            &self.clf.mlp,
-            &mut wk.pre,
-            &mut wk.pre_row,
-            n,
-            &windows,
-            od..od + w,
-            &s.obs_c,
-            0..od,
-        );
-        self.clf
-            .mlp
-            .forward_into(&[], n, Some(&wk.pre), &mut wk.mlp, &mut s.logits);
+        if let Some(nets) = &self.bf16 {
+            let wk = &mut s.work;
+            let c = s.cond.len();
+            shared_first_row(&self.vae.decoder, &mut wk.pre_row, &s.cond, l..l + c);
+            nets.decoder
+                .forward_into(&s.z, n, Some(&wk.pre_row), &mut wk.bf16, &mut windows);
+            windows.iter_mut().for_each(|v| *v = v.tanh());
+            shared_first_row(&self.clf.mlp, &mut wk.pre_row, &s.obs_c, 0..od);
+            nets.classifier.forward_into(
+                &windows,
+                n,
+                Some(&wk.pre_row),
+                &mut wk.bf16,
+                &mut s.logits,
+            );
+        } else {
+            decode_batch(&self.vae, &s.cond, &s.z, n, &mut s.work, &mut windows);
+            let wk = &mut s.work;
+            split_first_layer(
+                &self.clf.mlp,
+                &mut wk.pre,
+                &mut wk.pre_row,
+                n,
+                &windows,
+                od..od + w,
+                &s.obs_c,
+                0..od,
+            );
+            self.clf
+                .mlp
+                .forward_into(&[], n, Some(&wk.pre), &mut wk.mlp, &mut s.logits);
+        }
         log_softmax_rows(&mut s.logits, n_goals);
         let scores: Vec<f32> = (0..n).map(|i| s.logits[i * n_goals + goal]).collect();
         if let OodFilter::ReencodedDensityQuantile { .. } = self.cfg.ood_filter {
@@ -547,5 +631,157 @@ impl VaePolicy {
                 what: "vae_policy".into(),
                 reason: "empty plan".into(),
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::training::{TrainConfig, Trainer};
+    use crate::windows::{Demo, ObsLayout, TrainingSet, WindowConfig};
+    use crate::{ClassifierConfig, VaeConfig};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// Max |bf16 − f32| score deviation (nats) allowed; the observed maximum is printed.
+    const SCORE_TOL: f32 = 0.02;
+
+    /// The paper-sized networks (hidden 300, 400; latent 14; 29-d observation, 10 × 4 windows),
+    /// briefly trained on seeded demos whose actions reveal the target, so the classifier's
+    /// scores spread over the proposals.
+    fn models() -> (Trained<Vae>, Trained<LegibilityClassifier>) {
+        let obs_dim = 29;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let demos: Vec<Demo> = (0..8)
+            .map(|i| {
+                let sign = if i % 2 == 0 { -1.0 } else { 1.0 };
+                Demo {
+                    obs: (0..30 * obs_dim)
+                        .map(|_| rng.random_range(-1.0..1.0))
+                        .collect(),
+                    actions: (0..30 * 4)
+                        .map(|j| sign * 0.2 * (j % 4) as f64 + rng.random_range(-0.5..0.5))
+                        .collect(),
+                    target: i % 2,
+                }
+            })
+            .collect();
+        let layout = ObsLayout::new((0..obs_dim).map(|i| (format!("o{i}"), 1))).unwrap();
+        let set = TrainingSet::from_demos(&demos, &layout, &WindowConfig::default()).unwrap();
+        let train = TrainConfig {
+            batch_size: 32,
+            progress: false,
+            adam: crate::AdamConfig {
+                lr: 1e-3,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut v = Trainer::<Vae>::new(VaeConfig::default(), train.clone(), &set).unwrap();
+        let mut c =
+            Trainer::<LegibilityClassifier>::new(ClassifierConfig::default(), train, &set).unwrap();
+        for _ in 0..20 {
+            v.train_step(&set).unwrap();
+        }
+        for _ in 0..60 {
+            c.train_step(&set).unwrap();
+        }
+        (v.trained().unwrap(), c.trained().unwrap())
+    }
+
+    fn policy(
+        m: &(Trained<Vae>, Trained<LegibilityClassifier>),
+        precision: InferencePrecision,
+    ) -> GlmmPolicy {
+        GlmmPolicy::new(
+            &m.0,
+            &m.1,
+            GlmmConfig {
+                precision,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn bf16_policy_scores_match_f32_and_pick_a_near_best_proposal() {
+        let m = models();
+        let mut f32p = policy(&m, InferencePrecision::F32);
+        let mut bf = policy(&m, InferencePrecision::Bf16);
+        assert_eq!(f32p.bf16_backend(), None);
+        let backend = bf.bf16_backend().unwrap();
+        println!("bf16 backend: {backend}");
+        let (mut worst, mut worst_pick, mut min_spread) = (0f32, 0f32, f32::INFINITY);
+        for seed in 0..6u64 {
+            let obs: Vec<f64> = (0..29)
+                .map(|i| ((i as f64 + seed as f64 * 7.0) * 0.3).sin() * 0.8)
+                .collect();
+            let goal = (seed % 2) as usize;
+            let a = f32p
+                .plan(&obs, goal, &mut ChaCha8Rng::seed_from_u64(seed))
+                .unwrap();
+            let b = bf
+                .plan(&obs, goal, &mut ChaCha8Rng::seed_from_u64(seed))
+                .unwrap();
+            for (x, y) in a.scores.iter().zip(&b.scores) {
+                worst = worst.max((x - y).abs());
+            }
+            for (x, y) in a.proposals.iter().zip(&b.proposals) {
+                assert!((x - y).abs() <= 0.05, "proposal moved by {}", (x - y).abs());
+            }
+            let best = a.scores[a.chosen];
+            worst_pick = worst_pick.max(best - a.scores[b.chosen]);
+            let lo = a.scores.iter().copied().fold(f32::INFINITY, f32::min);
+            min_spread = min_spread.min(best - lo);
+        }
+        println!(
+            "bf16 vs f32: max |Δscore| = {worst:e} nats, max f32-score loss of the bf16 pick = \
+             {worst_pick:e}, min score spread = {min_spread:e}"
+        );
+        // Guard against a degenerate test: the scores must spread well beyond the tolerance.
+        assert!(
+            min_spread > 10.0 * SCORE_TOL,
+            "scores spread only {min_spread}"
+        );
+        assert!(
+            worst > 0.0,
+            "bf16 gave f32-identical scores: bf16 path not taken?"
+        );
+        assert!(worst <= SCORE_TOL, "max score deviation {worst}");
+        assert!(
+            worst_pick <= 2.0 * SCORE_TOL,
+            "bf16 pick loses {worst_pick}"
+        );
+    }
+
+    #[test]
+    fn bf16_policy_is_deterministic() {
+        let m = models();
+        let mut p = policy(&m, InferencePrecision::Bf16);
+        let mut q = p.clone();
+        let obs: Vec<f64> = (0..29).map(|i| (i as f64 * 0.2).cos() * 0.5).collect();
+        for _ in 0..2 {
+            let a = p.plan(&obs, 1, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+            let b = q.plan(&obs, 1, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.scores), bits(&b.scores));
+            assert_eq!(bits(&a.proposals), bits(&b.proposals));
+            assert_eq!(a.chosen, b.chosen);
+        }
+    }
+
+    #[test]
+    fn precision_defaults_to_f32_and_parses_snake_case() {
+        assert_eq!(GlmmConfig::default().precision, InferencePrecision::F32);
+        let old: GlmmConfig = serde_json::from_str(r#"{"n_proposals": 8}"#).unwrap();
+        assert_eq!(old.precision, InferencePrecision::F32);
+        let bf: GlmmConfig = serde_json::from_str(r#"{"precision": "bf16"}"#).unwrap();
+        assert_eq!(bf.precision, InferencePrecision::Bf16);
+        assert_eq!(
+            serde_json::to_value(InferencePrecision::F32).unwrap(),
+            serde_json::json!("f32")
+        );
+        assert!(serde_json::from_str::<GlmmConfig>(r#"{"precision": "fp8"}"#).is_err());
     }
 }

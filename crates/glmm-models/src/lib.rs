@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod adam;
+pub mod amx_bf16;
 pub mod checkpoint;
 pub mod error;
 pub mod glmm_policy;
@@ -14,9 +15,12 @@ pub mod vae_backprop;
 pub mod windows;
 
 pub use adam::{Adam, AdamConfig};
+pub use amx_bf16::{Bf16Backend, bf16_backend};
 pub use checkpoint::{load_trained, load_trained_expecting};
 pub use error::{ModelsError, Result};
-pub use glmm_policy::{GlmmConfig, GlmmPlan, GlmmPolicy, OodFilter, VaePolicy, VaePolicyConfig};
+pub use glmm_policy::{
+    GlmmConfig, GlmmPlan, GlmmPolicy, InferencePrecision, OodFilter, VaePolicy, VaePolicyConfig,
+};
 pub use gmm_prior::{GaussianMixture, GmmPriorConfig};
 pub use legibility_classifier::{ClassifierConfig, LegibilityClassifier};
 pub use training::{

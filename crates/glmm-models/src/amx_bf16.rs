@@ -1,0 +1,653 @@
+//! bf16 GEMM with f32 accumulation for inference: `C = act(bias + bf16(A) · bf16(W))`.
+//!
+//! The weights `W` (k × n, row-major, the transposed PyTorch weight of a host layer) are rounded to
+//! bf16 (round to nearest even) and packed **once**; at every call the activations `A`
+//! (rows × k, f32) are rounded to bf16, multiplied in exact bf16 × bf16 products and summed in f32,
+//! the (f32) bias is added and an optional ReLU applied.
+//!
+//! Two backends compute this same math ([`bf16_backend`] says which one runs, decided once per
+//! process):
+//!
+//! * [`Bf16Backend::Amx`] — Intel AMX (`TDPBF16PS`, a 16 × 32 · 32 × 16 bf16 tile product with f32
+//!   accumulation) through inline assembly (the AMX intrinsics and the `amx-tile` target feature
+//!   are unstable in Rust 1.95; `asm!` is stable). Used when CPUID reports AMX-TILE and AMX-BF16,
+//!   the OS enables the tile state in XCR0 and Linux grants the process the tile data permission
+//!   (`arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA)`). Weights are stored in the VNNI tile
+//!   layout, K padded to a multiple of 32 and N and the rows to multiples of 32 (a 2 × 2 block of
+//!   16 × 16 accumulator tiles) with zeros.
+//! * [`Bf16Backend::F32Gemm`] — everywhere else: the bf16-rounded weights are kept as f32 and the
+//!   bf16-rounded activations are multiplied with the single-threaded f32 `gemm` (a bf16 × bf16
+//!   product is exact in f32, so this is the same computation up to the f32 summation order and
+//!   AMX's flushing of denormal inputs). It runs at f32 speed.
+//!
+//! Both are deterministic (one thread, fixed blocking): the same input gives the same output bits
+//! on the same backend; the two backends agree to f32 rounding, not bit for bit.
+
+use std::sync::OnceLock;
+
+use crate::mlp::gemm_acc;
+
+/// Which implementation the bf16 kernels use in this process.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Bf16Backend {
+    /// Intel AMX tiles (`TDPBF16PS`), via inline assembly.
+    Amx,
+    /// Single-threaded f32 gemm on bf16-rounded operands (same math, f32 speed).
+    F32Gemm,
+}
+
+impl Bf16Backend {
+    /// A short name for reports (`"amx"`, `"f32-gemm"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Bf16Backend::Amx => "amx",
+            Bf16Backend::F32Gemm => "f32-gemm",
+        }
+    }
+}
+
+impl std::fmt::Display for Bf16Backend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+static BACKEND: OnceLock<Bf16Backend> = OnceLock::new();
+
+/// The backend the bf16 kernels use (detected on first call, then fixed for the process).
+pub fn bf16_backend() -> Bf16Backend {
+    *BACKEND.get_or_init(|| {
+        if amx::usable() {
+            Bf16Backend::Amx
+        } else {
+            Bf16Backend::F32Gemm
+        }
+    })
+}
+
+/// Rounds an f32 to bf16 (round to nearest, ties to even; NaN stays a quiet NaN).
+#[inline]
+pub fn f32_to_bf16(x: f32) -> u16 {
+    let b = x.to_bits();
+    if x.is_nan() {
+        return ((b >> 16) as u16) | 0x0040;
+    }
+    (b.wrapping_add(0x7fff + ((b >> 16) & 1)) >> 16) as u16
+}
+
+/// The f32 value of a bf16.
+#[inline]
+pub fn bf16_to_f32(h: u16) -> f32 {
+    f32::from_bits((h as u32) << 16)
+}
+
+/// `x` rounded to the nearest bf16, as f32.
+#[inline]
+pub fn round_bf16(x: f32) -> f32 {
+    bf16_to_f32(f32_to_bf16(x))
+}
+
+const fn round_up(x: usize, m: usize) -> usize {
+    x.div_ceil(m) * m
+}
+
+/// Rows and columns of one AMX accumulator tile (16 × 16 f32).
+const TILE: usize = 16;
+/// bf16 elements of K per tile product.
+const TILE_K: usize = 32;
+/// Rows / columns of the 2 × 2 block of accumulator tiles the AMX kernel computes at once.
+const BLOCK: usize = 2 * TILE;
+
+#[derive(Clone, Debug, PartialEq)]
+enum Repr {
+    /// VNNI tile layout (see [`PackedBf16::pack`]); `k_pad` × `n_pad` with zero padding.
+    Vnni(Vec<u16>),
+    /// bf16-rounded weights as f32, k × n row-major.
+    Rounded(Vec<f32>),
+}
+
+/// A weight matrix (k × n) rounded to bf16 and packed once for [`PackedBf16::matmul`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PackedBf16 {
+    k: usize,
+    n: usize,
+    k_pad: usize,
+    n_pad: usize,
+    repr: Repr,
+}
+
+/// Reusable buffers of [`PackedBf16::matmul`] (grown on demand, never shrunk).
+#[derive(Clone, Debug, Default)]
+pub struct Bf16Scratch {
+    /// Activations rounded to bf16: rows_pad × k_pad (AMX) .
+    a16: Vec<u16>,
+    /// Activations rounded to bf16, as f32: rows × k (fallback).
+    a32: Vec<f32>,
+    /// Accumulators, rows_pad × n_pad (AMX).
+    c: Vec<f32>,
+    /// Bias padded to n_pad (AMX).
+    bias: Vec<f32>,
+}
+
+impl PackedBf16 {
+    /// Packs `w` (k × n, row-major: `y = x · w`) for the process's [`bf16_backend`].
+    ///
+    /// # Panics
+    /// If `w.len() != k * n`.
+    pub fn pack(w: &[f32], k: usize, n: usize) -> Self {
+        Self::pack_for(bf16_backend(), w, k, n)
+    }
+
+    /// Packs for `backend`; asking for [`Bf16Backend::Amx`] where it is not usable gives the
+    /// fallback (so a `Vnni` matrix only ever exists where AMX instructions may run).
+    pub(crate) fn pack_for(backend: Bf16Backend, w: &[f32], k: usize, n: usize) -> Self {
+        assert_eq!(w.len(), k * n, "weight is not k × n");
+        let k_pad = round_up(k.max(1), TILE_K);
+        let n_pad = round_up(n.max(1), BLOCK);
+        let repr = if backend == Bf16Backend::Amx && bf16_backend() == Bf16Backend::Amx {
+            // Tile (jb, kb) covers columns jb·16.. and K rows kb·32..; it is 16 "rows" of K pairs ×
+            // 16 columns × 2 bf16 (VNNI): element (kp, j, e) = W[kb·32 + 2kp + e][jb·16 + j].
+            // Tiles of one column block are consecutive in kb (1 KiB each).
+            let nkb = k_pad / TILE_K;
+            let mut p = vec![0u16; k_pad * n_pad];
+            for jb in 0..n_pad / TILE {
+                for kb in 0..nkb {
+                    let tile = &mut p[(jb * nkb + kb) * 512..][..512];
+                    for kp in 0..TILE {
+                        for j in 0..TILE {
+                            for e in 0..2 {
+                                let (kk, jj) = (kb * TILE_K + 2 * kp + e, jb * TILE + j);
+                                if kk < k && jj < n {
+                                    tile[kp * 32 + j * 2 + e] = f32_to_bf16(w[kk * n + jj]);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            Repr::Vnni(p)
+        } else {
+            Repr::Rounded(w.iter().map(|&v| round_bf16(v)).collect())
+        };
+        Self {
+            k,
+            n,
+            k_pad,
+            n_pad,
+            repr,
+        }
+    }
+
+    /// Input width k.
+    pub fn k(&self) -> usize {
+        self.k
+    }
+
+    /// Output width n.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The backend this matrix was packed for.
+    pub fn backend(&self) -> Bf16Backend {
+        match self.repr {
+            Repr::Vnni(_) => Bf16Backend::Amx,
+            Repr::Rounded(_) => Bf16Backend::F32Gemm,
+        }
+    }
+
+    /// `out[rows × n] = act(bias + bf16(a) · W)`, `a` rows `a_stride` apart (≥ k), `bias` n wide,
+    /// `act` = ReLU if `relu`. `out` is cleared and filled (row-major, n wide).
+    ///
+    /// # Panics
+    /// If `bias.len() != n`, `a_stride < k` or `a` is too short for `rows` rows.
+    #[allow(clippy::too_many_arguments)]
+    pub fn matmul(
+        &self,
+        a: &[f32],
+        a_stride: usize,
+        rows: usize,
+        bias: &[f32],
+        relu: bool,
+        scratch: &mut Bf16Scratch,
+        out: &mut Vec<f32>,
+    ) {
+        let (k, n) = (self.k, self.n);
+        assert_eq!(bias.len(), n, "bias is not n wide");
+        assert!(a_stride >= k, "a_stride < k");
+        assert!(
+            rows == 0 || a.len() >= (rows - 1) * a_stride + k,
+            "a too short"
+        );
+        out.clear();
+        if rows == 0 {
+            return;
+        }
+        match &self.repr {
+            Repr::Rounded(w) => {
+                let a32 = &mut scratch.a32;
+                a32.clear();
+                for r in 0..rows {
+                    a32.extend(
+                        a[r * a_stride..r * a_stride + k]
+                            .iter()
+                            .map(|&v| round_bf16(v)),
+                    );
+                }
+                for _ in 0..rows {
+                    out.extend_from_slice(bias);
+                }
+                gemm_acc(out, a32, k, w, rows, k, n, true);
+                if relu {
+                    out.iter_mut().for_each(|v| *v = v.max(0.0));
+                }
+            }
+            Repr::Vnni(w) => {
+                let (k_pad, n_pad) = (self.k_pad, self.n_pad);
+                let rows_pad = round_up(rows, BLOCK);
+                let a16 = &mut scratch.a16;
+                a16.clear();
+                a16.resize(rows_pad * k_pad, 0);
+                for r in 0..rows {
+                    let src = &a[r * a_stride..r * a_stride + k];
+                    for (d, &s) in a16[r * k_pad..r * k_pad + k].iter_mut().zip(src) {
+                        *d = f32_to_bf16(s);
+                    }
+                }
+                scratch.bias.clear();
+                scratch.bias.extend_from_slice(bias);
+                scratch.bias.resize(n_pad, 0.0);
+                scratch.c.resize(rows_pad * n_pad, 0.0);
+                amx::gemm(
+                    w,
+                    k_pad,
+                    n_pad,
+                    a16,
+                    rows_pad,
+                    &scratch.bias,
+                    &mut scratch.c,
+                );
+                out.reserve(rows * n);
+                for r in 0..rows {
+                    let c = &scratch.c[r * n_pad..r * n_pad + n];
+                    if relu {
+                        out.extend(c.iter().map(|v| v.max(0.0)));
+                    } else {
+                        out.extend_from_slice(c);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+mod amx {
+    use std::arch::x86_64::{__cpuid, __cpuid_count, _xgetbv};
+
+    use super::{BLOCK, TILE, TILE_K};
+
+    /// `ARCH_REQ_XCOMP_PERM` (arch/x86/include/uapi/asm/prctl.h).
+    const ARCH_REQ_XCOMP_PERM: libc::c_ulong = 0x1023;
+    /// `XFEATURE_XTILEDATA` (the AMX tile data state component).
+    const XFEATURE_XTILEDATA: libc::c_ulong = 18;
+
+    /// The 64-byte `LDTILECFG` operand (palette 1).
+    #[repr(C, align(64))]
+    struct TileConfig {
+        palette: u8,
+        start_row: u8,
+        reserved: [u8; 14],
+        colsb: [u16; 16],
+        rows: [u8; 16],
+    }
+
+    /// Reads XCR0.
+    ///
+    /// # Safety
+    /// The CPU must support XSAVE and the OS must have enabled it (CPUID.1:ECX.OSXSAVE).
+    #[target_feature(enable = "xsave")]
+    unsafe fn xcr0() -> u64 {
+        // SAFETY: the caller checked OSXSAVE, which makes XGETBV(0) a valid instruction.
+        unsafe { _xgetbv(0) }
+    }
+
+    /// Whether AMX-TILE + AMX-BF16 are present, enabled by the OS (XCR0 bits 17, 18), palette 1
+    /// has the geometry the kernel assumes (8 tiles of 16 rows × 64 bytes) and Linux granted this
+    /// process the tile data permission.
+    pub(super) fn usable() -> bool {
+        // CPUID exists on every x86_64 CPU; leaves above the maximum are not queried.
+        let max_leaf = __cpuid(0).eax;
+        if max_leaf < 0x1d {
+            return false;
+        }
+        let l7 = __cpuid_count(7, 0);
+        let (amx_bf16, amx_tile) = ((l7.edx >> 22) & 1 == 1, (l7.edx >> 24) & 1 == 1);
+        let osxsave = (__cpuid(1).ecx >> 27) & 1 == 1;
+        if !(amx_bf16 && amx_tile && osxsave) {
+            return false;
+        }
+        // SAFETY: OSXSAVE is set, so XGETBV with ECX = 0 is a valid instruction.
+        let xcr0 = unsafe { xcr0() };
+        if (xcr0 >> 17) & 3 != 3 {
+            return false;
+        }
+        // Palette 1: EAX = total bytes | bytes per tile << 16, EBX = bytes per row | max names
+        // << 16, ECX = max rows.
+        let p = __cpuid_count(0x1d, 1);
+        if p.eax >> 16 < 1024 || (p.ebx & 0xffff) < 64 || p.ebx >> 16 < 8 || (p.ecx & 0xffff) < 16 {
+            return false;
+        }
+        // SAFETY: arch_prctl with an integer code and an integer argument reads no user memory;
+        // an unsupported request returns -1 (EINVAL), it does not fault.
+        let rc = unsafe {
+            libc::syscall(
+                libc::SYS_arch_prctl,
+                ARCH_REQ_XCOMP_PERM,
+                XFEATURE_XTILEDATA,
+            )
+        };
+        rc == 0
+    }
+
+    /// `c[rows_pad × n_pad] = bias (broadcast over rows) + a[rows_pad × k_pad] · W` with `w` in the
+    /// VNNI tile layout of [`super::PackedBf16::pack_for`].
+    pub(super) fn gemm(
+        w: &[u16],
+        k_pad: usize,
+        n_pad: usize,
+        a: &[u16],
+        rows_pad: usize,
+        bias: &[f32],
+        c: &mut [f32],
+    ) {
+        assert!(k_pad > 0 && k_pad.is_multiple_of(TILE_K));
+        assert!(n_pad.is_multiple_of(BLOCK) && rows_pad.is_multiple_of(BLOCK));
+        assert!(w.len() >= k_pad * n_pad && a.len() >= rows_pad * k_pad);
+        assert!(bias.len() >= n_pad && c.len() >= rows_pad * n_pad);
+        // `Vnni` weights exist only after `usable()` returned true (see `pack_for`).
+        debug_assert_eq!(super::bf16_backend(), super::Bf16Backend::Amx);
+        let mut cfg = TileConfig {
+            palette: 1,
+            start_row: 0,
+            reserved: [0; 14],
+            colsb: [0; 16],
+            rows: [0; 16],
+        };
+        cfg.colsb[..8].fill(64);
+        cfg.rows[..8].fill(TILE as u8);
+        let nkb = k_pad / TILE_K;
+        let a_stride = k_pad * 2; // bytes per activation row
+        let c_stride = n_pad * 4; // bytes per accumulator row
+        let tile_bytes = 1024usize; // one packed B tile
+        // SAFETY: AMX is usable (the process holds the tile permission, XCR0 enables the state)
+        // because `Vnni` weights are only packed after `usable()` succeeded; `cfg` is a valid
+        // 64-byte palette-1 configuration (8 tiles of 16 rows × 64 bytes). Every tile load and
+        // store below stays inside the buffers checked by the asserts above: A tiles read rows
+        // r0..r0+32 (< rows_pad) and K bytes kb·64..kb·64+64 of rows a_stride apart; B tiles read
+        // 1 KiB at (jb·nkb + kb)·1024 < k_pad·n_pad·2 bytes; the bias tiles read 64 bytes at
+        // (j0 + 16·t)·4 < n_pad·4 with stride 0; C tiles write rows r0..r0+32, columns j0..j0+32.
+        unsafe {
+            core::arch::asm!("ldtilecfg [{}]", in(reg) &cfg, options(nostack, readonly));
+            for r0 in (0..rows_pad).step_by(BLOCK) {
+                for j0 in (0..n_pad).step_by(BLOCK) {
+                    let a0 = a.as_ptr().add(r0 * k_pad);
+                    let a1 = a0.add(TILE * k_pad);
+                    let b0 = w.as_ptr().add((j0 / TILE) * nkb * 512);
+                    let b1 = b0.add(nkb * 512);
+                    let bias0 = bias.as_ptr().add(j0);
+                    let c0 = c.as_mut_ptr().add(r0 * n_pad + j0);
+                    let c1 = c0.add(TILE * n_pad);
+                    core::arch::asm!(
+                        "tileloadd tmm0, [{bias} + {zero}*1]",
+                        "tileloadd tmm1, [{bias} + {zero}*1 + 64]",
+                        "tileloadd tmm2, [{bias} + {zero}*1]",
+                        "tileloadd tmm3, [{bias} + {zero}*1 + 64]",
+                        "2:",
+                        "tileloadd tmm4, [{a0} + {sa}*1]",
+                        "tileloadd tmm5, [{a1} + {sa}*1]",
+                        "tileloadd tmm6, [{b0} + {sb}*1]",
+                        "tileloadd tmm7, [{b1} + {sb}*1]",
+                        "tdpbf16ps tmm0, tmm4, tmm6",
+                        "tdpbf16ps tmm1, tmm4, tmm7",
+                        "tdpbf16ps tmm2, tmm5, tmm6",
+                        "tdpbf16ps tmm3, tmm5, tmm7",
+                        "add {a0}, 64",
+                        "add {a1}, 64",
+                        "add {b0}, {tb}",
+                        "add {b1}, {tb}",
+                        "dec {nk}",
+                        "jnz 2b",
+                        "tilestored [{c0} + {sc}*1], tmm0",
+                        "tilestored [{c0} + {sc}*1 + 64], tmm1",
+                        "tilestored [{c1} + {sc}*1], tmm2",
+                        "tilestored [{c1} + {sc}*1 + 64], tmm3",
+                        bias = in(reg) bias0,
+                        zero = in(reg) 0usize,
+                        a0 = inout(reg) a0 => _,
+                        a1 = inout(reg) a1 => _,
+                        b0 = inout(reg) b0 => _,
+                        b1 = inout(reg) b1 => _,
+                        nk = inout(reg) nkb => _,
+                        sa = in(reg) a_stride,
+                        sb = in(reg) 64usize,
+                        tb = in(reg) tile_bytes,
+                        c0 = in(reg) c0,
+                        c1 = in(reg) c1,
+                        sc = in(reg) c_stride,
+                        options(nostack),
+                    );
+                }
+            }
+            core::arch::asm!("tilerelease", options(nostack, nomem));
+        }
+    }
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
+mod amx {
+    pub(super) fn usable() -> bool {
+        false
+    }
+
+    pub(super) fn gemm(
+        _w: &[u16],
+        _k_pad: usize,
+        _n_pad: usize,
+        _a: &[u16],
+        _rows_pad: usize,
+        _bias: &[f32],
+        _c: &mut [f32],
+    ) {
+        unreachable!("AMX weights are never packed off x86_64 Linux")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random(n: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
+        (0..n).map(|_| rng.random_range(-1.0f32..1.0)).collect()
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    /// f64 reference of the bf16-rounded operands: (value, Σ|terms| + |bias|) per output.
+    fn reference(
+        a: &[f32],
+        w: &[f32],
+        bias: &[f32],
+        rows: usize,
+        k: usize,
+        n: usize,
+        round: bool,
+        relu: bool,
+    ) -> Vec<(f64, f64)> {
+        let q = |v: f32| {
+            if round {
+                round_bf16(v) as f64
+            } else {
+                v as f64
+            }
+        };
+        let mut out = Vec::with_capacity(rows * n);
+        for r in 0..rows {
+            for j in 0..n {
+                let (mut s, mut scale) = (bias[j] as f64, (bias[j] as f64).abs());
+                for kk in 0..k {
+                    let t = q(a[r * k + kk]) * q(w[kk * n + j]);
+                    s += t;
+                    scale += t.abs();
+                }
+                out.push((if relu { s.max(0.0) } else { s }, scale));
+            }
+        }
+        out
+    }
+
+    fn backends() -> Vec<Bf16Backend> {
+        let mut v = vec![Bf16Backend::F32Gemm];
+        if bf16_backend() == Bf16Backend::Amx {
+            v.push(Bf16Backend::Amx);
+        } else {
+            println!("AMX is not usable on this machine: only the f32-gemm fallback is tested");
+        }
+        v
+    }
+
+    #[test]
+    fn bf16_rounding_is_nearest_even() {
+        assert_eq!(f32_to_bf16(1.0), 0x3f80);
+        // 1 + 2^-8 is a tie between 1 and 1 + 2^-7: rounds to the even mantissa (1.0).
+        assert_eq!(f32_to_bf16(1.0 + 1.0 / 256.0), 0x3f80);
+        // 1 + 3·2^-8 is a tie between 1 + 2^-7 (odd) and 1 + 2^-6: rounds up.
+        assert_eq!(f32_to_bf16(1.0 + 3.0 / 256.0), 0x3f82);
+        assert_eq!(f32_to_bf16(-2.0), 0xc000);
+        assert!(bf16_to_f32(f32_to_bf16(f32::NAN)).is_nan());
+        assert_eq!(bf16_to_f32(f32_to_bf16(f32::INFINITY)), f32::INFINITY);
+        assert_eq!(f32_to_bf16(f32::MAX), 0x7f80); // rounds to +inf
+        let x = 0.123_456_79f32;
+        assert!((round_bf16(x) - x).abs() <= x * 2f32.powi(-8));
+    }
+
+    #[test]
+    fn amx_is_detected_on_amx_machines() {
+        let cpu = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+        let has = cpu.contains(" amx_bf16") && cpu.contains(" amx_tile");
+        println!("bf16 backend: {}", bf16_backend());
+        if has {
+            assert_eq!(bf16_backend(), Bf16Backend::Amx, "cpuinfo lists AMX");
+        }
+    }
+
+    #[test]
+    fn bf16_matmul_matches_f64_reference_on_odd_shapes() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut scratch = Bf16Scratch::default();
+        let mut out = Vec::new();
+        for backend in backends() {
+            for &k in &[14usize, 29, 40, 300] {
+                for &n in &[2usize, 40, 300, 400] {
+                    for &rows in &[1usize, 17, 64] {
+                        let relu = (k + n + rows) % 2 == 0;
+                        let a = random(rows * k, &mut rng);
+                        let w = random(k * n, &mut rng);
+                        let bias = random(n, &mut rng);
+                        let p = PackedBf16::pack_for(backend, &w, k, n);
+                        assert_eq!(p.backend(), backend);
+                        p.matmul(&a, k, rows, &bias, relu, &mut scratch, &mut out);
+                        assert_eq!(out.len(), rows * n);
+                        let exact = reference(&a, &w, &bias, rows, k, n, true, relu);
+                        let f32ref = reference(&a, &w, &bias, rows, k, n, false, relu);
+                        let (mut worst, mut worst_f32) = (0f64, 0f64);
+                        for ((&g, &(e, scale)), &(f, _)) in out.iter().zip(&exact).zip(&f32ref) {
+                            worst = worst.max((g as f64 - e).abs() / scale.max(1e-30));
+                            worst_f32 = worst_f32.max((g as f64 - f).abs() / scale.max(1e-30));
+                        }
+                        assert!(
+                            worst <= 1e-5,
+                            "{backend} k={k} n={n} rows={rows}: {worst:e} vs the bf16 reference"
+                        );
+                        assert!(
+                            worst_f32 <= 1e-2,
+                            "{backend} k={k} n={n} rows={rows}: {worst_f32:e} vs the f32 product"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bf16_matmul_is_deterministic_and_strided() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (rows, k, n, stride) = (33, 45, 70, 50);
+        let a = random(rows * stride, &mut rng);
+        let w = random(k * n, &mut rng);
+        let bias = random(n, &mut rng);
+        let dense: Vec<f32> = (0..rows)
+            .flat_map(|r| a[r * stride..r * stride + k].to_vec())
+            .collect();
+        for backend in backends() {
+            let p = PackedBf16::pack_for(backend, &w, k, n);
+            let mut s = Bf16Scratch::default();
+            let (mut x, mut y, mut z) = (Vec::new(), Vec::new(), Vec::new());
+            p.matmul(&a, stride, rows, &bias, true, &mut s, &mut x);
+            p.matmul(&a, stride, rows, &bias, true, &mut s, &mut y);
+            p.matmul(
+                &dense,
+                k,
+                rows,
+                &bias,
+                true,
+                &mut Bf16Scratch::default(),
+                &mut z,
+            );
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&x), bits(&y), "{backend}: two calls differ");
+            assert_eq!(bits(&x), bits(&z), "{backend}: stride changes the result");
+            assert!(x.iter().all(|&v| v >= 0.0));
+        }
+    }
+
+    #[test]
+    fn amx_and_fallback_agree() {
+        if bf16_backend() != Bf16Backend::Amx {
+            println!("AMX is not usable on this machine: skipping the AMX vs fallback comparison");
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let (rows, k, n) = (64, 300, 400);
+        let a = random(rows * k, &mut rng);
+        let w = random(k * n, &mut rng);
+        let bias = random(n, &mut rng);
+        let mut s = Bf16Scratch::default();
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        PackedBf16::pack_for(Bf16Backend::Amx, &w, k, n)
+            .matmul(&a, k, rows, &bias, false, &mut s, &mut x);
+        PackedBf16::pack_for(Bf16Backend::F32Gemm, &w, k, n)
+            .matmul(&a, k, rows, &bias, false, &mut s, &mut y);
+        for (p, q) in x.iter().zip(&y) {
+            approx::assert_abs_diff_eq!(p, q, epsilon = 1e-4);
+        }
+    }
+
+    #[test]
+    fn zero_rows_give_empty_output() {
+        let p = PackedBf16::pack(&[1.0, 2.0], 1, 2);
+        let mut out = vec![1.0];
+        p.matmul(
+            &[],
+            1,
+            0,
+            &[0.0, 0.0],
+            false,
+            &mut Bf16Scratch::default(),
+            &mut out,
+        );
+        assert!(out.is_empty());
+    }
+}
