@@ -103,3 +103,57 @@ fn tiny_study_end_to_end_is_structured_and_deterministic() {
     assert!(err.contains("n_rollouts"), "{err}");
     assert!(!tmp.path().join("c").exists());
 }
+
+#[test]
+fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
+    // SAFETY: set before any candle call in this test binary.
+    unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
+    let tmp = tempfile::tempdir().unwrap();
+    let four = |out: &Path| {
+        let mut c = tiny(out);
+        for b in [&mut c.vae, &mut c.gvae, &mut c.classifier] {
+            b.epochs = 4;
+        }
+        c
+    };
+    let (full, cut) = (tmp.path().join("full"), tmp.path().join("cut"));
+    glmm_study::run(&four(&full)).unwrap();
+
+    // "Interrupted" after 2 of 4 epochs: the same run with a smaller budget into `cut`.
+    glmm_study::run(&tiny(&cut)).unwrap();
+    // And the VAE's latest checkpoint lost (as if killed between the best and the last write):
+    // the VAE resumes from its best checkpoint instead.
+    let ckpt = cut.join("checkpoints");
+    assert!(ckpt.join("vae.best.safetensors").is_file());
+    std::fs::remove_file(ckpt.join("vae.last.safetensors")).unwrap();
+    glmm_study::run(&four(&cut)).unwrap();
+
+    let (a, mut b) = (summary_json(&full), summary_json(&cut));
+    let resumed: Vec<_> = (0..3)
+        .map(|k| b["training"][k]["resumed_from_epoch"].take())
+        .collect();
+    assert_eq!(
+        a["training"][0]["resumed_from_epoch"],
+        serde_json::Value::Null
+    );
+    // VAE from its best checkpoint (epoch 1 or 2), G-VAE and classifier from epoch 2.
+    let vae_best = a["training"][0]["evaluations"][0]["success_rate"]
+        .as_f64()
+        .unwrap()
+        >= a["training"][0]["evaluations"][1]["success_rate"]
+            .as_f64()
+            .unwrap();
+    assert_eq!(resumed[0], if vae_best { 1 } else { 2 });
+    assert_eq!(resumed[1], 2);
+    assert_eq!(resumed[2], 2);
+    assert_eq!(a["training"], b["training"]);
+    assert_eq!(a["algorithms"], b["algorithms"]);
+
+    // A checkpoint from another configuration is a typed error naming the file.
+    let other = StudyConfig {
+        kl_weight: 0.5,
+        ..four(&cut)
+    };
+    let err = glmm_study::run(&other).unwrap_err().to_string();
+    assert!(err.contains("safetensors"), "{err}");
+}

@@ -8,8 +8,21 @@
 //! checkpoint with the strictly highest success rate is kept (ties keep the earlier one). The
 //! VAE and G-VAE are evaluated as themselves; the classifier is evaluated as GLMM (the selected
 //! VAE ranked by the classifier being trained). Selection never looks at legibility.
+//!
+//! # Resuming
+//!
+//! Each model keeps two full trainer checkpoints in `out_dir/checkpoints/`: `<model>.last` (every
+//! evaluation period and at the end) and `<model>.best` (whenever the evaluation success improves).
+//! Running the study again into the same `out_dir` with the same configuration resumes every model
+//! from the later of the two (the best file is written first within an epoch, so after an
+//! interruption between the two writes it is the newer state) and continues exactly as an
+//! uninterrupted run would: the trainer's RNG, batch sampler and Adam moments are in the
+//! checkpoint, the evaluation rollouts use fixed seeds, and the selection is rebuilt from the
+//! checkpoint's evaluation history and the best file. A finished model is not retrained. A
+//! checkpoint from a different configuration is a typed error naming the file; a larger `epochs`
+//! continues training.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glmm_models::{
     AdamConfig, ClassifierConfig, FitOptions, GlmmConfig, GmmPriorConfig, LegibilityClassifier,
@@ -57,6 +70,9 @@ pub struct TrainingSummary {
     /// Classifier only: accuracy on the training windows, overall and per third of each demo
     /// (early / middle / late windows). Not a held-out estimate.
     pub classifier_accuracy: Option<ClassifierAccuracy>,
+    /// The epoch this run resumed from (None for a fresh start).
+    #[serde(default)]
+    pub resumed_from_epoch: Option<usize>,
 }
 
 /// Training-window accuracy of the legibility classifier.
@@ -149,6 +165,122 @@ impl<M> Selection<M> {
     }
 }
 
+/// The two checkpoint files of one model.
+struct CheckpointFiles {
+    last: PathBuf,
+    best: PathBuf,
+}
+
+impl CheckpointFiles {
+    fn new(dir: &Path, stem: &str) -> Self {
+        Self {
+            last: dir.join(format!("{stem}.last.safetensors")),
+            best: dir.join(format!("{stem}.best.safetensors")),
+        }
+    }
+
+    /// Evaluation every epoch (the hook decides which epochs are due), the latest state every
+    /// evaluation period, the best state on improvement.
+    fn fit_options(&self, budget: &TrainingBudget) -> FitOptions {
+        FitOptions {
+            eval_every: if budget.eval_every_epochs > 0 { 1 } else { 0 },
+            checkpoint_path: Some(self.last.clone()),
+            checkpoint_every: if budget.eval_every_epochs > 0 {
+                budget.eval_every_epochs
+            } else {
+                (budget.epochs / 10).max(1)
+            },
+            best_path: Some(self.best.clone()),
+        }
+    }
+}
+
+/// A fresh trainer, or the one the checkpoints of an interrupted (or finished) run describe,
+/// with the checkpoint selection rebuilt from them (module docs: Resuming).
+fn start_or_resume<M: glmm_models::TrainableModel>(
+    name: &str,
+    files: &CheckpointFiles,
+    model_cfg: M::Config,
+    train: TrainConfig,
+    set: &TrainingSet,
+    quiet: bool,
+) -> Result<(Trainer<M>, Selection<M>)>
+where
+    M::Config: Clone,
+{
+    let load = |p: &Path| -> Result<Option<Trainer<M>>> {
+        if p.exists() {
+            Ok(Some(Trainer::resume(
+                p,
+                model_cfg.clone(),
+                train.clone(),
+                set,
+            )?))
+        } else {
+            Ok(None)
+        }
+    };
+    let (last, best) = (load(&files.last)?, load(&files.best)?);
+    // The best file's model and epoch, for the selection.
+    let best_model = match &best {
+        Some(b) => Some((b.epoch(), b.trained()?)),
+        None => None,
+    };
+    let trainer = match (last, best) {
+        (None, None) => return Ok((Trainer::new(model_cfg, train, set)?, Selection::new())),
+        (Some(l), Some(b)) => {
+            if b.epoch() > l.epoch() {
+                b
+            } else {
+                l
+            }
+        }
+        (Some(l), None) => l,
+        (None, Some(b)) => b,
+    };
+    if !quiet {
+        eprintln!(
+            "{name}: resuming from {} at epoch {}",
+            files.last.parent().unwrap_or(Path::new(".")).display(),
+            trainer.epoch()
+        );
+    }
+    let mut sel = Selection::new();
+    sel.evaluations = trainer
+        .history()
+        .iter()
+        .filter_map(|r| {
+            r.eval_score.map(|s| EvalPoint {
+                epoch: r.epoch,
+                success_rate: s,
+            })
+        })
+        .collect();
+    if let Some(b) = trainer.state().best.clone() {
+        let bad = |reason: String| Error::BadValue {
+            file: files.best.clone(),
+            demo: None,
+            key: "best checkpoint".into(),
+            reason,
+        };
+        let (best_epoch, best_model) = best_model.ok_or_else(|| {
+            bad(format!(
+                "missing, but {} records a best epoch {}; delete the checkpoints folder to start afresh",
+                files.last.display(),
+                b.epoch
+            ))
+        })?;
+        if best_epoch != b.epoch {
+            return Err(bad(format!(
+                "holds epoch {best_epoch}, the run's best is epoch {}",
+                b.epoch
+            )));
+        }
+        sel.best = Some((b.score, b.epoch, best_model));
+    }
+    Ok((trainer, sel))
+}
+
 fn summarise<M: glmm_models::TrainableModel>(
     name: &str,
     trainer: &Trainer<M>,
@@ -169,6 +301,7 @@ fn summarise<M: glmm_models::TrainableModel>(
         selected_epoch: sel.best.as_ref().map(|b| b.1).unwrap_or(trainer.epoch()),
         selected_success_rate: sel.best.as_ref().map(|b| b.0),
         classifier_accuracy: None,
+        resumed_from_epoch: None,
     }
 }
 
@@ -185,19 +318,17 @@ fn train_vae(
     } else {
         ("VAE", &cfg.vae, 0)
     };
-    let mut trainer: Trainer<Vae> = Trainer::new(
+    let files = CheckpointFiles::new(ckpt_dir, if goal_conditioned { "gvae" } else { "vae" });
+    let (mut trainer, mut sel) = start_or_resume::<Vae>(
+        name,
+        &files,
         vae_config(cfg, set, goal_conditioned),
         train_config(cfg, budget, model_idx),
         set,
+        cfg.quiet,
     )?;
-    let stem = if goal_conditioned { "gvae" } else { "vae" };
-    let opts = FitOptions {
-        eval_every: if budget.eval_every_epochs > 0 { 1 } else { 0 },
-        checkpoint_path: Some(ckpt_dir.join(format!("{stem}.last.safetensors"))),
-        checkpoint_every: 0,
-        best_path: None,
-    };
-    let mut sel = Selection::new();
+    let opts = files.fit_options(budget);
+    let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
     trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
         if !due(budget, epoch) {
@@ -217,7 +348,8 @@ fn train_vae(
         sel.record(epoch, sr, trained);
         Ok(Some(sr))
     })?;
-    let summary = summarise(name, &trainer, &sel);
+    let mut summary = summarise(name, &trainer, &sel);
+    summary.resumed_from_epoch = resumed;
     let model = match sel.best {
         Some((_, _, m)) => m,
         None => trainer.trained()?,
@@ -242,20 +374,22 @@ fn train_classifier(
         n_goals: set.windows().n_goals,
         ..ClassifierConfig::default()
     };
-    let mut trainer: Trainer<LegibilityClassifier> =
-        Trainer::new(clf_cfg, train_config(cfg, budget, 2), set)?;
-    let opts = FitOptions {
-        eval_every: if budget.eval_every_epochs > 0 { 1 } else { 0 },
-        checkpoint_path: Some(ckpt_dir.join("classifier.last.safetensors")),
-        checkpoint_every: 0,
-        best_path: None,
-    };
+    let files = CheckpointFiles::new(ckpt_dir, "classifier");
+    let (mut trainer, mut sel) = start_or_resume::<LegibilityClassifier>(
+        "classifier",
+        &files,
+        clf_cfg,
+        train_config(cfg, budget, 2),
+        set,
+        cfg.quiet,
+    )?;
+    let opts = files.fit_options(budget);
+    let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
     let glmm_cfg = GlmmConfig {
         n_proposals: cfg.n_proposals,
         action_horizon: cfg.action_horizon,
         ..GlmmConfig::default()
     };
-    let mut sel = Selection::new();
     trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
         if !due(budget, epoch) {
@@ -276,6 +410,7 @@ fn train_classifier(
         Ok(Some(sr))
     })?;
     let mut summary = summarise("classifier", &trainer, &sel);
+    summary.resumed_from_epoch = resumed;
     let model = match sel.best {
         Some((_, _, m)) => m,
         None => trainer.trained()?,
