@@ -4,6 +4,15 @@
 //! gradient steps per model, 100 rollouts per algorithm, T_p = 10, T_a = 1). The `default`
 //! *profile* of the example is [`Profile::Default`]: the same pipeline with a training budget that
 //! fits in ten minutes on a 2-core machine. [`Profile::Paper`] is `StudyConfig::default()`.
+//!
+//! The default profile departs from the paper in three documented ways (docs/GLMM_STUDY.md):
+//! * Adam lr 1e-3 instead of 1e-4, and 200 epochs per VAE instead of 2000 (the time budget);
+//! * checkpoint selection every 25 epochs on 20 evaluation rollouts;
+//! * KL weight 0.001 with the reconstruction error summed over the window's 40 elements, instead
+//!   of robomimic's KL weight 1 with the mean. With robomimic's setting the VAE here ignores its
+//!   latent (KL ≈ 0.001 nats, proposals 2–3 mm apart), so GLMM has nothing to choose between and
+//!   success falls to 6–46 %; the paper's premise is a VAE that proposes diverse sub-trajectories.
+//!   `--profile paper` keeps robomimic's setting.
 
 use std::path::PathBuf;
 
@@ -186,22 +195,24 @@ impl StudyConfig {
             Profile::Paper => Self::default(),
             Profile::Default => {
                 let quick = TrainingBudget {
-                    epochs: 60,
+                    epochs: 200,
                     steps_per_epoch: 100,
                     batch_size: 100,
-                    eval_every_epochs: 20,
-                    eval_rollouts: 10,
+                    eval_every_epochs: 25,
+                    eval_rollouts: 20,
                 };
                 Self {
                     profile: Profile::Default,
                     vae: quick.clone(),
                     gvae: quick.clone(),
                     classifier: TrainingBudget {
-                        epochs: 20,
+                        epochs: 40,
                         eval_every_epochs: 0,
                         ..quick
                     },
                     learning_rate: 1e-3,
+                    kl_weight: 1e-3,
+                    reconstruction: Reconstruction::SumOverElements,
                     ..Self::default()
                 }
             }
@@ -295,9 +306,13 @@ mod tests {
         assert_eq!(d.n_rollouts, 100);
         assert_eq!(StudyConfig::for_profile(Profile::Paper), d);
         d.validate().unwrap();
-        StudyConfig::for_profile(Profile::Default)
-            .validate()
-            .unwrap();
+        assert_eq!(d.kl_weight, 1.0);
+        assert_eq!(d.reconstruction, Reconstruction::MeanOverElements);
+        let q = StudyConfig::for_profile(Profile::Default);
+        q.validate().unwrap();
+        assert_eq!(q.vae.total_steps(), 20_000);
+        assert_eq!(q.kl_weight, 1e-3);
+        assert_eq!(q.reconstruction, Reconstruction::SumOverElements);
     }
 
     #[test]
@@ -323,6 +338,20 @@ mod tests {
         }
         assert!("fast".parse::<Profile>().is_err());
         assert_eq!("paper".parse::<Profile>().unwrap(), Profile::Paper);
+    }
+
+    #[test]
+    fn the_shipped_robomimic_loss_config_is_the_default_profile_with_robomimics_loss() {
+        let c: StudyConfig =
+            serde_json::from_str(include_str!("../../configs/glmm_robomimic_loss.json")).unwrap();
+        c.validate().unwrap();
+        let expected = StudyConfig {
+            kl_weight: 1.0,
+            reconstruction: Reconstruction::MeanOverElements,
+            out_dir: c.out_dir.clone(),
+            ..StudyConfig::for_profile(Profile::Default)
+        };
+        assert_eq!(c, expected);
     }
 
     #[test]
