@@ -28,6 +28,10 @@ pub struct ModeStats {
     pub n: usize,
     /// Their mean normalised Eq. 8 legibility.
     pub legibility_mean: f64,
+    /// Mean of the normalised Eq. 8 start term ([`super::diagnostics::eq8_start_term`]); the
+    /// difference to `legibility_mean` is what the mode's path shape adds.
+    #[serde(default)]
+    pub start_term_mean: f64,
 }
 
 /// What the study learned from.
@@ -49,6 +53,27 @@ pub struct DemoSummary {
     pub normaliser: Eq8Normaliser,
     /// Histogram of the demos' normalised legibility, 10 bins over [0, 1].
     pub legibility_histogram: Vec<usize>,
+}
+
+impl DemoSummary {
+    /// One line per approach mode: normalised Eq. 8, its start term and path term.
+    pub fn modes_text(&self) -> String {
+        let mut s = String::from(
+            "Demos by approach mode: normalised Eq. 8 = start term + path term (the path term is \
+             what a mode's shape adds):\n",
+        );
+        for (m, st) in &self.modes {
+            s.push_str(&format!(
+                "  {:<12} n = {:>3}  Eq. 8 {:.3}  start term {:.3}  path term {:+.3}\n",
+                m,
+                st.n,
+                st.legibility_mean,
+                st.start_term_mean,
+                st.legibility_mean - st.start_term_mean
+            ));
+        }
+        s
+    }
 }
 
 /// The demonstrations in every form the study needs.
@@ -172,12 +197,14 @@ pub fn from_dataset(
         .zip(&targets)
         .map(|(&s, &t)| normaliser.normalise(s, t))
         .collect::<std::result::Result<Vec<_>, _>>()?;
-    let mut modes: BTreeMap<String, (usize, f64)> = BTreeMap::new();
-    for (d, l) in dataset.demos.iter().zip(&legibility) {
+    let mut modes: BTreeMap<String, (usize, f64, f64)> = BTreeMap::new();
+    for (k, (d, l)) in dataset.demos.iter().zip(&legibility).enumerate() {
         if let Some(m) = &d.mode {
+            let start = super::diagnostics::eq8_start_term(&paths[k], &goals[k], targets[k]);
             let e = modes.entry(m.clone()).or_default();
             e.0 += 1;
             e.1 += l;
+            e.2 += normaliser.normalise(start, targets[k])?;
         }
     }
     let mut hist = vec![0usize; 10];
@@ -199,12 +226,13 @@ pub fn from_dataset(
             / dataset.demos.len() as f64,
         modes: modes
             .into_iter()
-            .map(|(k, (n, s))| {
+            .map(|(k, (n, s, start))| {
                 (
                     k,
                     ModeStats {
                         n,
                         legibility_mean: s / n as f64,
+                        start_term_mean: start / n as f64,
                     },
                 )
             })

@@ -240,10 +240,30 @@ pub struct TargetChoice {
     /// Mean of the start term d(s_1, g≠g*) · H_n, normalised like Eq. 8 (the score a path that
     /// never left the start would get for the same length).
     pub start_term_normalised: Option<f64>,
+    /// Mean normalised Eq. 8 minus the normalised start term: what the paths' shape and speed add.
+    #[serde(default)]
+    pub path_term_normalised: Option<f64>,
 }
 
 fn dist3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The start term of Eq. 8 for a path: d(s_1, g≠g*) summed over the non-target goals, times
+/// H_n = Σ_{i≤n} 1/i — the score of a path of the same length that never left its start. Eq. 8
+/// minus this is what the path's shape (and speed) adds.
+pub fn eq8_start_term(path: &[[f64; 3]], goals: &[[f64; 3]], target: usize) -> f64 {
+    let Some(s1) = path.first() else {
+        return 0.0;
+    };
+    let h_n: f64 = (1..=path.len()).map(|i| 1.0 / i as f64).sum();
+    let d: f64 = goals
+        .iter()
+        .enumerate()
+        .filter(|&(g, _)| g != target)
+        .map(|(_, goal)| dist3(s1, goal))
+        .sum();
+    d * h_n
 }
 
 /// Target choice of every algorithm (successful rollouts only; `normaliser` is the demos' Eq. 8 range).
@@ -253,17 +273,21 @@ pub fn target_choice(
 ) -> Result<Vec<TargetChoice>> {
     runs.iter()
         .map(|(name, rs)| {
-            let (mut n, mut nearer, mut margin, mut start) = (0usize, 0usize, 0.0, 0.0);
+            let (mut n, mut nearer, mut margin, mut start, mut path) =
+                (0usize, 0usize, 0.0, 0.0, 0.0);
             for r in rs {
                 let (Some(t), true, Some(s1)) = (r.lifted, r.success, r.tcp.first()) else {
                     continue;
                 };
                 let (d_t, d_o) = (dist3(s1, &r.goals[t]), dist3(s1, &r.goals[1 - t]));
-                let h_n: f64 = (1..=r.tcp.len()).map(|i| 1.0 / i as f64).sum();
                 n += 1;
                 nearer += usize::from(d_t < d_o);
                 margin += d_o - d_t;
-                start += normaliser.normalise(d_o * h_n, t)?;
+                let st = normaliser.normalise(eq8_start_term(&r.tcp, &r.goals, t), t)?;
+                start += st;
+                if let Some(raw) = r.legibility_raw {
+                    path += normaliser.normalise(raw, t)? - st;
+                }
             }
             let mean = |v: f64| (n > 0).then(|| v / n as f64);
             Ok(TargetChoice {
@@ -272,6 +296,7 @@ pub fn target_choice(
                 nearer_cube_fraction: mean(nearer as f64),
                 start_distance_margin_m: mean(margin),
                 start_term_normalised: mean(start),
+                path_term_normalised: mean(path),
             })
         })
         .collect()
@@ -404,19 +429,23 @@ impl Diagnostics {
             ));
         }
         s.push_str(
-            "Cube choice (successes): fraction lifting the cube nearer the start, mean start-distance \
-             margin to the other cube, and the start term d(s_1, other)·H_n normalised like Eq. 8:\n",
+            "Cube choice and Eq. 8 decomposition (successes): fraction lifting the cube nearer the \
+             start, mean start-distance margin to the other cube, the start term d(s_1, other)·H_n \
+             normalised like Eq. 8, and the path term (legibility − start term):\n",
         );
         let f2 =
             |x: Option<f64>, p: usize| x.map(|v| format!("{v:.p$}")).unwrap_or_else(|| "—".into());
         for c in &self.target_choice {
             s.push_str(&format!(
-                "  {:<32} {:>3} successes  nearer {:>5}  margin {:>7} m  start term {:>5}\n",
+                "  {:<32} {:>3} successes  nearer {:>5}  margin {:>7} m  start term {:>5}  path term {:>6}\n",
                 c.name,
                 c.n_successes,
                 f2(c.nearer_cube_fraction, 2),
                 f2(c.start_distance_margin_m, 4),
-                f2(c.start_term_normalised, 2)
+                f2(c.start_term_normalised, 2),
+                c.path_term_normalised
+                    .map(|v| format!("{v:+.3}"))
+                    .unwrap_or_else(|| "—".into())
             ));
         }
         s.push_str("Paired on the same start state and lifted cube (Wilcoxon signed-rank):\n");
@@ -485,6 +514,14 @@ mod tests {
         assert_relative_eq!(
             c.start_term_normalised.unwrap(),
             ((d1 + d0) * h3 / 2.0) / 2.0,
+            epsilon = 1e-12
+        );
+        // The path never moves, so Eq. 8 is exactly its start term.
+        assert_relative_eq!(c.path_term_normalised.unwrap(), 0.0, epsilon = 1e-12);
+        let moving = vec![[0.0, 0.02, 1.0], [0.0, 0.05, 1.0], [0.0, 0.08, 1.0]];
+        assert_relative_eq!(
+            eq8_start_term(&moving, &[[0.0, 0.1, 0.8], [0.0, -0.1, 0.8]], 0),
+            d1 * h3,
             epsilon = 1e-12
         );
     }

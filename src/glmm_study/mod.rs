@@ -188,11 +188,12 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
         ..diagnostics
     };
     let text = format!(
-        "{}\n{}\n{}\n{}",
+        "{}\n{}\n{}\n{}{}",
         tables.table1(),
         tables.table2(),
         tables.extras(),
-        diagnostics.text()
+        diagnostics.text(),
+        demos.summary.modes_text()
     );
     if !cfg.quiet {
         println!("\n{text}");
