@@ -1,6 +1,8 @@
 //! glmm-models benches (issue 5): `vae_train_step` (one Adam step of the BC-VAE with GMM prior,
 //! batch 100, 29-d observation, 10 × 4 action window), `glmm_step_64` (prior once + 64 latent
-//! samples + 64 decodes + 64 classifications + ranking) and `classifier_forward_64`.
+//! samples + 64 decodes + 64 classifications + ranking) and `classifier_forward_64`, plus their
+//! opt-in bf16 variants `glmm_step_64_bf16` and `classifier_forward_64_bf16`
+//! (`InferencePrecision::Bf16`: Intel AMX where usable; the backend is printed first).
 //!
 //! Run: `cargo bench --bench models` (main sets `RAYON_NUM_THREADS=1` before any candle call if
 //! it is unset; candle's default thread pools are 3–4× slower on this 2-core machine).
@@ -8,9 +10,11 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput};
+use glmm_models::mlp::{Bf16Mlp, HostMlp};
 use glmm_models::{
-    ClassifierConfig, Demo, GlmmConfig, GlmmPolicy, LegibilityClassifier, ObsLayout, TrainConfig,
-    Trainer, TrainingSet, Vae, VaeConfig, VaePolicy, VaePolicyConfig, WindowConfig,
+    ClassifierConfig, Demo, GlmmConfig, GlmmPolicy, InferencePrecision, LegibilityClassifier,
+    ObsLayout, TrainConfig, Trainer, TrainingSet, Vae, VaeConfig, VaePolicy, VaePolicyConfig,
+    WindowConfig,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -63,12 +67,36 @@ fn benches(c: &mut Criterion) {
         b.iter(|| black_box(glmm.plan(&obs, 1, &mut rng).expect("plan")))
     });
 
+    let mut glmm_bf16 = GlmmPolicy::new(
+        &vae_t,
+        &clf_t,
+        GlmmConfig {
+            precision: InferencePrecision::Bf16,
+            ..Default::default()
+        },
+    )
+    .expect("glmm bf16");
+    println!(
+        "bf16 backend: {}",
+        glmm_bf16.bf16_backend().expect("bf16 policy")
+    );
+    c.bench_function("glmm_step_64_bf16", |b| {
+        b.iter(|| black_box(glmm_bf16.plan(&obs, 1, &mut rng).expect("plan")))
+    });
+
     let host = clf_t.model.host().expect("host classifier");
     let rows: Vec<f32> = (0..64 * (OBS_DIM + 40))
         .map(|i| ((i as f32) * 0.01).sin())
         .collect();
     c.bench_function("classifier_forward_64", |b| {
         b.iter(|| black_box(host.log_probs(&rows, 64)))
+    });
+    // Logits only (the f32 bench above adds a 64 × 2 log-softmax, well under a microsecond).
+    let n_hidden = clf_t.model.config().hidden.len();
+    let clf_mlp = HostMlp::from_params(clf_t.model.params(), "classifier", n_hidden).expect("mlp");
+    let clf_bf16 = Bf16Mlp::new(&clf_mlp);
+    c.bench_function("classifier_forward_64_bf16", |b| {
+        b.iter(|| black_box(clf_bf16.forward(&rows, 64)))
     });
 
     let mut vae_policy = VaePolicy::new(&vae_t, VaePolicyConfig::default()).expect("vae policy");

@@ -99,10 +99,76 @@ const TILE_K: usize = 32;
 /// Rows / columns of the 2 × 2 block of accumulator tiles the AMX kernel computes at once.
 const BLOCK: usize = 2 * TILE;
 
+/// A zero-initialised buffer whose first element is 64-byte aligned (AMX tile rows are 64 bytes:
+/// unaligned rows would straddle two cache lines). Its length is fixed at creation.
+struct Aligned64<T> {
+    buf: Vec<T>,
+    off: usize,
+    len: usize,
+}
+
+impl<T: Copy + Default> Aligned64<T> {
+    fn zeroed(len: usize) -> Self {
+        let pad = 64 / std::mem::size_of::<T>();
+        let buf = vec![T::default(); len + pad];
+        let off = buf.as_ptr().align_offset(64);
+        assert!(off < pad, "cannot align the buffer");
+        Self { buf, off, len }
+    }
+
+    /// Makes the length `len` (reallocating, zeroed, if it differs; otherwise keeping contents).
+    fn set_len(&mut self, len: usize) {
+        if self.len != len {
+            *self = Self::zeroed(len);
+        }
+    }
+}
+
+impl<T: Copy + Default> Default for Aligned64<T> {
+    fn default() -> Self {
+        Self::zeroed(0)
+    }
+}
+
+impl<T> std::ops::Deref for Aligned64<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.buf[self.off..self.off + self.len]
+    }
+}
+
+impl<T> std::ops::DerefMut for Aligned64<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut self.buf[self.off..self.off + self.len]
+    }
+}
+
+impl<T: Copy + Default> Clone for Aligned64<T> {
+    /// A new aligned buffer with the same elements (a plain `Vec` clone could change the
+    /// alignment offset).
+    fn clone(&self) -> Self {
+        let mut c = Self::zeroed(self.len);
+        c.copy_from_slice(self);
+        c
+    }
+}
+
+impl<T: PartialEq> PartialEq for Aligned64<T> {
+    fn eq(&self, other: &Self) -> bool {
+        **self == **other
+    }
+}
+
+impl<T> std::fmt::Debug for Aligned64<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Aligned64 {{ len: {} }}", self.len)
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 enum Repr {
     /// VNNI tile layout (see [`PackedBf16::pack`]); `k_pad` × `n_pad` with zero padding.
-    Vnni(Vec<u16>),
+    Vnni(Aligned64<u16>),
     /// bf16-rounded weights as f32, k × n row-major.
     Rounded(Vec<f32>),
 }
@@ -120,14 +186,16 @@ pub struct PackedBf16 {
 /// Reusable buffers of [`PackedBf16::matmul`] (grown on demand, never shrunk).
 #[derive(Clone, Debug, Default)]
 pub struct Bf16Scratch {
-    /// Activations rounded to bf16: rows_pad × k_pad (AMX) .
-    a16: Vec<u16>,
+    /// Activations rounded to bf16: rows_pad × k_pad (AMX).
+    a16: Aligned64<u16>,
     /// Activations rounded to bf16, as f32: rows × k (fallback).
     a32: Vec<f32>,
-    /// Accumulators, rows_pad × n_pad (AMX).
+    /// Results: rows_pad × n_pad (AMX).
+    ca: Aligned64<f32>,
+    /// Results: rows × n (fallback).
     c: Vec<f32>,
     /// Bias padded to n_pad (AMX).
-    bias: Vec<f32>,
+    bias: Aligned64<f32>,
 }
 
 impl PackedBf16 {
@@ -150,7 +218,7 @@ impl PackedBf16 {
             // 16 columns × 2 bf16 (VNNI): element (kp, j, e) = W[kb·32 + 2kp + e][jb·16 + j].
             // Tiles of one column block are consecutive in kb (1 KiB each).
             let nkb = k_pad / TILE_K;
-            let mut p = vec![0u16; k_pad * n_pad];
+            let mut p = Aligned64::<u16>::zeroed(k_pad * n_pad);
             for jb in 0..n_pad / TILE {
                 for kb in 0..nkb {
                     let tile = &mut p[(jb * nkb + kb) * 512..][..512];
@@ -213,19 +281,27 @@ impl PackedBf16 {
         scratch: &mut Bf16Scratch,
         out: &mut Vec<f32>,
     ) {
-        let (k, n) = (self.k, self.n);
-        assert_eq!(bias.len(), n, "bias is not n wide");
+        self.load_input(a, a_stride, rows, scratch);
+        self.run(rows, bias, scratch);
+        self.write_result(rows, relu, scratch, out);
+    }
+
+    /// Stage 1 of [`Self::matmul`]: rounds `rows` rows of `a` to bf16 into `scratch`'s input.
+    pub(crate) fn load_input(
+        &self,
+        a: &[f32],
+        a_stride: usize,
+        rows: usize,
+        scratch: &mut Bf16Scratch,
+    ) {
+        let k = self.k;
         assert!(a_stride >= k, "a_stride < k");
         assert!(
             rows == 0 || a.len() >= (rows - 1) * a_stride + k,
             "a too short"
         );
-        out.clear();
-        if rows == 0 {
-            return;
-        }
         match &self.repr {
-            Repr::Rounded(w) => {
+            Repr::Rounded(_) => {
                 let a32 = &mut scratch.a32;
                 a32.clear();
                 for r in 0..rows {
@@ -235,48 +311,127 @@ impl PackedBf16 {
                             .map(|&v| round_bf16(v)),
                     );
                 }
+            }
+            Repr::Vnni(_) => {
+                let k_pad = self.k_pad;
+                let rows_pad = round_up(rows, BLOCK);
+                let a16 = &mut scratch.a16;
+                a16.set_len(rows_pad * k_pad);
+                // Rows rows..rows_pad keep whatever they hold: AMX output row r depends on input
+                // row r only, and padded output rows are never read.
+                for r in 0..rows {
+                    amx::to_bf16(
+                        &a[r * a_stride..r * a_stride + k],
+                        &mut a16[r * k_pad..(r + 1) * k_pad],
+                        false,
+                    );
+                }
+            }
+        }
+    }
+
+    /// Stage 2: `result = bias + input · W` (f32, in `scratch`).
+    pub(crate) fn run(&self, rows: usize, bias: &[f32], scratch: &mut Bf16Scratch) {
+        let (k, n) = (self.k, self.n);
+        assert_eq!(bias.len(), n, "bias is not n wide");
+        if rows == 0 {
+            return;
+        }
+        match &self.repr {
+            Repr::Rounded(w) => {
+                let c = &mut scratch.c;
+                c.clear();
                 for _ in 0..rows {
-                    out.extend_from_slice(bias);
+                    c.extend_from_slice(bias);
                 }
-                gemm_acc(out, a32, k, w, rows, k, n, true);
-                if relu {
-                    out.iter_mut().for_each(|v| *v = v.max(0.0));
-                }
+                assert_eq!(scratch.a32.len(), rows * k, "input not loaded");
+                gemm_acc(c, &scratch.a32, k, w, rows, k, n, true);
             }
             Repr::Vnni(w) => {
                 let (k_pad, n_pad) = (self.k_pad, self.n_pad);
                 let rows_pad = round_up(rows, BLOCK);
-                let a16 = &mut scratch.a16;
-                a16.clear();
-                a16.resize(rows_pad * k_pad, 0);
-                for r in 0..rows {
-                    let src = &a[r * a_stride..r * a_stride + k];
-                    for (d, &s) in a16[r * k_pad..r * k_pad + k].iter_mut().zip(src) {
-                        *d = f32_to_bf16(s);
-                    }
-                }
-                scratch.bias.clear();
-                scratch.bias.extend_from_slice(bias);
-                scratch.bias.resize(n_pad, 0.0);
-                scratch.c.resize(rows_pad * n_pad, 0.0);
+                assert_eq!(scratch.a16.len(), rows_pad * k_pad, "input not loaded");
+                scratch.bias.set_len(n_pad);
+                scratch.bias[..n].copy_from_slice(bias);
+                scratch.bias[n..].fill(0.0);
+                scratch.ca.set_len(rows_pad * n_pad);
                 amx::gemm(
                     w,
                     k_pad,
                     n_pad,
-                    a16,
+                    &scratch.a16,
                     rows_pad,
                     &scratch.bias,
-                    &mut scratch.c,
+                    &mut scratch.ca,
                 );
-                out.reserve(rows * n);
-                for r in 0..rows {
-                    let c = &scratch.c[r * n_pad..r * n_pad + n];
-                    if relu {
-                        out.extend(c.iter().map(|v| v.max(0.0)));
-                    } else {
-                        out.extend_from_slice(c);
-                    }
-                }
+            }
+        }
+    }
+
+    /// Stage 3a: `out[rows × n] = act(result)`.
+    pub(crate) fn write_result(
+        &self,
+        rows: usize,
+        relu: bool,
+        scratch: &Bf16Scratch,
+        out: &mut Vec<f32>,
+    ) {
+        let n = self.n;
+        out.clear();
+        if rows == 0 {
+            return;
+        }
+        let (c, stride) = match self.repr {
+            Repr::Rounded(_) => (&scratch.c[..], n),
+            Repr::Vnni(_) => (&scratch.ca[..], self.n_pad),
+        };
+        out.reserve(rows * n);
+        for r in 0..rows {
+            let c = &c[r * stride..r * stride + n];
+            if relu {
+                out.extend(c.iter().map(|v| v.max(0.0)));
+            } else {
+                out.extend_from_slice(c);
+            }
+        }
+    }
+
+    /// Stage 3b: makes `act(result)` the (bf16-rounded) input of `next` (whose k must be this
+    /// layer's n), without an f32 round trip through the caller.
+    pub(crate) fn result_to_input(
+        &self,
+        next: &PackedBf16,
+        rows: usize,
+        relu: bool,
+        scratch: &mut Bf16Scratch,
+    ) {
+        assert_eq!(next.k, self.n, "next layer's k ≠ this layer's n");
+        assert_eq!(
+            next.backend(),
+            self.backend(),
+            "layers packed for different backends"
+        );
+        if rows == 0 {
+            scratch.a32.clear();
+            return;
+        }
+        match self.repr {
+            Repr::Rounded(_) => {
+                let a32 = &mut scratch.a32;
+                a32.clear();
+                a32.extend(
+                    scratch.c[..rows * self.n]
+                        .iter()
+                        .map(|&v| round_bf16(if relu { v.max(0.0) } else { v })),
+                );
+            }
+            Repr::Vnni(_) => {
+                // n_pad = round_up(n, 32) = next.k_pad: the padded result is the padded input
+                // (padded columns are exactly 0: zero weights and zero bias).
+                debug_assert_eq!(self.n_pad, next.k_pad);
+                let len = round_up(rows, BLOCK) * self.n_pad;
+                scratch.a16.set_len(len);
+                amx::to_bf16(&scratch.ca[..len], &mut scratch.a16, relu);
             }
         }
     }
@@ -284,7 +439,10 @@ impl PackedBf16 {
 
 #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
 mod amx {
-    use std::arch::x86_64::{__cpuid, __cpuid_count, _xgetbv};
+    use std::arch::x86_64::{
+        __cpuid, __cpuid_count, __m256bh, __m256i, _mm256_storeu_si256, _mm512_cvtneps_pbh,
+        _mm512_maskz_loadu_ps, _mm512_max_ps, _mm512_setzero_ps, _xgetbv,
+    };
 
     use super::{BLOCK, TILE, TILE_K};
 
@@ -325,7 +483,10 @@ mod amx {
         let l7 = __cpuid_count(7, 0);
         let (amx_bf16, amx_tile) = ((l7.edx >> 22) & 1 == 1, (l7.edx >> 24) & 1 == 1);
         let osxsave = (__cpuid(1).ecx >> 27) & 1 == 1;
-        if !(amx_bf16 && amx_tile && osxsave) {
+        // The activations are converted with AVX512-BF16 (every AMX-BF16 CPU has it).
+        let avx512_bf16 =
+            is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512bf16");
+        if !(amx_bf16 && amx_tile && osxsave && avx512_bf16) {
             return false;
         }
         // SAFETY: OSXSAVE is set, so XGETBV with ECX = 0 is a valid instruction.
@@ -349,6 +510,59 @@ mod amx {
             )
         };
         rc == 0
+    }
+
+    /// `dst[..src.len()] = bf16(act(src))` (`VCVTNEPS2BF16`: round to nearest even regardless of
+    /// MXCSR; `act` = ReLU if `relu`), `dst[src.len()..] = 0`.
+    ///
+    /// # Panics
+    /// If `dst` is shorter than `src`.
+    pub(super) fn to_bf16(src: &[f32], dst: &mut [u16], relu: bool) {
+        assert!(dst.len() >= src.len());
+        // `Vnni` weights, the only callers' precondition, exist only after `usable()` checked
+        // AVX512F and AVX512-BF16.
+        debug_assert!(is_x86_feature_detected!("avx512bf16"));
+        // SAFETY: AVX512F + AVX512-BF16 are present (checked in `usable()`, a precondition of
+        // every `Vnni` matrix, the only callers).
+        unsafe { to_bf16_avx512(src, dst, relu) }
+    }
+
+    /// # Safety
+    /// The CPU must support AVX512F and AVX512-BF16; `dst.len() >= src.len()`.
+    #[target_feature(enable = "avx512f,avx512bf16")]
+    unsafe fn to_bf16_avx512(src: &[f32], dst: &mut [u16], relu: bool) {
+        let n = src.len();
+        let zero = _mm512_setzero_ps();
+        let mut i = 0;
+        while i < n {
+            let m = n - i;
+            let mask: u16 = if m >= 16 { u16::MAX } else { (1u16 << m) - 1 };
+            // SAFETY: the masked load reads only lanes i..i+min(16, m) < n of `src`.
+            let mut v = unsafe { _mm512_maskz_loadu_ps(mask, src.as_ptr().add(i)) };
+            if relu {
+                v = _mm512_max_ps(v, zero);
+            }
+            let h = _mm512_cvtneps_pbh(v);
+            if i + 16 <= dst.len() {
+                // SAFETY: 16 u16 lanes at i..i+16 ≤ dst.len(); masked-off lanes are zeros, i.e.
+                // padding. `__m256bh` and `__m256i` are both 32-byte vectors.
+                unsafe {
+                    _mm256_storeu_si256(
+                        dst.as_mut_ptr().add(i) as *mut __m256i,
+                        std::mem::transmute::<__m256bh, __m256i>(h),
+                    )
+                };
+            } else {
+                // SAFETY: as above; the vector is spilled and only dst.len() − i lanes copied.
+                let lanes = unsafe { std::mem::transmute::<__m256bh, [u16; 16]>(h) };
+                let rest = dst.len() - i;
+                dst[i..].copy_from_slice(&lanes[..rest]);
+            }
+            i += 16;
+        }
+        if i < dst.len() {
+            dst[i..].fill(0);
+        }
     }
 
     /// `c[rows_pad × n_pad] = bias (broadcast over rows) + a[rows_pad × k_pad] · W` with `w` in the
@@ -451,6 +665,10 @@ mod amx {
         false
     }
 
+    pub(super) fn to_bf16(_src: &[f32], _dst: &mut [u16], _relu: bool) {
+        unreachable!("AMX weights are never packed off x86_64 Linux")
+    }
+
     pub(super) fn gemm(
         _w: &[u16],
         _k_pad: usize,
@@ -531,6 +749,32 @@ mod tests {
         assert_eq!(f32_to_bf16(f32::MAX), 0x7f80); // rounds to +inf
         let x = 0.123_456_79f32;
         assert!((round_bf16(x) - x).abs() <= x * 2f32.powi(-8));
+    }
+
+    #[test]
+    fn vector_conversion_matches_scalar_rounding() {
+        if bf16_backend() != Bf16Backend::Amx {
+            println!("AMX is not usable on this machine: skipping the AVX512-BF16 conversion test");
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut src: Vec<f32> = (0..37)
+            .map(|i| rng.random_range(-1.0f32..1.0) * 10f32.powi(i % 7 - 3))
+            .collect();
+        src.extend([1.0 + 1.0 / 256.0, 1.0 + 3.0 / 256.0, -0.0, 65504.0]);
+        let mut dst = vec![7u16; 64];
+        amx::to_bf16(&src, &mut dst, false);
+        for (i, &x) in src.iter().enumerate() {
+            assert_eq!(dst[i], f32_to_bf16(x), "{x}");
+        }
+        assert!(
+            dst[src.len()..].iter().all(|&h| h == 0),
+            "padding not zeroed"
+        );
+        amx::to_bf16(&src, &mut dst, true);
+        for (i, &x) in src.iter().enumerate() {
+            assert_eq!(dst[i], f32_to_bf16(x.max(0.0)), "relu {x}");
+        }
     }
 
     #[test]

@@ -403,7 +403,6 @@ pub struct Bf16Mlp {
 #[derive(Clone, Debug, Default)]
 pub struct Bf16MlpScratch {
     kernel: Bf16Scratch,
-    h: [Vec<f32>; 2],
 }
 
 impl Bf16Mlp {
@@ -414,19 +413,29 @@ impl Bf16Mlp {
 
     /// Packs `host` with its first layer restricted to input columns `cols`.
     pub(crate) fn with_first_cols(host: &HostMlp, cols: std::ops::Range<usize>) -> Self {
+        Self::with_first_cols_for(crate::amx_bf16::bf16_backend(), host, cols)
+    }
+
+    /// [`Self::with_first_cols`] for a given backend (tests of the fallback on AMX machines).
+    pub(crate) fn with_first_cols_for(
+        backend: Bf16Backend,
+        host: &HostMlp,
+        cols: std::ops::Range<usize>,
+    ) -> Self {
         let layers = host
             .layers
             .iter()
             .enumerate()
             .map(|(i, l)| {
                 let w = if i == 0 {
-                    PackedBf16::pack(
+                    PackedBf16::pack_for(
+                        backend,
                         &l.w_t[cols.start * l.n_out..cols.end * l.n_out],
                         cols.len(),
                         l.n_out,
                     )
                 } else {
-                    PackedBf16::pack(&l.w_t, l.n_in, l.n_out)
+                    PackedBf16::pack_for(backend, &l.w_t, l.n_in, l.n_out)
                 };
                 (w, l.b.clone())
             })
@@ -460,21 +469,20 @@ impl Bf16Mlp {
         out: &mut Vec<f32>,
     ) {
         let n_layers = self.layers.len();
-        let [a, b] = &mut scratch.h;
+        let k = &mut scratch.kernel;
+        self.layers[0].0.load_input(x, self.n_in(), rows, k);
         for (i, (w, bias)) in self.layers.iter().enumerate() {
-            let last = i + 1 == n_layers;
-            let (src, dst): (&[f32], &mut Vec<f32>) = if i == 0 {
-                (x, if last { &mut *out } else { &mut *a })
-            } else if i % 2 == 1 {
-                (a.as_slice(), if last { &mut *out } else { &mut *b })
-            } else {
-                (b.as_slice(), if last { &mut *out } else { &mut *a })
-            };
             let bias = match (i, first_bias) {
                 (0, Some(fb)) => fb,
                 _ => bias.as_slice(),
             };
-            w.matmul(src, w.k(), rows, bias, !last, &mut scratch.kernel, dst);
+            w.run(rows, bias, k);
+            if i + 1 < n_layers {
+                // Hidden layer: ReLU and the bf16 rounding of the next layer's input, fused.
+                w.result_to_input(&self.layers[i + 1].0, rows, true, k);
+            } else {
+                w.write_result(rows, false, k, out);
+            }
         }
     }
 
@@ -539,6 +547,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let params = ParamSet::init(&specs, &mut rng).unwrap();
         let host = HostMlp::from_params(&params, "m", 2).unwrap();
+        let fallback = Bf16Mlp::with_first_cols_for(Bf16Backend::F32Gemm, &host, 0..40);
         let bf = Bf16Mlp::new(&host);
         println!("bf16 backend: {}", bf.backend());
         assert_eq!((bf.n_in(), bf.n_out()), (40, 40));
@@ -558,6 +567,10 @@ mod tests {
             worst > 0.0,
             "bf16 path gave f32-identical output: not rounding?"
         );
+        // The fallback computes the same bf16 math (up to f32 summation order).
+        for (p, q) in got.iter().zip(&fallback.forward(&x, rows)) {
+            approx::assert_abs_diff_eq!(p, q, epsilon = 1e-5 * scale.max(1.0));
+        }
         // Split first layer: the per-row columns 30..40 with the shared part folded into the bias
         // (here the shared columns' inputs are zero) equals the full network on rows whose columns
         // 0..30 are zero, up to f32 summation order.
