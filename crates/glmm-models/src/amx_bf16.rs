@@ -188,6 +188,8 @@ pub struct PackedBf16 {
 pub struct Bf16Scratch {
     /// Activations rounded to bf16: rows_pad × k_pad (AMX).
     a16: Aligned64<u16>,
+    /// The next layer's input being written (AMX, swapped with `a16`).
+    a16_next: Aligned64<u16>,
     /// Activations rounded to bf16, as f32: rows × k (fallback).
     a32: Vec<f32>,
     /// Results: rows_pad × n_pad (AMX).
@@ -362,7 +364,7 @@ impl PackedBf16 {
                     &scratch.a16,
                     rows_pad,
                     &scratch.bias,
-                    &mut scratch.ca,
+                    amx::Out::F32(&mut scratch.ca),
                 );
             }
         }
@@ -396,12 +398,14 @@ impl PackedBf16 {
         }
     }
 
-    /// Stage 3b: makes `act(result)` the (bf16-rounded) input of `next` (whose k must be this
-    /// layer's n), without an f32 round trip through the caller.
-    pub(crate) fn result_to_input(
+    /// Stages 2 + 3 for a hidden layer: `act(bias + input · W)`, rounded to bf16, becomes the
+    /// input of `next` (whose k must be this layer's n) without an f32 round trip through the
+    /// caller. On AMX each 32 × 32 result block is converted while it is in L1.
+    pub(crate) fn run_into_next(
         &self,
         next: &PackedBf16,
         rows: usize,
+        bias: &[f32],
         relu: bool,
         scratch: &mut Bf16Scratch,
     ) {
@@ -411,12 +415,14 @@ impl PackedBf16 {
             self.backend(),
             "layers packed for different backends"
         );
+        assert_eq!(bias.len(), self.n, "bias is not n wide");
         if rows == 0 {
             scratch.a32.clear();
             return;
         }
-        match self.repr {
+        match &self.repr {
             Repr::Rounded(_) => {
+                self.run(rows, bias, scratch);
                 let a32 = &mut scratch.a32;
                 a32.clear();
                 a32.extend(
@@ -425,13 +431,30 @@ impl PackedBf16 {
                         .map(|&v| round_bf16(if relu { v.max(0.0) } else { v })),
                 );
             }
-            Repr::Vnni(_) => {
+            Repr::Vnni(w) => {
                 // n_pad = round_up(n, 32) = next.k_pad: the padded result is the padded input
                 // (padded columns are exactly 0: zero weights and zero bias).
-                debug_assert_eq!(self.n_pad, next.k_pad);
-                let len = round_up(rows, BLOCK) * self.n_pad;
-                scratch.a16.set_len(len);
-                amx::to_bf16(&scratch.ca[..len], &mut scratch.a16, relu);
+                assert_eq!(self.n_pad, next.k_pad);
+                let (k_pad, n_pad) = (self.k_pad, self.n_pad);
+                let rows_pad = round_up(rows, BLOCK);
+                assert_eq!(scratch.a16.len(), rows_pad * k_pad, "input not loaded");
+                scratch.bias.set_len(n_pad);
+                scratch.bias[..self.n].copy_from_slice(bias);
+                scratch.bias[self.n..].fill(0.0);
+                scratch.a16_next.set_len(rows_pad * n_pad);
+                amx::gemm(
+                    w,
+                    k_pad,
+                    n_pad,
+                    &scratch.a16,
+                    rows_pad,
+                    &scratch.bias,
+                    amx::Out::Bf16 {
+                        dst: &mut scratch.a16_next,
+                        relu,
+                    },
+                );
+                std::mem::swap(&mut scratch.a16, &mut scratch.a16_next);
             }
         }
     }
@@ -441,7 +464,7 @@ impl PackedBf16 {
 mod amx {
     use std::arch::x86_64::{
         __cpuid, __cpuid_count, __m256bh, __m256i, _mm256_storeu_si256, _mm512_cvtneps_pbh,
-        _mm512_maskz_loadu_ps, _mm512_max_ps, _mm512_setzero_ps, _xgetbv,
+        _mm512_loadu_ps, _mm512_maskz_loadu_ps, _mm512_max_ps, _mm512_setzero_ps, _xgetbv,
     };
 
     use super::{BLOCK, TILE, TILE_K};
@@ -565,8 +588,50 @@ mod amx {
         }
     }
 
-    /// `c[rows_pad × n_pad] = bias (broadcast over rows) + a[rows_pad × k_pad] · W` with `w` in the
-    /// VNNI tile layout of [`super::PackedBf16::pack_for`].
+    /// Destination of [`gemm`].
+    pub(super) enum Out<'a> {
+        /// f32 results, rows_pad × n_pad.
+        F32(&'a mut [f32]),
+        /// bf16(act(results)), rows_pad × n_pad (the next layer's padded input).
+        Bf16 { dst: &'a mut [u16], relu: bool },
+    }
+
+    /// One 32 × 32 f32 accumulator block, 64-byte aligned.
+    #[repr(C, align(64))]
+    struct Block([f32; BLOCK * BLOCK]);
+
+    /// Converts a 32 × 32 block to bf16 rows `stride` apart in `dst` (ReLU first if `relu`).
+    ///
+    /// # Safety
+    /// The CPU must support AVX512F and AVX512-BF16.
+    #[target_feature(enable = "avx512f,avx512bf16")]
+    unsafe fn block_to_bf16(blk: &Block, dst: &mut [u16], stride: usize, relu: bool) {
+        assert!(dst.len() >= (BLOCK - 1) * stride + BLOCK);
+        let zero = _mm512_setzero_ps();
+        for r in 0..BLOCK {
+            for h in 0..2 {
+                let src = &blk.0[r * BLOCK + h * TILE..r * BLOCK + (h + 1) * TILE];
+                // SAFETY: `src` holds 16 f32; the 16 u16 written at r·stride + 16h.. lie inside
+                // `dst` by the assert above; `__m256bh` and `__m256i` are both 32-byte vectors.
+                unsafe {
+                    let mut v = _mm512_loadu_ps(src.as_ptr());
+                    if relu {
+                        v = _mm512_max_ps(v, zero);
+                    }
+                    let b = _mm512_cvtneps_pbh(v);
+                    _mm256_storeu_si256(
+                        dst.as_mut_ptr().add(r * stride + h * TILE) as *mut __m256i,
+                        std::mem::transmute::<__m256bh, __m256i>(b),
+                    );
+                }
+            }
+        }
+    }
+
+    /// `out[rows_pad × n_pad] = bias (broadcast over rows) + a[rows_pad × k_pad] · W` with `w` in
+    /// the VNNI tile layout of [`super::PackedBf16::pack_for`]; `out` is f32 or, for a hidden
+    /// layer, the next layer's bf16 input (ReLU'd if asked), converted per 32 × 32 block while the
+    /// block is in L1.
     pub(super) fn gemm(
         w: &[u16],
         k_pad: usize,
@@ -574,12 +639,16 @@ mod amx {
         a: &[u16],
         rows_pad: usize,
         bias: &[f32],
-        c: &mut [f32],
+        out: Out<'_>,
     ) {
+        let out_len = match &out {
+            Out::F32(c) => c.len(),
+            Out::Bf16 { dst, .. } => dst.len(),
+        };
         assert!(k_pad > 0 && k_pad.is_multiple_of(TILE_K));
         assert!(n_pad.is_multiple_of(BLOCK) && rows_pad.is_multiple_of(BLOCK));
         assert!(w.len() >= k_pad * n_pad && a.len() >= rows_pad * k_pad);
-        assert!(bias.len() >= n_pad && c.len() >= rows_pad * n_pad);
+        assert!(bias.len() >= n_pad && out_len >= rows_pad * n_pad);
         // `Vnni` weights exist only after `usable()` returned true (see `pack_for`).
         debug_assert_eq!(super::bf16_backend(), super::Bf16Backend::Amx);
         let mut cfg = TileConfig {
@@ -593,15 +662,23 @@ mod amx {
         cfg.rows[..8].fill(TILE as u8);
         let nkb = k_pad / TILE_K;
         let a_stride = k_pad * 2; // bytes per activation row
-        let c_stride = n_pad * 4; // bytes per accumulator row
         let tile_bytes = 1024usize; // one packed B tile
+        // Where a block's accumulators go: straight into the f32 output, or into a 32 × 32 block
+        // buffer converted to bf16 afterwards.
+        let mut blk = Block([0.0; BLOCK * BLOCK]);
+        let mut out = out;
+        let c_stride = match out {
+            Out::F32(_) => n_pad * 4,
+            Out::Bf16 { .. } => BLOCK * 4,
+        };
         // SAFETY: AMX is usable (the process holds the tile permission, XCR0 enables the state)
         // because `Vnni` weights are only packed after `usable()` succeeded; `cfg` is a valid
         // 64-byte palette-1 configuration (8 tiles of 16 rows × 64 bytes). Every tile load and
         // store below stays inside the buffers checked by the asserts above: A tiles read rows
         // r0..r0+32 (< rows_pad) and K bytes kb·64..kb·64+64 of rows a_stride apart; B tiles read
         // 1 KiB at (jb·nkb + kb)·1024 < k_pad·n_pad·2 bytes; the bias tiles read 64 bytes at
-        // (j0 + 16·t)·4 < n_pad·4 with stride 0; C tiles write rows r0..r0+32, columns j0..j0+32.
+        // (j0 + 16·t)·4 < n_pad·4 with stride 0; C tiles write rows r0..r0+32, columns j0..j0+32
+        // of the f32 output (row stride n_pad·4 bytes), or all of `blk` (stride 128 bytes).
         unsafe {
             core::arch::asm!("ldtilecfg [{}]", in(reg) &cfg, options(nostack, readonly));
             for r0 in (0..rows_pad).step_by(BLOCK) {
@@ -611,8 +688,11 @@ mod amx {
                     let b0 = w.as_ptr().add((j0 / TILE) * nkb * 512);
                     let b1 = b0.add(nkb * 512);
                     let bias0 = bias.as_ptr().add(j0);
-                    let c0 = c.as_mut_ptr().add(r0 * n_pad + j0);
-                    let c1 = c0.add(TILE * n_pad);
+                    let (c0, row) = match &mut out {
+                        Out::F32(c) => (c.as_mut_ptr().add(r0 * n_pad + j0), n_pad),
+                        Out::Bf16 { .. } => (blk.0.as_mut_ptr(), BLOCK),
+                    };
+                    let c1 = c0.add(TILE * row);
                     core::arch::asm!(
                         "tileloadd tmm0, [{bias} + {zero}*1]",
                         "tileloadd tmm1, [{bias} + {zero}*1 + 64]",
@@ -652,6 +732,11 @@ mod amx {
                         sc = in(reg) c_stride,
                         options(nostack),
                     );
+                    if let Out::Bf16 { dst, relu } = &mut out {
+                        // AVX512F + AVX512-BF16 were checked in `usable()`; the block's rows
+                        // r0..r0+32, columns j0..j0+32 lie inside `dst` (rows_pad × n_pad).
+                        block_to_bf16(&blk, &mut dst[r0 * n_pad + j0..], n_pad, *relu);
+                    }
                 }
             }
             core::arch::asm!("tilerelease", options(nostack, nomem));
@@ -669,6 +754,11 @@ mod amx {
         unreachable!("AMX weights are never packed off x86_64 Linux")
     }
 
+    pub(super) enum Out<'a> {
+        F32(&'a mut [f32]),
+        Bf16 { dst: &'a mut [u16], relu: bool },
+    }
+
     pub(super) fn gemm(
         _w: &[u16],
         _k_pad: usize,
@@ -676,7 +766,7 @@ mod amx {
         _a: &[u16],
         _rows_pad: usize,
         _bias: &[f32],
-        _c: &mut [f32],
+        _out: Out<'_>,
     ) {
         unreachable!("AMX weights are never packed off x86_64 Linux")
     }
@@ -854,6 +944,31 @@ mod tests {
             assert_eq!(bits(&x), bits(&y), "{backend}: two calls differ");
             assert_eq!(bits(&x), bits(&z), "{backend}: stride changes the result");
             assert!(x.iter().all(|&v| v >= 0.0));
+        }
+    }
+
+    #[test]
+    fn fused_hand_off_equals_two_separate_matmuls() {
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        for backend in backends() {
+            for &(rows, k, n, m) in &[(17usize, 29usize, 40usize, 2usize), (64, 300, 400, 40)] {
+                let a = random(rows * k, &mut rng);
+                let w1 = random(k * n, &mut rng);
+                let w2 = random(n * m, &mut rng);
+                let (b1, b2) = (random(n, &mut rng), random(m, &mut rng));
+                let p1 = PackedBf16::pack_for(backend, &w1, k, n);
+                let p2 = PackedBf16::pack_for(backend, &w2, n, m);
+                let mut s = Bf16Scratch::default();
+                let (mut h, mut want, mut got) = (Vec::new(), Vec::new(), Vec::new());
+                p1.matmul(&a, k, rows, &b1, true, &mut s, &mut h);
+                p2.matmul(&h, n, rows, &b2, false, &mut s, &mut want);
+                p1.load_input(&a, k, rows, &mut s);
+                p1.run_into_next(&p2, rows, &b1, true, &mut s);
+                p2.run(rows, &b2, &mut s);
+                p2.write_result(rows, false, &s, &mut got);
+                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "{backend} rows={rows} k={k} n={n}");
+            }
         }
     }
 

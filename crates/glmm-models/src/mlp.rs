@@ -476,11 +476,11 @@ impl Bf16Mlp {
                 (0, Some(fb)) => fb,
                 _ => bias.as_slice(),
             };
-            w.run(rows, bias, k);
             if i + 1 < n_layers {
                 // Hidden layer: ReLU and the bf16 rounding of the next layer's input, fused.
-                w.result_to_input(&self.layers[i + 1].0, rows, true, k);
+                w.run_into_next(&self.layers[i + 1].0, rows, bias, true, k);
             } else {
+                w.run(rows, bias, k);
                 w.write_result(rows, false, k, out);
             }
         }
