@@ -89,7 +89,8 @@ pub enum InferencePrecision {
     #[default]
     F32,
     /// bf16 weights (rounded and packed once when the policy is built) and bf16-rounded layer
-    /// inputs, f32 accumulation, f32 bias / ReLU / tanh / log-softmax ([`crate::amx_bf16`]): Intel
+    /// inputs, f32 accumulation, f32 bias / ReLU / log-softmax, the decoder's tanh via
+    /// [`crate::amx_bf16::fast_tanh`] (within 2e-7 of tanh) ([`crate::amx_bf16`]): Intel
     /// AMX where usable, otherwise f32 gemm on the bf16-rounded operands (same math, f32 speed;
     /// [`GlmmPolicy::bf16_backend`] says which). Applies to every layer of the decoder and the
     /// classifier except the shared (observation / condition) part of their first layers, which is
@@ -414,7 +415,7 @@ impl GlmmPolicy {
             shared_first_row(&self.vae.decoder, &mut wk.pre_row, &s.cond, l..l + c);
             nets.decoder
                 .forward_into(&s.z, n, Some(&wk.pre_row), &mut wk.bf16, &mut windows);
-            windows.iter_mut().for_each(|v| *v = v.tanh());
+            crate::amx_bf16::tanh_in_place(&mut windows);
             shared_first_row(&self.clf.mlp, &mut wk.pre_row, &s.obs_c, 0..od);
             nets.classifier.forward_into(
                 &windows,
