@@ -95,7 +95,7 @@ pub enum InferencePrecision {
     /// [`GlmmPolicy::bf16_backend`] says which). Applies to every layer of the decoder and the
     /// classifier except the shared (observation / condition) part of their first layers, which is
     /// computed once per plan in f32. The prior, the sampling and the re-encoding OOD filter stay
-    /// f32. Scores move by about 1e-3 nats (see the crate README).
+    /// f32. Scores move by up to ~1e-2 nats (8.2e-3 measured, see the crate README).
     Bf16,
 }
 
