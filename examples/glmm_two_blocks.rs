@@ -8,6 +8,9 @@
 //!
 //! `--config` reads a whole `StudyConfig` as JSON instead of a profile (fields it omits take
 //! `StudyConfig::default()`, the paper's values); the other flags override it.
+//!
+//! Running again into the same `--out` resumes the training from its checkpoints (an interrupted
+//! `--profile paper` run loses at most one evaluation period); use a fresh `--out` to start over.
 
 use std::path::PathBuf;
 use std::time::Instant;

@@ -111,6 +111,7 @@ fn train_config(cfg: &StudyConfig, budget: &TrainingBudget, model: u64) -> Train
         n_epochs: budget.epochs,
         seed: seeds::derive(cfg.seed, Stream::Training, model, 0),
         progress: !cfg.quiet,
+        ..TrainConfig::default()
     }
 }
 

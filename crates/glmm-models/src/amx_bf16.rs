@@ -597,7 +597,9 @@ mod amx {
         assert!(dst.len() >= src.len());
         // `Vnni` weights, the only callers' precondition, exist only after `usable()` checked
         // AVX512F and AVX512-BF16.
-        debug_assert!(is_x86_feature_detected!("avx512bf16"));
+        // A cached atomic load: cheap enough to keep in release, so a safe fn cannot reach the
+        // instructions on a CPU without them.
+        assert!(is_x86_feature_detected!("avx512bf16"));
         // SAFETY: AVX512F + AVX512-BF16 are present (checked in `usable()`, a precondition of
         // every `Vnni` matrix, the only callers).
         unsafe { to_bf16_avx512(src, dst, relu) }
@@ -703,7 +705,8 @@ mod amx {
         assert!(w.len() >= k_pad * n_pad && a.len() >= rows_pad * k_pad);
         assert!(bias.len() >= n_pad && out_len >= rows_pad * n_pad);
         // `Vnni` weights exist only after `usable()` returned true (see `pack_for`).
-        debug_assert_eq!(super::bf16_backend(), super::Bf16Backend::Amx);
+        // One `OnceLock` read; kept in release so this safe fn never runs AMX code unchecked.
+        assert_eq!(super::bf16_backend(), super::Bf16Backend::Amx);
         let mut cfg = TileConfig {
             palette: 1,
             start_row: 0,

@@ -75,6 +75,7 @@ pub fn quick_train(seed: u64, n_epochs: usize) -> TrainConfig {
         n_epochs,
         seed,
         progress: false,
+        ..Default::default()
     }
 }
 
