@@ -177,6 +177,13 @@ impl<T: Copy + Default> Aligned64<T> {
     }
 }
 
+/// `buf = bias` zero-padded to `n_pad` (the kernel loads the bias as a stride-0 tile row).
+fn stage_bias(buf: &mut Aligned64<f32>, bias: &[f32], n_pad: usize) {
+    buf.set_len(n_pad);
+    buf[..bias.len()].copy_from_slice(bias);
+    buf[bias.len()..].fill(0.0);
+}
+
 impl<T: Copy + Default> Default for Aligned64<T> {
     fn default() -> Self {
         Self::zeroed(0)
@@ -406,9 +413,7 @@ impl PackedBf16 {
                 let (k_pad, n_pad) = (self.k_pad, self.n_pad);
                 let rows_pad = round_up(rows, BLOCK);
                 assert_eq!(scratch.a16.len(), rows_pad * k_pad, "input not loaded");
-                scratch.bias.set_len(n_pad);
-                scratch.bias[..n].copy_from_slice(bias);
-                scratch.bias[n..].fill(0.0);
+                stage_bias(&mut scratch.bias, bias, n_pad);
                 scratch.ca.set_len(rows_pad * n_pad);
                 amx::gemm(
                     w,
@@ -491,9 +496,7 @@ impl PackedBf16 {
                 let (k_pad, n_pad) = (self.k_pad, self.n_pad);
                 let rows_pad = round_up(rows, BLOCK);
                 assert_eq!(scratch.a16.len(), rows_pad * k_pad, "input not loaded");
-                scratch.bias.set_len(n_pad);
-                scratch.bias[..self.n].copy_from_slice(bias);
-                scratch.bias[self.n..].fill(0.0);
+                stage_bias(&mut scratch.bias, bias, n_pad);
                 scratch.a16_next.set_len(rows_pad * n_pad);
                 amx::gemm(
                     w,
