@@ -154,6 +154,17 @@ impl<M> Selection<M> {
         }
     }
 
+    /// The selected model, or the trainer's final one when nothing was evaluated.
+    fn into_model(self, trainer: &Trainer<M>) -> Result<Trained<M>>
+    where
+        M: glmm_models::TrainableModel,
+    {
+        match self.best {
+            Some((_, _, m)) => Ok(m),
+            None => Ok(trainer.trained()?),
+        }
+    }
+
     /// Record an evaluation; keep `trained` if its success rate is strictly the best so far.
     fn record(&mut self, epoch: usize, success_rate: f64, trained: Trained<M>) {
         self.evaluations.push(EvalPoint {
@@ -282,10 +293,31 @@ where
     Ok((trainer, sel))
 }
 
+/// Success rate of `budget.eval_rollouts` checkpoint-selection rollouts of `policy` (model
+/// `model_idx`'s evaluation seeds, the same at every evaluation).
+fn eval_success_rate(
+    env: &mut TwoBlockEnv,
+    policy: &mut dyn RolloutPolicy,
+    cfg: &StudyConfig,
+    budget: &TrainingBudget,
+    model_idx: u64,
+) -> Result<f64> {
+    let rs = rollouts::run_rollouts(
+        env,
+        policy,
+        budget.eval_rollouts,
+        cfg.horizon,
+        RolloutSeeds::eval(cfg.seed, model_idx),
+        None,
+    )?;
+    Ok(rollouts::success_rate(&rs))
+}
+
 fn summarise<M: glmm_models::TrainableModel>(
     name: &str,
     trainer: &Trainer<M>,
     sel: &Selection<M>,
+    resumed_from_epoch: Option<usize>,
 ) -> TrainingSummary {
     let h = trainer.history();
     TrainingSummary {
@@ -302,7 +334,7 @@ fn summarise<M: glmm_models::TrainableModel>(
         selected_epoch: sel.best.as_ref().map(|b| b.1).unwrap_or(trainer.epoch()),
         selected_success_rate: sel.best.as_ref().map(|b| b.0),
         classifier_accuracy: None,
-        resumed_from_epoch: None,
+        resumed_from_epoch,
     }
 }
 
@@ -337,25 +369,12 @@ fn train_vae(
         }
         let trained = ctx.trained()?;
         let mut policy = VaeRollout::new(&trained, cfg.action_horizon)?;
-        let rs = rollouts::run_rollouts(
-            env,
-            &mut policy as &mut dyn RolloutPolicy,
-            budget.eval_rollouts,
-            cfg.horizon,
-            RolloutSeeds::eval(cfg.seed, model_idx),
-            None,
-        )?;
-        let sr = rollouts::success_rate(&rs);
+        let sr = eval_success_rate(env, &mut policy, cfg, budget, model_idx)?;
         sel.record(epoch, sr, trained);
         Ok(Some(sr))
     })?;
-    let mut summary = summarise(name, &trainer, &sel);
-    summary.resumed_from_epoch = resumed;
-    let model = match sel.best {
-        Some((_, _, m)) => m,
-        None => trainer.trained()?,
-    };
-    Ok((model, summary))
+    let summary = summarise(name, &trainer, &sel, resumed);
+    Ok((sel.into_model(&trainer)?, summary))
 }
 
 /// Train the classifier, selecting the checkpoint by GLMM rollouts with `vae` as the actor.
@@ -398,24 +417,12 @@ fn train_classifier(
         }
         let trained = ctx.trained()?;
         let mut policy = GlmmRollout::new(vae, &trained, glmm_cfg.clone())?;
-        let rs = rollouts::run_rollouts(
-            env,
-            &mut policy as &mut dyn RolloutPolicy,
-            budget.eval_rollouts,
-            cfg.horizon,
-            RolloutSeeds::eval(cfg.seed, 2),
-            None,
-        )?;
-        let sr = rollouts::success_rate(&rs);
+        let sr = eval_success_rate(env, &mut policy, cfg, budget, 2)?;
         sel.record(epoch, sr, trained);
         Ok(Some(sr))
     })?;
-    let mut summary = summarise("classifier", &trainer, &sel);
-    summary.resumed_from_epoch = resumed;
-    let model = match sel.best {
-        Some((_, _, m)) => m,
-        None => trainer.trained()?,
-    };
+    let mut summary = summarise("classifier", &trainer, &sel, resumed);
+    let model = sel.into_model(&trainer)?;
     summary.classifier_accuracy = Some(classifier_accuracy(&model, set, demo_lengths)?);
     Ok((model, summary))
 }
