@@ -8,9 +8,9 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use glmm_models::{GlmmConfig, WindowConfig};
 use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
-use legible::glmm_study::policies::{GlmmRollout, RolloutPolicy, VaeRollout};
-use legible::glmm_study::rollouts::run_episode;
-use legible::glmm_study::{StudyConfig, TrainingBudget, demos, training};
+use glmm_study::policies::{GlmmRollout, RolloutPolicy, VaeRollout};
+use glmm_study::rollouts::run_episode;
+use glmm_study::{StudyConfig, TrainingBudget, demos, training};
 
 fn rollouts(c: &mut Criterion) {
     // SAFETY: first thing in the process, before any candle call or other thread.

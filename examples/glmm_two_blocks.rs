@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use legible::glmm_study::{self, Profile, StudyConfig};
+use glmm_study::{self, Profile, StudyConfig};
 
 const USAGE: &str = "usage: glmm_two_blocks [--out DIR] [--profile default|paper] [--seed N] \
                      [--n-rollouts N] [--proposals N] [--demos PATH] [--config FILE.json] [--quiet]";

@@ -13,12 +13,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use glmm_sim::TwoBlockConfig;
-use indicatif::{ProgressBar, ProgressStyle};
-use legible::demonstrator::{
+use demonstrator::{
     DemonstratorConfig, eq8_by_mode, eq8_scores, histogram, make_demos_report, plot_demo_paths,
     to_dataset, top_fraction,
 };
+use glmm_sim::TwoBlockConfig;
+use indicatif::{ProgressBar, ProgressStyle};
 
 const USAGE: &str = "usage: make_demos [--n N] [--seed S] [--out FILE.hdf5] [--figures DIR | --no-figures] [--quiet]";
 

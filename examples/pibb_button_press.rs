@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use legible::busch::{Experiment, StudyConfig, run_study};
+use busch_study::{Experiment, StudyConfig, run_study};
 
 fn main() -> Result<()> {
     let mut cfg = StudyConfig::default();
@@ -22,7 +22,7 @@ fn main() -> Result<()> {
                 cfg.experiments = value("--experiments")?
                     .split(',')
                     .map(|s| s.parse::<Experiment>())
-                    .collect::<legible::Result<_>>()?;
+                    .collect::<busch_study::Result<_>>()?;
             }
             "--subjects" => {
                 cfg.observers_ab = value("--subjects")?.parse().context("--subjects")?

@@ -1,7 +1,7 @@
 //! Busch et al.'s "trajectory completion at prediction time": the share of the robot's trajectory (timewise)
 //! the subject had seen when pressing the button, 100 (1 − (T_robot − T_subject) / T_robot) percent.
 
-use crate::error::{MetricsError, Result};
+use crate::error::{Error, Result};
 
 /// 100 (1 − (T_robot − T_subject) / T_robot), in percent.
 ///
@@ -11,14 +11,14 @@ use crate::error::{MetricsError, Result};
 /// `t_robot` not finite and > 0; `t_subject` not finite and ≥ 0.
 pub fn trajectory_completion(t_robot: f64, t_subject: f64) -> Result<f64> {
     if !(t_robot.is_finite() && t_robot > 0.0) {
-        return Err(MetricsError::InvalidValue {
+        return Err(Error::InvalidValue {
             field: "t_robot",
             value: t_robot.to_string(),
             reason: "must be finite and > 0",
         });
     }
     if !(t_subject.is_finite() && t_subject >= 0.0) {
-        return Err(MetricsError::InvalidValue {
+        return Err(Error::InvalidValue {
             field: "t_subject",
             value: t_subject.to_string(),
             reason: "must be finite and >= 0",
@@ -57,28 +57,28 @@ mod tests {
     fn bad_inputs() {
         assert!(matches!(
             trajectory_completion(0.0, 1.0),
-            Err(MetricsError::InvalidValue {
+            Err(Error::InvalidValue {
                 field: "t_robot",
                 ..
             })
         ));
         assert!(matches!(
             trajectory_completion(f64::NAN, 1.0),
-            Err(MetricsError::InvalidValue {
+            Err(Error::InvalidValue {
                 field: "t_robot",
                 ..
             })
         ));
         assert!(matches!(
             trajectory_completion(1.0, -0.1),
-            Err(MetricsError::InvalidValue {
+            Err(Error::InvalidValue {
                 field: "t_subject",
                 ..
             })
         ));
         assert!(matches!(
             trajectory_completion(1.0, f64::INFINITY),
-            Err(MetricsError::InvalidValue {
+            Err(Error::InvalidValue {
                 field: "t_subject",
                 ..
             })

@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{MetricsError, Result, check_finite, check_finite_points};
+use crate::error::{Error, Result, check_finite, check_finite_points};
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
@@ -26,13 +26,13 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// Empty `path` or `goals`, `target` out of range, non-finite coordinates.
 pub fn distance_legibility(path: &[[f64; 3]], goals: &[[f64; 3]], target: usize) -> Result<f64> {
     if path.is_empty() {
-        return Err(MetricsError::Empty { what: "path" });
+        return Err(Error::Empty { what: "path" });
     }
     if goals.is_empty() {
-        return Err(MetricsError::Empty { what: "goals" });
+        return Err(Error::Empty { what: "goals" });
     }
     if target >= goals.len() {
-        return Err(MetricsError::TargetOutOfRange {
+        return Err(Error::TargetOutOfRange {
             what: "target",
             index: target,
             n_goals: goals.len(),
@@ -111,25 +111,25 @@ impl Eq8Normaliser {
     /// scores equal.
     pub fn fit_per_target(scores: &[f64], targets: &[usize], n_targets: usize) -> Result<Self> {
         if targets.len() != scores.len() {
-            return Err(MetricsError::LengthMismatch {
+            return Err(Error::LengthMismatch {
                 what: "targets",
                 expected: scores.len(),
                 found: targets.len(),
             });
         }
         if n_targets == 0 {
-            return Err(MetricsError::InvalidValue {
+            return Err(Error::InvalidValue {
                 field: "n_targets",
                 value: "0".into(),
                 reason: "must be >= 1",
             });
         }
         if scores.is_empty() {
-            return Err(MetricsError::Empty { what: "scores" });
+            return Err(Error::Empty { what: "scores" });
         }
         check_finite("scores", scores)?;
         if let Some(&bad) = targets.iter().find(|&&t| t >= n_targets) {
-            return Err(MetricsError::TargetOutOfRange {
+            return Err(Error::TargetOutOfRange {
                 what: "targets",
                 index: bad,
                 n_goals: n_targets,
@@ -144,7 +144,7 @@ impl Eq8Normaliser {
                 .map(|(s, _)| *s)
                 .collect();
             if sub.is_empty() {
-                return Err(MetricsError::Degenerate {
+                return Err(Error::Degenerate {
                     what: "per-target Eq. 8 normaliser",
                     reason: format!("target {t} has no score in the dataset"),
                 });
@@ -187,7 +187,7 @@ impl Eq8Normaliser {
         for r in rollouts {
             let Some(lifted) = r.lifted else { continue };
             if mode == NormaliserMode::PerTarget && r.goals.len() != n_targets {
-                return Err(MetricsError::LengthMismatch {
+                return Err(Error::LengthMismatch {
                     what: "goals",
                     expected: n_targets,
                     found: r.goals.len(),
@@ -197,7 +197,7 @@ impl Eq8Normaliser {
             targets.push(lifted);
         }
         if scores.is_empty() {
-            return Err(MetricsError::Empty {
+            return Err(Error::Empty {
                 what: "successful rollouts",
             });
         }
@@ -220,7 +220,7 @@ impl Eq8Normaliser {
                 self.ranges
                     .get(target)
                     .copied()
-                    .ok_or(MetricsError::TargetOutOfRange {
+                    .ok_or(Error::TargetOutOfRange {
                         what: "target",
                         index: target,
                         n_goals: self.ranges.len(),
@@ -235,7 +235,7 @@ impl Eq8Normaliser {
     /// Non-finite `score`; `target` out of range in `PerTarget` mode.
     pub fn normalise(&self, score: f64, target: usize) -> Result<f64> {
         if !score.is_finite() {
-            return Err(MetricsError::NonFinite {
+            return Err(Error::NonFinite {
                 what: "score",
                 index: 0,
                 value: score,
@@ -248,13 +248,13 @@ impl Eq8Normaliser {
 
 fn min_max(what: &'static str, xs: &[f64]) -> Result<(f64, f64)> {
     if xs.is_empty() {
-        return Err(MetricsError::Empty { what });
+        return Err(Error::Empty { what });
     }
     check_finite(what, xs)?;
     let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if hi <= lo {
-        return Err(MetricsError::Degenerate {
+        return Err(Error::Degenerate {
             what: "Eq. 8 normaliser",
             reason: format!(
                 "all {} scores equal {lo}; the range max - min is 0",
@@ -318,7 +318,7 @@ pub fn summarise_rollouts(
     normaliser: &Eq8Normaliser,
 ) -> Result<Eq8Summary> {
     if rollouts.is_empty() {
-        return Err(MetricsError::Empty { what: "rollouts" });
+        return Err(Error::Empty { what: "rollouts" });
     }
     let mut s = Eq8Summary {
         n_rollouts: rollouts.len(),
@@ -336,7 +336,7 @@ pub fn summarise_rollouts(
     for (k, r) in rollouts.iter().enumerate() {
         if let Some(c) = r.commanded {
             if c >= r.goals.len() {
-                return Err(MetricsError::TargetOutOfRange {
+                return Err(Error::TargetOutOfRange {
                     what: "commanded",
                     index: c,
                     n_goals: r.goals.len(),
@@ -463,15 +463,15 @@ mod tests {
         let g = [[0.0; 3], [1.0, 0.0, 0.0]];
         assert_eq!(
             distance_legibility(&[], &g, 0),
-            Err(MetricsError::Empty { what: "path" })
+            Err(Error::Empty { what: "path" })
         );
         assert_eq!(
             distance_legibility(&[[0.0; 3]], &[], 0),
-            Err(MetricsError::Empty { what: "goals" })
+            Err(Error::Empty { what: "goals" })
         );
         assert_eq!(
             distance_legibility(&[[0.0; 3]], &g, 2),
-            Err(MetricsError::TargetOutOfRange {
+            Err(Error::TargetOutOfRange {
                 what: "target",
                 index: 2,
                 n_goals: 2
@@ -479,7 +479,7 @@ mod tests {
         );
         assert!(matches!(
             distance_legibility(&[[0.0; 3], [0.0, f64::NAN, 0.0]], &g, 0),
-            Err(MetricsError::NonFinite {
+            Err(Error::NonFinite {
                 what: "path",
                 index: 4,
                 ..
@@ -487,7 +487,7 @@ mod tests {
         ));
         assert!(matches!(
             distance_legibility(&[[0.0; 3]], &[[0.0; 3], [f64::INFINITY, 0.0, 0.0]], 0),
-            Err(MetricsError::NonFinite {
+            Err(Error::NonFinite {
                 what: "goals",
                 index: 3,
                 ..
@@ -518,7 +518,7 @@ mod tests {
         assert_relative_eq!(n.normalise(15.0, 1).unwrap(), 0.5, epsilon = 1e-15);
         assert_eq!(
             n.normalise(1.0, 2),
-            Err(MetricsError::TargetOutOfRange {
+            Err(Error::TargetOutOfRange {
                 what: "target",
                 index: 2,
                 n_goals: 2
@@ -532,19 +532,19 @@ mod tests {
     fn normaliser_bad_inputs() {
         assert_eq!(
             Eq8Normaliser::fit_global(&[]),
-            Err(MetricsError::Empty { what: "scores" })
+            Err(Error::Empty { what: "scores" })
         );
         assert!(matches!(
             Eq8Normaliser::fit_global(&[2.0, 2.0]),
-            Err(MetricsError::Degenerate { .. })
+            Err(Error::Degenerate { .. })
         ));
         assert!(matches!(
             Eq8Normaliser::fit_global(&[2.0, f64::NAN]),
-            Err(MetricsError::NonFinite { index: 1, .. })
+            Err(Error::NonFinite { index: 1, .. })
         ));
         assert!(matches!(
             Eq8Normaliser::fit_per_target(&[1.0, 2.0], &[0], 2),
-            Err(MetricsError::LengthMismatch {
+            Err(Error::LengthMismatch {
                 what: "targets",
                 expected: 2,
                 found: 1
@@ -552,17 +552,17 @@ mod tests {
         ));
         assert!(matches!(
             Eq8Normaliser::fit_per_target(&[1.0, 2.0], &[0, 5], 2),
-            Err(MetricsError::TargetOutOfRange { index: 5, .. })
+            Err(Error::TargetOutOfRange { index: 5, .. })
         ));
         // target 1 has no demonstration
         assert!(matches!(
             Eq8Normaliser::fit_per_target(&[1.0, 2.0], &[0, 0], 2),
-            Err(MetricsError::Degenerate { .. })
+            Err(Error::Degenerate { .. })
         ));
         let n = Eq8Normaliser::fit_global(&[0.0, 1.0]).unwrap();
         assert!(matches!(
             n.normalise(f64::NAN, 0),
-            Err(MetricsError::NonFinite { what: "score", .. })
+            Err(Error::NonFinite { what: "score", .. })
         ));
     }
 
@@ -604,11 +604,11 @@ mod tests {
         // per target: target 1 has a single score, so its range is empty → typed error
         assert!(matches!(
             Eq8Normaliser::fit_rollouts(&demos, NormaliserMode::PerTarget),
-            Err(MetricsError::Degenerate { .. })
+            Err(Error::Degenerate { .. })
         ));
         assert_eq!(
             Eq8Normaliser::fit_rollouts(&demos[3..], NormaliserMode::Global),
-            Err(MetricsError::Empty {
+            Err(Error::Empty {
                 what: "successful rollouts"
             })
         );
@@ -678,7 +678,7 @@ mod tests {
         }];
         assert!(matches!(
             summarise_rollouts(&bad, &norm),
-            Err(MetricsError::TargetOutOfRange { index: 2, .. })
+            Err(Error::TargetOutOfRange { index: 2, .. })
         ));
         let bad = [Rollout {
             path: &path,
@@ -688,7 +688,7 @@ mod tests {
         }];
         assert!(matches!(
             summarise_rollouts(&bad, &norm),
-            Err(MetricsError::TargetOutOfRange {
+            Err(Error::TargetOutOfRange {
                 what: "commanded",
                 index: 7,
                 ..
@@ -696,7 +696,7 @@ mod tests {
         ));
         assert_eq!(
             summarise_rollouts(&[], &norm),
-            Err(MetricsError::Empty { what: "rollouts" })
+            Err(Error::Empty { what: "rollouts" })
         );
     }
 }

@@ -4,7 +4,7 @@
 /// each variant names the offending argument (`what`/`field`) and the value.
 #[non_exhaustive]
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum MetricsError {
+pub enum Error {
     /// An input that must not be empty was empty.
     #[error("`{what}` is empty")]
     Empty {
@@ -82,13 +82,13 @@ pub enum MetricsError {
     },
 }
 
-/// `Result` with [`MetricsError`].
-pub type Result<T> = std::result::Result<T, MetricsError>;
+/// `Result` with [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
 
 /// Checks that every element of `xs` is finite.
 pub(crate) fn check_finite(what: &'static str, xs: &[f64]) -> Result<()> {
     match xs.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(MetricsError::NonFinite {
+        Some(index) => Err(Error::NonFinite {
             what,
             index,
             value: xs[index],
@@ -102,7 +102,7 @@ pub(crate) fn check_finite_points(what: &'static str, pts: &[[f64; 3]]) -> Resul
     for (i, p) in pts.iter().enumerate() {
         for (c, v) in p.iter().enumerate() {
             if !v.is_finite() {
-                return Err(MetricsError::NonFinite {
+                return Err(Error::NonFinite {
                     what,
                     index: 3 * i + c,
                     value: *v,

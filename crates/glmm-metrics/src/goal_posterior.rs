@@ -17,7 +17,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{MetricsError, Result, check_finite, check_finite_points};
+use crate::error::{Error, Result, check_finite, check_finite_points};
 
 /// The duration/speed assumption behind V_g (see the module docs).
 #[non_exhaustive]
@@ -71,7 +71,7 @@ impl Weighting {
         if let Weighting::Exponential { rate } = *self
             && !(rate.is_finite() && rate >= 0.0)
         {
-            return Err(MetricsError::InvalidValue {
+            return Err(Error::InvalidValue {
                 field: "weighting.rate",
                 value: rate.to_string(),
                 reason: "must be finite and >= 0",
@@ -112,7 +112,7 @@ impl GoalPosteriorConfig {
     /// β negative or non-finite; duration/speed not > 0 and finite; exponential rate < 0.
     pub fn validate(&self) -> Result<()> {
         if !(self.beta.is_finite() && self.beta >= 0.0) {
-            return Err(MetricsError::InvalidValue {
+            return Err(Error::InvalidValue {
                 field: "beta",
                 value: self.beta.to_string(),
                 reason: "must be finite and >= 0",
@@ -123,7 +123,7 @@ impl GoalPosteriorConfig {
             OptimalPathModel::ConstantSpeed { speed } => ("optimal_path.speed", speed),
         };
         if !(v.is_finite() && v > 0.0) {
-            return Err(MetricsError::InvalidValue {
+            return Err(Error::InvalidValue {
                 field,
                 value: v.to_string(),
                 reason: "must be finite and > 0",
@@ -161,7 +161,7 @@ impl PosteriorCurves {
     pub fn goal_curve(&self, goal: usize) -> Result<Vec<f64>> {
         let n_goals = self.probabilities.first().map_or(0, Vec::len);
         if goal >= n_goals {
-            return Err(MetricsError::TargetOutOfRange {
+            return Err(Error::TargetOutOfRange {
                 what: "goal",
                 index: goal,
                 n_goals,
@@ -190,7 +190,7 @@ impl PosteriorCurves {
             den += 0.5 * (f0 + f1) * dt;
         }
         if den.is_nan() || den <= 0.0 {
-            return Err(MetricsError::Degenerate {
+            return Err(Error::Degenerate {
                 what: "Eq. 1 legibility",
                 reason: format!("integral of f(t) is {den}"),
             });
@@ -208,11 +208,11 @@ impl GoalPosterior {
     /// to 0; invalid `cfg`.
     pub fn new(goals: Vec<[f64; 3]>, prior: Vec<f64>, cfg: GoalPosteriorConfig) -> Result<Self> {
         if goals.is_empty() {
-            return Err(MetricsError::Empty { what: "goals" });
+            return Err(Error::Empty { what: "goals" });
         }
         check_finite_points("goals", &goals)?;
         if prior.len() != goals.len() {
-            return Err(MetricsError::LengthMismatch {
+            return Err(Error::LengthMismatch {
                 what: "prior",
                 expected: goals.len(),
                 found: prior.len(),
@@ -220,7 +220,7 @@ impl GoalPosterior {
         }
         check_finite("prior", &prior)?;
         if let Some(i) = prior.iter().position(|&p| p < 0.0) {
-            return Err(MetricsError::InvalidValue {
+            return Err(Error::InvalidValue {
                 field: "prior",
                 value: prior[i].to_string(),
                 reason: "must be >= 0",
@@ -228,7 +228,7 @@ impl GoalPosterior {
         }
         let total: f64 = prior.iter().sum();
         if !total.is_finite() || total <= 0.0 {
-            return Err(MetricsError::InvalidValue {
+            return Err(Error::InvalidValue {
                 field: "prior",
                 value: format!("{prior:?}"),
                 reason: "must sum to a finite value > 0",
@@ -274,7 +274,7 @@ impl GoalPosterior {
     /// # Errors
     /// `goal` out of range.
     pub fn optimal_cost(&self, x: [f64; 3], goal: usize) -> Result<f64> {
-        let g = self.goals.get(goal).ok_or(MetricsError::TargetOutOfRange {
+        let g = self.goals.get(goal).ok_or(Error::TargetOutOfRange {
             what: "goal",
             index: goal,
             n_goals: self.goals.len(),
@@ -372,7 +372,7 @@ impl GoalPosterior {
     /// As [`GoalPosterior::curves`]; `target` out of range.
     pub fn legibility(&self, times: &[f64], positions: &[[f64; 3]], target: usize) -> Result<f64> {
         if target >= self.goals.len() {
-            return Err(MetricsError::TargetOutOfRange {
+            return Err(Error::TargetOutOfRange {
                 what: "target",
                 index: target,
                 n_goals: self.goals.len(),
@@ -396,7 +396,7 @@ impl GoalPosterior {
             (prev_f, prev_p) = (f1, p[target]);
         })?;
         if den.is_nan() || den <= 0.0 {
-            return Err(MetricsError::Degenerate {
+            return Err(Error::Degenerate {
                 what: "Eq. 1 legibility",
                 reason: format!("integral of f(t) is {den}"),
             });
@@ -407,14 +407,14 @@ impl GoalPosterior {
 
 fn check_timed_path(times: &[f64], positions: &[[f64; 3]]) -> Result<()> {
     if positions.len() != times.len() {
-        return Err(MetricsError::LengthMismatch {
+        return Err(Error::LengthMismatch {
             what: "positions",
             expected: times.len(),
             found: positions.len(),
         });
     }
     if times.len() < 2 {
-        return Err(MetricsError::TooFew {
+        return Err(Error::TooFew {
             what: "times",
             needed: 2,
             found: times.len(),
@@ -424,7 +424,7 @@ fn check_timed_path(times: &[f64], positions: &[[f64; 3]]) -> Result<()> {
     check_finite_points("positions", positions)?;
     for k in 1..times.len() {
         if times[k] <= times[k - 1] {
-            return Err(MetricsError::NonIncreasingTimes {
+            return Err(Error::NonIncreasingTimes {
                 index: k,
                 previous: times[k - 1],
                 value: times[k],
@@ -599,11 +599,11 @@ mod tests {
         let cfg = GoalPosteriorConfig::default();
         assert_eq!(
             GoalPosterior::uniform(vec![], cfg.clone()),
-            Err(MetricsError::Empty { what: "goals" })
+            Err(Error::Empty { what: "goals" })
         );
         assert!(matches!(
             GoalPosterior::new(two_goals(), vec![1.0], cfg.clone()),
-            Err(MetricsError::LengthMismatch {
+            Err(Error::LengthMismatch {
                 what: "prior",
                 expected: 2,
                 found: 1
@@ -611,11 +611,11 @@ mod tests {
         ));
         assert!(matches!(
             GoalPosterior::new(two_goals(), vec![-1.0, 2.0], cfg.clone()),
-            Err(MetricsError::InvalidValue { field: "prior", .. })
+            Err(Error::InvalidValue { field: "prior", .. })
         ));
         assert!(matches!(
             GoalPosterior::new(two_goals(), vec![0.0, 0.0], cfg.clone()),
-            Err(MetricsError::InvalidValue { field: "prior", .. })
+            Err(Error::InvalidValue { field: "prior", .. })
         ));
         for (bad, field) in [
             (
@@ -655,29 +655,29 @@ mod tests {
             ),
         ] {
             assert!(
-                matches!(bad.validate(), Err(MetricsError::InvalidValue { field: f, .. }) if f == field)
+                matches!(bad.validate(), Err(Error::InvalidValue { field: f, .. }) if f == field)
             );
         }
         let obs = GoalPosterior::uniform(two_goals(), cfg).unwrap();
         assert!(matches!(
             obs.curves(&[0.0], &[[0.0; 3]]),
-            Err(MetricsError::TooFew { what: "times", .. })
+            Err(Error::TooFew { what: "times", .. })
         ));
         assert!(matches!(
             obs.curves(&[0.0, 1.0], &[[0.0; 3]]),
-            Err(MetricsError::LengthMismatch { .. })
+            Err(Error::LengthMismatch { .. })
         ));
         assert!(matches!(
             obs.curves(&[0.0, 0.0], &[[0.0; 3]; 2]),
-            Err(MetricsError::NonIncreasingTimes { index: 1, .. })
+            Err(Error::NonIncreasingTimes { index: 1, .. })
         ));
         assert!(matches!(
             obs.curves(&[0.0, f64::NAN], &[[0.0; 3]; 2]),
-            Err(MetricsError::NonFinite { what: "times", .. })
+            Err(Error::NonFinite { what: "times", .. })
         ));
         assert!(matches!(
             obs.curves(&[0.0, 1.0], &[[0.0; 3], [0.0, 0.0, f64::INFINITY]]),
-            Err(MetricsError::NonFinite {
+            Err(Error::NonFinite {
                 what: "positions",
                 index: 5,
                 ..
@@ -685,11 +685,11 @@ mod tests {
         ));
         assert!(matches!(
             obs.legibility(&[0.0, 1.0], &[[0.0; 3]; 2], 2),
-            Err(MetricsError::TargetOutOfRange { index: 2, .. })
+            Err(Error::TargetOutOfRange { index: 2, .. })
         ));
         assert!(matches!(
             obs.optimal_cost([0.0; 3], 9),
-            Err(MetricsError::TargetOutOfRange { index: 9, .. })
+            Err(Error::TargetOutOfRange { index: 9, .. })
         ));
     }
 

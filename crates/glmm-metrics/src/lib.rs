@@ -11,7 +11,10 @@ pub use completion::trajectory_completion;
 pub use eq8::{
     Eq8Normaliser, Eq8Summary, NormaliserMode, Rollout, distance_legibility, summarise_rollouts,
 };
-pub use error::{MetricsError, Result};
+pub use error::{Error, Result};
+/// The old name of [`Error`], kept for one release.
+#[deprecated(note = "renamed to `Error`")]
+pub type MetricsError = Error;
 pub use goal_posterior::{
     GoalPosterior, GoalPosteriorConfig, OptimalPathModel, PosteriorCurves, Weighting,
 };

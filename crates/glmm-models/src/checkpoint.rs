@@ -18,7 +18,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::adam::Adam;
-use crate::error::{ModelsError, Result};
+use crate::error::{Error, Result};
 use crate::mlp::ParamSet;
 use crate::training::{TrainConfig, TrainableModel, Trained, Trainer, TrainerState};
 use crate::windows::{ObsNormaliser, WindowConfig};
@@ -46,7 +46,7 @@ fn f32_bytes(v: &[f32]) -> Vec<u8> {
 
 /// Writes `bytes` to `path` atomically.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io = |source| ModelsError::Io {
+    let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,
     };
@@ -103,27 +103,26 @@ pub(crate) fn save_trainer<M: TrainableModel>(t: &Trainer<M>, path: &Path) -> Re
                 .map(|v| (n.clone(), v))
         })
         .collect::<std::result::Result<Vec<_>, _>>()
-        .map_err(|e| ModelsError::MalformedCheckpoint {
+        .map_err(|e| Error::MalformedCheckpoint {
             path: path.to_path_buf(),
             reason: e.to_string(),
         })?;
-    let bytes = safetensors::serialize(views, Some(info)).map_err(|e| {
-        ModelsError::MalformedCheckpoint {
+    let bytes =
+        safetensors::serialize(views, Some(info)).map_err(|e| Error::MalformedCheckpoint {
             path: path.to_path_buf(),
             reason: e.to_string(),
-        }
-    })?;
+        })?;
     write_atomic(path, &bytes)
 }
 
 type Tensors = HashMap<String, (Vec<usize>, Vec<f32>)>;
 
 fn read(path: &Path) -> Result<(Meta, Tensors)> {
-    let bad = |reason: String| ModelsError::MalformedCheckpoint {
+    let bad = |reason: String| Error::MalformedCheckpoint {
         path: path.to_path_buf(),
         reason,
     };
-    let bytes = std::fs::read(path).map_err(|source| ModelsError::Io {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
         path: path.to_path_buf(),
         source,
     })?;
@@ -174,7 +173,7 @@ fn split(tensors: Tensors, prefix: &str) -> Tensors {
 
 fn model_from<M: TrainableModel>(path: &Path, meta: &Meta, tensors: &Tensors) -> Result<M> {
     if meta.kind != M::KIND {
-        return Err(ModelsError::CheckpointMismatch {
+        return Err(Error::CheckpointMismatch {
             path: path.to_path_buf(),
             reason: format!(
                 "checkpoint holds a `{}`, expected a `{}`",
@@ -183,12 +182,11 @@ fn model_from<M: TrainableModel>(path: &Path, meta: &Meta, tensors: &Tensors) ->
             ),
         });
     }
-    let cfg: M::Config = serde_json::from_value(meta.model.clone()).map_err(|e| {
-        ModelsError::CheckpointMismatch {
+    let cfg: M::Config =
+        serde_json::from_value(meta.model.clone()).map_err(|e| Error::CheckpointMismatch {
             path: path.to_path_buf(),
             reason: format!("model config does not parse as {}: {e}", M::KIND),
-        }
-    })?;
+        })?;
     M::validate(&cfg)?;
     let params = ParamSet::from_named(&M::specs(&cfg), split(tensors.clone(), "param/"), path)?;
     M::bind(&cfg, params)
@@ -212,7 +210,7 @@ pub fn load_trained_expecting<M: TrainableModel>(
 ) -> Result<Trained<M>> {
     let t = load_trained::<M>(path)?;
     if t.model.config() != expected {
-        return Err(ModelsError::CheckpointMismatch {
+        return Err(Error::CheckpointMismatch {
             path: path.to_path_buf(),
             reason: format!(
                 "model config differs: checkpoint {:?}, expected {:?}",

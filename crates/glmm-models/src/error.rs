@@ -5,7 +5,7 @@ use std::path::PathBuf;
 /// Everything that can go wrong in `glmm-models`.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
-pub enum ModelsError {
+pub enum Error {
     /// A configuration field is out of range.
     #[error("invalid config field `{field}`: {reason}")]
     InvalidConfig {
@@ -95,17 +95,17 @@ pub enum ModelsError {
 }
 
 /// The crate's result type.
-pub type Result<T> = std::result::Result<T, ModelsError>;
+pub type Result<T> = std::result::Result<T, Error>;
 
-pub(crate) fn invalid_config(field: impl Into<String>, reason: impl Into<String>) -> ModelsError {
-    ModelsError::InvalidConfig {
+pub(crate) fn invalid_config(field: impl Into<String>, reason: impl Into<String>) -> Error {
+    Error::InvalidConfig {
         field: field.into(),
         reason: reason.into(),
     }
 }
 
-pub(crate) fn invalid_input(what: impl Into<String>, reason: impl Into<String>) -> ModelsError {
-    ModelsError::InvalidInput {
+pub(crate) fn invalid_input(what: impl Into<String>, reason: impl Into<String>) -> Error {
+    Error::InvalidInput {
         what: what.into(),
         reason: reason.into(),
     }
@@ -114,7 +114,7 @@ pub(crate) fn invalid_input(what: impl Into<String>, reason: impl Into<String>) 
 /// Returns an error naming the first non-finite value of `xs`.
 pub(crate) fn check_finite(what: &str, xs: &[f64]) -> Result<()> {
     match xs.iter().position(|x| !x.is_finite()) {
-        Some(index) => Err(ModelsError::NonFinite {
+        Some(index) => Err(Error::NonFinite {
             what: what.to_string(),
             index,
             value: xs[index],

@@ -22,7 +22,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::amx_bf16::Bf16Backend;
-use crate::error::{ModelsError, Result, invalid_config, invalid_input};
+use crate::error::{Error, Result, invalid_config, invalid_input};
 use crate::gmm_prior::GaussianMixture;
 use crate::legibility_classifier::{HostClassifier, LegibilityClassifier, log_softmax_rows};
 use crate::mlp::{Bf16Mlp, Bf16MlpScratch, HostMlp};
@@ -626,12 +626,10 @@ impl VaePolicy {
                 self.queue.push_back(win[t * a..(t + 1) * a].to_vec());
             }
         }
-        self.queue
-            .pop_front()
-            .ok_or_else(|| ModelsError::InvalidInput {
-                what: "vae_policy".into(),
-                reason: "empty plan".into(),
-            })
+        self.queue.pop_front().ok_or_else(|| Error::InvalidInput {
+            what: "vae_policy".into(),
+            reason: "empty plan".into(),
+        })
     }
 }
 

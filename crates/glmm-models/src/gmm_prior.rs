@@ -285,7 +285,7 @@ impl HostGmmPrior {
     /// The mixture for one condition row (normalised observation ⊕ goal one-hot).
     pub fn mixture(&self, cond: &[f32]) -> Result<GaussianMixture> {
         if cond.len() != self.mlp.n_in() {
-            return Err(crate::error::ModelsError::DimensionMismatch {
+            return Err(crate::error::Error::DimensionMismatch {
                 what: "prior condition".into(),
                 expected: self.mlp.n_in(),
                 found: cond.len(),

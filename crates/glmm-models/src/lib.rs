@@ -17,7 +17,10 @@ pub mod windows;
 pub use adam::{Adam, AdamConfig};
 pub use amx_bf16::{Bf16Backend, bf16_backend};
 pub use checkpoint::{load_trained, load_trained_expecting};
-pub use error::{ModelsError, Result};
+pub use error::{Error, Result};
+/// The old name of [`Error`], kept for one release.
+#[deprecated(note = "renamed to `Error`")]
+pub type ModelsError = Error;
 pub use glmm_policy::{
     GlmmConfig, GlmmPlan, GlmmPolicy, InferencePrecision, OodFilter, VaePolicy, VaePolicyConfig,
 };

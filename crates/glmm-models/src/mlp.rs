@@ -11,7 +11,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::amx_bf16::{Bf16Backend, Bf16Scratch, PackedBf16};
-use crate::error::{ModelsError, Result};
+use crate::error::{Error, Result};
 
 /// A parameter copied to the host: (name, shape, row-major data).
 pub type HostTensor = (String, Vec<usize>, Vec<f32>);
@@ -86,7 +86,7 @@ impl ParamSet {
         mut tensors: std::collections::HashMap<String, (Vec<usize>, Vec<f32>)>,
         source: &std::path::Path,
     ) -> Result<Self> {
-        let mismatch = |reason: String| ModelsError::CheckpointMismatch {
+        let mismatch = |reason: String| Error::CheckpointMismatch {
             path: source.to_path_buf(),
             reason,
         };

@@ -21,7 +21,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::adam::{Adam, AdamConfig};
-use crate::error::{ModelsError, Result, invalid_config};
+use crate::error::{Error, Result, invalid_config};
 use crate::legibility_classifier::{ClassifierConfig, LegibilityClassifier};
 use crate::mlp::{ParamSet, ParamSpec};
 use crate::vae::{Vae, VaeConfig, one_hot};
@@ -218,7 +218,7 @@ fn dim_check(what: &str, expected: usize, found: usize) -> Result<()> {
     if expected == found {
         Ok(())
     } else {
-        Err(ModelsError::DimensionMismatch {
+        Err(Error::DimensionMismatch {
             what: what.into(),
             expected,
             found,
@@ -554,7 +554,7 @@ impl<M: TrainableModel> Trainer<M> {
     ) -> Result<Self> {
         train.validate()?;
         let mut t = crate::checkpoint::load_trainer::<M>(path)?;
-        let mismatch = |reason: String| ModelsError::CheckpointMismatch {
+        let mismatch = |reason: String| Error::CheckpointMismatch {
             path: path.to_path_buf(),
             reason,
         };
@@ -677,7 +677,7 @@ impl<M: TrainableModel> Trainer<M> {
         {
             let values = values?;
             if !values[0].is_finite() {
-                return Err(ModelsError::Diverged {
+                return Err(Error::Diverged {
                     step: self.state.step,
                     loss: values[0],
                 });
@@ -700,7 +700,7 @@ impl<M: TrainableModel> Trainer<M> {
             .map(|l| Ok(l.to_scalar::<f32>()? as f64))
             .collect::<Result<Vec<f64>>>()?;
         if !values[0].is_finite() {
-            return Err(ModelsError::Diverged {
+            return Err(Error::Diverged {
                 step: self.state.step,
                 loss: values[0],
             });
@@ -785,7 +785,7 @@ impl<M: TrainableModel> Trainer<M> {
                     windows: &self.windows,
                     record: &rec,
                 };
-                let score = eval(&ctx).map_err(|e| ModelsError::Hook(e.to_string()))?;
+                let score = eval(&ctx).map_err(|e| Error::Hook(e.to_string()))?;
                 if let Some(s) = score {
                     rec.eval_score = Some(s);
                     if let Some(last) = self.state.history.last_mut() {

@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{ModelsError, Result, check_finite, invalid_config, invalid_input};
+use crate::error::{Error, Result, check_finite, invalid_config, invalid_input};
 
 /// Named observation fields in order, e.g. `[("robot0_eef_pos", 3), ("robot0_eef_quat", 4), …]`.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq, Default)]
@@ -53,7 +53,7 @@ impl ObsLayout {
         if self == other {
             Ok(())
         } else {
-            Err(ModelsError::LayoutMismatch {
+            Err(Error::LayoutMismatch {
                 expected: self.to_string(),
                 found: other.to_string(),
             })
@@ -189,7 +189,7 @@ impl ObsNormaliser {
     /// width or a non-finite value.
     pub fn normalise_into(&self, obs: &[f64], out: &mut Vec<f32>) -> Result<()> {
         if obs.len() != self.dim() {
-            return Err(ModelsError::DimensionMismatch {
+            return Err(Error::DimensionMismatch {
                 what: "observation".into(),
                 expected: self.dim(),
                 found: obs.len(),
@@ -441,7 +441,7 @@ mod tests {
             target: 0,
         };
         let e = TrainingSet::from_demos(&[nan], &layout(), &w).unwrap_err();
-        assert!(matches!(e, ModelsError::NonFinite { index: 1, .. }), "{e}");
+        assert!(matches!(e, Error::NonFinite { index: 1, .. }), "{e}");
         let bad_target = Demo {
             obs: vec![0.0; 3],
             actions: vec![0.0; 4],
@@ -452,7 +452,7 @@ mod tests {
         let other = ObsLayout::new([("p", 2), ("r", 1)]).unwrap();
         assert!(matches!(
             layout().ensure_same(&other),
-            Err(ModelsError::LayoutMismatch { .. })
+            Err(Error::LayoutMismatch { .. })
         ));
     }
 }

@@ -117,7 +117,7 @@ fn eval_hook_keeps_the_best_checkpoint() {
     let report = t
         .fit(&s, &opts, |ctx| {
             snapshots.push(weights(&ctx.trained()?.model));
-            Ok::<_, ModelsError>(Some(scores[ctx.record.epoch - 1]))
+            Ok::<_, Error>(Some(scores[ctx.record.epoch - 1]))
         })
         .unwrap();
     let b = report.best.unwrap();
@@ -137,7 +137,7 @@ fn eval_hook_keeps_the_best_checkpoint() {
         .fit(&s, &opts, |_| Err::<Option<f64>, _>("sim exploded"))
         .unwrap_err();
     assert!(
-        matches!(e, ModelsError::Hook(ref m) if m.contains("sim exploded")),
+        matches!(e, Error::Hook(ref m) if m.contains("sim exploded")),
         "{e}"
     );
 }
@@ -153,7 +153,7 @@ fn mismatching_checkpoints_and_layouts_are_typed_errors() {
     // Wrong model kind.
     assert!(matches!(
         load_trained::<LegibilityClassifier>(&ck),
-        Err(ModelsError::CheckpointMismatch { .. })
+        Err(Error::CheckpointMismatch { .. })
     ));
     // Different config (latent width → different shapes).
     let other = VaeConfig {
@@ -162,11 +162,11 @@ fn mismatching_checkpoints_and_layouts_are_typed_errors() {
     };
     assert!(matches!(
         load_trained_expecting::<Vae>(&ck, &other),
-        Err(ModelsError::CheckpointMismatch { .. })
+        Err(Error::CheckpointMismatch { .. })
     ));
     assert!(matches!(
         Trainer::<Vae>::resume(&ck, other, quick_train(1, 2), &s),
-        Err(ModelsError::CheckpointMismatch { .. })
+        Err(Error::CheckpointMismatch { .. })
     ));
     // Different training config.
     let lr = TrainConfig {
@@ -178,7 +178,7 @@ fn mismatching_checkpoints_and_layouts_are_typed_errors() {
     };
     assert!(matches!(
         Trainer::<Vae>::resume(&ck, small_vae(0), lr, &s),
-        Err(ModelsError::CheckpointMismatch { .. })
+        Err(Error::CheckpointMismatch { .. })
     ));
     // Dataset with another observation layout.
     let other_layout = ObsLayout::new([("pos", 2), ("speed", 1)]).unwrap();
@@ -186,11 +186,11 @@ fn mismatching_checkpoints_and_layouts_are_typed_errors() {
         TrainingSet::from_demos(&bimodal_demos(10, 12, 0.7, 3), &other_layout, &windows()).unwrap();
     assert!(matches!(
         Trainer::<Vae>::resume(&ck, small_vae(0), quick_train(1, 2), &s2),
-        Err(ModelsError::LayoutMismatch { .. })
+        Err(Error::LayoutMismatch { .. })
     ));
     assert!(matches!(
         t.run_epoch(&s2),
-        Err(ModelsError::LayoutMismatch { .. })
+        Err(Error::LayoutMismatch { .. })
     ));
     // A model whose dimensions do not fit the data.
     let wide = VaeConfig {
@@ -199,18 +199,18 @@ fn mismatching_checkpoints_and_layouts_are_typed_errors() {
     };
     assert!(matches!(
         Trainer::<Vae>::new(wide, quick_train(1, 1), &s),
-        Err(ModelsError::DimensionMismatch { .. })
+        Err(Error::DimensionMismatch { .. })
     ));
     // Garbage and missing files.
     let junk = dir.path().join("junk.safetensors");
     std::fs::write(&junk, b"not a checkpoint").unwrap();
     assert!(matches!(
         load_trained::<Vae>(&junk),
-        Err(ModelsError::MalformedCheckpoint { .. })
+        Err(Error::MalformedCheckpoint { .. })
     ));
     assert!(matches!(
         load_trained::<Vae>(&dir.path().join("missing")),
-        Err(ModelsError::Io { .. })
+        Err(Error::Io { .. })
     ));
 }
 

@@ -153,7 +153,7 @@ fn policies_reject_bad_inputs_with_typed_errors() {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     assert!(matches!(
         p.plan(&[0.0, 0.0], 0, &mut rng),
-        Err(ModelsError::DimensionMismatch {
+        Err(Error::DimensionMismatch {
             expected: 3,
             found: 2,
             ..
@@ -161,11 +161,11 @@ fn policies_reject_bad_inputs_with_typed_errors() {
     ));
     assert!(matches!(
         p.plan(&[0.0, f64::NAN, 0.0], 0, &mut rng),
-        Err(ModelsError::NonFinite { .. })
+        Err(Error::NonFinite { .. })
     ));
     assert!(matches!(
         p.plan(&[0.0; 3], 2, &mut rng),
-        Err(ModelsError::InvalidInput { .. })
+        Err(Error::InvalidInput { .. })
     ));
     let bad = GlmmConfig {
         pick_rank: 64,
@@ -173,7 +173,7 @@ fn policies_reject_bad_inputs_with_typed_errors() {
     };
     assert!(matches!(
         GlmmPolicy::new(&m.vae, &m.clf, bad),
-        Err(ModelsError::InvalidConfig { .. })
+        Err(Error::InvalidConfig { .. })
     ));
     let bad = GlmmConfig {
         action_horizon: 4,
@@ -181,6 +181,6 @@ fn policies_reject_bad_inputs_with_typed_errors() {
     };
     assert!(matches!(
         GlmmPolicy::new(&m.vae, &m.clf, bad),
-        Err(ModelsError::InvalidConfig { .. })
+        Err(Error::InvalidConfig { .. })
     ));
 }

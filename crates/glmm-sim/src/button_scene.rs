@@ -7,7 +7,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SimError};
+use crate::error::{Error, Result};
 use crate::ik::{IkConfig, IkStatus, ik_position};
 use crate::kinematics::{Q_MAX, Q_MIN, READY_POSE, tcp_position};
 
@@ -77,7 +77,7 @@ impl ButtonSceneConfig {
     /// Checks every field, naming the bad one.
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &'static str, v: f64| {
-            Err(SimError::InvalidConfig {
+            Err(Error::InvalidConfig {
                 field,
                 reason: format!("out of range: {v}"),
             })
@@ -104,7 +104,7 @@ impl ButtonSceneConfig {
         }
         for (i, v) in self.home_q.iter().enumerate() {
             if !(v.is_finite() && *v >= Q_MIN[i] && *v <= Q_MAX[i]) {
-                return Err(SimError::InvalidConfig {
+                return Err(Error::InvalidConfig {
                     field: "home_q",
                     reason: format!("joint {i} = {v} outside the limits"),
                 });
@@ -126,7 +126,7 @@ pub struct JointTrajectory {
 impl JointTrajectory {
     /// Checks lengths, finiteness and strictly increasing times.
     pub fn validate(&self) -> Result<()> {
-        let bad = |reason: String| Err(SimError::InvalidTrajectory { reason });
+        let bad = |reason: String| Err(Error::InvalidTrajectory { reason });
         if self.times.is_empty() {
             return bad("no samples".into());
         }
@@ -190,7 +190,7 @@ impl ButtonScene {
             let target = s.button_position(b);
             let r = ik_position(target, &s.cfg.home_q, &s.cfg.ik);
             if !r.status.converged() {
-                return Err(SimError::InvalidConfig {
+                return Err(Error::InvalidConfig {
                     field: "buttons_center",
                     reason: format!(
                         "{b:?} button surface {target:?} unreachable (IK residual {:.4} m)",
@@ -295,7 +295,7 @@ impl ButtonScene {
         tcp_path: &[[f64; 3]],
     ) -> Result<(JointTrajectory, IkStatus)> {
         if times.len() != tcp_path.len() {
-            return Err(SimError::InvalidTrajectory {
+            return Err(Error::InvalidTrajectory {
                 reason: format!("{} times but {} path points", times.len(), tcp_path.len()),
             });
         }
@@ -304,7 +304,7 @@ impl ButtonScene {
             .enumerate()
             .find(|(_, p)| p.iter().any(|v| !v.is_finite()))
         {
-            return Err(SimError::InvalidTrajectory {
+            return Err(Error::InvalidTrajectory {
                 reason: format!("tcp_path[{i}] = {p:?} is not finite"),
             });
         }
@@ -405,7 +405,7 @@ mod tests {
         ] {
             assert!(matches!(
                 scene.play(&traj),
-                Err(SimError::InvalidTrajectory { .. })
+                Err(Error::InvalidTrajectory { .. })
             ));
         }
     }
@@ -421,7 +421,7 @@ mod tests {
         };
         assert!(matches!(
             ButtonScene::new(far),
-            Err(SimError::InvalidConfig {
+            Err(Error::InvalidConfig {
                 field: "buttons_center",
                 ..
             })

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 /// Everything that can go wrong in `glmm-sim`.
 #[non_exhaustive]
 #[derive(Debug, thiserror::Error)]
-pub enum SimError {
+pub enum Error {
     /// A URDF file could not be read from disk.
     #[error("cannot read URDF file {path}: {source}")]
     Io {
@@ -134,15 +134,7 @@ pub enum SimError {
         /// Why.
         reason: String,
     },
-    /// Writing a picture failed.
-    #[error("cannot draw picture {path}: {message}")]
-    Picture {
-        /// The output file.
-        path: PathBuf,
-        /// The drawing backend's message.
-        message: String,
-    },
 }
 
-/// `Result` with [`SimError`].
-pub type Result<T> = std::result::Result<T, SimError>;
+/// `Result` with [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;

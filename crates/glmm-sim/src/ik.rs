@@ -4,7 +4,7 @@
 use nalgebra::{Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SimError};
+use crate::error::{Error, Result};
 use crate::kinematics::{KinematicChain, panda_chain};
 
 /// Settings of [`ik_position`].
@@ -46,7 +46,7 @@ impl IkConfig {
     /// Checks every field, naming the bad one.
     pub fn validate(&self) -> Result<()> {
         let bad = |field, reason: &str| {
-            Err(SimError::InvalidConfig {
+            Err(Error::InvalidConfig {
                 field,
                 reason: reason.to_string(),
             })
@@ -263,7 +263,7 @@ mod tests {
         };
         assert!(matches!(
             cfg.validate(),
-            Err(SimError::InvalidConfig {
+            Err(Error::InvalidConfig {
                 field: "damping",
                 ..
             })

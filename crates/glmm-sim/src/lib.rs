@@ -8,12 +8,14 @@ pub mod kinematics;
 pub mod obs;
 pub mod osc_position;
 pub mod physics;
-pub mod pictures;
 pub mod robot_description;
 pub mod two_block;
 
 pub use button_scene::{Button, ButtonRollout, ButtonScene, ButtonSceneConfig, JointTrajectory};
-pub use error::{Result, SimError};
+pub use error::{Error, Result};
+/// The old name of [`Error`], kept for one release.
+#[deprecated(note = "renamed to `Error`")]
+pub type SimError = Error;
 pub use ik::{IkConfig, IkResult, IkStatus, ik_position};
 pub use kinematics::{
     FINGER_MAX, FINGER_SPEED, KinematicChain, PANDA_FRAMES, Q_MAX, Q_MIN, READY_POSE,

@@ -4,7 +4,7 @@ use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SimError};
+use crate::error::{Error, Result};
 
 /// The two cubes. `Red` is index 0 (`cubeA`), `Green` index 1 (`cubeB`).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -108,14 +108,14 @@ impl Obs {
     /// Inverse of [`Obs::to_flat`]; checks length and finiteness.
     pub fn from_flat(v: &[f64]) -> Result<Obs> {
         if v.len() != OBS_DIM {
-            return Err(SimError::WrongLength {
+            return Err(Error::WrongLength {
                 what: "flat observation",
                 expected: OBS_DIM,
                 found: v.len(),
             });
         }
         if let Some((i, &x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-            return Err(SimError::NonFinite {
+            return Err(Error::NonFinite {
                 what: "flat observation",
                 index: i,
                 value: x,

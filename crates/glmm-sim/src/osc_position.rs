@@ -6,7 +6,7 @@
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SimError};
+use crate::error::{Error, Result};
 use crate::ik::{IkConfig, IkStatus, ik_position};
 use crate::kinematics::{FINGER_MAX, FINGER_SPEED, VELOCITY_LIMITS, tcp_position};
 
@@ -50,7 +50,7 @@ impl OscPositionConfig {
             ("finger_speed", self.finger_speed),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(SimError::InvalidConfig {
+                return Err(Error::InvalidConfig {
                     field,
                     reason: format!("must be finite and > 0, got {v}"),
                 });
@@ -68,7 +68,7 @@ impl OscPositionConfig {
 /// Checks an action (length 4, finite) and clips it to `[-1, 1]` as robosuite does.
 pub fn check_action(action: &[f64]) -> Result<[f64; ACTION_DIM]> {
     if action.len() != ACTION_DIM {
-        return Err(SimError::WrongLength {
+        return Err(Error::WrongLength {
             what: "action",
             expected: ACTION_DIM,
             found: action.len(),
@@ -77,7 +77,7 @@ pub fn check_action(action: &[f64]) -> Result<[f64; ACTION_DIM]> {
     let mut a = [0.0; ACTION_DIM];
     for (i, &v) in action.iter().enumerate() {
         if !v.is_finite() {
-            return Err(SimError::NonFinite {
+            return Err(Error::NonFinite {
                 what: "action",
                 index: i,
                 value: v,
@@ -153,11 +153,11 @@ mod tests {
     fn action_checks() {
         assert!(matches!(
             check_action(&[0.0; 3]),
-            Err(SimError::WrongLength { found: 3, .. })
+            Err(Error::WrongLength { found: 3, .. })
         ));
         assert!(matches!(
             check_action(&[0.0, f64::NAN, 0.0, 0.0]),
-            Err(SimError::NonFinite { index: 1, .. })
+            Err(Error::NonFinite { index: 1, .. })
         ));
         assert!(check_action(&[0.0, 0.0, f64::INFINITY, 0.0]).is_err());
         assert_eq!(

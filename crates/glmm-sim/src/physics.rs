@@ -9,7 +9,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
-use crate::error::{Result, SimError};
+use crate::error::{Error, Result};
 use crate::kinematics::KinematicTree;
 use crate::robot_description::{ResolvedMesh, RobotDescription};
 
@@ -195,7 +195,7 @@ impl PhysicsWorld {
         for link in robot.links {
             let name = desc.robot.links[link.urdf_link_index].name.clone();
             let Some(ti) = tree.link_index(&name) else {
-                return Err(SimError::LinkNotFound { link: name });
+                return Err(Error::LinkNotFound { link: name });
             };
             let mut body = link.body;
             body.set_body_type(RigidBodyType::KinematicPositionBased, false);
@@ -375,12 +375,9 @@ impl PhysicsWorld {
             .zip(link_names)
             .map(|(l, n)| (n, l.body, l.colliders.iter().map(|c| c.handle).collect()))
             .collect();
-        let root_body = links
-            .first()
-            .map(|l| l.1)
-            .ok_or_else(|| SimError::NotATree {
-                reason: "no links".into(),
-            })?;
+        let root_body = links.first().map(|l| l.1).ok_or_else(|| Error::NotATree {
+            reason: "no links".into(),
+        })?;
         // Let rapier settle the root type (fixed) so DOF indices are final.
         let mbs: Vec<MultibodyIndex> = handles
             .joints
@@ -414,7 +411,7 @@ impl PhysicsWorld {
                 .rigid_body_link(jh.link2)
                 .copied()
             else {
-                return Err(SimError::NotATree {
+                return Err(Error::NotATree {
                     reason: format!("joint `{}` did not join the multibody", uj.name),
                 });
             };
@@ -437,7 +434,7 @@ impl PhysicsWorld {
                 .multibody_joints
                 .rigid_body_link(root_body)
                 .map(|l| l.multibody)
-                .ok_or_else(|| SimError::WrongDof {
+                .ok_or_else(|| Error::WrongDof {
                     root: desc.root_link().to_string(),
                     tip: "-".into(),
                     expected: 1,

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
-use crate::error::{Result, SimError};
+use crate::error::{Error, Result};
 use crate::kinematics::{ChainJoint, JointKind, KinematicChain, KinematicTree};
 
 /// The bundled Franka Panda description (primitive collision geometry, no meshes).
@@ -58,7 +58,7 @@ fn pose_to_isometry(p: &urdf_rs::Pose) -> Isometry3<f64> {
 fn check_finite(element: &str, field: &'static str, values: &[f64]) -> Result<()> {
     for &v in values {
         if !v.is_finite() {
-            return Err(SimError::InvalidUrdfValue {
+            return Err(Error::InvalidUrdfValue {
                 element: element.to_string(),
                 field,
                 value: v,
@@ -79,7 +79,7 @@ impl RobotDescription {
     /// unless `opts.mesh_dir` is set.
     pub fn from_file(path: impl AsRef<Path>, opts: &UrdfLoadOptions) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
         })?;
@@ -96,12 +96,12 @@ impl RobotDescription {
     }
 
     fn parse(xml: &str, opts: &UrdfLoadOptions, origin: &str) -> Result<Self> {
-        let robot = urdf_rs::read_from_string(xml).map_err(|e| SimError::MalformedUrdf {
+        let robot = urdf_rs::read_from_string(xml).map_err(|e| Error::MalformedUrdf {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
         if robot.links.is_empty() {
-            return Err(SimError::MalformedUrdf {
+            return Err(Error::MalformedUrdf {
                 origin: origin.to_string(),
                 message: "no <link> element".into(),
             });
@@ -109,7 +109,7 @@ impl RobotDescription {
         let mut link_names: HashMap<&str, usize> = HashMap::new();
         for (i, l) in robot.links.iter().enumerate() {
             if link_names.insert(l.name.as_str(), i).is_some() {
-                return Err(SimError::NotATree {
+                return Err(Error::NotATree {
                     reason: format!("link `{}` declared twice", l.name),
                 });
             }
@@ -118,7 +118,7 @@ impl RobotDescription {
         for j in &robot.joints {
             for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
                 if !link_names.contains_key(link.as_str()) {
-                    return Err(SimError::MissingLink {
+                    return Err(Error::MissingLink {
                         joint: j.name.clone(),
                         role,
                         link: link.clone(),
@@ -129,7 +129,7 @@ impl RobotDescription {
             match j.joint_type {
                 T::Revolute | T::Continuous | T::Prismatic | T::Fixed => {}
                 T::Floating | T::Planar | T::Spherical => {
-                    return Err(SimError::UnsupportedJoint {
+                    return Err(Error::UnsupportedJoint {
                         joint: j.name.clone(),
                         joint_type: format!("{:?}", j.joint_type).to_lowercase(),
                     });
@@ -141,7 +141,7 @@ impl RobotDescription {
             if matches!(j.joint_type, T::Revolute | T::Prismatic) {
                 check_finite(&j.name, "limit", &[j.limit.lower, j.limit.upper])?;
                 if j.limit.lower > j.limit.upper {
-                    return Err(SimError::InvalidUrdfValue {
+                    return Err(Error::InvalidUrdfValue {
                         element: j.name.clone(),
                         field: "limit lower (> upper)",
                         value: j.limit.lower,
@@ -149,14 +149,14 @@ impl RobotDescription {
                 }
             }
             if j.joint_type != T::Fixed && Vector3::from(j.axis.xyz.0).norm() < 1e-9 {
-                return Err(SimError::InvalidUrdfValue {
+                return Err(Error::InvalidUrdfValue {
                     element: j.name.clone(),
                     field: "axis norm",
                     value: 0.0,
                 });
             }
             if let Some(prev) = parent_of.insert(j.child.link.as_str(), j.parent.link.as_str()) {
-                return Err(SimError::NotATree {
+                return Err(Error::NotATree {
                     reason: format!(
                         "link `{}` has two parents (`{}` and `{}`)",
                         j.child.link, prev, j.parent.link
@@ -171,7 +171,7 @@ impl RobotDescription {
             .filter(|n| !parent_of.contains_key(n))
             .collect();
         if roots.len() != 1 {
-            return Err(SimError::NotATree {
+            return Err(Error::NotATree {
                 reason: format!("expected exactly one root link, found {roots:?}"),
             });
         }
@@ -183,7 +183,7 @@ impl RobotDescription {
                 cur = p;
                 n += 1;
                 if n > robot.links.len() {
-                    return Err(SimError::NotATree {
+                    return Err(Error::NotATree {
                         reason: format!("cycle through link `{}`", l.name),
                     });
                 }
@@ -240,7 +240,7 @@ impl RobotDescription {
     /// joints (revolute, continuous or prismatic).
     pub fn chain(&self, tip: &str, expected_dof: usize) -> Result<KinematicChain> {
         if !self.robot.links.iter().any(|l| l.name == tip) {
-            return Err(SimError::LinkNotFound {
+            return Err(Error::LinkNotFound {
                 link: tip.to_string(),
             });
         }
@@ -260,7 +260,7 @@ impl RobotDescription {
         let joints: Vec<ChainJoint> = rev.iter().map(|j| chain_joint(j)).collect();
         let found = joints.iter().filter(|j| j.kind != JointKind::Fixed).count();
         if found != expected_dof {
-            return Err(SimError::WrongDof {
+            return Err(Error::WrongDof {
                 root: self.root.clone(),
                 tip: tip.to_string(),
                 expected: expected_dof,
@@ -335,7 +335,7 @@ fn resolve_mesh(link: &str, filename: &str, opts: &UrdfLoadOptions) -> Result<Pa
     let path = if let Some(rest) = filename.strip_prefix("package://") {
         let (package, inner) = rest.split_once('/').unwrap_or((rest, ""));
         let Some(dir) = opts.packages.get(package) else {
-            return Err(SimError::UnmappedPackage {
+            return Err(Error::UnmappedPackage {
                 link: link.to_string(),
                 filename: filename.to_string(),
                 package: package.to_string(),
@@ -355,7 +355,7 @@ fn resolve_mesh(link: &str, filename: &str, opts: &UrdfLoadOptions) -> Result<Pa
         }
     };
     if !path.is_file() {
-        return Err(SimError::MissingMesh {
+        return Err(Error::MissingMesh {
             link: link.to_string(),
             filename: filename.to_string(),
             resolved: path,

@@ -14,7 +14,7 @@ use rapier3d::prelude::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SimError};
+use crate::error::{Error, Result};
 use crate::ik::IkStatus;
 use crate::kinematics::{FINGER_MAX, KinematicTree, Q_MAX, Q_MIN, ROBOSUITE_INIT_POSE};
 use crate::obs::{Cube, CubeObs, Obs};
@@ -92,8 +92,7 @@ impl Default for TwoBlockConfig {
 impl TwoBlockConfig {
     /// Checks every field, naming the bad one.
     pub fn validate(&self) -> Result<()> {
-        let bad =
-            |field: &'static str, reason: String| Err(SimError::InvalidConfig { field, reason });
+        let bad = |field: &'static str, reason: String| Err(Error::InvalidConfig { field, reason });
         if self.horizon == 0 {
             return bad("horizon", "must be ≥ 1".into());
         }
@@ -314,7 +313,7 @@ impl TwoBlockEnv {
             "panda_finger_joint2",
         ];
         if tree.dof_names() != expected {
-            return Err(SimError::WrongDof {
+            return Err(Error::WrongDof {
                 root: "panda_link0".into(),
                 tip: "panda_leftfinger/panda_rightfinger".into(),
                 expected: 9,
@@ -323,7 +322,7 @@ impl TwoBlockEnv {
         }
         let hand_link = tree
             .link_index("panda_hand")
-            .ok_or_else(|| SimError::LinkNotFound {
+            .ok_or_else(|| Error::LinkNotFound {
                 link: "panda_hand".into(),
             })?;
         let robot = world.insert_robot_kinematic_bodies(&desc, &tree, &base)?;
@@ -350,7 +349,7 @@ impl TwoBlockEnv {
         let left_pads = robot.colliders("panda_leftfinger").to_vec();
         let right_pads = robot.colliders("panda_rightfinger").to_vec();
         if left_pads.is_empty() || right_pads.is_empty() {
-            return Err(SimError::LinkNotFound {
+            return Err(Error::LinkNotFound {
                 link: "panda_leftfinger/panda_rightfinger collision".into(),
             });
         }
@@ -761,7 +760,7 @@ impl TwoBlockEnv {
     /// Restores a snapshot from [`Self::state`]. Checks joint limits, finger range and
     /// finiteness first; on error the environment is unchanged.
     pub fn set_state(&mut self, s: &EnvState) -> Result<()> {
-        let bad = |reason: String| Err(SimError::InvalidState { reason });
+        let bad = |reason: String| Err(Error::InvalidState { reason });
         for (i, v) in s.q.iter().enumerate() {
             if !(v.is_finite() && *v >= Q_MIN[i] - 1e-9 && *v <= Q_MAX[i] + 1e-9) {
                 return bad(format!("q[{i}] = {v} outside the joint limits"));

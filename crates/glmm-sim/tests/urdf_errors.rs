@@ -1,8 +1,8 @@
 //! Malformed URDF fixtures (inline strings) give the right typed errors.
 
-use glmm_sim::{RobotDescription, SimError, UrdfLoadOptions};
+use glmm_sim::{Error, RobotDescription, UrdfLoadOptions};
 
-fn load(xml: &str) -> Result<RobotDescription, SimError> {
+fn load(xml: &str) -> Result<RobotDescription, Error> {
     RobotDescription::from_urdf_str(xml, &UrdfLoadOptions::default())
 }
 
@@ -22,14 +22,14 @@ fn valid_two_link_robot_loads() {
 #[test]
 fn malformed_xml_is_malformed_urdf() {
     let err = load("<robot name=\"r\"><link name=\"a\"></robot>").unwrap_err();
-    assert!(matches!(err, SimError::MalformedUrdf { .. }), "{err:?}");
+    assert!(matches!(err, Error::MalformedUrdf { .. }), "{err:?}");
 }
 
 #[test]
 fn missing_child_link_is_named() {
     let xml = TWO_LINKS.replace("<child link=\"b\"/>", "<child link=\"nope\"/>");
     match load(&xml).unwrap_err() {
-        SimError::MissingLink { joint, role, link } => {
+        Error::MissingLink { joint, role, link } => {
             assert_eq!(
                 (joint.as_str(), role, link.as_str()),
                 ("j", "child", "nope")
@@ -44,7 +44,7 @@ fn missing_parent_link_is_named() {
     let xml = TWO_LINKS.replace("<parent link=\"a\"/>", "<parent link=\"ghost\"/>");
     assert!(matches!(
         load(&xml).unwrap_err(),
-        SimError::MissingLink { role: "parent", .. }
+        Error::MissingLink { role: "parent", .. }
     ));
 }
 
@@ -52,7 +52,7 @@ fn missing_parent_link_is_named() {
 fn floating_joint_is_unsupported() {
     let xml = TWO_LINKS.replace("type=\"revolute\"", "type=\"floating\"");
     match load(&xml).unwrap_err() {
-        SimError::UnsupportedJoint { joint, joint_type } => {
+        Error::UnsupportedJoint { joint, joint_type } => {
             assert_eq!(joint, "j");
             assert_eq!(joint_type, "floating");
         }
@@ -65,7 +65,7 @@ fn planar_joint_is_unsupported() {
     let xml = TWO_LINKS.replace("type=\"revolute\"", "type=\"planar\"");
     assert!(matches!(
         load(&xml).unwrap_err(),
-        SimError::UnsupportedJoint { .. }
+        Error::UnsupportedJoint { .. }
     ));
 }
 
@@ -73,7 +73,7 @@ fn planar_joint_is_unsupported() {
 fn wrong_dof_is_reported() {
     let d = load(TWO_LINKS).unwrap();
     match d.chain("b", 7).unwrap_err() {
-        SimError::WrongDof {
+        Error::WrongDof {
             expected, found, ..
         } => assert_eq!((expected, found), (7, 1)),
         e => panic!("{e:?}"),
@@ -85,7 +85,7 @@ fn unknown_tip_link_is_reported() {
     let d = load(TWO_LINKS).unwrap();
     assert!(matches!(
         d.chain("zzz", 1).unwrap_err(),
-        SimError::LinkNotFound { .. }
+        Error::LinkNotFound { .. }
     ));
 }
 
@@ -95,7 +95,7 @@ fn two_parents_is_not_a_tree() {
         "</robot>",
         r#"<link name="c"/><joint name="k" type="fixed"><parent link="c"/><child link="b"/></joint></robot>"#,
     );
-    assert!(matches!(load(&xml).unwrap_err(), SimError::NotATree { .. }));
+    assert!(matches!(load(&xml).unwrap_err(), Error::NotATree { .. }));
 }
 
 #[test]
@@ -103,7 +103,7 @@ fn limit_lower_above_upper_is_invalid() {
     let xml = TWO_LINKS.replace("lower=\"-1\" upper=\"1\"", "lower=\"2\" upper=\"1\"");
     assert!(matches!(
         load(&xml).unwrap_err(),
-        SimError::InvalidUrdfValue { .. }
+        Error::InvalidUrdfValue { .. }
     ));
 }
 
@@ -115,7 +115,7 @@ const MESH_LINK: &str = r#"<robot name="r">
 fn missing_mesh_is_an_error_naming_link_and_path() {
     let xml = MESH_LINK.replace("MESH", "meshes/nothere.stl");
     match load(&xml).unwrap_err() {
-        SimError::MissingMesh { link, filename, .. } => {
+        Error::MissingMesh { link, filename, .. } => {
             assert_eq!(link, "a");
             assert_eq!(filename, "meshes/nothere.stl");
         }
@@ -128,7 +128,7 @@ fn unmapped_package_is_an_error() {
     let xml = MESH_LINK.replace("MESH", "package://franka/meshes/link0.stl");
     assert!(matches!(
         load(&xml).unwrap_err(),
-        SimError::UnmappedPackage { package, .. } if package == "franka"
+        Error::UnmappedPackage { package, .. } if package == "franka"
     ));
 }
 
@@ -165,7 +165,7 @@ fn meshes_resolve_relative_to_mesh_dir_and_package_map() {
 fn missing_file_is_io_error() {
     let err = RobotDescription::from_file("/nonexistent/x.urdf", &UrdfLoadOptions::default())
         .unwrap_err();
-    assert!(matches!(err, SimError::Io { .. }));
+    assert!(matches!(err, Error::Io { .. }));
 }
 
 #[test]

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::covariance_decay::CovarianceDecay;
-use crate::error::{PiBBError, Result};
+use crate::error::{Error, Result};
 
 /// Configuration of a [`PiBB`](crate::PiBB) optimiser.
 ///
@@ -41,8 +41,8 @@ impl Default for PiBBConfig {
     }
 }
 
-fn invalid(field: &'static str, value: impl std::fmt::Display, reason: &'static str) -> PiBBError {
-    PiBBError::InvalidConfig {
+fn invalid(field: &'static str, value: impl std::fmt::Display, reason: &'static str) -> Error {
+    Error::InvalidConfig {
         field,
         value: value.to_string(),
         reason,
@@ -97,7 +97,7 @@ mod tests {
 
     fn field_of(c: PiBBConfig) -> &'static str {
         match c.validate() {
-            Err(PiBBError::InvalidConfig { field, .. }) => field,
+            Err(Error::InvalidConfig { field, .. }) => field,
             other => panic!("expected InvalidConfig, got {other:?}"),
         }
     }

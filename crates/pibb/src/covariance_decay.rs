@@ -11,7 +11,7 @@
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{PiBBError, Result};
+use crate::error::{Error, Result};
 
 /// Covariance update rule applied after each PI^BB update.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
@@ -35,14 +35,14 @@ impl CovarianceDecay {
     pub fn validate(&self) -> Result<()> {
         if let CovarianceDecay::RewardWeighted { floor, ceiling } = *self {
             if !(floor.is_finite() && floor > 0.0) {
-                return Err(PiBBError::InvalidConfig {
+                return Err(Error::InvalidConfig {
                     field: "decay.floor",
                     value: floor.to_string(),
                     reason: "must be finite and > 0",
                 });
             }
             if !(ceiling.is_finite() && ceiling >= floor) {
-                return Err(PiBBError::InvalidConfig {
+                return Err(Error::InvalidConfig {
                     field: "decay.ceiling",
                     value: ceiling.to_string(),
                     reason: "must be finite and >= decay.floor",

@@ -1,7 +1,7 @@
 //! Eq. 6 of Busch et al.: costs → weights,
 //! P_k = exp(−h (J_k − min J)/(max J − min J)), normalised to sum to 1.
 
-use crate::error::{PiBBError, Result};
+use crate::error::{Error, Result};
 
 /// Normalised PI^BB weights of `costs` with eliteness `h` (Eq. 6).
 ///
@@ -9,17 +9,17 @@ use crate::error::{PiBBError, Result};
 /// (1/K). The mapping only depends on (J_k − min J)/(max J − min J), so it is invariant to
 /// adding a constant to all costs and to scaling them by a positive factor (up to rounding).
 ///
-/// Errors: an empty slice ([`PiBBError::WrongCostCount`]) or a NaN/∞ cost
-/// ([`PiBBError::NonFiniteCost`]).
+/// Errors: an empty slice ([`Error::WrongCostCount`]) or a NaN/∞ cost
+/// ([`Error::NonFiniteCost`]).
 pub fn cost_weights(costs: &[f64], h: f64) -> Result<Vec<f64>> {
     if costs.is_empty() {
-        return Err(PiBBError::WrongCostCount {
+        return Err(Error::WrongCostCount {
             expected: 1,
-            got: 0,
+            found: 0,
         });
     }
     if let Some((index, &value)) = costs.iter().enumerate().find(|(_, c)| !c.is_finite()) {
-        return Err(PiBBError::NonFiniteCost { index, value });
+        return Err(Error::NonFiniteCost { index, value });
     }
     let min = costs.iter().copied().fold(f64::INFINITY, f64::min);
     let max = costs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -73,11 +73,11 @@ mod tests {
     fn rejects_non_finite_and_empty() {
         assert!(matches!(
             cost_weights(&[1.0, f64::NAN], 10.0),
-            Err(PiBBError::NonFiniteCost { index: 1, .. })
+            Err(Error::NonFiniteCost { index: 1, .. })
         ));
         assert!(matches!(
             cost_weights(&[f64::NEG_INFINITY, 1.0], 10.0),
-            Err(PiBBError::NonFiniteCost { index: 0, .. })
+            Err(Error::NonFiniteCost { index: 0, .. })
         ));
         assert!(cost_weights(&[], 10.0).is_err());
     }

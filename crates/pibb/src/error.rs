@@ -5,7 +5,7 @@ use std::path::PathBuf;
 /// Everything that can go wrong in `pibb`.
 #[non_exhaustive]
 #[derive(Debug, thiserror::Error)]
-pub enum PiBBError {
+pub enum Error {
     /// A configuration field is out of range.
     #[error("invalid PI^BB config: field `{field}` = {value}: {reason}")]
     InvalidConfig {
@@ -17,14 +17,14 @@ pub enum PiBBError {
         reason: &'static str,
     },
     /// A vector or matrix has the wrong size.
-    #[error("dimension mismatch in {what}: expected {expected}, got {got}")]
+    #[error("dimension mismatch in {what}: expected {expected}, found {found}")]
     DimensionMismatch {
         /// What was being checked (e.g. `theta0`, `covariance rows`).
         what: &'static str,
         /// Expected size.
         expected: usize,
         /// Actual size.
-        got: usize,
+        found: usize,
     },
     /// A parameter (mean or covariance entry) is NaN or infinite.
     #[error("{what}[{index}] = {value} is not finite")]
@@ -37,12 +37,12 @@ pub enum PiBBError {
         value: f64,
     },
     /// `tell` received a different number of costs than `ask` handed out samples.
-    #[error("tell: expected {expected} costs (one per sample from ask), got {got}")]
+    #[error("tell: expected {expected} costs (one per sample from ask), found {found}")]
     WrongCostCount {
         /// Number of pending samples (K).
         expected: usize,
         /// Number of costs given.
-        got: usize,
+        found: usize,
     },
     /// A cost is NaN or infinite.
     #[error("cost of sample {index} is {value}, which is not finite")]
@@ -106,5 +106,5 @@ pub enum PiBBError {
     },
 }
 
-/// `Result` with [`PiBBError`].
-pub type Result<T> = std::result::Result<T, PiBBError>;
+/// `Result` with [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;

@@ -5,10 +5,10 @@ use nalgebra::{Cholesky, DMatrix};
 use rand::Rng;
 use rand_distr::StandardNormal;
 
-use crate::error::{PiBBError, Result};
+use crate::error::{Error, Result};
 
 /// Lower Cholesky factor L of `covariance` (Σ = L Lᵀ), or `None` if Σ is not positive
-/// definite (callers turn that into [`PiBBError::NotPositiveDefinite`]).
+/// definite (callers turn that into [`Error::NotPositiveDefinite`]).
 pub fn cholesky_factor(covariance: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let l = Cholesky::new(covariance.clone())?.unpack();
     if l.iter().any(|x| !x.is_finite()) || l.diagonal().iter().any(|&d| d <= 0.0) {
@@ -22,7 +22,7 @@ pub(crate) fn cholesky_or_error(
     covariance: &DMatrix<f64>,
     context: impl FnOnce() -> String,
 ) -> Result<DMatrix<f64>> {
-    cholesky_factor(covariance).ok_or_else(|| PiBBError::NotPositiveDefinite { context: context() })
+    cholesky_factor(covariance).ok_or_else(|| Error::NotPositiveDefinite { context: context() })
 }
 
 /// `k` samples of N(`mean`, L Lᵀ), each `mean + L z`; z's entries are drawn sample by sample,
@@ -88,7 +88,7 @@ mod tests {
         let cov = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
         assert!(matches!(
             cholesky_or_error(&cov, || "initial".into()),
-            Err(PiBBError::NotPositiveDefinite { context }) if context == "initial"
+            Err(Error::NotPositiveDefinite { context }) if context == "initial"
         ));
         let zero = DMatrix::<f64>::zeros(2, 2);
         assert!(cholesky_factor(&zero).is_none());

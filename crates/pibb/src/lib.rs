@@ -14,6 +14,9 @@ pub use config::PiBBConfig;
 pub use covariance_decay::CovarianceDecay;
 pub use eq6::cost_weights;
 pub use eq7::reward_weighted_mean;
-pub use error::{PiBBError, Result};
+pub use error::{Error, Result};
+/// The old name of [`Error`], kept for one release.
+#[deprecated(note = "renamed to `Error`")]
+pub type PiBBError = Error;
 pub use history::UpdateRecord;
 pub use optimiser::{MinimizeReport, PiBB};

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::PiBBConfig;
 use crate::eq6::cost_weights;
 use crate::eq7::reward_weighted_mean;
-use crate::error::{PiBBError, Result};
+use crate::error::{Error, Result};
 use crate::exploration::{cholesky_or_error, sample_gaussian};
 use crate::history::UpdateRecord;
 
@@ -47,14 +47,14 @@ struct PiBBState {
 }
 
 impl TryFrom<PiBBState> for PiBB {
-    type Error = PiBBError;
+    type Error = Error;
 
     fn try_from(state: PiBBState) -> Result<Self> {
         state.config.validate()?;
         check_mean(&state.mean, "mean")?;
         let covariance = check_covariance(&state.covariance, state.mean.len())?;
         if covariance != state.covariance {
-            return Err(PiBBError::InvalidState(
+            return Err(Error::InvalidState(
                 "covariance is not exactly symmetric".into(),
             ));
         }
@@ -63,7 +63,7 @@ impl TryFrom<PiBBState> for PiBB {
         })?;
         if let Some(p) = &state.pending {
             if p.len() != state.config.n_samples {
-                return Err(PiBBError::InvalidState(format!(
+                return Err(Error::InvalidState(format!(
                     "{} pending samples but n_samples = {}",
                     p.len(),
                     state.config.n_samples
@@ -75,7 +75,7 @@ impl TryFrom<PiBBState> for PiBB {
             }
         }
         if state.history.len() != state.n_updates {
-            return Err(PiBBError::InvalidState(format!(
+            return Err(Error::InvalidState(format!(
                 "history has {} records but n_updates = {}",
                 state.history.len(),
                 state.n_updates
@@ -91,12 +91,12 @@ impl From<PiBB> for PiBBState {
     }
 }
 
-fn check_len(got: usize, expected: usize, what: &'static str) -> Result<()> {
-    if got != expected {
-        return Err(PiBBError::DimensionMismatch {
+fn check_len(found: usize, expected: usize, what: &'static str) -> Result<()> {
+    if found != expected {
+        return Err(Error::DimensionMismatch {
             what,
             expected,
-            got,
+            found,
         });
     }
     Ok(())
@@ -104,14 +104,14 @@ fn check_len(got: usize, expected: usize, what: &'static str) -> Result<()> {
 
 fn check_mean(theta: &[f64], what: &'static str) -> Result<()> {
     if theta.is_empty() {
-        return Err(PiBBError::DimensionMismatch {
+        return Err(Error::DimensionMismatch {
             what,
             expected: 1,
-            got: 0,
+            found: 0,
         });
     }
     if let Some((index, &value)) = theta.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-        return Err(PiBBError::NonFiniteParameter { what, index, value });
+        return Err(Error::NonFiniteParameter { what, index, value });
     }
     Ok(())
 }
@@ -122,7 +122,7 @@ fn check_covariance(c: &DMatrix<f64>, n: usize) -> Result<DMatrix<f64>> {
     check_len(c.nrows(), n, "covariance rows")?;
     check_len(c.ncols(), n, "covariance columns")?;
     if let Some((index, &value)) = c.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-        return Err(PiBBError::NonFiniteParameter {
+        return Err(Error::NonFiniteParameter {
             what: "covariance",
             index,
             value,
@@ -133,7 +133,7 @@ fn check_covariance(c: &DMatrix<f64>, n: usize) -> Result<DMatrix<f64>> {
         for j in (i + 1)..n {
             let (a, b) = (c[(i, j)], c[(j, i)]);
             if (a - b).abs() > 1e-12 * scale {
-                return Err(PiBBError::NotSymmetric {
+                return Err(Error::NotSymmetric {
                     row: i,
                     col: j,
                     a,
@@ -231,15 +231,11 @@ impl PiBB {
     /// from the costs of the pending samples, in `ask` order.
     ///
     /// On error the optimiser is unchanged (the samples stay pending), so the caller may retry
-    /// with corrected costs. Errors: [`PiBBError::TellWithoutAsk`],
-    /// [`PiBBError::WrongCostCount`], [`PiBBError::NonFiniteCost`],
-    /// [`PiBBError::NotPositiveDefinite`] (the new Σ).
+    /// with corrected costs. Errors: [`Error::TellWithoutAsk`],
+    /// [`Error::WrongCostCount`], [`Error::NonFiniteCost`],
+    /// [`Error::NotPositiveDefinite`] (the new Σ).
     pub fn tell(&mut self, costs: &[f64]) -> Result<UpdateRecord> {
-        let samples = self
-            .state
-            .pending
-            .as_ref()
-            .ok_or(PiBBError::TellWithoutAsk)?;
+        let samples = self.state.pending.as_ref().ok_or(Error::TellWithoutAsk)?;
         check_len_costs(costs.len(), samples.len())?;
         let cfg = &self.state.config;
         let weights = cost_weights(costs, cfg.eliteness)?;
@@ -254,14 +250,14 @@ impl PiBB {
         let n_updates = self.state.n_updates;
         let context = || format!("after update {n_updates}");
         if let Some((index, &value)) = new_mean.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-            return Err(PiBBError::NonFiniteParameter {
+            return Err(Error::NonFiniteParameter {
                 what: "mean",
                 index,
                 value,
             });
         }
         if new_cov.iter().any(|x| !x.is_finite()) {
-            return Err(PiBBError::NotPositiveDefinite { context: context() });
+            return Err(Error::NotPositiveDefinite { context: context() });
         }
         let chol = cholesky_or_error(&new_cov, context)?;
         let samples = self.state.pending.take().expect("checked above");
@@ -302,7 +298,7 @@ impl PiBB {
             let mc = cost(&self.state.mean);
             n_evaluations += 1;
             if !mc.is_finite() {
-                return Err(PiBBError::NonFiniteMeanCost {
+                return Err(Error::NonFiniteMeanCost {
                     update: self.state.n_updates,
                     value: mc,
                 });
@@ -379,7 +375,7 @@ impl PiBB {
     /// then rename), so a crash never leaves a half-written state.
     pub fn save_json(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        let io = |source| PiBBError::Io {
+        let io = |source| Error::Io {
             path: path.to_path_buf(),
             source,
         };
@@ -405,20 +401,20 @@ impl PiBB {
     /// Reads a state written by [`save_json`](PiBB::save_json); errors name the file.
     pub fn load_json(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = fs::read_to_string(path).map_err(|source| PiBBError::Io {
+        let text = fs::read_to_string(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        serde_json::from_str(&text).map_err(|source| PiBBError::Json {
+        serde_json::from_str(&text).map_err(|source| Error::Json {
             path: path.to_path_buf(),
             source,
         })
     }
 }
 
-fn check_len_costs(got: usize, expected: usize) -> Result<()> {
-    if got != expected {
-        return Err(PiBBError::WrongCostCount { expected, got });
+fn check_len_costs(found: usize, expected: usize) -> Result<()> {
+    if found != expected {
+        return Err(Error::WrongCostCount { expected, found });
     }
     Ok(())
 }

@@ -2,7 +2,7 @@
 
 use approx::assert_relative_eq;
 use nalgebra::DMatrix;
-use pibb::{CovarianceDecay, PiBB, PiBBConfig, PiBBError};
+use pibb::{CovarianceDecay, Error, PiBB, PiBBConfig};
 use proptest::prelude::*;
 
 fn cost(t: &[f64]) -> f64 {
@@ -239,13 +239,13 @@ fn save_json_load_json_files_atomic_and_errors_name_the_file() {
 
     let missing = dir.path().join("missing.json");
     match PiBB::load_json(&missing) {
-        Err(PiBBError::Io { path, .. }) => assert_eq!(path, missing),
+        Err(Error::Io { path, .. }) => assert_eq!(path, missing),
         other => panic!("{other:?}"),
     }
     let bad = dir.path().join("bad.json");
     std::fs::write(&bad, "{\"config\": 1}").unwrap();
     match PiBB::load_json(&bad) {
-        Err(e @ PiBBError::Json { .. }) => assert!(e.to_string().contains("bad.json")),
+        Err(e @ Error::Json { .. }) => assert!(e.to_string().contains("bad.json")),
         other => panic!("{other:?}"),
     }
 }
@@ -274,16 +274,16 @@ fn error_tell_with_wrong_number_of_costs() {
     o.ask();
     assert!(matches!(
         o.tell(&[1.0; 7]),
-        Err(PiBBError::WrongCostCount {
+        Err(Error::WrongCostCount {
             expected: 8,
-            got: 7
+            found: 7
         })
     ));
     assert!(matches!(
         o.tell(&[1.0; 9]),
-        Err(PiBBError::WrongCostCount {
+        Err(Error::WrongCostCount {
             expected: 8,
-            got: 9
+            found: 9
         })
     ));
     // The failed tell changed nothing: a correct tell still works.
@@ -300,12 +300,12 @@ fn error_tell_with_nan_or_infinite_cost_leaves_state_unchanged() {
     c[3] = f64::NAN;
     assert!(matches!(
         o.tell(&c),
-        Err(PiBBError::NonFiniteCost { index: 3, .. })
+        Err(Error::NonFiniteCost { index: 3, .. })
     ));
     c[3] = f64::INFINITY;
     assert!(matches!(
         o.tell(&c),
-        Err(PiBBError::NonFiniteCost { index: 3, .. })
+        Err(Error::NonFiniteCost { index: 3, .. })
     ));
     assert_eq!(o, before);
 }
@@ -315,7 +315,7 @@ fn error_minimize_with_nan_cost() {
     let mut o = PiBB::new(PiBBConfig::default(), vec![0.0; 3]).unwrap();
     assert!(matches!(
         o.minimize(|_| f64::NAN, 3),
-        Err(PiBBError::NonFiniteMeanCost { update: 0, .. })
+        Err(Error::NonFiniteMeanCost { update: 0, .. })
     ));
     let mut calls = 0;
     let r = o.minimize(
@@ -325,16 +325,16 @@ fn error_minimize_with_nan_cost() {
         },
         3,
     );
-    assert!(matches!(r, Err(PiBBError::NonFiniteCost { index: 1, .. })));
+    assert!(matches!(r, Err(Error::NonFiniteCost { index: 1, .. })));
 }
 
 #[test]
 fn error_tell_without_ask() {
     let mut o = PiBB::new(PiBBConfig::default(), vec![0.0; 3]).unwrap();
-    assert!(matches!(o.tell(&[1.0; 8]), Err(PiBBError::TellWithoutAsk)));
+    assert!(matches!(o.tell(&[1.0; 8]), Err(Error::TellWithoutAsk)));
     o.ask();
     o.tell(&[1.0; 8]).unwrap();
-    assert!(matches!(o.tell(&[1.0; 8]), Err(PiBBError::TellWithoutAsk)));
+    assert!(matches!(o.tell(&[1.0; 8]), Err(Error::TellWithoutAsk)));
 }
 
 #[test]
@@ -345,7 +345,7 @@ fn error_fewer_than_two_samples() {
             ..Default::default()
         };
         match PiBB::new(cfg, vec![0.0; 3]) {
-            Err(PiBBError::InvalidConfig { field, .. }) => assert_eq!(field, "n_samples"),
+            Err(Error::InvalidConfig { field, .. }) => assert_eq!(field, "n_samples"),
             other => panic!("{other:?}"),
         }
     }
@@ -366,25 +366,25 @@ fn error_covariance_not_positive_definite() {
     let indefinite = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
     assert!(matches!(
         PiBB::with_covariance(PiBBConfig::default(), vec![0.0; 2], indefinite),
-        Err(PiBBError::NotPositiveDefinite { .. })
+        Err(Error::NotPositiveDefinite { .. })
     ));
     let singular = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0]);
     assert!(matches!(
         PiBB::with_covariance(PiBBConfig::default(), vec![0.0; 2], singular),
-        Err(PiBBError::NotPositiveDefinite { .. })
+        Err(Error::NotPositiveDefinite { .. })
     ));
     let asymmetric = DMatrix::from_row_slice(2, 2, &[1.0, 0.5, 0.0, 1.0]);
     assert!(matches!(
         PiBB::with_covariance(PiBBConfig::default(), vec![0.0; 2], asymmetric),
-        Err(PiBBError::NotSymmetric { row: 0, col: 1, .. })
+        Err(Error::NotSymmetric { row: 0, col: 1, .. })
     ));
     let wrong_size = DMatrix::<f64>::identity(3, 3);
     assert!(matches!(
         PiBB::with_covariance(PiBBConfig::default(), vec![0.0; 2], wrong_size),
-        Err(PiBBError::DimensionMismatch {
+        Err(Error::DimensionMismatch {
             what: "covariance rows",
             expected: 2,
-            got: 3
+            found: 3
         })
     ));
     // A diagonal covariance with per-parameter scales is fine.
@@ -414,7 +414,7 @@ fn error_covariance_becomes_not_positive_definite_during_a_run() {
         }
     }
     match err {
-        Some(PiBBError::NotPositiveDefinite { context }) => {
+        Some(Error::NotPositiveDefinite { context }) => {
             assert!(context.starts_with("after update"))
         }
         other => panic!("{other:?}"),
@@ -425,11 +425,11 @@ fn error_covariance_becomes_not_positive_definite_during_a_run() {
 fn error_bad_theta0() {
     assert!(matches!(
         PiBB::new(PiBBConfig::default(), vec![]),
-        Err(PiBBError::DimensionMismatch { what: "theta0", .. })
+        Err(Error::DimensionMismatch { what: "theta0", .. })
     ));
     assert!(matches!(
         PiBB::new(PiBBConfig::default(), vec![0.0, f64::NAN]),
-        Err(PiBBError::NonFiniteParameter {
+        Err(Error::NonFiniteParameter {
             what: "theta0",
             index: 1,
             ..

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{MetricsError, Result, check_finite};
+use crate::error::{Error, Result, check_finite};
 
 /// Mean and standard deviation of a sample.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
@@ -25,11 +25,11 @@ pub struct MeanStd {
 /// Empty or non-finite input; `n <= ddof`.
 pub fn mean_std(x: &[f64], ddof: usize) -> Result<MeanStd> {
     if x.is_empty() {
-        return Err(MetricsError::Empty { what: "x" });
+        return Err(Error::Empty { what: "x" });
     }
     check_finite("x", x)?;
     if x.len() <= ddof {
-        return Err(MetricsError::TooFew {
+        return Err(Error::TooFew {
             what: "x",
             needed: ddof + 1,
             found: x.len(),
@@ -91,7 +91,7 @@ fn percentile_sorted(s: &[f64], p: f64) -> f64 {
 /// Empty or non-finite input.
 pub fn box_stats(x: &[f64]) -> Result<BoxStats> {
     if x.is_empty() {
-        return Err(MetricsError::Empty { what: "x" });
+        return Err(Error::Empty { what: "x" });
     }
     check_finite("x", x)?;
     let mut s = x.to_vec();

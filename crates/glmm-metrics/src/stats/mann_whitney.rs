@@ -9,7 +9,7 @@
 
 use super::rank::{average_ranks, tie_term};
 use super::{PMethod, TestResult, special::normal_sf};
-use crate::error::{MetricsError, Result, check_finite};
+use crate::error::{Error, Result, check_finite};
 
 /// Two-sided Mann–Whitney U test of `x` against `y` (module docs: scipy's default rules).
 ///
@@ -18,7 +18,7 @@ use crate::error::{MetricsError, Result, check_finite};
 pub fn mann_whitney_u(x: &[f64], y: &[f64]) -> Result<TestResult> {
     for (what, v) in [("x", x), ("y", y)] {
         if v.is_empty() {
-            return Err(MetricsError::Empty { what });
+            return Err(Error::Empty { what });
         }
         check_finite(what, v)?;
     }

@@ -47,18 +47,18 @@ pub struct TestResult {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::MetricsError;
+    use crate::Error;
     use proptest::prelude::*;
 
     #[test]
     fn bad_inputs_are_typed_errors() {
         assert_eq!(
             wilcoxon_signed_rank(&[], &[]),
-            Err(MetricsError::Empty { what: "x" })
+            Err(Error::Empty { what: "x" })
         );
         assert_eq!(
             wilcoxon_signed_rank(&[1.0, 2.0], &[1.0]),
-            Err(MetricsError::LengthMismatch {
+            Err(Error::LengthMismatch {
                 what: "y",
                 expected: 2,
                 found: 1
@@ -66,7 +66,7 @@ mod tests {
         );
         assert!(matches!(
             wilcoxon_signed_rank(&[1.0, f64::NAN], &[0.0, 0.0]),
-            Err(MetricsError::NonFinite {
+            Err(Error::NonFinite {
                 what: "x",
                 index: 1,
                 ..
@@ -74,7 +74,7 @@ mod tests {
         ));
         assert!(matches!(
             wilcoxon_signed_rank(&[1.0, 2.0], &[0.0, f64::INFINITY]),
-            Err(MetricsError::NonFinite {
+            Err(Error::NonFinite {
                 what: "y",
                 index: 1,
                 ..
@@ -84,23 +84,17 @@ mod tests {
         let z = vec![1.0; 14];
         assert!(matches!(
             wilcoxon_signed_rank(&z, &z),
-            Err(MetricsError::Degenerate { .. })
+            Err(Error::Degenerate { .. })
         ));
-        assert_eq!(
-            mann_whitney_u(&[], &[1.0]),
-            Err(MetricsError::Empty { what: "x" })
-        );
-        assert_eq!(
-            mann_whitney_u(&[1.0], &[]),
-            Err(MetricsError::Empty { what: "y" })
-        );
+        assert_eq!(mann_whitney_u(&[], &[1.0]), Err(Error::Empty { what: "x" }));
+        assert_eq!(mann_whitney_u(&[1.0], &[]), Err(Error::Empty { what: "y" }));
         assert!(matches!(
             mann_whitney_u(&[1.0], &[f64::NAN]),
-            Err(MetricsError::NonFinite { what: "y", .. })
+            Err(Error::NonFinite { what: "y", .. })
         ));
         assert!(matches!(
             welch_t_test(&[1.0], &[1.0, 2.0]),
-            Err(MetricsError::TooFew {
+            Err(Error::TooFew {
                 what: "x",
                 needed: 2,
                 found: 1
@@ -108,16 +102,16 @@ mod tests {
         ));
         assert!(matches!(
             welch_t_test(&[1.0, 2.0], &[f64::NAN, 2.0]),
-            Err(MetricsError::NonFinite { what: "y", .. })
+            Err(Error::NonFinite { what: "y", .. })
         ));
         assert!(matches!(
             welch_t_test(&[1.0, 1.0], &[2.0, 2.0, 2.0]),
-            Err(MetricsError::Degenerate { .. })
+            Err(Error::Degenerate { .. })
         ));
-        assert_eq!(mean_std(&[], 1), Err(MetricsError::Empty { what: "x" }));
+        assert_eq!(mean_std(&[], 1), Err(Error::Empty { what: "x" }));
         assert_eq!(
             mean_std(&[1.0], 1),
-            Err(MetricsError::TooFew {
+            Err(Error::TooFew {
                 what: "x",
                 needed: 2,
                 found: 1
@@ -125,12 +119,12 @@ mod tests {
         );
         assert!(matches!(
             mean_std(&[1.0, f64::NAN], 0),
-            Err(MetricsError::NonFinite { index: 1, .. })
+            Err(Error::NonFinite { index: 1, .. })
         ));
-        assert_eq!(box_stats(&[]), Err(MetricsError::Empty { what: "x" }));
+        assert_eq!(box_stats(&[]), Err(Error::Empty { what: "x" }));
         assert!(matches!(
             box_stats(&[f64::NEG_INFINITY]),
-            Err(MetricsError::NonFinite { .. })
+            Err(Error::NonFinite { .. })
         ));
     }
 

@@ -1,7 +1,7 @@
 //! Welch's unequal-variance t-test (scipy `ttest_ind(x, y, equal_var=False)`, two-sided).
 
 use super::{PMethod, TestResult, special::student_t_sf};
-use crate::error::{MetricsError, Result, check_finite};
+use crate::error::{Error, Result, check_finite};
 
 /// Welch's t-test of equal means. `statistic` = (mean x − mean y) / sqrt(s²ₓ/nₓ + s²ᵧ/nᵧ) (sample variances,
 /// ddof 1), `df` = Welch–Satterthwaite, p = 2 P(T_df > |t|).
@@ -12,7 +12,7 @@ use crate::error::{MetricsError, Result, check_finite};
 pub fn welch_t_test(x: &[f64], y: &[f64]) -> Result<TestResult> {
     for (what, v) in [("x", x), ("y", y)] {
         if v.len() < 2 {
-            return Err(MetricsError::TooFew {
+            return Err(Error::TooFew {
                 what,
                 needed: 2,
                 found: v.len(),
@@ -34,7 +34,7 @@ pub fn welch_t_test(x: &[f64], y: &[f64]) -> Result<TestResult> {
     let (ax, ay) = (vx / nx, vy / ny);
     let se2 = ax + ay;
     if se2.is_nan() || se2 <= 0.0 {
-        return Err(MetricsError::Degenerate {
+        return Err(Error::Degenerate {
             what: "Welch's t-test",
             reason: "both samples have zero variance".into(),
         });

@@ -14,7 +14,7 @@
 
 use super::rank::{average_ranks, tie_term};
 use super::{PMethod, TestResult, special::normal_sf};
-use crate::error::{MetricsError, Result, check_finite};
+use crate::error::{Error, Result, check_finite};
 
 /// Paired, two-sided Wilcoxon signed-rank test of `x` against `y` (module docs: scipy's default rules).
 ///
@@ -22,10 +22,10 @@ use crate::error::{MetricsError, Result, check_finite};
 /// Empty input; length mismatch; non-finite values; all differences zero with n > 13 (scipy returns NaN).
 pub fn wilcoxon_signed_rank(x: &[f64], y: &[f64]) -> Result<TestResult> {
     if x.is_empty() {
-        return Err(MetricsError::Empty { what: "x" });
+        return Err(Error::Empty { what: "x" });
     }
     if y.len() != x.len() {
-        return Err(MetricsError::LengthMismatch {
+        return Err(Error::LengthMismatch {
             what: "y",
             expected: x.len(),
             found: y.len(),
@@ -93,7 +93,7 @@ pub fn wilcoxon_signed_rank(x: &[f64], y: &[f64]) -> Result<TestResult> {
     let c = nz.len() as f64;
     let var = (c * (c + 1.0) * (2.0 * c + 1.0) - tie_term(&groups) / 2.0) / 24.0;
     if var.is_nan() || var <= 0.0 {
-        return Err(MetricsError::Degenerate {
+        return Err(Error::Degenerate {
             what: "Wilcoxon signed-rank test",
             reason: format!("all {n} differences are zero"),
         });

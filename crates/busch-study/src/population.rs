@@ -1,0 +1,158 @@
+//! A population of simulated observers with seeded, varied parameters (the paper's subjects).
+//!
+//! Each observer's threshold, reaction time, learning rate and evidence noise are drawn
+//! uniformly from the ranges of a [`PopulationConfig`]; the shared constants (β of the Dragan
+//! model, memory tolerance and trust, perception frame) are the same for everybody. Observer `i`
+//! of a population with seed `s` is always the same person: its parameters and its own noise seed
+//! come from a ChaCha8 stream keyed by `(s, i)`, independent of how many observers are drawn.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::config_error;
+use crate::error::Result;
+use crate::observer::ObserverParams;
+
+/// A closed interval `[lo, hi]` from which a parameter is drawn uniformly.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound (≥ lo).
+    pub hi: f64,
+}
+
+impl Range {
+    /// `[lo, hi]`.
+    pub const fn new(lo: f64, hi: f64) -> Self {
+        Self { lo, hi }
+    }
+
+    fn check(&self, field: &'static str) -> Result<()> {
+        if !(self.lo.is_finite() && self.hi.is_finite()) || self.hi < self.lo {
+            return Err(config_error(
+                field,
+                format!("[{}, {}]", self.lo, self.hi),
+                "needs finite bounds with lo <= hi",
+            ));
+        }
+        Ok(())
+    }
+
+    fn draw(&self, rng: &mut impl Rng) -> f64 {
+        if self.hi == self.lo {
+            self.lo
+        } else {
+            self.lo + (self.hi - self.lo) * rng.random::<f64>()
+        }
+    }
+}
+
+/// How observers differ from each other.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PopulationConfig {
+    /// Commitment threshold on the leading posterior.
+    pub threshold: Range,
+    /// Reaction time (s); two-choice reaction times are ≈ 0.35–0.45 s, simple ones ≈ 0.25 s.
+    pub reaction_time: Range,
+    /// Learning rate η of the path memory.
+    pub learning_rate: Range,
+    /// Evidence noise per √s.
+    pub noise: Range,
+    /// Everything else (β, memory tolerance and trust, frame period) is taken from here; its
+    /// `threshold`, `reaction_time`, `learning_rate`, `noise` and `seed` are overwritten.
+    pub base: ObserverParams,
+}
+
+impl Default for PopulationConfig {
+    fn default() -> Self {
+        Self {
+            threshold: Range::new(0.8, 0.95),
+            reaction_time: Range::new(0.25, 0.45),
+            learning_rate: Range::new(0.08, 0.25),
+            noise: Range::new(0.3, 0.9),
+            base: ObserverParams::default(),
+        }
+    }
+}
+
+impl PopulationConfig {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        self.threshold.check("population.threshold")?;
+        self.reaction_time.check("population.reaction_time")?;
+        self.learning_rate.check("population.learning_rate")?;
+        self.noise.check("population.noise")?;
+        // The extremes must be valid observers.
+        for pick in [false, true] {
+            let at = |r: &Range| if pick { r.hi } else { r.lo };
+            ObserverParams {
+                threshold: at(&self.threshold),
+                reaction_time: at(&self.reaction_time),
+                learning_rate: at(&self.learning_rate),
+                noise: at(&self.noise),
+                ..self.base.clone()
+            }
+            .validate()?;
+        }
+        Ok(())
+    }
+
+    /// Observer `index` of the population seeded with `seed`.
+    pub fn observer(&self, seed: u64, index: usize) -> ObserverParams {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(index as u64 + 1);
+        ObserverParams {
+            threshold: self.threshold.draw(&mut rng),
+            reaction_time: self.reaction_time.draw(&mut rng),
+            learning_rate: self.learning_rate.draw(&mut rng),
+            noise: self.noise.draw(&mut rng),
+            seed: rng.random(),
+            ..self.base.clone()
+        }
+    }
+
+    /// `n` observers of the population seeded with `seed` (observer i = [`Self::observer`]`(seed, i)`).
+    pub fn sample(&self, n: usize, seed: u64) -> Result<Vec<ObserverParams>> {
+        self.validate()?;
+        Ok((0..n).map(|i| self.observer(seed, i)).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn draws_lie_in_their_ranges_and_are_reproducible() {
+        let cfg = PopulationConfig::default();
+        let a = cfg.sample(20, 7).unwrap();
+        let b = cfg.sample(20, 7).unwrap();
+        assert_eq!(a, b);
+        for o in &a {
+            assert!((0.25..=0.45).contains(&o.reaction_time));
+            assert!((0.8..=0.95).contains(&o.threshold));
+            o.validate().unwrap();
+        }
+        // Observer i does not depend on how many are drawn.
+        assert_eq!(cfg.sample(3, 7).unwrap()[..], a[..3]);
+        assert_ne!(a[0], a[1]);
+        assert_ne!(cfg.sample(1, 8).unwrap()[0], a[0]);
+    }
+
+    #[test]
+    fn bad_range_is_named() {
+        let cfg = PopulationConfig {
+            reaction_time: Range::new(0.5, 0.2),
+            ..Default::default()
+        };
+        match cfg.validate() {
+            Err(crate::Error::InvalidConfig { field, .. }) => {
+                assert_eq!(field, "population.reaction_time")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}

@@ -1,0 +1,405 @@
+//! The experimental protocols of Busch et al.: Experiments A and B (habituation, then PI^BB
+//! optimisation with one observer), C (the same, starting from previously optimised policies)
+//! and D (presentation of previously optimised and straight trajectories, no optimisation).
+//!
+//! A session is one observer going through one protocol. The protocol owns the loop and talks to
+//! the observer only through [`Evaluator`], and to the optimisers only through ask/tell, so a
+//! person could sit in the observer's seat.
+//!
+//! Button order: trials come in chunks of 2K (K = PI^BB samples per update); each chunk holds K
+//! trials per button in seeded random order, so both optimisers complete an update every chunk.
+
+use pibb::{PiBB, PiBBConfig};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::config_error;
+use crate::cost::{CostConfig, TrialCost};
+use crate::error::Result;
+use crate::observer::{Evaluator, ObserverParams, Response, Trial};
+use crate::policies::{Execution, PolicyKind, Robot};
+
+/// Schedule and optimiser of the learning protocols (A, B, C).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProtocolConfig {
+    /// Habituation trials with the initial policies (paper: 32).
+    pub habituation_trials: usize,
+    /// Optimisation trials (paper: 96).
+    pub optimisation_trials: usize,
+    /// Trials per analysis block (paper: 8).
+    pub block_size: usize,
+    /// PI^BB (paper: K = 8, Σ₀ = 5 I, λ = 0.9); its seed is replaced per session and button.
+    pub pibb: PiBBConfig,
+    /// Eq. 1.
+    pub cost: CostConfig,
+}
+
+impl Default for ProtocolConfig {
+    fn default() -> Self {
+        Self {
+            habituation_trials: 32,
+            optimisation_trials: 96,
+            block_size: 8,
+            pibb: PiBBConfig::default(),
+            cost: CostConfig::default(),
+        }
+    }
+}
+
+impl ProtocolConfig {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        if self.block_size == 0 {
+            return Err(config_error("protocol.block_size", 0, "must be >= 1"));
+        }
+        if self.habituation_trials < self.block_size {
+            return Err(config_error(
+                "protocol.habituation_trials",
+                self.habituation_trials,
+                "needs at least one block (normalisation uses the last habituation block)",
+            ));
+        }
+        if !self.habituation_trials.is_multiple_of(self.block_size)
+            || !self.optimisation_trials.is_multiple_of(self.block_size)
+        {
+            return Err(config_error(
+                "protocol.optimisation_trials",
+                format!("{} + {}", self.habituation_trials, self.optimisation_trials),
+                "habituation and optimisation must be whole blocks",
+            ));
+        }
+        self.pibb.validate()?;
+        self.cost.validate()
+    }
+
+    /// Total trials of a learning session.
+    pub fn n_trials(&self) -> usize {
+        self.habituation_trials + self.optimisation_trials
+    }
+}
+
+/// Phase of a trial.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// The initial policies, unchanged.
+    Habituation,
+    /// PI^BB samples.
+    Optimisation,
+    /// Experiment D: fixed trajectories shown in random order.
+    Presentation,
+}
+
+/// Everything recorded about one trial.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct TrialRecord {
+    /// Trial index in the session (0-based).
+    pub trial: usize,
+    /// Phase.
+    pub phase: Phase,
+    /// Button the robot moved to (0 = red, 1 = yellow).
+    pub button: usize,
+    /// Trajectory label ("DMP", "VP", "S", "DMP_1", ...).
+    pub label: String,
+    /// T_robot (s): when the robot pressed (end of motion if it pressed none).
+    pub t_robot: f64,
+    /// `false` if the robot did not press its button.
+    pub robot_ok: bool,
+    /// T_subject (s).
+    pub t_subject: f64,
+    /// Button the observer pressed.
+    pub pressed: usize,
+    /// δ_buttons: the observer pressed a different button from the robot's target, or the robot
+    /// missed its button.
+    pub error: bool,
+    /// The observer committed before the robot pressed.
+    pub predicted: bool,
+    /// Σ|jerk| of the executed trajectory (unscaled).
+    pub jerk: f64,
+    /// IK converged along the whole path (always true for the DMP).
+    pub ik_converged: bool,
+    /// Eq. 1 (optimisation trials only).
+    pub cost: Option<TrialCost>,
+}
+
+/// One observer's session.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Session {
+    /// The observer.
+    pub observer: ObserverParams,
+    /// Policy type (None for Experiment D).
+    pub kind: Option<PolicyKind>,
+    /// Every trial.
+    pub trials: Vec<TrialRecord>,
+    /// Policy parameters at the start, per button.
+    pub initial_theta: Vec<Vec<f64>>,
+    /// PI^BB mean at the end, per button (the optimised policies).
+    pub final_theta: Vec<Vec<f64>>,
+    /// α of Eq. 1 per button (calibrated on the habituation trials).
+    pub alpha: Vec<f64>,
+}
+
+/// Seeded balanced random button order: chunks of `chunk` trials, half per button, shuffled.
+pub fn button_order(n: usize, chunk: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+    let chunk = chunk.max(2);
+    let mut order = Vec::with_capacity(n);
+    while order.len() < n {
+        let len = chunk.min(n - order.len());
+        let mut c: Vec<usize> = (0..len).map(|i| i % 2).collect();
+        c.shuffle(rng);
+        order.extend(c);
+    }
+    order
+}
+
+fn observe(
+    observer: &mut dyn Evaluator,
+    trial: usize,
+    button: usize,
+    exec: &Execution,
+) -> Result<Outcome> {
+    let response = observer.evaluate(&Trial {
+        index: trial,
+        times: &exec.times,
+        tcp: &exec.tcp,
+        t_robot: exec.t_robot,
+        robot_button: button,
+    })?;
+    let robot_ok = exec.robot_pressed == Some(button);
+    Ok(Outcome {
+        error: response.pressed != button || !robot_ok,
+        response,
+    })
+}
+
+/// The observer's response and δ_buttons.
+struct Outcome {
+    response: Response,
+    error: bool,
+}
+
+fn record(
+    trial: usize,
+    phase: Phase,
+    button: usize,
+    label: &str,
+    exec: &Execution,
+    outcome: Outcome,
+    cost: Option<TrialCost>,
+) -> TrialRecord {
+    let Outcome { response, error } = outcome;
+    TrialRecord {
+        trial,
+        phase,
+        button,
+        label: label.to_string(),
+        t_robot: exec.t_robot,
+        robot_ok: exec.robot_pressed == Some(button),
+        t_subject: response.t_subject,
+        pressed: response.pressed,
+        error,
+        predicted: response.predicted,
+        jerk: exec.jerk,
+        ik_converged: exec.ik_converged,
+        cost,
+    }
+}
+
+/// Experiments A, B and C for one observer: habituation with `theta0` (one per button), then
+/// PI^BB optimisation of each button's policy on Eq. 1.
+pub fn learning_session(
+    robot: &mut Robot,
+    kind: PolicyKind,
+    theta0: &[Vec<f64>; 2],
+    observer: &mut dyn Evaluator,
+    observer_params: ObserverParams,
+    cfg: &ProtocolConfig,
+    seed: u64,
+) -> Result<Session> {
+    cfg.validate()?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let k = cfg.pibb.n_samples;
+    let order = button_order(cfg.n_trials(), 2 * k, &mut rng);
+    let label = kind.label();
+    let initial: Vec<Execution> = (0..2)
+        .map(|b| robot.execute(kind, b, &theta0[b]))
+        .collect::<Result<_>>()?;
+    let mut trials = Vec::with_capacity(cfg.n_trials());
+    for (t, &b) in order[..cfg.habituation_trials].iter().enumerate() {
+        let outcome = observe(observer, t, b, &initial[b])?;
+        trials.push(record(
+            t,
+            Phase::Habituation,
+            b,
+            label,
+            &initial[b],
+            outcome,
+            None,
+        ));
+    }
+    // α per button from the habituation trials of that button.
+    let mut alpha = Vec::with_capacity(2);
+    for b in 0..2 {
+        let init: Vec<(f64, f64)> = trials
+            .iter()
+            .filter(|r| r.button == b)
+            .map(|r| {
+                let c = cfg
+                    .cost
+                    .evaluate(r.t_robot, r.t_subject, r.error, r.jerk, 0.0);
+                (c.total, r.jerk)
+            })
+            .collect();
+        alpha.push(if init.is_empty() {
+            0.0
+        } else {
+            cfg.cost.calibrate_alpha(&init)?
+        });
+    }
+    let mut optimisers = (0..2)
+        .map(|b| {
+            PiBB::new(
+                PiBBConfig {
+                    seed: seed ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(b as u64 + 1)),
+                    ..cfg.pibb.clone()
+                },
+                theta0[b].clone(),
+            )
+            .map_err(crate::Error::from)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut pending: Vec<Vec<Vec<f64>>> = vec![Vec::new(), Vec::new()];
+    let mut costs: Vec<Vec<f64>> = vec![Vec::new(), Vec::new()];
+    for (i, &b) in order[cfg.habituation_trials..].iter().enumerate() {
+        let t = cfg.habituation_trials + i;
+        if costs[b].len() == pending[b].len() {
+            pending[b] = optimisers[b].ask();
+            costs[b].clear();
+        }
+        let theta = pending[b][costs[b].len()].clone();
+        let exec = robot.execute(kind, b, &theta)?;
+        let outcome = observe(observer, t, b, &exec)?;
+        let cost = cfg.cost.evaluate(
+            exec.t_robot,
+            outcome.response.t_subject,
+            outcome.error,
+            exec.jerk,
+            alpha[b],
+        );
+        costs[b].push(cost.total);
+        if costs[b].len() == pending[b].len() {
+            optimisers[b].tell(&costs[b])?;
+        }
+        trials.push(record(
+            t,
+            Phase::Optimisation,
+            b,
+            label,
+            &exec,
+            outcome,
+            Some(cost),
+        ));
+    }
+    Ok(Session {
+        observer: observer_params,
+        kind: Some(kind),
+        trials,
+        initial_theta: theta0.to_vec(),
+        final_theta: optimisers.iter().map(|o| o.mean().to_vec()).collect(),
+        alpha,
+    })
+}
+
+/// A fixed trajectory shown in Experiment D.
+#[derive(Clone, Debug)]
+pub struct Presented {
+    /// Label ("DMP_1", "DMP_2", "VP_1", "VP_2", "S").
+    pub label: String,
+    /// The executed motion per button.
+    pub executions: [Execution; 2],
+}
+
+/// Experiment D for one observer: `sequences` random sequences, each presenting every
+/// trajectory type for both buttons once in random order.
+pub fn presentation_session(
+    presented: &[Presented],
+    sequences: usize,
+    observer: &mut dyn Evaluator,
+    observer_params: ObserverParams,
+    seed: u64,
+) -> Result<Session> {
+    if presented.is_empty() {
+        return Err(config_error(
+            "experiment_d.trajectories",
+            0,
+            "needs at least one trajectory type",
+        ));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut trials = Vec::new();
+    for _ in 0..sequences {
+        let mut seq: Vec<(usize, usize)> = (0..presented.len())
+            .flat_map(|p| [(p, 0), (p, 1)])
+            .collect();
+        seq.shuffle(&mut rng);
+        for (p, b) in seq {
+            let t = trials.len();
+            let exec = &presented[p].executions[b];
+            let outcome = observe(observer, t, b, exec)?;
+            trials.push(record(
+                t,
+                Phase::Presentation,
+                b,
+                &presented[p].label,
+                exec,
+                outcome,
+                None,
+            ));
+        }
+    }
+    Ok(Session {
+        observer: observer_params,
+        kind: None,
+        trials,
+        initial_theta: Vec::new(),
+        final_theta: Vec::new(),
+        alpha: Vec::new(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn button_order_is_balanced_per_chunk() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let o = button_order(128, 16, &mut rng);
+        assert_eq!(o.len(), 128);
+        for c in o.chunks(16) {
+            assert_eq!(c.iter().filter(|&&b| b == 0).count(), 8);
+        }
+        let mut rng2 = ChaCha8Rng::seed_from_u64(3);
+        assert_eq!(o, button_order(128, 16, &mut rng2));
+        assert_ne!(o[..16], o[16..32]);
+    }
+
+    #[test]
+    fn validate_names_the_bad_field() {
+        let c = ProtocolConfig {
+            block_size: 0,
+            ..Default::default()
+        };
+        assert!(
+            matches!(c.validate(), Err(crate::Error::InvalidConfig { field, .. }) if field == "protocol.block_size")
+        );
+        let c = ProtocolConfig {
+            optimisation_trials: 13,
+            ..Default::default()
+        };
+        assert!(c.validate().is_err());
+        ProtocolConfig::default().validate().unwrap();
+    }
+}

@@ -1,0 +1,136 @@
+//! Simulator benches (issue 3): `env_step` (random actions, two-block task), `env_step_contact`
+//! (a scripted pick, physics running every step), `env_reset`, `fk`, `ik`.
+//! Peer figures (robosuite 1.5.2 Lift, OSC_POSITION): 169 steps/s, soft reset 1.55 ms.
+//! Targets: ≥ 17 000 steps/s and reset ≤ 50 µs.
+//!
+//! Run: `RAYON_NUM_THREADS=1 cargo bench --bench sim`.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use glmm_sim::ik::{IkConfig, ik_position};
+use glmm_sim::kinematics::{PANDA_FRAMES, Q_MAX, Q_MIN, READY_POSE, panda_chain, tcp_position};
+use glmm_sim::{Cube, TwoBlockConfig, TwoBlockEnv};
+use nalgebra::Isometry3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn env_step(c: &mut Criterion) {
+    let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut episode = 0;
+    env.reset(episode);
+    c.bench_function("env_step", |b| {
+        b.iter(|| {
+            let a: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            let r = env.step(black_box(&a)).unwrap();
+            if r.done {
+                episode += 1;
+                env.reset(episode);
+            }
+            r.obs
+        })
+    });
+
+    // A scripted pick of the red cube (approach, descend, close, lift): every step near the
+    // cubes runs physics, so this is the contact-heavy cost.
+    let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
+    let mut actions = Vec::new();
+    let mut obs = env.reset(1);
+    let cp = obs.cubes[Cube::Red.index()].pos;
+    for (t, g, n) in [
+        ([cp[0], cp[1], cp[2] + 0.1], -1.0, 30),
+        ([cp[0], cp[1], cp[2]], -1.0, 20),
+        ([cp[0], cp[1], cp[2]], 1.0, 8),
+        ([cp[0], cp[1], cp[2] + 0.15], 1.0, 20),
+    ] {
+        for _ in 0..n {
+            let mut a = [0.0, 0.0, 0.0, g];
+            for i in 0..3 {
+                a[i] = ((t[i] - obs.robot0_eef_pos[i]) / 0.05).clamp(-1.0, 1.0);
+            }
+            obs = env.step(&a).unwrap().obs;
+            actions.push(a);
+        }
+    }
+    assert_eq!(env.held(), Some(Cube::Red));
+    let mut k = 0;
+    env.reset(1);
+    c.bench_function("env_step_contact", |b| {
+        b.iter(|| {
+            if k == actions.len() {
+                k = 0;
+                env.reset(1);
+            }
+            let r = env.step(black_box(&actions[k])).unwrap();
+            k += 1;
+            r.obs
+        })
+    });
+}
+
+fn env_reset(c: &mut Criterion) {
+    let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
+    let mut seed = 0u64;
+    c.bench_function("env_reset", |b| {
+        b.iter(|| {
+            seed += 1;
+            env.reset(black_box(seed))
+        })
+    });
+}
+
+fn random_q(rng: &mut ChaCha8Rng) -> [f64; 7] {
+    std::array::from_fn(|i| rng.random_range(Q_MIN[i]..Q_MAX[i]))
+}
+
+fn fk(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let qs: Vec<[f64; 7]> = (0..256).map(|_| random_q(&mut rng)).collect();
+    let mut out = vec![Isometry3::identity(); PANDA_FRAMES.len()];
+    let mut k = 0;
+    c.bench_function("fk", |b| {
+        b.iter(|| {
+            k = (k + 1) % qs.len();
+            panda_chain().fk_into(black_box(&qs[k]), &mut out);
+            out[10]
+        })
+    });
+}
+
+fn ik(c: &mut Criterion) {
+    // Targets in the two-block workspace (robot base frame), from the ready pose.
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let targets: Vec<_> = (0..256)
+        .map(|_| {
+            nalgebra::Vector3::new(
+                rng.random_range(0.35..0.65),
+                rng.random_range(-0.25..0.25),
+                rng.random_range(-0.1..0.3),
+            )
+        })
+        .collect();
+    let cfg = IkConfig::default();
+    let mut k = 0;
+    c.bench_function("ik", |b| {
+        b.iter(|| {
+            k = (k + 1) % targets.len();
+            ik_position(black_box(targets[k]), &READY_POSE, &cfg)
+        })
+    });
+    // The per-control-step case: a 5 cm move warm-started from the current q.
+    let start = ik_position(tcp_position(&READY_POSE), &READY_POSE, &cfg).q;
+    let p0 = tcp_position(&start);
+    let steps: Vec<_> = (0..256)
+        .map(|_| p0 + nalgebra::Vector3::from_fn(|_, _| rng.random_range(-0.05..0.05)))
+        .collect();
+    c.bench_function("ik_warm_5cm", |b| {
+        b.iter(|| {
+            k = (k + 1) % steps.len();
+            ik_position(black_box(steps[k]), &start, &cfg)
+        })
+    });
+}
+
+criterion_group!(benches, env_step, env_reset, fk, ik);
+criterion_main!(benches);

@@ -1,0 +1,240 @@
+//! The GLMM two-block study (Bronars & Xu, §5–6) from one call.
+//!
+//! Pipeline of [`run`]: generate (or load) the 280 demonstrations → fit the Eq. 8 normaliser on
+//! them → train the VAE, the G-VAE and the legibility classifier with rollout-based checkpoint
+//! selection → 100 rollouts each of VAE, G-VAE, GLMM and the GLMM variants (n-th best, OOD
+//! filters) with balanced commanded goals and paired start states → Table 1 (success rate),
+//! Table 2 (Eq. 8 legibility, mean ± std), goal accuracy, Welch's t-tests → Fig. 3 (TCP paths,
+//! top and side view) and Fig. 4 (box plot) → `summary.json`.
+//!
+//! Everything is written under [`StudyConfig::out_dir`]: `summary.json` (deterministic for a
+//! seed), `tables.txt`, `rollouts.json` (every rollout's TCP path), `timings.json` (wall times),
+//! `fig3_*.{svg,png}`, `fig4_legibility.{svg,png}`, `demos.hdf5` (when generated) and
+//! `checkpoints/`.
+//!
+//! candle should run with one compute thread on a 2-core machine: set `RAYON_NUM_THREADS=1`
+//! before the first candle call (the `glmm_two_blocks` example does).
+
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod demos;
+pub mod diagnostics;
+pub mod error;
+pub mod figures;
+pub mod policies;
+pub mod rollouts;
+pub mod seeds;
+pub mod summary;
+pub mod tables;
+pub mod training;
+
+use std::time::Instant;
+
+use glmm_models::{TrainingSet, WindowConfig};
+use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+pub use config::{Profile, StudyConfig, TrainingBudget};
+pub use policies::Algorithm;
+pub use rollouts::Rollout;
+pub use summary::Summary;
+pub use tables::Tables;
+
+pub use error::{Error, Result};
+
+/// Wall times of the phases, seconds (written to `timings.json`, kept out of the summary so the
+/// summary is bit-identical for a seed).
+#[derive(Serialize, Clone, Debug, Default)]
+pub struct Timings {
+    /// Phase → seconds, in the order they ran.
+    pub phases: Vec<(String, f64)>,
+    /// Total.
+    pub total_s: f64,
+}
+
+/// All rollouts of one algorithm (for `rollouts.json`).
+#[derive(Serialize)]
+struct AlgorithmRollouts<'a> {
+    name: &'a str,
+    rollouts: &'a [Rollout],
+}
+
+fn progress(quiet: bool, len: u64, prefix: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template("{prefix:>24} [{elapsed_precise}] {wide_bar} {pos}/{len}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb.set_prefix(prefix.to_string());
+    pb
+}
+
+/// A file-name slug of an algorithm name ("GLMM n-th best (n=2)" → "glmm_n_th_best_n_2").
+pub fn slug(name: &str) -> String {
+    let mut s = String::new();
+    for c in name.chars() {
+        if c.is_ascii_alphanumeric() {
+            s.push(c.to_ascii_lowercase());
+        } else if !s.ends_with('_') {
+            s.push('_');
+        }
+    }
+    s.trim_matches('_').to_string()
+}
+
+/// Run the whole study; see the module docs for what is written where.
+pub fn run(cfg: &StudyConfig) -> Result<Summary> {
+    cfg.validate()?;
+    let t_start = Instant::now();
+    let mut timings = Timings::default();
+    let mut lap = {
+        let mut t = Instant::now();
+        move |name: &str, timings: &mut Timings| {
+            timings
+                .phases
+                .push((name.to_string(), t.elapsed().as_secs_f64()));
+            t = Instant::now();
+        }
+    };
+    std::fs::create_dir_all(&cfg.out_dir).map_err(|e| crate::error::Error::Io {
+        file: cfg.out_dir.clone(),
+        action: "create output folder".into(),
+        source: e,
+    })?;
+
+    // 1. Demonstrations and the Eq. 8 normaliser.
+    let demos = demos::obtain(cfg, &progress(cfg.quiet, cfg.n_demos as u64, "demos"))?;
+    lap("demos", &mut timings);
+
+    // 2. Training.
+    let windows = WindowConfig {
+        horizon: cfg.prediction_horizon,
+        action_dim: 4,
+        n_goals: 2,
+    };
+    let set = TrainingSet::from_demos(&demos.model_demos, &demos.layout, &windows)?;
+    let mut env = TwoBlockEnv::new(TwoBlockConfig {
+        horizon: cfg.horizon,
+        ..TwoBlockConfig::default()
+    })?;
+    let (models, training) = training::train_all(cfg, &set, &demos.lengths(), &mut env)?;
+    lap("training", &mut timings);
+
+    // 3. Test rollouts.
+    let algorithms = Algorithm::study_list(
+        cfg.n_proposals,
+        cfg.action_horizon,
+        cfg.nth_best,
+        cfg.ood_drop_fraction,
+    );
+    let mut runs: Vec<(String, Vec<Rollout>)> = Vec::new();
+    for (k, alg) in algorithms.iter().enumerate() {
+        let mut policy = alg.policy(
+            &models.vae,
+            &models.gvae,
+            &models.classifier,
+            cfg.action_horizon,
+        )?;
+        let pb = progress(cfg.quiet, cfg.n_rollouts as u64, alg.name());
+        let rs = rollouts::run_rollouts(
+            &mut env,
+            policy.as_mut(),
+            cfg.n_rollouts,
+            cfg.horizon,
+            rollouts::RolloutSeeds::test(cfg.seed, k as u64),
+            Some(&pb),
+        )?;
+        pb.finish_and_clear();
+        runs.push((alg.name().to_string(), rs));
+        lap(&format!("rollouts {}", alg.name()), &mut timings);
+    }
+
+    // 4. Diagnostics, tables, figures, summary.
+    let diagnostics = diagnostics::Diagnostics {
+        proposals: diagnostics::proposal_diversity(
+            &mut env,
+            &models.vae,
+            &models.classifier,
+            glmm_models::GlmmConfig {
+                n_proposals: cfg.n_proposals,
+                action_horizon: cfg.action_horizon,
+                ..Default::default()
+            },
+            cfg.seed,
+            10.min(cfg.n_rollouts),
+        )?,
+        demo_distance: diagnostics::demo_distance(&runs, &demos.paths),
+        length_confound: Vec::new(),
+        target_choice: Vec::new(),
+        paired: Vec::new(),
+    };
+    let tables = tables::build(&runs, &demos.normaliser)?;
+    let legibility: Vec<Vec<f64>> = tables
+        .algorithms
+        .iter()
+        .map(|a| a.legibility.clone())
+        .collect();
+    let diagnostics = diagnostics::Diagnostics {
+        length_confound: diagnostics::length_confound(&runs, &legibility),
+        target_choice: diagnostics::target_choice(&runs, &demos.normaliser)?,
+        paired: diagnostics::paired_comparisons(
+            &runs,
+            &demos.normaliser,
+            "GLMM",
+            &["VAE", "G-VAE"],
+        )?,
+        ..diagnostics
+    };
+    let text = format!(
+        "{}\n{}\n{}\n{}{}",
+        tables.table1(),
+        tables.table2(),
+        tables.extras(),
+        diagnostics.text(),
+        demos.summary.modes_text()
+    );
+    if !cfg.quiet {
+        println!("\n{text}");
+    }
+    summary::write_atomic(&cfg.out_dir.join("tables.txt"), text.as_bytes())?;
+    let all: Vec<AlgorithmRollouts<'_>> = runs
+        .iter()
+        .map(|(n, r)| AlgorithmRollouts {
+            name: n,
+            rollouts: r,
+        })
+        .collect();
+    summary::write_json_atomic(&cfg.out_dir.join("rollouts.json"), &all)?;
+    env.reset(seeds::derive(cfg.seed, seeds::Stream::TestReset, 0, 0));
+    let sketch = legible_figures::pictures::SceneSketch {
+        side: legible_figures::pictures::SideAxis::YZ,
+        ..legible_figures::pictures::SceneSketch::two_block(&env)
+    };
+    for (name, rs) in &runs {
+        figures::fig3_paths(
+            name,
+            rs,
+            &sketch,
+            &cfg.out_dir.join(format!("fig3_{}", slug(name))),
+        )?;
+    }
+    figures::fig4_box_plot(&tables, &cfg.out_dir.join("fig4_legibility"))?;
+    lap("tables and figures", &mut timings);
+
+    let summary = Summary::new(&tables, demos.summary.clone(), training, diagnostics, cfg);
+    summary.write(&cfg.out_dir.join("summary.json"))?;
+    timings.total_s = t_start.elapsed().as_secs_f64();
+    summary::write_json_atomic(&cfg.out_dir.join("timings.json"), &timings)?;
+    if !cfg.quiet {
+        for (p, s) in &timings.phases {
+            println!("{p:<40} {s:8.1} s");
+        }
+        println!("{:<40} {:8.1} s", "total", timings.total_s);
+    }
+    Ok(summary)
+}

@@ -1,0 +1,522 @@
+//! Training the three networks (§4.2–4.3, §5.2): the VAE (GLMM's actor and the unconditioned
+//! baseline), the goal-conditioned G-VAE and the legibility classifier, all on the same windows
+//! of the demonstrations.
+//!
+//! Checkpoint selection follows the paper ("the best performing checkpoint was used") the way
+//! robomimic does it: every `eval_every_epochs` epochs (and after the last epoch) the current
+//! weights run `eval_rollouts` rollouts on evaluation seeds disjoint from the test seeds, and the
+//! checkpoint with the strictly highest success rate is kept (ties keep the earlier one). The
+//! VAE and G-VAE are evaluated as themselves; the classifier is evaluated as GLMM (the selected
+//! VAE ranked by the classifier being trained). Selection never looks at legibility.
+//!
+//! # Resuming
+//!
+//! Each model keeps two full trainer checkpoints in `out_dir/checkpoints/`: `<model>.last` (every
+//! evaluation period and at the end) and `<model>.best` (whenever the evaluation success improves).
+//! Running the study again into the same `out_dir` with the same configuration resumes every model
+//! from the later of the two (the best file is written first within an epoch, so after an
+//! interruption between the two writes it is the newer state) and continues exactly as an
+//! uninterrupted run would: the trainer's RNG, batch sampler and Adam moments are in the
+//! checkpoint, the evaluation rollouts use fixed seeds, and the selection is rebuilt from the
+//! checkpoint's evaluation history and the best file. A finished model is not retrained. A
+//! checkpoint from a different configuration is a typed error naming the file; a larger `epochs`
+//! continues training.
+
+use std::path::{Path, PathBuf};
+
+use glmm_models::{
+    AdamConfig, ClassifierConfig, FitOptions, GlmmConfig, GmmPriorConfig, LegibilityClassifier,
+    TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
+};
+use glmm_sim::TwoBlockEnv;
+use serde::{Deserialize, Serialize};
+
+use super::config::{StudyConfig, TrainingBudget};
+use super::policies::{GlmmRollout, RolloutPolicy, VaeRollout};
+use super::rollouts::{self, RolloutSeeds};
+use super::seeds::{self, Stream};
+use crate::error::{Error, Result};
+
+/// One checkpoint evaluation.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct EvalPoint {
+    /// Epoch just finished.
+    pub epoch: usize,
+    /// Success rate of the evaluation rollouts.
+    pub success_rate: f64,
+}
+
+/// What training one model did.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct TrainingSummary {
+    /// "VAE", "G-VAE" or "classifier".
+    pub model: String,
+    /// Epochs trained.
+    pub epochs: usize,
+    /// Gradient steps trained.
+    pub steps: u64,
+    /// Mean losses of the first epoch.
+    pub first_losses: Vec<(String, f64)>,
+    /// Mean losses of the last epoch.
+    pub final_losses: Vec<(String, f64)>,
+    /// Mean total loss of every epoch.
+    pub loss_curve: Vec<f64>,
+    /// Checkpoint evaluations.
+    pub evaluations: Vec<EvalPoint>,
+    /// Epoch of the checkpoint used for the test rollouts.
+    pub selected_epoch: usize,
+    /// Its evaluation success rate (None without evaluation: the last epoch is used).
+    pub selected_success_rate: Option<f64>,
+    /// Classifier only: accuracy on the training windows, overall and per third of each demo
+    /// (early / middle / late windows). Not a held-out estimate.
+    pub classifier_accuracy: Option<ClassifierAccuracy>,
+    /// The epoch this run resumed from (None for a fresh start).
+    #[serde(default)]
+    pub resumed_from_epoch: Option<usize>,
+}
+
+/// Training-window accuracy of the legibility classifier.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct ClassifierAccuracy {
+    /// Over all windows.
+    pub overall: f64,
+    /// Windows starting in the first third of their demo.
+    pub early: f64,
+    /// Middle third.
+    pub middle: f64,
+    /// Last third.
+    pub late: f64,
+    /// Mean P(target | window) over the first third (how confident it is early on).
+    pub early_mean_p_target: f64,
+}
+
+/// The trained networks.
+pub struct TrainedModels {
+    /// The unconditioned VAE (baseline and GLMM's actor).
+    pub vae: Trained<Vae>,
+    /// The goal-conditioned VAE.
+    pub gvae: Trained<Vae>,
+    /// The legibility classifier.
+    pub classifier: Trained<LegibilityClassifier>,
+}
+
+fn train_config(cfg: &StudyConfig, budget: &TrainingBudget, model: u64) -> TrainConfig {
+    TrainConfig {
+        adam: AdamConfig {
+            lr: cfg.learning_rate,
+            ..AdamConfig::default()
+        },
+        batch_size: budget.batch_size,
+        steps_per_epoch: budget.steps_per_epoch,
+        n_epochs: budget.epochs,
+        seed: seeds::derive(cfg.seed, Stream::Training, model, 0),
+        progress: !cfg.quiet,
+        ..TrainConfig::default()
+    }
+}
+
+fn vae_config(cfg: &StudyConfig, set: &TrainingSet, goal_conditioned: bool) -> VaeConfig {
+    VaeConfig {
+        obs_dim: set.obs_dim(),
+        action_dim: set.windows().action_dim,
+        horizon: cfg.prediction_horizon,
+        goal_dim: if goal_conditioned {
+            set.windows().n_goals
+        } else {
+            0
+        },
+        latent_dim: cfg.latent_dim,
+        prior: GmmPriorConfig {
+            n_modes: cfg.n_modes,
+            ..GmmPriorConfig::default()
+        },
+        kl_weight: cfg.kl_weight,
+        reconstruction: cfg.reconstruction,
+        ..VaeConfig::default()
+    }
+}
+
+fn due(budget: &TrainingBudget, epoch: usize) -> bool {
+    budget.eval_every_epochs > 0
+        && (epoch.is_multiple_of(budget.eval_every_epochs) || epoch == budget.epochs)
+}
+
+struct Selection<M> {
+    best: Option<(f64, usize, Trained<M>)>,
+    evaluations: Vec<EvalPoint>,
+}
+
+impl<M> Selection<M> {
+    fn new() -> Self {
+        Self {
+            best: None,
+            evaluations: Vec::new(),
+        }
+    }
+
+    /// The selected model, or the trainer's final one when nothing was evaluated.
+    fn into_model(self, trainer: &Trainer<M>) -> Result<Trained<M>>
+    where
+        M: glmm_models::TrainableModel,
+    {
+        match self.best {
+            Some((_, _, m)) => Ok(m),
+            None => Ok(trainer.trained()?),
+        }
+    }
+
+    /// Record an evaluation; keep `trained` if its success rate is strictly the best so far.
+    fn record(&mut self, epoch: usize, success_rate: f64, trained: Trained<M>) {
+        self.evaluations.push(EvalPoint {
+            epoch,
+            success_rate,
+        });
+        if self.best.as_ref().is_none_or(|b| success_rate > b.0) {
+            self.best = Some((success_rate, epoch, trained));
+        }
+    }
+}
+
+/// The two checkpoint files of one model.
+struct CheckpointFiles {
+    last: PathBuf,
+    best: PathBuf,
+}
+
+impl CheckpointFiles {
+    fn new(dir: &Path, stem: &str) -> Self {
+        Self {
+            last: dir.join(format!("{stem}.last.safetensors")),
+            best: dir.join(format!("{stem}.best.safetensors")),
+        }
+    }
+
+    /// Evaluation every epoch (the hook decides which epochs are due), the latest state every
+    /// evaluation period, the best state on improvement.
+    fn fit_options(&self, budget: &TrainingBudget) -> FitOptions {
+        FitOptions {
+            eval_every: if budget.eval_every_epochs > 0 { 1 } else { 0 },
+            checkpoint_path: Some(self.last.clone()),
+            checkpoint_every: if budget.eval_every_epochs > 0 {
+                budget.eval_every_epochs
+            } else {
+                (budget.epochs / 10).max(1)
+            },
+            best_path: Some(self.best.clone()),
+        }
+    }
+}
+
+/// A fresh trainer, or the one the checkpoints of an interrupted (or finished) run describe,
+/// with the checkpoint selection rebuilt from them (module docs: Resuming).
+fn start_or_resume<M: glmm_models::TrainableModel>(
+    name: &str,
+    files: &CheckpointFiles,
+    model_cfg: M::Config,
+    train: TrainConfig,
+    set: &TrainingSet,
+    quiet: bool,
+) -> Result<(Trainer<M>, Selection<M>)>
+where
+    M::Config: Clone,
+{
+    let load = |p: &Path| -> Result<Option<Trainer<M>>> {
+        if p.exists() {
+            Ok(Some(Trainer::resume(
+                p,
+                model_cfg.clone(),
+                train.clone(),
+                set,
+            )?))
+        } else {
+            Ok(None)
+        }
+    };
+    let (last, best) = (load(&files.last)?, load(&files.best)?);
+    // The best file's model and epoch, for the selection.
+    let best_model = match &best {
+        Some(b) => Some((b.epoch(), b.trained()?)),
+        None => None,
+    };
+    let trainer = match (last, best) {
+        (None, None) => return Ok((Trainer::new(model_cfg, train, set)?, Selection::new())),
+        (Some(l), Some(b)) => {
+            if b.epoch() > l.epoch() {
+                b
+            } else {
+                l
+            }
+        }
+        (Some(l), None) => l,
+        (None, Some(b)) => b,
+    };
+    if !quiet {
+        eprintln!(
+            "{name}: resuming from {} at epoch {}",
+            files.last.parent().unwrap_or(Path::new(".")).display(),
+            trainer.epoch()
+        );
+    }
+    let mut sel = Selection::new();
+    sel.evaluations = trainer
+        .history()
+        .iter()
+        .filter_map(|r| {
+            r.eval_score.map(|s| EvalPoint {
+                epoch: r.epoch,
+                success_rate: s,
+            })
+        })
+        .collect();
+    if let Some(b) = trainer.state().best.clone() {
+        let bad = |reason: String| Error::CheckpointSelection {
+            file: files.best.clone(),
+            reason,
+        };
+        let (best_epoch, best_model) = best_model.ok_or_else(|| {
+            bad(format!(
+                "missing, but {} records a best epoch {}; delete the checkpoints folder to start afresh",
+                files.last.display(),
+                b.epoch
+            ))
+        })?;
+        if best_epoch != b.epoch {
+            return Err(bad(format!(
+                "holds epoch {best_epoch}, the run's best is epoch {}",
+                b.epoch
+            )));
+        }
+        sel.best = Some((b.score, b.epoch, best_model));
+    }
+    Ok((trainer, sel))
+}
+
+/// Success rate of `budget.eval_rollouts` checkpoint-selection rollouts of `policy` (model
+/// `model_idx`'s evaluation seeds, the same at every evaluation).
+fn eval_success_rate(
+    env: &mut TwoBlockEnv,
+    policy: &mut dyn RolloutPolicy,
+    cfg: &StudyConfig,
+    budget: &TrainingBudget,
+    model_idx: u64,
+) -> Result<f64> {
+    let rs = rollouts::run_rollouts(
+        env,
+        policy,
+        budget.eval_rollouts,
+        cfg.horizon,
+        RolloutSeeds::eval(cfg.seed, model_idx),
+        None,
+    )?;
+    Ok(rollouts::success_rate(&rs))
+}
+
+fn summarise<M: glmm_models::TrainableModel>(
+    name: &str,
+    trainer: &Trainer<M>,
+    sel: &Selection<M>,
+    resumed_from_epoch: Option<usize>,
+) -> TrainingSummary {
+    let h = trainer.history();
+    TrainingSummary {
+        model: name.to_string(),
+        epochs: trainer.epoch(),
+        steps: trainer.step(),
+        first_losses: h.first().map(|r| r.losses.clone()).unwrap_or_default(),
+        final_losses: h.last().map(|r| r.losses.clone()).unwrap_or_default(),
+        loss_curve: h
+            .iter()
+            .map(|r| r.losses.first().map(|l| l.1).unwrap_or(f64::NAN))
+            .collect(),
+        evaluations: sel.evaluations.clone(),
+        selected_epoch: sel.best.as_ref().map(|b| b.1).unwrap_or(trainer.epoch()),
+        selected_success_rate: sel.best.as_ref().map(|b| b.0),
+        classifier_accuracy: None,
+        resumed_from_epoch,
+    }
+}
+
+/// Train one (G-)VAE with rollout-based checkpoint selection.
+fn train_vae(
+    cfg: &StudyConfig,
+    set: &TrainingSet,
+    env: &mut TwoBlockEnv,
+    goal_conditioned: bool,
+    ckpt_dir: &Path,
+) -> Result<(Trained<Vae>, TrainingSummary)> {
+    let (name, budget, model_idx) = if goal_conditioned {
+        ("G-VAE", &cfg.gvae, 1)
+    } else {
+        ("VAE", &cfg.vae, 0)
+    };
+    let files = CheckpointFiles::new(ckpt_dir, if goal_conditioned { "gvae" } else { "vae" });
+    let (mut trainer, mut sel) = start_or_resume::<Vae>(
+        name,
+        &files,
+        vae_config(cfg, set, goal_conditioned),
+        train_config(cfg, budget, model_idx),
+        set,
+        cfg.quiet,
+    )?;
+    let opts = files.fit_options(budget);
+    let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
+    trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
+        let epoch = ctx.record.epoch;
+        if !due(budget, epoch) {
+            return Ok(None);
+        }
+        let trained = ctx.trained()?;
+        let mut policy = VaeRollout::new(&trained, cfg.action_horizon)?;
+        let sr = eval_success_rate(env, &mut policy, cfg, budget, model_idx)?;
+        sel.record(epoch, sr, trained);
+        Ok(Some(sr))
+    })?;
+    let summary = summarise(name, &trainer, &sel, resumed);
+    Ok((sel.into_model(&trainer)?, summary))
+}
+
+/// Train the classifier, selecting the checkpoint by GLMM rollouts with `vae` as the actor.
+fn train_classifier(
+    cfg: &StudyConfig,
+    set: &TrainingSet,
+    env: &mut TwoBlockEnv,
+    vae: &Trained<Vae>,
+    ckpt_dir: &Path,
+    demo_lengths: &[usize],
+) -> Result<(Trained<LegibilityClassifier>, TrainingSummary)> {
+    let budget = &cfg.classifier;
+    let clf_cfg = ClassifierConfig {
+        obs_dim: set.obs_dim(),
+        action_dim: set.windows().action_dim,
+        horizon: cfg.prediction_horizon,
+        n_goals: set.windows().n_goals,
+        ..ClassifierConfig::default()
+    };
+    let files = CheckpointFiles::new(ckpt_dir, "classifier");
+    let (mut trainer, mut sel) = start_or_resume::<LegibilityClassifier>(
+        "classifier",
+        &files,
+        clf_cfg,
+        train_config(cfg, budget, 2),
+        set,
+        cfg.quiet,
+    )?;
+    let opts = files.fit_options(budget);
+    let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
+    let glmm_cfg = GlmmConfig {
+        n_proposals: cfg.n_proposals,
+        action_horizon: cfg.action_horizon,
+        ..GlmmConfig::default()
+    };
+    trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
+        let epoch = ctx.record.epoch;
+        if !due(budget, epoch) {
+            return Ok(None);
+        }
+        let trained = ctx.trained()?;
+        let mut policy = GlmmRollout::new(vae, &trained, glmm_cfg.clone())?;
+        let sr = eval_success_rate(env, &mut policy, cfg, budget, 2)?;
+        sel.record(epoch, sr, trained);
+        Ok(Some(sr))
+    })?;
+    let mut summary = summarise("classifier", &trainer, &sel, resumed);
+    let model = sel.into_model(&trainer)?;
+    summary.classifier_accuracy = Some(classifier_accuracy(&model, set, demo_lengths)?);
+    Ok((model, summary))
+}
+
+/// Accuracy of `clf` on the windows of `set`, split by where in its demo each window starts
+/// (the set stores one window per time step, demo after demo; `demo_lengths` are the demos'
+/// step counts in that order).
+fn classifier_accuracy(
+    clf: &Trained<LegibilityClassifier>,
+    set: &TrainingSet,
+    demo_lengths: &[usize],
+) -> Result<ClassifierAccuracy> {
+    let host = clf.model.host()?;
+    let n_goals = set.windows().n_goals;
+    let thirds = demo_thirds(demo_lengths);
+    if thirds.len() != set.len() {
+        return Err(robomimic::Error::LengthMismatch {
+            file: Default::default(),
+            demo: None,
+            key: "demo_lengths".into(),
+            what: "training windows (sum of demo lengths)",
+            expected: set.len(),
+            found: thirds.len(),
+        }
+        .into());
+    }
+    let (mut hit, mut cnt) = ([0usize; 3], [0usize; 3]);
+    let mut early_p = 0.0;
+    let mut row = Vec::new();
+    for (i, &third) in thirds.iter().enumerate() {
+        let (obs, win, target) = set.window(i);
+        row.clear();
+        row.extend_from_slice(obs);
+        row.extend_from_slice(win);
+        let lp = host.log_probs(&row, 1);
+        let pred = (0..n_goals)
+            .max_by(|&a, &b| lp[a].total_cmp(&lp[b]))
+            .unwrap_or(0);
+        cnt[third] += 1;
+        if pred == target {
+            hit[third] += 1;
+        }
+        if third == 0 {
+            early_p += (lp[target] as f64).exp();
+        }
+    }
+    let frac = |h: usize, c: usize| {
+        if c == 0 {
+            f64::NAN
+        } else {
+            h as f64 / c as f64
+        }
+    };
+    Ok(ClassifierAccuracy {
+        overall: frac(hit.iter().sum(), cnt.iter().sum()),
+        early: frac(hit[0], cnt[0]),
+        middle: frac(hit[1], cnt[1]),
+        late: frac(hit[2], cnt[2]),
+        early_mean_p_target: if cnt[0] == 0 {
+            f64::NAN
+        } else {
+            early_p / cnt[0] as f64
+        },
+    })
+}
+
+/// Third (0, 1, 2) of its demo in which each window starts.
+fn demo_thirds(demo_lengths: &[usize]) -> Vec<usize> {
+    demo_lengths
+        .iter()
+        .flat_map(|&len| (0..len).map(move |t| (3 * t / len.max(1)).min(2)))
+        .collect()
+}
+
+/// Train VAE, G-VAE and the classifier; checkpoints go to `out_dir/checkpoints/`.
+pub fn train_all(
+    cfg: &StudyConfig,
+    set: &TrainingSet,
+    demo_lengths: &[usize],
+    env: &mut TwoBlockEnv,
+) -> Result<(TrainedModels, Vec<TrainingSummary>)> {
+    let ckpt_dir = cfg.out_dir.join("checkpoints");
+    std::fs::create_dir_all(&ckpt_dir).map_err(|e| Error::Io {
+        file: ckpt_dir.clone(),
+        action: "create checkpoint folder".into(),
+        source: e,
+    })?;
+    let (vae, s_vae) = train_vae(cfg, set, env, false, &ckpt_dir)?;
+    let (gvae, s_gvae) = train_vae(cfg, set, env, true, &ckpt_dir)?;
+    let (classifier, s_clf) = train_classifier(cfg, set, env, &vae, &ckpt_dir, demo_lengths)?;
+    Ok((
+        TrainedModels {
+            vae,
+            gvae,
+            classifier,
+        },
+        vec![s_vae, s_gvae, s_clf],
+    ))
+}

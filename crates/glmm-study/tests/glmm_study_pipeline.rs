@@ -1,0 +1,159 @@
+//! The whole GLMM two-block study on a tiny budget: demos → training → rollouts → tables, figures,
+//! summary. Checks the summary's structure, the files, that the same seed gives the same summary,
+//! and that `demos_path` reloads the generated demos.
+
+use std::path::Path;
+
+use glmm_study::{self, Profile, StudyConfig, TrainingBudget};
+
+fn tiny(out: &Path) -> StudyConfig {
+    let budget = TrainingBudget {
+        epochs: 2,
+        steps_per_epoch: 5,
+        batch_size: 32,
+        eval_every_epochs: 1,
+        eval_rollouts: 2,
+    };
+    StudyConfig {
+        n_demos: 4,
+        vae: budget.clone(),
+        gvae: budget.clone(),
+        classifier: budget,
+        n_rollouts: 4,
+        horizon: 40,
+        n_proposals: 8,
+        nth_best: 2,
+        ood_drop_fraction: 0.25,
+        out_dir: out.to_path_buf(),
+        quiet: true,
+        ..StudyConfig::for_profile(Profile::Default)
+    }
+}
+
+fn summary_json(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    // The output folder is the only field allowed to differ between the two runs.
+    v["config"]["out_dir"] = serde_json::Value::Null;
+    v
+}
+
+#[test]
+fn tiny_study_end_to_end_is_structured_and_deterministic() {
+    // SAFETY: set before any candle call in this test binary (one test in this file).
+    unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let sa = glmm_study::run(&tiny(&a)).unwrap();
+
+    let v = summary_json(&a);
+    assert_eq!(v["seed"], 0);
+    assert!(v["config"].is_object());
+    for name in ["VAE", "G-VAE", "GLMM"] {
+        let alg = &v["algorithms"][name];
+        assert!(alg.is_object(), "{name} missing from summary");
+        assert_eq!(alg["n_rollouts"], 4, "{name}");
+        let sr = alg["success_rate"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&sr));
+        // legibility is null exactly when nothing succeeded
+        assert_eq!(
+            alg["legibility_mean"].is_null(),
+            alg["n_successes"] == 0,
+            "{name}"
+        );
+        assert!(alg.get("legibility_std").is_some());
+    }
+    let n_alg = v["algorithms"].as_object().unwrap().len();
+    assert_eq!(n_alg, 6, "VAE, G-VAE, GLMM, n-th best, two OOD filters");
+    assert_eq!(v["order"][0], "VAE");
+    assert_eq!(v["training"].as_array().unwrap().len(), 3);
+    assert_eq!(v["demos"]["n_demos"], 4);
+    for f in [
+        "tables.txt",
+        "rollouts.json",
+        "timings.json",
+        "demos.hdf5",
+        "fig4_legibility.svg",
+        "fig4_legibility.png",
+        "fig3_glmm.svg",
+        "fig3_glmm.png",
+        "fig3_vae.svg",
+        "fig3_g_vae.png",
+    ] {
+        assert!(a.join(f).is_file(), "{f} not written");
+    }
+    assert_eq!(sa.algorithms["GLMM"].n_rollouts, 4);
+
+    // Same seed, same summary (bit for bit, as JSON).
+    let mut cb = tiny(&b);
+    cb.demos_path = Some(a.join("demos.hdf5"));
+    let sb = glmm_study::run(&cb).unwrap();
+    let vb = summary_json(&b);
+    assert_eq!(v["algorithms"], vb["algorithms"]);
+    assert_eq!(v["training"], vb["training"]);
+    assert_eq!(v["demos"]["normaliser"], vb["demos"]["normaliser"]);
+    assert_eq!(sa.algorithms, sb.algorithms);
+
+    // A bad config is a typed error naming the field, before anything runs.
+    let bad = StudyConfig {
+        n_rollouts: 1,
+        ..tiny(&tmp.path().join("c"))
+    };
+    let err = glmm_study::run(&bad).unwrap_err().to_string();
+    assert!(err.contains("n_rollouts"), "{err}");
+    assert!(!tmp.path().join("c").exists());
+}
+
+#[test]
+fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
+    // SAFETY: set before any candle call in this test binary.
+    unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
+    let tmp = tempfile::tempdir().unwrap();
+    let four = |out: &Path| {
+        let mut c = tiny(out);
+        for b in [&mut c.vae, &mut c.gvae, &mut c.classifier] {
+            b.epochs = 4;
+        }
+        c
+    };
+    let (full, cut) = (tmp.path().join("full"), tmp.path().join("cut"));
+    glmm_study::run(&four(&full)).unwrap();
+
+    // "Interrupted" after 2 of 4 epochs: the same run with a smaller budget into `cut`.
+    glmm_study::run(&tiny(&cut)).unwrap();
+    // And the VAE's latest checkpoint lost (as if killed between the best and the last write):
+    // the VAE resumes from its best checkpoint instead.
+    let ckpt = cut.join("checkpoints");
+    assert!(ckpt.join("vae.best.safetensors").is_file());
+    std::fs::remove_file(ckpt.join("vae.last.safetensors")).unwrap();
+    glmm_study::run(&four(&cut)).unwrap();
+
+    let (a, mut b) = (summary_json(&full), summary_json(&cut));
+    let resumed: Vec<_> = (0..3)
+        .map(|k| b["training"][k]["resumed_from_epoch"].take())
+        .collect();
+    assert_eq!(
+        a["training"][0]["resumed_from_epoch"],
+        serde_json::Value::Null
+    );
+    // VAE from its best checkpoint (epoch 1 or 2), G-VAE and classifier from epoch 2.
+    let vae_best = a["training"][0]["evaluations"][0]["success_rate"]
+        .as_f64()
+        .unwrap()
+        >= a["training"][0]["evaluations"][1]["success_rate"]
+            .as_f64()
+            .unwrap();
+    assert_eq!(resumed[0], if vae_best { 1 } else { 2 });
+    assert_eq!(resumed[1], 2);
+    assert_eq!(resumed[2], 2);
+    assert_eq!(a["training"], b["training"]);
+    assert_eq!(a["algorithms"], b["algorithms"]);
+
+    // A checkpoint from another configuration is a typed error naming the file.
+    let other = StudyConfig {
+        kl_weight: 0.5,
+        ..four(&cut)
+    };
+    let err = glmm_study::run(&other).unwrap_err().to_string();
+    assert!(err.contains("safetensors"), "{err}");
+}

@@ -1,0 +1,106 @@
+//! The error type of the robomimic format: variants name the file, the demo (`demo_<i>`) and the
+//! HDF5 key (`data/demo_3/obs/robot0_eef_pos`), the expected and found lengths.
+
+use std::path::PathBuf;
+
+/// Errors of reading, writing and validating robomimic datasets.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// An operating-system I/O error on `file` (open, create, rename, sync).
+    #[error("{}: {action}: {source}", file.display())]
+    Io {
+        /// The file involved.
+        file: PathBuf,
+        /// What was being done ("create temporary file", "rename", ...).
+        action: String,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// The HDF5 library refused to open the file or an object in it: a truncated, corrupt or
+    /// non-HDF5 file, or an object of an unsupported kind.
+    #[error("{}: HDF5 object `{key}`{}: {source}", file.display(), demo_suffix(demo))]
+    Hdf5 {
+        /// The file involved.
+        file: PathBuf,
+        /// The demo group (`demo_<i>`) the object belongs to, if any.
+        demo: Option<String>,
+        /// The HDF5 path of the object (`/` for the file itself).
+        key: String,
+        /// The library's error.
+        #[source]
+        source: Box<rust_hdf5::Hdf5Error>,
+    },
+
+    /// A required group, dataset or attribute is absent.
+    #[error("{}: missing `{key}`{}", file.display(), demo_suffix(demo))]
+    MissingKey {
+        /// The file involved.
+        file: PathBuf,
+        /// The demo group, if the key belongs to one.
+        demo: Option<String>,
+        /// The HDF5 path of the missing object or attribute (`data/demo_0.num_samples`
+        /// style for attributes).
+        key: String,
+    },
+
+    /// A per-step array does not have the demo's number of steps, or `total` is not the sum of
+    /// `num_samples`, or a row has the wrong width.
+    #[error(
+        "{}: `{key}`{}: expected {expected} {what}, found {found}",
+        file.display(), demo_suffix(demo)
+    )]
+    LengthMismatch {
+        /// The file involved (empty when validating an in-memory dataset).
+        file: PathBuf,
+        /// The demo group, if the key belongs to one.
+        demo: Option<String>,
+        /// The HDF5 path (or field name) with the wrong length.
+        key: String,
+        /// What is counted ("rows", "columns", "samples").
+        what: &'static str,
+        /// The expected count.
+        expected: usize,
+        /// The count found.
+        found: usize,
+    },
+
+    /// A value is present but unusable: wrong rank, wrong type, NaN/∞, a negative count,
+    /// invalid JSON, a mask naming a demo that does not exist, an out-of-range target.
+    #[error("{}: `{key}`{}: {reason}", file.display(), demo_suffix(demo))]
+    BadValue {
+        /// The file involved (empty when validating an in-memory dataset).
+        file: PathBuf,
+        /// The demo group, if the key belongs to one.
+        demo: Option<String>,
+        /// The HDF5 path (or field name) of the bad value.
+        key: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+
+    /// A configuration field is out of range.
+    #[error("invalid config: field `{field}`: {reason}")]
+    InvalidConfig {
+        /// The offending field.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+
+    /// An atomic write failed (create, sync or rename of the temporary file).
+    #[error(transparent)]
+    Write(#[from] study_kit::Error),
+}
+
+fn demo_suffix(demo: &Option<String>) -> String {
+    match demo {
+        Some(d) => format!(" (demo `{d}`)"),
+        None => String::new(),
+    }
+}
+
+/// `Result` with [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,10 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+mod error;
+pub mod fs;
+#[cfg(feature = "progress")]
+pub mod progress;
+pub mod seeds;
+
+pub use error::{Error, Result};
