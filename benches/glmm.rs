@@ -8,7 +8,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use glmm_models::{GlmmConfig, WindowConfig};
 use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
-use glmm_study::policies::{GlmmRollout, RolloutPolicy, VaeRollout};
+use glmm_study::policies::{RolloutPolicy, glmm_rollout, vae_rollout};
 use glmm_study::rollouts::run_episode;
 use glmm_study::{StudyConfig, TrainingBudget, demos, training};
 
@@ -40,8 +40,7 @@ fn rollouts(c: &mut Criterion) {
     let (models, _) = training::train_all(&cfg, &set, &d.lengths(), &mut env).unwrap();
     let horizon = 200;
 
-    let mut glmm =
-        GlmmRollout::new(&models.vae, &models.classifier, GlmmConfig::default()).unwrap();
+    let mut glmm = glmm_rollout(&models.vae, &models.classifier, GlmmConfig::default()).unwrap();
     c.bench_function("glmm_rollout_200_steps_64_proposals", |b| {
         b.iter(|| {
             run_episode(
@@ -56,7 +55,7 @@ fn rollouts(c: &mut Criterion) {
             .unwrap()
         })
     });
-    let mut vae = VaeRollout::new(&models.vae, 1).unwrap();
+    let mut vae = vae_rollout(&models.vae, 1).unwrap();
     c.bench_function("vae_rollout_200_steps", |b| {
         b.iter(|| {
             run_episode(

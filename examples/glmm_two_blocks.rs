@@ -7,7 +7,8 @@
 //! ```
 //!
 //! `--config` reads a whole `StudyConfig` as JSON instead of a profile (fields it omits take
-//! `StudyConfig::default()`, the paper's values); the other flags override it.
+//! `StudyConfig::default()`, the paper's values); the other flags override it. `--help` lists
+//! every flag and its default.
 //!
 //! Running again into the same `--out` resumes the training from its checkpoints (an interrupted
 //! `--profile paper` run loses at most one evaluation period); use a fresh `--out` to start over.
@@ -15,81 +16,72 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
-use glmm_study::{self, Profile, StudyConfig};
+use anyhow::{Context, Result};
+use clap::Parser;
+use glmm_study::{Profile, StudyConfig};
 
-const USAGE: &str = "usage: glmm_two_blocks [--out DIR] [--profile default|paper] [--seed N] \
-                     [--n-rollouts N] [--proposals N] [--demos PATH] [--config FILE.json] [--quiet]";
+/// The GLMM two-block study: demos, VAE / G-VAE / classifier training, rollouts, tables, figures.
+#[derive(Parser, Debug)]
+#[command(name = "glmm_two_blocks")]
+struct Args {
+    /// Output directory; running again into it resumes training from its checkpoints
+    /// [default: results/glmm_two_blocks, or the config file's].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Budget profile ("default": the ten-minute budget; "paper": the paper's).
+    #[arg(long, default_value = "default")]
+    profile: Profile,
+    /// Master seed [default: 0, or the config file's].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Test rollouts per algorithm [default: the profile's (100)].
+    #[arg(long)]
+    n_rollouts: Option<usize>,
+    /// GLMM proposals per planning step N [default: the profile's (64)].
+    #[arg(long)]
+    proposals: Option<usize>,
+    /// Load the demonstrations from this robomimic HDF5 file instead of generating them.
+    #[arg(long)]
+    demos: Option<PathBuf>,
+    /// Read the whole StudyConfig from this JSON file instead of a profile (omitted fields take
+    /// the paper's values); the other flags override it.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// No progress bars or printed tables.
+    #[arg(long)]
+    quiet: bool,
+}
 
 fn main() -> Result<()> {
-    // candle must have one compute pool on this 2-core machine: set before the first candle call.
-    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
-        // SAFETY: single-threaded at this point (nothing else has started yet).
-        unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
-    }
-    let mut args = std::env::args().skip(1);
-    let (mut profile, mut out, mut seed, mut n_rollouts, mut proposals, mut demos, mut quiet) =
-        (Profile::Default, None, None, None, None, None, false);
-    let mut config_file: Option<PathBuf> = None;
-    while let Some(a) = args.next() {
-        let mut val = |name: &str| {
-            args.next()
-                .with_context(|| format!("{name} needs a value\n{USAGE}"))
-        };
-        match a.as_str() {
-            "--out" => out = Some(PathBuf::from(val("--out")?)),
-            "--profile" => profile = val("--profile")?.parse()?,
-            "--seed" => seed = Some(val("--seed")?.parse::<u64>().context("--seed")?),
-            "--n-rollouts" => {
-                n_rollouts = Some(
-                    val("--n-rollouts")?
-                        .parse::<usize>()
-                        .context("--n-rollouts")?,
-                )
-            }
-            "--proposals" => {
-                proposals = Some(
-                    val("--proposals")?
-                        .parse::<usize>()
-                        .context("--proposals")?,
-                )
-            }
-            "--demos" => demos = Some(PathBuf::from(val("--demos")?)),
-            "--config" => config_file = Some(PathBuf::from(val("--config")?)),
-            "--quiet" => quiet = true,
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return Ok(());
-            }
-            other => bail!("unknown argument {other:?}\n{USAGE}"),
-        }
-    }
-    let mut cfg = match &config_file {
+    // SAFETY: the first statement of main, before any other thread exists.
+    unsafe { glmm_models::set_single_compute_thread() };
+    let args = Args::parse();
+    let mut cfg = match &args.config {
         Some(p) => serde_json::from_slice::<StudyConfig>(
             &std::fs::read(p).with_context(|| format!("reading {}", p.display()))?,
         )
         .with_context(|| format!("parsing {}", p.display()))?,
-        None => StudyConfig::for_profile(profile),
+        None => StudyConfig::for_profile(args.profile),
     };
-    cfg.quiet |= quiet;
-    if demos.is_some() {
-        cfg.demos_path = demos;
+    cfg.quiet |= args.quiet;
+    if args.demos.is_some() {
+        cfg.demos_path = args.demos;
     }
-    if let Some(o) = out {
+    if let Some(o) = args.out {
         cfg.out_dir = o;
     }
-    if let Some(s) = seed {
+    if let Some(s) = args.seed {
         cfg.seed = s;
     }
-    if let Some(n) = n_rollouts {
+    if let Some(n) = args.n_rollouts {
         cfg.n_rollouts = n;
     }
-    if let Some(n) = proposals {
+    if let Some(n) = args.proposals {
         cfg.n_proposals = n;
     }
     let t0 = Instant::now();
     let summary = glmm_study::run(&cfg)?;
-    if !quiet {
+    if !args.quiet {
         println!(
             "orderings: GLMM most legible (p<0.01 vs both): {}, VAE success >= GLMM: {}",
             summary.orderings.glmm_most_legible_p01, summary.orderings.vae_success_ge_glmm

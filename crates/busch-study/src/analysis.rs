@@ -60,20 +60,19 @@ fn completion(r: &TrialRecord) -> f64 {
     glmm_metrics::completion::trajectory_completion(r.t_robot, r.t_subject).unwrap_or(f64::NAN)
 }
 
+/// Mean of `x` (glmm-metrics' `mean_std`); NaN when empty or when a value is not finite (a NaN
+/// marks a broken record).
 fn mean(x: &[f64]) -> f64 {
-    if x.is_empty() {
-        f64::NAN
-    } else {
-        x.iter().sum::<f64>() / x.len() as f64
-    }
+    glmm_metrics::mean_std(x, 0).map_or(f64::NAN, |m| m.mean)
 }
 
+/// Sample standard deviation (ddof = 1, glmm-metrics' `mean_std`); 0 for fewer than two values,
+/// NaN when a value is not finite.
 fn std(x: &[f64]) -> f64 {
     if x.len() < 2 {
         return 0.0;
     }
-    let m = mean(x);
-    (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
+    glmm_metrics::mean_std(x, 1).map_or(f64::NAN, |m| m.std)
 }
 
 /// A key block: its label ("1-8", …) and the measures there.
@@ -394,6 +393,15 @@ pub fn analyse_presentation(sessions: &[Session]) -> PresentationAnalysis {
             labels.push(r.label.clone());
         }
     }
+    // A fixed order (the paper's: viapoint, DMP, straight; others after, by name), not the order
+    // of first appearance, so the test names and table rows do not depend on the random schedule.
+    let rank = |f: &str| match f {
+        "VP" => 0,
+        "DMP" => 1,
+        "S" => 2,
+        _ => 3,
+    };
+    fams.sort_by(|a, b| rank(a).cmp(&rank(b)).then_with(|| a.cmp(b)));
     let select = |pred: &dyn Fn(&TrialRecord) -> bool, val: fn(&TrialRecord) -> f64| -> Vec<f64> {
         sessions
             .iter()
@@ -486,6 +494,49 @@ mod tests {
         // 32 habituation + 96 optimisation trials in blocks of 8: 1-8, 25-32, 33-40, 81-88, 121-128.
         assert_eq!(key_block_indices(4, 16), vec![0, 3, 4, 10, 15]);
         assert_eq!(key_block_indices(1, 1), vec![0]);
+    }
+
+    #[test]
+    fn presentation_families_are_in_a_fixed_order_whatever_comes_first() {
+        use crate::observer::ObserverParams;
+        use crate::protocol::{Phase, Session, TrialRecord};
+        let rec = |trial: usize, label: &str, t_subject: f64| TrialRecord {
+            trial,
+            phase: Phase::Presentation,
+            button: trial % 2,
+            label: label.into(),
+            t_robot: 2.0,
+            robot_ok: true,
+            t_subject,
+            pressed: trial % 2,
+            error: false,
+            predicted: true,
+            jerk: 0.0,
+            ik_converged: true,
+            cost: None,
+        };
+        let session = |labels: &[&str]| Session {
+            observer: ObserverParams::default(),
+            kind: None,
+            trials: labels
+                .iter()
+                .enumerate()
+                .map(|(i, l)| rec(i, l, 1.0 + i as f64 * 0.1))
+                .collect(),
+            initial_theta: vec![],
+            final_theta: vec![],
+            alpha: vec![],
+        };
+        let a = analyse_presentation(&[session(&["S", "DMP_1", "VP_2", "S", "DMP_2", "VP_1"])]);
+        let b = analyse_presentation(&[session(&["VP_1", "S", "DMP_2", "VP_2", "DMP_1", "S"])]);
+        let names = |p: &PresentationAnalysis| -> Vec<String> {
+            p.families.iter().map(|f| f.family.clone()).collect()
+        };
+        assert_eq!(names(&a), ["VP", "DMP", "S"]);
+        assert_eq!(names(&b), ["VP", "DMP", "S"]);
+        let keys = |p: &PresentationAnalysis| -> Vec<String> { p.tests.keys().cloned().collect() };
+        assert_eq!(keys(&a), keys(&b));
+        assert!(a.tests.contains_key("welch_t_subject_DMP_vs_S"));
     }
 
     #[test]

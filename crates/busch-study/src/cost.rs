@@ -8,8 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config_error;
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// Constants of Eq. 1.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -37,21 +36,21 @@ impl CostConfig {
     /// Checks every field, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         if !(self.gamma.is_finite() && self.gamma >= 0.0) {
-            return Err(config_error(
+            return Err(Error::config(
                 "cost.gamma",
                 self.gamma,
                 "must be finite and >= 0",
             ));
         }
         if !(self.jerk_delta_t.is_finite() && self.jerk_delta_t > 0.0) {
-            return Err(config_error(
+            return Err(Error::config(
                 "cost.jerk_delta_t",
                 self.jerk_delta_t,
                 "must be finite and > 0",
             ));
         }
         if !(self.jerk_share.is_finite() && self.jerk_share >= 0.0 && self.jerk_share < 1.0) {
-            return Err(config_error(
+            return Err(Error::config(
                 "cost.jerk_share",
                 self.jerk_share,
                 "must lie in [0, 1)",
@@ -65,7 +64,7 @@ impl CostConfig {
     /// Returns 0 when there is no jerk to scale.
     pub fn calibrate_alpha(&self, initial: &[(f64, f64)]) -> Result<f64> {
         if initial.is_empty() {
-            return Err(config_error(
+            return Err(Error::config(
                 "cost.initial",
                 0,
                 "alpha needs at least one initial trial",
@@ -75,7 +74,7 @@ impl CostConfig {
         let task = initial.iter().map(|p| p.0).sum::<f64>() / n;
         let jerk = initial.iter().map(|p| p.1).sum::<f64>() / n;
         if !(task.is_finite() && jerk.is_finite()) || jerk < 0.0 {
-            return Err(config_error(
+            return Err(Error::config(
                 "cost.initial",
                 format!("task {task}, jerk {jerk}"),
                 "initial costs must be finite, jerk >= 0",

@@ -26,28 +26,8 @@ pub enum Error {
         reason: String,
     },
 
-    /// An operating-system I/O error on `file` (open, create, rename, sync).
-    #[error("{}: {action}: {source}", file.display())]
-    Io {
-        /// The file involved.
-        file: PathBuf,
-        /// What was being done ("create temporary file", "rename", ...).
-        action: String,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
-
-    /// A figure could not be drawn or written.
-    #[error("{}: cannot draw figure: {reason}", file.display())]
-    Plot {
-        /// The figure file.
-        file: PathBuf,
-        /// The plotting backend's message.
-        reason: String,
-    },
-
-    /// A JSON document could not be serialised or parsed.
+    /// A JSON document could not be serialised or parsed (results written by the study, too:
+    /// study-kit's JSON failures are turned into this variant).
     #[error("{}: JSON: {source}", file.display())]
     Json {
         /// The file involved.
@@ -81,9 +61,46 @@ pub enum Error {
     #[error(transparent)]
     Figure(#[from] legible_figures::Error),
 
-    /// An atomic write failed.
+    /// An atomic write failed (I/O: creating, writing, syncing or renaming the file).
     #[error(transparent)]
-    Write(#[from] study_kit::Error),
+    Write(study_kit::Error),
+}
+
+impl From<study_kit::Error> for Error {
+    fn from(e: study_kit::Error) -> Self {
+        match e {
+            study_kit::Error::Json { file, source } => Self::Json { file, source },
+            other => Self::Write(other),
+        }
+    }
+}
+
+impl Error {
+    /// [`Error::InvalidConfig`] for `field`, with the offending value and what is wrong with it.
+    pub(crate) fn config(
+        field: &'static str,
+        value: impl std::fmt::Display,
+        reason: &'static str,
+    ) -> Self {
+        Self::InvalidConfig {
+            field,
+            reason: format!("{value}: {reason}"),
+        }
+    }
+
+    /// [`Error::BadTrial`]: trial `index` handed to an observer has a bad `field`.
+    pub(crate) fn trial(
+        index: usize,
+        field: &'static str,
+        value: impl std::fmt::Display,
+        reason: &'static str,
+    ) -> Self {
+        Self::BadTrial {
+            index,
+            field,
+            reason: format!("{value}: {reason}"),
+        }
+    }
 }
 
 /// `Result` with [`Error`].

@@ -1,57 +1,35 @@
-//! Figures of the study, each as `<stem>.svg` and `<stem>.png` (plotters; paths via glmm-sim's
-//! pictures module):
+//! Figures of the study, each a [`Draw`] written as `<stem>.svg` and `<stem>.png` by
+//! `legible_figures::write_svg_png` (box plots by `legible_figures::box_plot`, paths by
+//! `legible_figures::pictures`):
 //!
 //! * `fig4_experiment_a`, `fig7_experiment_b`: one observer's T_subject per trial (circles:
 //!   correct, crosses: errors), completion at the key blocks (μ ± σ over observers), box plots of
 //!   the normalised T_subject and the errors per block at the key blocks.
 //! * `fig5_dmp_paths`, `fig8_viapoint_paths`: top and side (y–z) views of the straight, initial and
-//!   optimised trajectories of the most legible observer (glmm-sim's pictures module).
+//!   optimised trajectories of the most legible observer.
 //! * `fig10_experiment_c`: box plots of the normalised T_subject of C at the key blocks.
 //! * `fig11_experiment_d`: T_subject (μ ± σ) and error rate per trajectory type.
 //! * `learning_curve`: mean normalised T_subject over all trials (± σ band) for A, B and C.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use glmm_metrics::stats::BoxStats;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::analysis::{FamilyStats, KeyBlock, LearningAnalysis};
+use crate::config::WorldConfig;
 use crate::error::Result;
 use crate::protocol::Session;
-use crate::study::{StudySummary, WorldConfig};
+use crate::summary::StudySummary;
+use legible_figures::box_plot::padded_range;
 use legible_figures::pictures::{PathStyle, SceneSketch, SideAxis, StyledPath, draw_scene};
-use legible_figures::register_fonts;
+use legible_figures::{BoxPlotStyle, Draw, box_plot, write_svg_png};
 
 type DrawResult = std::result::Result<(), String>;
 
 fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
-}
-
-/// Draws `draw` into `<stem>.svg` and `<stem>.png`, each written to a temporary name first.
-macro_rules! both {
-    ($stem:expr, $size:expr, $draw:ident $(, $arg:expr)*) => {{
-        let stem: &Path = $stem;
-        for ext in ["svg", "png"] {
-            let file = stem.with_extension(ext);
-            let tmp = stem.with_extension(format!("partial.{ext}"));
-            let r: DrawResult = if ext == "svg" {
-                let root = SVGBackend::new(&tmp, $size).into_drawing_area();
-                $draw(&root $(, $arg)*).and_then(|_| root.present().map_err(err))
-            } else {
-                let root = BitMapBackend::new(&tmp, $size).into_drawing_area();
-                $draw(&root $(, $arg)*).and_then(|_| root.present().map_err(err))
-            };
-            r.map_err(|reason| crate::Error::Plot { file: file.clone(), reason })?;
-            std::fs::rename(&tmp, &file).map_err(|source| crate::Error::Io {
-                file: file.clone(),
-                action: "rename temporary figure".into(),
-                source,
-            })?;
-        }
-        Ok::<(), crate::Error>(())
-    }};
 }
 
 const BLUE_C: RGBColor = RGBColor(31, 119, 180);
@@ -60,96 +38,19 @@ const GREEN_C: RGBColor = RGBColor(44, 160, 44);
 const RED_C: RGBColor = RGBColor(214, 39, 40);
 const GREY_C: RGBColor = RGBColor(120, 120, 120);
 
-fn range_of(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in values.filter(|v| v.is_finite()) {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !lo.is_finite() {
-        return (0.0, 1.0);
-    }
-    let span = (hi - lo).max(1e-6);
-    (lo - pad * span, hi + pad * span)
-}
-
-/// Box plots at integer x positions with labels underneath.
+/// A key-block box plot of the normalised T_subject, with the 100 % reference line.
 fn draw_boxes<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,
-    y_desc: &str,
     boxes: &[(String, Option<BoxStats>)],
-    reference: Option<f64>,
 ) -> DrawResult {
-    let vals = boxes.iter().filter_map(|(_, b)| b.as_ref()).flat_map(|b| {
-        let mut v = vec![b.whisker_low, b.whisker_high];
-        v.extend(b.outliers.iter().copied());
-        v
-    });
-    let (lo, hi) = range_of(vals.chain(reference), 0.08);
-    let n = boxes.len().max(1) as f64;
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(25)
-        .y_label_area_size(45)
-        .build_cartesian_2d(-0.5f64..n - 0.5, lo..hi)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(0)
-        .y_desc(y_desc)
-        .draw()
-        .map_err(err)?;
-    if let Some(r) = reference {
-        chart
-            .draw_series(LineSeries::new(
-                [(-0.5, r), (n - 0.5, r)],
-                GREY_C.stroke_width(1),
-            ))
-            .map_err(err)?;
-    }
-    for (i, (label, b)) in boxes.iter().enumerate() {
-        let x = i as f64;
-        chart
-            .draw_series(std::iter::once(Text::new(
-                label.clone(),
-                (x - 0.25, lo + 0.01 * (hi - lo)),
-                ("sans-serif", 13),
-            )))
-            .map_err(err)?;
-        let Some(b) = b else { continue };
-        let style = BLUE_C.stroke_width(2);
-        chart
-            .draw_series([
-                Rectangle::new(
-                    [(x - 0.3, b.q1), (x + 0.3, b.q3)],
-                    BLUE_C.mix(0.25).filled(),
-                ),
-                Rectangle::new([(x - 0.3, b.q1), (x + 0.3, b.q3)], style),
-            ])
-            .map_err(err)?;
-        for seg in [
-            [(x - 0.3, b.median), (x + 0.3, b.median)],
-            [(x, b.q3), (x, b.whisker_high)],
-            [(x, b.q1), (x, b.whisker_low)],
-            [(x - 0.15, b.whisker_high), (x + 0.15, b.whisker_high)],
-            [(x - 0.15, b.whisker_low), (x + 0.15, b.whisker_low)],
-        ] {
-            chart
-                .draw_series(LineSeries::new(seg, style))
-                .map_err(err)?;
-        }
-        chart
-            .draw_series(
-                b.outliers
-                    .iter()
-                    .map(|&o| Circle::new((x, o), 3, BLUE_C.stroke_width(1))),
-            )
-            .map_err(err)?;
-    }
-    Ok(())
+    let style = BoxPlotStyle {
+        title: title.into(),
+        y_desc: "normalised T_subject".into(),
+        references: vec![100.0],
+        ..BoxPlotStyle::default()
+    };
+    box_plot(area, boxes, &style)
 }
 
 /// Bars (with optional ± error) at integer x positions.
@@ -222,7 +123,7 @@ fn draw_learning<DB: DrawingBackend>(
     // Example observer.
     if let Some(s) = example {
         let n = s.trials.len() as f64;
-        let (lo, hi) = range_of(s.trials.iter().map(|r| r.t_subject), 0.1);
+        let (lo, hi) = padded_range(s.trials.iter().map(|r| r.t_subject), 0.1);
         let mut chart = ChartBuilder::on(&areas[0])
             .caption(
                 format!("{name}: one observer (x = error)"),
@@ -291,13 +192,7 @@ fn draw_learning<DB: DrawingBackend>(
         .zip(&labels)
         .map(|(k, l)| (l.clone(), k.boxplot.clone()))
         .collect();
-    draw_boxes(
-        &areas[2],
-        "normalised T_subject",
-        "normalised T_subject",
-        &boxes,
-        Some(100.0),
-    )?;
+    draw_boxes(&areas[2], "normalised T_subject", &boxes)?;
     let errors: Vec<(String, f64, f64)> = a
         .key_blocks
         .iter()
@@ -322,7 +217,7 @@ fn draw_c<DB: DrawingBackend>(
             .iter()
             .map(|k| (k.label.clone(), k.boxplot.clone()))
             .collect();
-        draw_boxes(area, name, "normalised T_subject", &boxes, Some(100.0))?;
+        draw_boxes(area, name, &boxes)?;
     }
     Ok(())
 }
@@ -359,7 +254,7 @@ fn draw_curve<DB: DrawingBackend>(
 ) -> DrawResult {
     root.fill(&WHITE).map_err(err)?;
     let n = curves.iter().map(|c| c.1.curve.len()).max().unwrap_or(1) as f64;
-    let (lo, hi) = range_of(
+    let (lo, hi) = padded_range(
         curves.iter().flat_map(|(_, a)| {
             a.curve
                 .iter()
@@ -439,7 +334,7 @@ fn draw_curve<DB: DrawingBackend>(
 }
 
 /// Figures 5 and 8: top and side views of the straight, initial and optimised paths of the most
-/// legible observer over the button scene (glmm-sim's pictures module).
+/// legible observer over the button scene (`legible_figures::pictures`).
 fn paths_figures(out: &Path, summary: &StudySummary, world: &WorldConfig) -> Result<()> {
     let WorldConfig::ButtonScene(scene_cfg) = world;
     let scene = glmm_sim::ButtonScene::new(scene_cfg.clone())?;
@@ -483,15 +378,73 @@ fn paths_figures(out: &Path, summary: &StudySummary, world: &WorldConfig) -> Res
     Ok(())
 }
 
+/// Figs. 4 and 7: one experiment's learning (example observer, completion, normalised
+/// T_subject box plots and errors at the key blocks).
+#[derive(Clone, Copy, Debug)]
+pub struct LearningFigure<'a> {
+    /// Experiment name in the captions, e.g. "A (DMP)".
+    pub name: &'a str,
+    /// The experiment's analysis.
+    pub analysis: &'a LearningAnalysis,
+    /// The observer whose trials are shown in the first panel.
+    pub example: Option<&'a Session>,
+}
+
+impl Draw for LearningFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> DrawResult {
+        draw_learning(&root, self.name, self.analysis, self.example)?;
+        root.present().map_err(err)
+    }
+}
+
+/// Fig. 10: box plots of the normalised T_subject of both arms of Experiment C.
+#[derive(Clone, Copy, Debug)]
+pub struct TransferFigure<'a> {
+    /// C with the DMP policies of A.
+    pub dmp: &'a LearningAnalysis,
+    /// C with the viapoint policies of B.
+    pub viapoint: &'a LearningAnalysis,
+}
+
+impl Draw for TransferFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> DrawResult {
+        draw_c(&root, self.dmp, self.viapoint)?;
+        root.present().map_err(err)
+    }
+}
+
+/// Fig. 11: T_subject and error rate per trajectory type of Experiment D.
+#[derive(Clone, Copy, Debug)]
+pub struct PresentationFigure<'a> {
+    /// Per trajectory type (DMP, VP, S).
+    pub families: &'a [FamilyStats],
+}
+
+impl Draw for PresentationFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> DrawResult {
+        draw_d(&root, self.families)?;
+        root.present().map_err(err)
+    }
+}
+
+/// The learning curves: mean normalised T_subject per trial (± σ band for the first two).
+#[derive(Clone, Debug)]
+pub struct LearningCurves<'a> {
+    /// Legend label and analysis per curve.
+    pub curves: Vec<(&'a str, &'a LearningAnalysis)>,
+    /// Habituation trials (a dashed line after them).
+    pub habituation: usize,
+}
+
+impl Draw for LearningCurves<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> DrawResult {
+        draw_curve(&root, &self.curves, self.habituation)?;
+        root.present().map_err(err)
+    }
+}
+
 /// Writes every figure the summary has data for into `out`.
 pub fn write_all(out: &Path, summary: &StudySummary, world: &WorldConfig) -> Result<()> {
-    if !register_fonts() {
-        return Err(crate::Error::Plot {
-            file: out.to_path_buf(),
-            reason: "glmm-sim's bundled font could not be registered".into(),
-        });
-    }
-    let stem = |s: &str| -> PathBuf { out.join(s) };
     let s = &summary.sessions;
     let habituation =
         s.a.first()
@@ -509,14 +462,12 @@ pub fn write_all(out: &Path, summary: &StudySummary, world: &WorldConfig) -> Res
             .as_ref()
             .map(|c| c.dmp_source_observer)
             .unwrap_or(0);
-        both!(
-            &stem("fig4_experiment_a"),
-            (1200, 800),
-            draw_learning,
-            "A (DMP)",
-            a,
-            s.a.get(best)
-        )?;
+        let fig = LearningFigure {
+            name: "A (DMP)",
+            analysis: a,
+            example: s.a.get(best),
+        };
+        write_svg_png(out.join("fig4_experiment_a"), (1200, 800), &fig)?;
     }
     if let Some(b) = &summary.b {
         let best = summary
@@ -524,31 +475,25 @@ pub fn write_all(out: &Path, summary: &StudySummary, world: &WorldConfig) -> Res
             .as_ref()
             .map(|c| c.viapoint_source_observer)
             .unwrap_or(0);
-        both!(
-            &stem("fig7_experiment_b"),
-            (1200, 800),
-            draw_learning,
-            "B (viapoint)",
-            b,
-            s.b.get(best)
-        )?;
+        let fig = LearningFigure {
+            name: "B (viapoint)",
+            analysis: b,
+            example: s.b.get(best),
+        };
+        write_svg_png(out.join("fig7_experiment_b"), (1200, 800), &fig)?;
     }
     if let Some(c) = &summary.c {
-        both!(
-            &stem("fig10_experiment_c"),
-            (900, 800),
-            draw_c,
-            &c.dmp,
-            &c.viapoint
-        )?;
+        let fig = TransferFigure {
+            dmp: &c.dmp,
+            viapoint: &c.viapoint,
+        };
+        write_svg_png(out.join("fig10_experiment_c"), (900, 800), &fig)?;
     }
     if let Some(d) = &summary.d {
-        both!(
-            &stem("fig11_experiment_d"),
-            (800, 800),
-            draw_d,
-            &d.analysis.families
-        )?;
+        let fig = PresentationFigure {
+            families: &d.analysis.families,
+        };
+        write_svg_png(out.join("fig11_experiment_d"), (800, 800), &fig)?;
     }
     let mut curves: Vec<(&str, &LearningAnalysis)> = Vec::new();
     if let Some(a) = &summary.a {
@@ -562,13 +507,11 @@ pub fn write_all(out: &Path, summary: &StudySummary, world: &WorldConfig) -> Res
         curves.push(("C (viapoint)", &c.viapoint));
     }
     if !curves.is_empty() {
-        both!(
-            &stem("learning_curve"),
-            (1100, 600),
-            draw_curve,
-            &curves,
-            habituation
-        )?;
+        let fig = LearningCurves {
+            curves,
+            habituation,
+        };
+        write_svg_png(out.join("learning_curve"), (1100, 600), &fig)?;
     }
     paths_figures(out, summary, world)?;
     Ok(())

@@ -46,8 +46,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use crate::error::Result;
-use crate::{config_error, trial_error};
+use crate::error::{Error, Result};
 
 /// One trial as the observer experiences it.
 #[derive(Clone, Debug, PartialEq)]
@@ -126,10 +125,6 @@ impl Default for ObserverParams {
     }
 }
 
-fn bad(field: &'static str, value: f64, reason: &'static str) -> crate::Error {
-    config_error(field, value, reason)
-}
-
 impl ObserverParams {
     /// Checks every field, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
@@ -137,20 +132,28 @@ impl ObserverParams {
             if v.is_finite() {
                 Ok(())
             } else {
-                Err(bad(f, v, "must be finite"))
+                Err(Error::config(f, v, "must be finite"))
             }
         };
         finite("threshold", self.threshold)?;
         if !(self.threshold > 0.5 && self.threshold < 1.0) {
-            return Err(bad("threshold", self.threshold, "must lie in (0.5, 1)"));
+            return Err(Error::config(
+                "threshold",
+                self.threshold,
+                "must lie in (0.5, 1)",
+            ));
         }
         finite("reaction_time", self.reaction_time)?;
         if self.reaction_time < 0.0 {
-            return Err(bad("reaction_time", self.reaction_time, "must be >= 0"));
+            return Err(Error::config(
+                "reaction_time",
+                self.reaction_time,
+                "must be >= 0",
+            ));
         }
         finite("learning_rate", self.learning_rate)?;
         if !(self.learning_rate > 0.0 && self.learning_rate <= 1.0) {
-            return Err(bad(
+            return Err(Error::config(
                 "learning_rate",
                 self.learning_rate,
                 "must lie in (0, 1]",
@@ -158,23 +161,31 @@ impl ObserverParams {
         }
         finite("noise", self.noise)?;
         if self.noise < 0.0 {
-            return Err(bad("noise", self.noise, "must be >= 0"));
+            return Err(Error::config("noise", self.noise, "must be >= 0"));
         }
         finite("beta", self.beta)?;
         if self.beta < 0.0 {
-            return Err(bad("beta", self.beta, "must be >= 0"));
+            return Err(Error::config("beta", self.beta, "must be >= 0"));
         }
         finite("memory_sigma", self.memory_sigma)?;
         if self.memory_sigma <= 0.0 {
-            return Err(bad("memory_sigma", self.memory_sigma, "must be > 0"));
+            return Err(Error::config(
+                "memory_sigma",
+                self.memory_sigma,
+                "must be > 0",
+            ));
         }
         finite("memory_trust", self.memory_trust)?;
         if self.memory_trust < 0.0 {
-            return Err(bad("memory_trust", self.memory_trust, "must be >= 0"));
+            return Err(Error::config(
+                "memory_trust",
+                self.memory_trust,
+                "must be >= 0",
+            ));
         }
         finite("frame_dt", self.frame_dt)?;
         if self.frame_dt <= 0.0 {
-            return Err(bad("frame_dt", self.frame_dt, "must be > 0"));
+            return Err(Error::config("frame_dt", self.frame_dt, "must be > 0"));
         }
         Ok(())
     }
@@ -205,14 +216,18 @@ impl SimulatedObserver {
     pub fn new(params: ObserverParams, goals: &[[f64; 3]]) -> Result<Self> {
         params.validate()?;
         if goals.len() < 2 {
-            return Err(config_error(
+            return Err(Error::config(
                 "goals",
                 goals.len(),
                 "an observer needs at least two buttons",
             ));
         }
         if let Some(g) = goals.iter().flatten().find(|v| !v.is_finite()) {
-            return Err(bad("goals", *g, "goal coordinates must be finite"));
+            return Err(Error::config(
+                "goals",
+                *g,
+                "goal coordinates must be finite",
+            ));
         }
         let rng = ChaCha8Rng::seed_from_u64(params.seed);
         let prior_model = GoalPosterior::uniform(
@@ -303,7 +318,7 @@ impl SimulatedObserver {
 
 fn check_trial(trial: &Trial<'_>, n_goals: usize) -> Result<()> {
     let bad_trial = |field: &'static str, value: String, reason: &'static str| {
-        trial_error(trial.index, field, value, reason)
+        Error::trial(trial.index, field, value, reason)
     };
     if trial.times.is_empty() || trial.times.len() != trial.tcp.len() {
         return Err(bad_trial(

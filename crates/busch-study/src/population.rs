@@ -10,8 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::config_error;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::observer::ObserverParams;
 
 /// A closed interval `[lo, hi]` from which a parameter is drawn uniformly.
@@ -31,7 +30,7 @@ impl Range {
 
     fn check(&self, field: &'static str) -> Result<()> {
         if !(self.lo.is_finite() && self.hi.is_finite()) || self.hi < self.lo {
-            return Err(config_error(
+            return Err(Error::config(
                 field,
                 format!("[{}, {}]", self.lo, self.hi),
                 "needs finite bounds with lo <= hi",

@@ -15,11 +15,11 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::config_error;
 use crate::cost::{CostConfig, TrialCost};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::observer::{Evaluator, ObserverParams, Response, Trial};
 use crate::policies::{Execution, PolicyKind, Robot};
+use crate::seeds::BuschStream;
 
 /// Schedule and optimiser of the learning protocols (A, B, C).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -31,7 +31,8 @@ pub struct ProtocolConfig {
     pub optimisation_trials: usize,
     /// Trials per analysis block (paper: 8).
     pub block_size: usize,
-    /// PI^BB (paper: K = 8, Σ₀ = 5 I, λ = 0.9); its seed is replaced per session and button.
+    /// PI^BB (paper: K = 8, Σ₀ = 5 I, λ = 0.9); its seed is replaced per session and button
+    /// ([`BuschStream::Optimiser`]).
     pub pibb: PiBBConfig,
     /// Eq. 1.
     pub cost: CostConfig,
@@ -53,10 +54,10 @@ impl ProtocolConfig {
     /// Checks every field, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         if self.block_size == 0 {
-            return Err(config_error("protocol.block_size", 0, "must be >= 1"));
+            return Err(Error::config("protocol.block_size", 0, "must be >= 1"));
         }
         if self.habituation_trials < self.block_size {
-            return Err(config_error(
+            return Err(Error::config(
                 "protocol.habituation_trials",
                 self.habituation_trials,
                 "needs at least one block (normalisation uses the last habituation block)",
@@ -65,7 +66,7 @@ impl ProtocolConfig {
         if !self.habituation_trials.is_multiple_of(self.block_size)
             || !self.optimisation_trials.is_multiple_of(self.block_size)
         {
-            return Err(config_error(
+            return Err(Error::config(
                 "protocol.optimisation_trials",
                 format!("{} + {}", self.habituation_trials, self.optimisation_trials),
                 "habituation and optimisation must be whole blocks",
@@ -262,7 +263,7 @@ pub fn learning_session(
         .map(|b| {
             PiBB::new(
                 PiBBConfig {
-                    seed: seed ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(b as u64 + 1)),
+                    seed: study_kit::seeds::derive(seed, BuschStream::Optimiser, b as u64, 0),
                     ..cfg.pibb.clone()
                 },
                 theta0[b].clone(),
@@ -331,7 +332,7 @@ pub fn presentation_session(
     seed: u64,
 ) -> Result<Session> {
     if presented.is_empty() {
-        return Err(config_error(
+        return Err(Error::config(
             "experiment_d.trajectories",
             0,
             "needs at least one trajectory type",

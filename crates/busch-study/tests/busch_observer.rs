@@ -1,10 +1,10 @@
 //! The simulated observer: legible paths are read earlier, habituation makes an idiosyncratic
 //! path readable to the observer that learnt it but not to a fresh one.
 
-use busch_study::policies::min_jerk_line;
 use busch_study::{ButtonWorld, Evaluator, ObserverParams, SimulatedObserver, Trial};
 use nalgebra::Vector3;
 use viapoint::ViapointPolicy;
+use viapoint::min_jerk_line;
 
 const DT: f64 = 0.02;
 const DURATION: f64 = 3.0;

@@ -5,14 +5,53 @@
 //!
 //! over the 3-D end-effector states s_1 … s_n of the path (i counts from 1, so the first state has weight 1).
 //! A high score means the path stays far from every non-target goal, early on.
+//!
+//! [`start_term`] splits a score into what the start state fixes and what the path adds.
+//! [`Rollout`], [`Eq8Summary`] and [`summarise_rollouts`] are the one rollout summary (success rate,
+//! goal accuracy, Eq. 8 of the successes) the studies build their tables on.
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, check_finite, check_finite_points};
 
-fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+/// The Euclidean distance ‖a − b‖₂ that Eq. 8 sums (the one definition in the workspace; the
+/// studies' diagnostics use it for start-state distances too).
+pub fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+}
+
+/// The start term of Eq. 8: d(s_1, g) summed over the non-target goals g ≠ g*, times
+/// H_n = Σ_{i≤n} 1/i, where n = `path.len()`.
+///
+/// This is the Eq. 8 score of a path of the same length that never left its start s_1. Because
+/// Eq. 8 weights state i by 1/i, it is most of a path's score; [`distance_legibility`] minus this
+/// term is what the path's shape (and speed) adds.
+///
+/// Unlike [`distance_legibility`] it does not check its input: an empty path gives 0 (an empty
+/// sum), a `target` outside `0..goals.len()` sums over every goal, and non-finite coordinates
+/// propagate.
+///
+/// ```
+/// use glmm_metrics::eq8::{distance_legibility, start_term};
+/// let goals = [[0.0, 0.1, 0.8], [0.0, -0.1, 0.8]];
+/// let still = vec![[0.0, 0.0, 1.0]; 4]; // never moves: Eq. 8 is all start term
+/// let l = distance_legibility(&still, &goals, 0)?;
+/// assert!((start_term(&still, &goals, 0) - l).abs() < 1e-12);
+/// # Ok::<(), glmm_metrics::Error>(())
+/// ```
+pub fn start_term(path: &[[f64; 3]], goals: &[[f64; 3]], target: usize) -> f64 {
+    let Some(s1) = path.first() else {
+        return 0.0;
+    };
+    let h_n: f64 = (1..=path.len()).map(|i| 1.0 / i as f64).sum();
+    let d: f64 = goals
+        .iter()
+        .enumerate()
+        .filter(|&(g, _)| g != target)
+        .map(|(_, goal)| distance(s1, goal))
+        .sum();
+    d * h_n
 }
 
 /// GLMM Eq. 8: Σ_i Σ_{g≠g*} ‖g − s_i‖₂ / i for the path `path` (states s_1…s_n, i from 1), the goal
@@ -57,13 +96,13 @@ fn weighted_distance_sum(path: &[[f64; 3]], g: &[f64; 3]) -> f64 {
     for (c, chunk) in chunks.enumerate() {
         let base = (4 * c + 1) as f64;
         for l in 0..4 {
-            acc[l] += dist(g, &chunk[l]) / (base + l as f64);
+            acc[l] += distance(g, &chunk[l]) / (base + l as f64);
         }
     }
     let done = path.len() - rest.len();
     let mut tail = 0.0;
     for (j, s) in rest.iter().enumerate() {
-        tail += dist(g, s) / (done + j + 1) as f64;
+        tail += distance(g, s) / (done + j + 1) as f64;
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
@@ -265,7 +304,8 @@ fn min_max(what: &'static str, xs: &[f64]) -> Result<(f64, f64)> {
     Ok((lo, hi))
 }
 
-/// One evaluated rollout (or demonstration) as the GLMM study sees it.
+/// One evaluated rollout (or demonstration) as the GLMM study sees it: a borrowed view, so a study
+/// can keep its own owned records and summarise them with [`summarise_rollouts`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rollout<'a> {
     /// End-effector positions (the states s_i of Eq. 8).
@@ -280,6 +320,10 @@ pub struct Rollout<'a> {
 
 /// Summary of a set of rollouts under Eq. 8, following the paper's rules: failed rollouts are not scored;
 /// a successful rollout is scored with g* = the block actually lifted.
+///
+/// This is **the** rollout summary of the workspace (success rate, goal accuracy, raw and normalised
+/// Eq. 8 of the successes): a study keeps its own owned rollout records and borrows them as
+/// [`Rollout`]s to build its tables on [`summarise_rollouts`], rather than re-deriving these ratios.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Eq8Summary {
     /// Number of rollouts.
@@ -379,7 +423,7 @@ mod tests {
         for (i, s) in path.iter().enumerate() {
             for (g, goal) in goals.iter().enumerate() {
                 if g != target {
-                    l += dist(goal, s) / (i + 1) as f64;
+                    l += distance(goal, s) / (i + 1) as f64;
                 }
             }
         }
@@ -448,6 +492,56 @@ mod tests {
             4.5,
             epsilon = 1e-12
         );
+    }
+
+    /// The copy this replaced (`glmm_study::diagnostics::{dist3, eq8_start_term}`), literally.
+    fn start_term_original(path: &[[f64; 3]], goals: &[[f64; 3]], target: usize) -> f64 {
+        let dist3 = |a: &[f64; 3], b: &[f64; 3]| {
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        };
+        let Some(s1) = path.first() else {
+            return 0.0;
+        };
+        let h_n: f64 = (1..=path.len()).map(|i| 1.0 / i as f64).sum();
+        let d: f64 = goals
+            .iter()
+            .enumerate()
+            .filter(|&(g, _)| g != target)
+            .map(|(_, goal)| dist3(s1, goal))
+            .sum();
+        d * h_n
+    }
+
+    #[test]
+    fn start_term_by_hand() {
+        let goals = [[0.0, 0.1, 0.8], [0.0, -0.1, 0.8]];
+        // s_1 is 0.5 from goal 1 (a 3-4-5 triangle scaled by 0.1); H_3 = 11/6
+        let path = [[0.0, 0.2, 0.4], [9.0, 9.0, 9.0], [-9.0, 0.0, 1.0]];
+        assert_relative_eq!(
+            start_term(&path, &goals, 0),
+            0.5 * 11.0 / 6.0,
+            epsilon = 1e-15
+        );
+        assert_eq!(start_term(&[], &goals, 0), 0.0);
+        // a path that never moves scores its start term
+        let still = vec![[0.3, 0.0, 1.0]; 7];
+        assert_relative_eq!(
+            start_term(&still, &goals, 1),
+            distance_legibility(&still, &goals, 1).unwrap(),
+            max_relative = 1e-14
+        );
+    }
+
+    proptest! {
+        #[test]
+        fn start_term_is_bit_identical_to_the_study_copy_it_replaced(
+            path in prop::collection::vec(point(), 0..45),
+            goals in prop::collection::vec(point(), 1..4),
+            t in 0usize..5,
+        ) {
+            let (a, b) = (start_term(&path, &goals, t), start_term_original(&path, &goals, t));
+            prop_assert_eq!(a.to_bits(), b.to_bits());
+        }
     }
 
     #[test]

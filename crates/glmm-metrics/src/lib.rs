@@ -9,7 +9,8 @@ pub mod stats;
 
 pub use completion::trajectory_completion;
 pub use eq8::{
-    Eq8Normaliser, Eq8Summary, NormaliserMode, Rollout, distance_legibility, summarise_rollouts,
+    Eq8Normaliser, Eq8Summary, NormaliserMode, Rollout, distance_legibility, start_term,
+    summarise_rollouts,
 };
 pub use error::{Error, Result};
 /// The old name of [`Error`], kept for one release.
@@ -19,6 +20,6 @@ pub use goal_posterior::{
     GoalPosterior, GoalPosteriorConfig, OptimalPathModel, PosteriorCurves, Weighting,
 };
 pub use stats::{
-    BoxStats, MeanStd, PMethod, TestResult, box_stats, mann_whitney_u, mean_std, welch_t_test,
-    wilcoxon_signed_rank,
+    BoxStats, HistogramBin, MeanStd, PMethod, TestResult, box_stats, histogram, histogram_in,
+    mann_whitney_u, mean_std, pearson, welch_t_test, wilcoxon_signed_rank,
 };

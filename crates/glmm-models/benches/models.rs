@@ -10,7 +10,8 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput};
-use glmm_models::mlp::{Bf16Mlp, HostMlp};
+use glmm_models::bf16::Bf16Mlp;
+use glmm_models::mlp::HostMlp;
 use glmm_models::{
     ClassifierConfig, Demo, GlmmConfig, GlmmPolicy, InferencePrecision, LegibilityClassifier,
     ObsLayout, TrainConfig, Trainer, TrainingSet, Vae, VaeConfig, VaePolicy, VaePolicyConfig,
@@ -40,7 +41,6 @@ fn training_set() -> TrainingSet {
 fn benches(c: &mut Criterion) {
     let set = training_set();
     let train = TrainConfig {
-        progress: false,
         ..Default::default()
     };
 

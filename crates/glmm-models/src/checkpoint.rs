@@ -1,5 +1,5 @@
-//! Checkpoint files: one safetensors file per checkpoint, written atomically (temp file in the
-//! same directory + fsync + rename).
+//! Checkpoint files: one safetensors file per checkpoint, written atomically
+//! ([`study_kit::fs::write_atomic`]: temp file in the same directory + fsync + rename).
 //!
 //! * tensors `param/<name>` — the model weights (f32, PyTorch layout, names from the config's
 //!   [`crate::mlp::ParamSpec`]s);
@@ -12,7 +12,6 @@
 //! The same file serves inference ([`load_trained`]) and resumption ([`crate::training::Trainer::resume`]).
 
 use std::collections::HashMap;
-use std::io::Write;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -33,6 +32,7 @@ struct Meta {
     format_version: u32,
     kind: String,
     model: serde_json::Value,
+    #[serde(deserialize_with = "train_config_compat")]
     train: TrainConfig,
     normaliser: ObsNormaliser,
     windows: WindowConfig,
@@ -40,32 +40,20 @@ struct Meta {
     state: TrainerState,
 }
 
-fn f32_bytes(v: &[f32]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+/// Reads a checkpoint's training config, ignoring the `progress` flag that checkpoints written
+/// before the progress bar moved out of [`TrainConfig`] carry.
+fn train_config_compat<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<TrainConfig, D::Error> {
+    let mut v = serde_json::Value::deserialize(d)?;
+    if let Some(m) = v.as_object_mut() {
+        m.remove("progress");
+    }
+    TrainConfig::deserialize(v).map_err(serde::de::Error::custom)
 }
 
-/// Writes `bytes` to `path` atomically.
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io = |source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&dir).map_err(io)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "checkpoint".into());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(io)?;
-        f.write_all(bytes).map_err(io)?;
-        f.sync_all().map_err(io)?;
-    }
-    std::fs::rename(&tmp, path).map_err(io)
+fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
 pub(crate) fn save_trainer<M: TrainableModel>(t: &Trainer<M>, path: &Path) -> Result<()> {
@@ -112,7 +100,7 @@ pub(crate) fn save_trainer<M: TrainableModel>(t: &Trainer<M>, path: &Path) -> Re
             path: path.to_path_buf(),
             reason: e.to_string(),
         })?;
-    write_atomic(path, &bytes)
+    Ok(study_kit::fs::write_atomic(path, &bytes)?)
 }
 
 type Tensors = HashMap<String, (Vec<usize>, Vec<f32>)>;

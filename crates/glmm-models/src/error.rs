@@ -89,9 +89,12 @@ pub enum Error {
     /// A JSON (de)serialisation error.
     #[error("json: {0}")]
     Json(#[from] serde_json::Error),
-    /// An error raised by a caller-supplied evaluation hook.
+    /// An error raised by a caller-supplied evaluation hook (kept as the source).
     #[error("evaluation hook failed: {0}")]
-    Hook(String),
+    Hook(#[source] Box<dyn std::error::Error + Send + Sync>),
+    /// Writing a file atomically failed (names the file).
+    #[error(transparent)]
+    Write(#[from] study_kit::Error),
 }
 
 /// The crate's result type.

@@ -228,7 +228,7 @@ impl GaussianMixture {
 
     /// Draws a mode k ~ Categorical(w), then z = μ_k + σ_k ⊙ ε (robomimic's test-time sampling).
     /// Returns (k, z).
-    pub fn sample(&self, rng: &mut impl Rng) -> (usize, Vec<f64>) {
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> (usize, Vec<f64>) {
         let u: f64 = rng.random();
         let mut acc = 0.0;
         let mut k = self.n_modes() - 1;

@@ -9,6 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, invalid_config};
 use crate::mlp::{HostMlp, Mlp, ParamSet, ParamSpec, mlp_specs};
+use crate::training::{Batch, TrainableModel, dim_check};
+use crate::windows::TrainingSet;
 
 /// Classifier configuration (defaults: the paper, two-block 29-d observation).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -163,5 +165,58 @@ pub(crate) fn log_softmax_rows(x: &mut [f32], n: usize) {
         let m = r.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
         let lse = m + r.iter().map(|v| (v - m).exp()).sum::<f32>().ln();
         r.iter_mut().for_each(|v| *v -= lse);
+    }
+}
+
+impl TrainableModel for LegibilityClassifier {
+    type Config = ClassifierConfig;
+    type Scratch = ();
+    const KIND: &'static str = "legibility_classifier";
+    fn specs(cfg: &ClassifierConfig) -> Vec<ParamSpec> {
+        cfg.specs()
+    }
+    fn validate(cfg: &ClassifierConfig) -> Result<()> {
+        cfg.validate()
+    }
+    fn bind(cfg: &ClassifierConfig, params: ParamSet) -> Result<Self> {
+        LegibilityClassifier::from_params(cfg.clone(), params)
+    }
+    fn config(&self) -> &ClassifierConfig {
+        LegibilityClassifier::config(self)
+    }
+    fn params(&self) -> &ParamSet {
+        LegibilityClassifier::params(self)
+    }
+    fn check_set(cfg: &ClassifierConfig, set: &TrainingSet) -> Result<()> {
+        dim_check(
+            "classifier.obs_dim vs training set",
+            cfg.obs_dim,
+            set.obs_dim(),
+        )?;
+        dim_check(
+            "classifier.action_dim vs training set",
+            cfg.action_dim,
+            set.windows().action_dim,
+        )?;
+        dim_check(
+            "classifier.horizon vs training set",
+            cfg.horizon,
+            set.windows().horizon,
+        )?;
+        dim_check(
+            "classifier.n_goals vs training set",
+            cfg.n_goals,
+            set.windows().n_goals,
+        )
+    }
+    fn loss_names() -> &'static [&'static str] {
+        &["xent"]
+    }
+    fn batch_losses(&self, batch: &Batch, _rng: &mut ChaCha8Rng) -> Result<Vec<Tensor>> {
+        Ok(vec![self.loss(
+            &batch.obs,
+            &batch.actions,
+            &batch.targets,
+        )?])
     }
 }

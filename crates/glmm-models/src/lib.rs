@@ -2,32 +2,36 @@
 #![warn(missing_docs)]
 
 pub mod adam;
-pub mod amx_bf16;
+pub mod bf16;
 pub mod checkpoint;
+mod cpu;
 pub mod error;
-pub mod glmm_policy;
 pub mod gmm_prior;
+pub mod host;
 pub mod legibility_classifier;
 pub mod mlp;
+pub mod policy;
 pub mod training;
 pub mod vae;
 pub mod vae_backprop;
 pub mod windows;
 
 pub use adam::{Adam, AdamConfig};
-pub use amx_bf16::{Bf16Backend, bf16_backend};
+pub use bf16::{Bf16Backend, bf16_backend};
 pub use checkpoint::{load_trained, load_trained_expecting};
 pub use error::{Error, Result};
 /// The old name of [`Error`], kept for one release.
 #[deprecated(note = "renamed to `Error`")]
 pub type ModelsError = Error;
-pub use glmm_policy::{
-    GlmmConfig, GlmmPlan, GlmmPolicy, InferencePrecision, OodFilter, VaePolicy, VaePolicyConfig,
-};
 pub use gmm_prior::{GaussianMixture, GmmPriorConfig};
 pub use legibility_classifier::{ClassifierConfig, LegibilityClassifier};
+pub use policy::{
+    GlmmConfig, GlmmPlan, GlmmPolicy, InferencePrecision, OodFilter, Policy, VaePolicy,
+    VaePolicyConfig,
+};
 pub use training::{
-    EvalContext, FitOptions, FitReport, TrainConfig, TrainableModel, Trained, Trainer,
+    CheckpointFiles, EpochRecord, EvalContext, FitObserver, FitOptions, FitReport, TrainConfig,
+    TrainableModel, Trained, Trainer,
 };
 pub use vae::{Reconstruction, Vae, VaeConfig};
 pub use windows::{Demo, ObsLayout, ObsNormaliser, TrainingSet, WindowConfig};

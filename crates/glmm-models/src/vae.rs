@@ -15,12 +15,17 @@
 //! reparameterisation uses the raw value.
 
 use candle_core::{DType, Device, Tensor};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, invalid_config};
 use crate::gmm_prior::{GmmPrior, GmmPriorConfig, HostGmmPrior, diag_gaussian_log_density};
 use crate::mlp::{HostMlp, Mlp, ParamSet, ParamSpec, mlp_specs};
+use crate::training::{Batch, TrainableModel, dim_check};
+use crate::vae_backprop::VaeScratch;
+use crate::windows::TrainingSet;
 
 /// How squared reconstruction errors are reduced.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -289,4 +294,93 @@ pub fn one_hot(indices: &[u32], n: usize) -> Result<Tensor> {
         v[r * n + i as usize] = 1.0;
     }
     Ok(Tensor::from_vec(v, (indices.len(), n), &Device::Cpu)?.to_dtype(DType::F32)?)
+}
+
+impl TrainableModel for Vae {
+    type Config = VaeConfig;
+    type Scratch = VaeScratch;
+    const KIND: &'static str = "vae";
+    fn specs(cfg: &VaeConfig) -> Vec<ParamSpec> {
+        cfg.specs()
+    }
+    fn validate(cfg: &VaeConfig) -> Result<()> {
+        cfg.validate()
+    }
+    fn bind(cfg: &VaeConfig, params: ParamSet) -> Result<Self> {
+        Vae::from_params(cfg.clone(), params)
+    }
+    fn config(&self) -> &VaeConfig {
+        Vae::config(self)
+    }
+    fn params(&self) -> &ParamSet {
+        Vae::params(self)
+    }
+    fn check_set(cfg: &VaeConfig, set: &TrainingSet) -> Result<()> {
+        dim_check("vae.obs_dim vs training set", cfg.obs_dim, set.obs_dim())?;
+        dim_check(
+            "vae.action_dim vs training set",
+            cfg.action_dim,
+            set.windows().action_dim,
+        )?;
+        dim_check(
+            "vae.horizon vs training set",
+            cfg.horizon,
+            set.windows().horizon,
+        )?;
+        if cfg.goal_dim != 0 {
+            dim_check(
+                "vae.goal_dim vs training set n_goals",
+                cfg.goal_dim,
+                set.windows().n_goals,
+            )?;
+        }
+        Ok(())
+    }
+    fn loss_names() -> &'static [&'static str] {
+        &["loss", "recon", "kl"]
+    }
+    fn batch_losses(&self, batch: &Batch, rng: &mut ChaCha8Rng) -> Result<Vec<Tensor>> {
+        let b = batch.obs.dim(0)?;
+        let l = self.config().latent_dim;
+        let eps: Vec<f32> = (0..b * l)
+            .map(|_| rng.sample::<f32, _>(StandardNormal))
+            .collect();
+        let eps = Tensor::from_vec(eps, (b, l), &Device::Cpu)?;
+        let goal = (self.config().goal_dim > 0).then_some(&batch.goal_one_hot);
+        let ls = self.losses(&batch.obs, &batch.actions, goal, &eps)?;
+        Ok(vec![ls.total, ls.reconstruction, ls.kl])
+    }
+    fn host_loss_and_grads<'s>(
+        &self,
+        set: &TrainingSet,
+        idx: &[usize],
+        rng: &mut ChaCha8Rng,
+        scratch: &'s mut VaeScratch,
+    ) -> Option<Result<crate::training::trainable::HostStep<'s>>> {
+        let cfg = self.config();
+        let (o, a, t) = set.gather(idx);
+        let b = idx.len();
+        let eps: Vec<f32> = (0..b * cfg.latent_dim)
+            .map(|_| rng.sample::<f32, _>(StandardNormal))
+            .collect();
+        let mut goal = vec![0f32; b * cfg.goal_dim];
+        if cfg.goal_dim > 0 {
+            for (r, &ti) in t.iter().enumerate() {
+                goal[r * cfg.goal_dim + ti as usize] = 1.0;
+            }
+        }
+        Some(
+            crate::vae_backprop::loss_and_grads(
+                cfg,
+                self.params(),
+                &o,
+                &a,
+                &goal,
+                &eps,
+                b,
+                scratch,
+            )
+            .map(|v| (v.to_vec(), scratch.grads.as_slice())),
+        )
+    }
 }

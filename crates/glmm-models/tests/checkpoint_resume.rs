@@ -39,10 +39,10 @@ fn checkpoint_round_trip_preserves_weights_and_policy_outputs() {
     let s = set();
     let dir = tempfile::tempdir().unwrap();
     let mut v = Trainer::<Vae>::new(small_vae(2), quick_train(1, 3), &s).unwrap();
-    v.fit(&s, &FitOptions::default(), no_eval).unwrap();
+    v.fit(&s, &FitOptions::default(), &mut (), no_eval).unwrap();
     let mut c =
         Trainer::<LegibilityClassifier>::new(small_classifier(), quick_train(2, 3), &s).unwrap();
-    c.fit(&s, &FitOptions::default(), no_eval).unwrap();
+    c.fit(&s, &FitOptions::default(), &mut (), no_eval).unwrap();
     let (vp, cp) = (
         dir.path().join("vae.safetensors"),
         dir.path().join("clf.safetensors"),
@@ -72,7 +72,9 @@ fn resume_continues_bit_identically_to_an_uninterrupted_run() {
     let ck = dir.path().join("latest.safetensors");
     // Uninterrupted: 6 epochs.
     let mut full = Trainer::<Vae>::new(small_vae(0), quick_train(8, 6), &s).unwrap();
-    let full_report = full.fit(&s, &FitOptions::default(), no_eval).unwrap();
+    let full_report = full
+        .fit(&s, &FitOptions::default(), &mut (), no_eval)
+        .unwrap();
     // Interrupted after epoch 2 (n_epochs = 2 run that checkpoints at its end), then resumed.
     let mut first = Trainer::<Vae>::new(small_vae(0), quick_train(8, 2), &s).unwrap();
     let opts = FitOptions {
@@ -80,7 +82,7 @@ fn resume_continues_bit_identically_to_an_uninterrupted_run() {
         checkpoint_every: 1,
         ..Default::default()
     };
-    first.fit(&s, &opts, no_eval).unwrap();
+    first.fit(&s, &opts, &mut (), no_eval).unwrap();
     drop(first);
     let fresh = Trainer::<Vae>::resume_or_new(
         &dir.path().join("absent"),
@@ -93,7 +95,9 @@ fn resume_continues_bit_identically_to_an_uninterrupted_run() {
     let mut resumed =
         Trainer::<Vae>::resume_or_new(&ck, small_vae(0), quick_train(8, 6), &s).unwrap();
     assert_eq!(resumed.epoch(), 2);
-    let resumed_report = resumed.fit(&s, &FitOptions::default(), no_eval).unwrap();
+    let resumed_report = resumed
+        .fit(&s, &FitOptions::default(), &mut (), no_eval)
+        .unwrap();
     assert_eq!(resumed_report.history, full_report.history);
     assert_eq!(weights(resumed.model()), weights(full.model()));
     assert_eq!(resumed.optimizer(), full.optimizer());
@@ -115,7 +119,7 @@ fn eval_hook_keeps_the_best_checkpoint() {
         ..Default::default()
     };
     let report = t
-        .fit(&s, &opts, |ctx| {
+        .fit(&s, &opts, &mut (), |ctx| {
             snapshots.push(weights(&ctx.trained()?.model));
             Ok::<_, Error>(Some(scores[ctx.record.epoch - 1]))
         })
@@ -134,10 +138,12 @@ fn eval_hook_keeps_the_best_checkpoint() {
     let mut t =
         Trainer::<LegibilityClassifier>::new(small_classifier(), quick_train(4, 2), &s).unwrap();
     let e = t
-        .fit(&s, &opts, |_| Err::<Option<f64>, _>("sim exploded"))
+        .fit(&s, &opts, &mut (), |_| {
+            Err::<Option<f64>, _>("sim exploded")
+        })
         .unwrap_err();
     assert!(
-        matches!(e, Error::Hook(ref m) if m.contains("sim exploded")),
+        matches!(e, Error::Hook(ref m) if m.to_string().contains("sim exploded")),
         "{e}"
     );
 }
@@ -148,7 +154,7 @@ fn mismatching_checkpoints_and_layouts_are_typed_errors() {
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("vae.safetensors");
     let mut t = Trainer::<Vae>::new(small_vae(0), quick_train(1, 1), &s).unwrap();
-    t.fit(&s, &FitOptions::default(), no_eval).unwrap();
+    t.fit(&s, &FitOptions::default(), &mut (), no_eval).unwrap();
     t.save_checkpoint(&ck).unwrap();
     // Wrong model kind.
     assert!(matches!(
@@ -219,11 +225,14 @@ fn same_seed_gives_same_losses_and_policy_outputs() {
     let s = set();
     let run = |seed| {
         let mut v = Trainer::<Vae>::new(small_vae(0), quick_train(seed, 3), &s).unwrap();
-        let h = v.fit(&s, &FitOptions::default(), no_eval).unwrap().history;
+        let h = v
+            .fit(&s, &FitOptions::default(), &mut (), no_eval)
+            .unwrap()
+            .history;
         let mut c =
             Trainer::<LegibilityClassifier>::new(small_classifier(), quick_train(seed, 3), &s)
                 .unwrap();
-        c.fit(&s, &FitOptions::default(), no_eval).unwrap();
+        c.fit(&s, &FitOptions::default(), &mut (), no_eval).unwrap();
         let a = glmm_actions(&v.trained().unwrap(), &c.trained().unwrap());
         let mut vp =
             VaePolicy::new(&v.trained().unwrap(), VaePolicyConfig { action_horizon: 2 }).unwrap();

@@ -11,7 +11,9 @@ fn classifier_separates_a_separable_toy() {
         TrainingSet::from_demos(&bimodal_demos(20, 10, 0.5, 5), &layout(), &windows()).unwrap();
     let mut t =
         Trainer::<LegibilityClassifier>::new(small_classifier(), quick_train(1, 20), &set).unwrap();
-    let report = t.fit(&set, &FitOptions::default(), no_eval).unwrap();
+    let report = t
+        .fit(&set, &FitOptions::default(), &mut (), no_eval)
+        .unwrap();
     let first = report.history.first().unwrap().losses[0].1;
     let last = report.history.last().unwrap().losses[0].1;
     assert!(

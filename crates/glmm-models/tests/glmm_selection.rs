@@ -16,10 +16,12 @@ fn models() -> Models {
     let set =
         TrainingSet::from_demos(&bimodal_demos(20, 10, 0.8, 7), &layout(), &windows()).unwrap();
     let mut v = Trainer::<Vae>::new(small_vae(0), quick_train(5, 5), &set).unwrap();
-    v.fit(&set, &FitOptions::default(), no_eval).unwrap();
+    v.fit(&set, &FitOptions::default(), &mut (), no_eval)
+        .unwrap();
     let mut c =
         Trainer::<LegibilityClassifier>::new(small_classifier(), quick_train(6, 5), &set).unwrap();
-    c.fit(&set, &FitOptions::default(), no_eval).unwrap();
+    c.fit(&set, &FitOptions::default(), &mut (), no_eval)
+        .unwrap();
     Models {
         vae: v.trained().unwrap(),
         clf: c.trained().unwrap(),

@@ -34,7 +34,8 @@ fn vae_fitted_to_bimodal_toy_samples_both_modes() {
         ..small_vae(0)
     };
     let mut t = Trainer::<Vae>::new(cfg, quick_train(3, 300), &set).unwrap();
-    t.fit(&set, &FitOptions::default(), no_eval).unwrap();
+    t.fit(&set, &FitOptions::default(), &mut (), no_eval)
+        .unwrap();
     let mut p = VaePolicy::new(&t.trained().unwrap(), VaePolicyConfig::default()).unwrap();
     let (neg, pos) = fraction_per_mode(&mut p, 0, 400);
     assert!(
@@ -57,7 +58,8 @@ fn gvae_follows_the_commanded_goal() {
         ..small_vae(2)
     };
     let mut t = Trainer::<Vae>::new(cfg, quick_train(4, 100), &set).unwrap();
-    t.fit(&set, &FitOptions::default(), no_eval).unwrap();
+    t.fit(&set, &FitOptions::default(), &mut (), no_eval)
+        .unwrap();
     let mut p = VaePolicy::new(&t.trained().unwrap(), VaePolicyConfig::default()).unwrap();
     assert!(p.is_goal_conditioned());
     let (neg0, _) = fraction_per_mode(&mut p, 0, 200);

@@ -9,7 +9,8 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use glmm_metrics::eq8::{Eq8Normaliser, NormaliserMode};
+use glmm_metrics::eq8::{Eq8Normaliser, NormaliserMode, distance_legibility, start_term};
+use glmm_metrics::stats::histogram_in;
 use glmm_models::ObsLayout;
 use glmm_sim::TwoBlockConfig;
 use indicatif::ProgressBar;
@@ -18,21 +19,11 @@ use serde::{Deserialize, Serialize};
 use super::config::StudyConfig;
 use super::seeds::{self, Stream};
 use crate::error::{Error, Result};
+/// Per approach mode of the demonstrator: the demonstrator's one per-mode type, here over
+/// normalised Eq. 8 legibility and the normalised start term.
+pub use demonstrator::ModeStats;
 use demonstrator::{DemonstratorConfig, make_demos_report, to_dataset};
 use robomimic::{Dataset, Demo};
-
-/// Per approach mode of the demonstrator.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
-pub struct ModeStats {
-    /// Demos of this mode.
-    pub n: usize,
-    /// Their mean normalised Eq. 8 legibility.
-    pub legibility_mean: f64,
-    /// Mean of the normalised Eq. 8 start term ([`super::diagnostics::eq8_start_term`]); the
-    /// difference to `legibility_mean` is what the mode's path shape adds.
-    #[serde(default)]
-    pub start_term_mean: f64,
-}
 
 /// What the study learned from.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -77,6 +68,7 @@ impl DemoSummary {
 }
 
 /// The demonstrations in every form the study needs.
+#[derive(Debug)]
 pub struct StudyDemos {
     /// As read or generated.
     pub dataset: Dataset,
@@ -169,12 +161,9 @@ pub fn from_dataset(
     let (mut paths, mut goals, mut targets, mut raw) = (vec![], vec![], vec![], vec![]);
     for demo in &dataset.demos {
         let t_len = demo.num_samples();
-        let target = demo
-            .target
-            .ok_or_else(|| bad(demo, "target", "the demo has no target attribute".into()))?;
-        if target >= n_goals {
-            return Err(bad(demo, "target", format!("{target} is not < {n_goals}")));
-        }
+        // the path, the cubes' start positions and the target (checked to be a cube index)
+        let episode = demo.eq8_episode()?;
+        let target = episode.target;
         let mut obs = Vec::with_capacity(t_len * layout.dim());
         for t in 0..t_len {
             for (key, width) in &layout.fields {
@@ -186,15 +175,9 @@ pub fn from_dataset(
             actions: demo.actions.as_slice().to_vec(),
             target,
         });
-        let a = obs_row(demo, "cubeA_pos", 3, 0)?;
-        let b = obs_row(demo, "cubeB_pos", 3, 0)?;
-        let g = [[a[0], a[1], a[2]], [b[0], b[1], b[2]]];
-        let path = demo
-            .eef_path()
-            .ok_or_else(|| bad(demo, "obs/robot0_eef_pos", "missing or not 3 wide".into()))?;
-        raw.push(glmm_metrics::eq8::distance_legibility(&path, &g, target)?);
-        paths.push(path);
-        goals.push(g);
+        raw.push(distance_legibility(&episode.path, &episode.goals, target)?);
+        paths.push(episode.path);
+        goals.push(episode.goals);
         targets.push(target);
     }
     let normaliser = Eq8Normaliser::fit(&raw, &targets, n_goals, NormaliserMode::Global)?;
@@ -203,20 +186,18 @@ pub fn from_dataset(
         .zip(&targets)
         .map(|(&s, &t)| normaliser.normalise(s, t))
         .collect::<std::result::Result<Vec<_>, _>>()?;
-    let mut modes: BTreeMap<String, (usize, f64, f64)> = BTreeMap::new();
-    for (k, (d, l)) in dataset.demos.iter().zip(&legibility).enumerate() {
-        if let Some(m) = &d.mode {
-            let start = super::diagnostics::eq8_start_term(&paths[k], &goals[k], targets[k]);
-            let e = modes.entry(m.clone()).or_default();
-            e.0 += 1;
-            e.1 += l;
-            e.2 += normaliser.normalise(start, targets[k])?;
-        }
-    }
-    let mut hist = vec![0usize; 10];
-    for &l in &legibility {
-        hist[((l * 10.0).floor().max(0.0) as usize).min(9)] += 1;
-    }
+    let start_terms = (0..paths.len())
+        .map(|k| normaliser.normalise(start_term(&paths[k], &goals[k], targets[k]), targets[k]))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    // Demos without a `mode` attribute (robomimic's own files) are left out of the per-mode table.
+    let with_mode: Vec<usize> = (0..dataset.demos.len())
+        .filter(|&k| dataset.demos[k].mode.is_some())
+        .collect();
+    let modes = ModeStats::by_mode(&dataset.demos, &legibility, &start_terms, &with_mode);
+    let hist = histogram_in(&legibility, 10, [0.0, 1.0])?
+        .iter()
+        .map(|b| b.count)
+        .collect();
     let summary = DemoSummary {
         source,
         failed_attempts,
@@ -230,19 +211,7 @@ pub fn from_dataset(
             .map(|d| d.num_samples() as f64)
             .sum::<f64>()
             / dataset.demos.len() as f64,
-        modes: modes
-            .into_iter()
-            .map(|(k, (n, s, start))| {
-                (
-                    k,
-                    ModeStats {
-                        n,
-                        legibility_mean: s / n as f64,
-                        start_term_mean: start / n as f64,
-                    },
-                )
-            })
-            .collect(),
+        modes,
         normaliser: normaliser.clone(),
         legibility_histogram: hist,
     };

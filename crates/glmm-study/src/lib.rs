@@ -1,20 +1,4 @@
-//! The GLMM two-block study (Bronars & Xu, §5–6) from one call.
-//!
-//! Pipeline of [`run`]: generate (or load) the 280 demonstrations → fit the Eq. 8 normaliser on
-//! them → train the VAE, the G-VAE and the legibility classifier with rollout-based checkpoint
-//! selection → 100 rollouts each of VAE, G-VAE, GLMM and the GLMM variants (n-th best, OOD
-//! filters) with balanced commanded goals and paired start states → Table 1 (success rate),
-//! Table 2 (Eq. 8 legibility, mean ± std), goal accuracy, Welch's t-tests → Fig. 3 (TCP paths,
-//! top and side view) and Fig. 4 (box plot) → `summary.json`.
-//!
-//! Everything is written under [`StudyConfig::out_dir`]: `summary.json` (deterministic for a
-//! seed), `tables.txt`, `rollouts.json` (every rollout's TCP path), `timings.json` (wall times),
-//! `fig3_*.{svg,png}`, `fig4_legibility.{svg,png}`, `demos.hdf5` (when generated) and
-//! `checkpoints/`.
-//!
-//! candle should run with one compute thread on a 2-core machine: set `RAYON_NUM_THREADS=1`
-//! before the first candle call (the `glmm_two_blocks` example does).
-
+#![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
 pub mod config;
@@ -23,6 +7,7 @@ pub mod diagnostics;
 pub mod error;
 pub mod figures;
 pub mod policies;
+pub mod progress;
 pub mod rollouts;
 pub mod seeds;
 pub mod summary;
@@ -33,7 +18,6 @@ use std::time::Instant;
 
 use glmm_models::{TrainingSet, WindowConfig};
 use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 pub use config::{Profile, StudyConfig, TrainingBudget};
@@ -59,19 +43,6 @@ pub struct Timings {
 struct AlgorithmRollouts<'a> {
     name: &'a str,
     rollouts: &'a [Rollout],
-}
-
-fn progress(quiet: bool, len: u64, prefix: &str) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let pb = ProgressBar::new(len);
-    pb.set_style(
-        ProgressStyle::with_template("{prefix:>24} [{elapsed_precise}] {wide_bar} {pos}/{len}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    pb.set_prefix(prefix.to_string());
-    pb
 }
 
 /// A file-name slug of an algorithm name ("GLMM n-th best (n=2)" → "glmm_n_th_best_n_2").
@@ -108,7 +79,10 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
     })?;
 
     // 1. Demonstrations and the Eq. 8 normaliser.
-    let demos = demos::obtain(cfg, &progress(cfg.quiet, cfg.n_demos as u64, "demos"))?;
+    let demos = demos::obtain(
+        cfg,
+        &study_kit::progress::bar(cfg.n_demos as u64, "demos", cfg.quiet),
+    )?;
     lap("demos", &mut timings);
 
     // 2. Training.
@@ -140,7 +114,7 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
             &models.classifier,
             cfg.action_horizon,
         )?;
-        let pb = progress(cfg.quiet, cfg.n_rollouts as u64, alg.name());
+        let pb = study_kit::progress::bar(cfg.n_rollouts as u64, alg.name(), cfg.quiet);
         let rs = rollouts::run_rollouts(
             &mut env,
             policy.as_mut(),
@@ -201,7 +175,7 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
     if !cfg.quiet {
         println!("\n{text}");
     }
-    summary::write_atomic(&cfg.out_dir.join("tables.txt"), text.as_bytes())?;
+    study_kit::fs::write_atomic(&cfg.out_dir.join("tables.txt"), text.as_bytes())?;
     let all: Vec<AlgorithmRollouts<'_>> = runs
         .iter()
         .map(|(n, r)| AlgorithmRollouts {
@@ -209,7 +183,7 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
             rollouts: r,
         })
         .collect();
-    summary::write_json_atomic(&cfg.out_dir.join("rollouts.json"), &all)?;
+    study_kit::fs::write_json_atomic(&cfg.out_dir.join("rollouts.json"), &all)?;
     env.reset(seeds::derive(cfg.seed, seeds::Stream::TestReset, 0, 0));
     let sketch = legible_figures::pictures::SceneSketch {
         side: legible_figures::pictures::SideAxis::YZ,
@@ -229,7 +203,7 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
     let summary = Summary::new(&tables, demos.summary.clone(), training, diagnostics, cfg);
     summary.write(&cfg.out_dir.join("summary.json"))?;
     timings.total_s = t_start.elapsed().as_secs_f64();
-    summary::write_json_atomic(&cfg.out_dir.join("timings.json"), &timings)?;
+    study_kit::fs::write_json_atomic(&cfg.out_dir.join("timings.json"), &timings)?;
     if !cfg.quiet {
         for (p, s) in &timings.phases {
             println!("{p:<40} {s:8.1} s");

@@ -4,7 +4,7 @@
 //! unlikely first (§7). Each episode reseeds the policy's own ChaCha8 stream.
 
 use glmm_models::{
-    GlmmConfig, GlmmPolicy, LegibilityClassifier, OodFilter, Trained, Vae, VaePolicy,
+    GlmmConfig, GlmmPolicy, LegibilityClassifier, OodFilter, Policy, Trained, Vae, VaePolicy,
     VaePolicyConfig,
 };
 use rand::SeedableRng;
@@ -20,60 +20,44 @@ pub trait RolloutPolicy {
     fn act(&mut self, obs: &[f64]) -> Result<Vec<f64>>;
 }
 
-/// VAE or G-VAE: one prior sample per planning step.
-pub struct VaeRollout {
-    policy: VaePolicy,
+/// Any [`Policy`] with its commanded goal and its own ChaCha8 stream, reseeded per episode: the
+/// one rollout wrapper of the study (VAE, G-VAE, GLMM and its variants).
+#[derive(Debug)]
+pub struct Seeded<P> {
+    policy: P,
     goal: usize,
     rng: ChaCha8Rng,
 }
 
-impl VaeRollout {
-    /// From a trained (G-)VAE.
-    pub fn new(vae: &Trained<Vae>, action_horizon: usize) -> Result<Self> {
-        Ok(Self {
-            policy: VaePolicy::new(vae, VaePolicyConfig { action_horizon })?,
+impl<P: Policy> Seeded<P> {
+    /// Wraps `policy` (goal 0 and seed 0 until [`RolloutPolicy::begin`]).
+    pub fn new(policy: P) -> Self {
+        Self {
+            policy,
             goal: 0,
             rng: ChaCha8Rng::seed_from_u64(0),
-        })
+        }
     }
 }
 
-impl RolloutPolicy for VaeRollout {
-    fn begin(&mut self, commanded: usize, seed: u64) -> Result<()> {
-        self.policy.reset();
-        self.goal = commanded;
-        self.rng = ChaCha8Rng::seed_from_u64(seed);
-        Ok(())
-    }
-
-    fn act(&mut self, obs: &[f64]) -> Result<Vec<f64>> {
-        Ok(self.policy.act(obs, self.goal, &mut self.rng)?)
-    }
+/// The VAE / G-VAE policy of a trained (G-)VAE.
+pub fn vae_rollout(vae: &Trained<Vae>, action_horizon: usize) -> Result<Seeded<VaePolicy>> {
+    Ok(Seeded::new(VaePolicy::new(
+        vae,
+        VaePolicyConfig { action_horizon },
+    )?))
 }
 
-/// GLMM (or a variant): N proposals from the VAE, ranked by the classifier.
-pub struct GlmmRollout {
-    policy: GlmmPolicy,
-    goal: usize,
-    rng: ChaCha8Rng,
+/// The GLMM policy (or a variant) of the trained VAE and classifier.
+pub fn glmm_rollout(
+    vae: &Trained<Vae>,
+    classifier: &Trained<LegibilityClassifier>,
+    cfg: GlmmConfig,
+) -> Result<Seeded<GlmmPolicy>> {
+    Ok(Seeded::new(GlmmPolicy::new(vae, classifier, cfg)?))
 }
 
-impl GlmmRollout {
-    /// From the trained VAE and classifier.
-    pub fn new(
-        vae: &Trained<Vae>,
-        classifier: &Trained<LegibilityClassifier>,
-        cfg: GlmmConfig,
-    ) -> Result<Self> {
-        Ok(Self {
-            policy: GlmmPolicy::new(vae, classifier, cfg)?,
-            goal: 0,
-            rng: ChaCha8Rng::seed_from_u64(0),
-        })
-    }
-}
-
-impl RolloutPolicy for GlmmRollout {
+impl<P: Policy> RolloutPolicy for Seeded<P> {
     fn begin(&mut self, commanded: usize, seed: u64) -> Result<()> {
         self.policy.reset();
         self.goal = commanded;
@@ -175,11 +159,9 @@ impl Algorithm {
         action_horizon: usize,
     ) -> Result<Box<dyn RolloutPolicy>> {
         Ok(match self {
-            Algorithm::Vae => Box::new(VaeRollout::new(vae, action_horizon)?),
-            Algorithm::GVae => Box::new(VaeRollout::new(gvae, action_horizon)?),
-            Algorithm::Glmm { cfg, .. } => {
-                Box::new(GlmmRollout::new(vae, classifier, cfg.clone())?)
-            }
+            Algorithm::Vae => Box::new(vae_rollout(vae, action_horizon)?),
+            Algorithm::GVae => Box::new(vae_rollout(gvae, action_horizon)?),
+            Algorithm::Glmm { cfg, .. } => Box::new(glmm_rollout(vae, classifier, cfg.clone())?),
         })
     }
 }

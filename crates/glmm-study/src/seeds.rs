@@ -19,18 +19,14 @@ pub enum Stream {
     EvalPolicy = 6,
 }
 
-/// splitmix64 finaliser.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+impl study_kit::seeds::Stream for Stream {
+    fn id(self) -> u64 {
+        self as u64
+    }
 }
 
-/// A seed for `index` within `stream` (and `sub`, e.g. a model or algorithm index) of `master`.
-pub fn derive(master: u64, stream: Stream, sub: u64, index: u64) -> u64 {
-    mix(mix(mix(master ^ ((stream as u64) << 56)) ^ sub) ^ index)
-}
+/// The workspace's one seed derivation ([`study_kit::seeds::derive`]), with this study's streams.
+pub use study_kit::seeds::derive;
 
 #[cfg(test)]
 mod tests {
@@ -44,5 +40,21 @@ mod tests {
         assert_ne!(a, derive(1, Stream::TestReset, 0, 0));
         assert_ne!(a, derive(0, Stream::TestReset, 1, 0));
         assert_ne!(a, derive(0, Stream::TestReset, 0, 1));
+    }
+
+    #[test]
+    fn stream_ids_are_the_studys_since_its_first_results() {
+        let ids: Vec<u64> = [
+            Stream::Demos,
+            Stream::Training,
+            Stream::EvalReset,
+            Stream::TestReset,
+            Stream::TestPolicy,
+            Stream::EvalPolicy,
+        ]
+        .iter()
+        .map(|&s| study_kit::seeds::Stream::id(s))
+        .collect();
+        assert_eq!(ids, vec![1, 2, 3, 4, 5, 6]);
     }
 }

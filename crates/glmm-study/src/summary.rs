@@ -2,7 +2,6 @@
 //! `timings.json` instead), written atomically (temporary file in the same folder, then rename).
 
 use std::collections::BTreeMap;
-use std::io::Write as _;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -12,7 +11,7 @@ use super::demos::DemoSummary;
 use super::diagnostics::Diagnostics;
 use super::tables::{AlgorithmResult, Comparison, Tables};
 use super::training::TrainingSummary;
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// The paper's reported numbers (Tables 1–2), kept beside ours for comparison.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -109,7 +108,7 @@ impl Summary {
 
     /// Write as pretty JSON, atomically.
     pub fn write(&self, path: &Path) -> Result<()> {
-        write_json_atomic(path, self)
+        Ok(study_kit::fs::write_json_atomic(path, self)?)
     }
 }
 
@@ -136,57 +135,15 @@ pub fn orderings(tables: &Tables) -> Orderings {
     }
 }
 
-/// Serialise `value` as pretty JSON to `path` via a temporary file in the same folder and a rename.
-pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let bytes = serde_json::to_vec_pretty(value).map_err(|e| Error::Json {
-        file: path.to_path_buf(),
-        source: e,
-    })?;
-    write_atomic(path, &bytes)
-}
-
-/// Write `bytes` to `path` via a temporary file in the same folder and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io = |action: &str| {
-        let action = action.to_string();
-        move |e: std::io::Error| Error::Io {
-            file: path.to_path_buf(),
-            action,
-            source: e,
-        }
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io("create folder"))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp).map_err(io("create temporary file"))?;
-        f.write_all(bytes).map_err(io("write temporary file"))?;
-        f.sync_all().map_err(io("sync temporary file"))?;
-        std::fs::rename(&tmp, path).map_err(io("rename temporary file"))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
-
 #[cfg(test)]
 mod tests {
-    use super::*;
 
     #[test]
     fn atomic_write_replaces_and_leaves_no_temp() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a/b.json");
-        write_json_atomic(&p, &vec![1, 2]).unwrap();
-        write_json_atomic(&p, &vec![3]).unwrap();
+        study_kit::fs::write_json_atomic(&p, &vec![1, 2]).unwrap();
+        study_kit::fs::write_json_atomic(&p, &vec![3]).unwrap();
         let back: Vec<i32> = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
         assert_eq!(back, vec![3]);
         let names: Vec<_> = std::fs::read_dir(p.parent().unwrap())

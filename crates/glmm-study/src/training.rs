@@ -18,21 +18,22 @@
 //! interruption between the two writes it is the newer state) and continues exactly as an
 //! uninterrupted run would: the trainer's RNG, batch sampler and Adam moments are in the
 //! checkpoint, the evaluation rollouts use fixed seeds, and the selection is rebuilt from the
-//! checkpoint's evaluation history and the best file. A finished model is not retrained. A
+//! checkpoint's evaluation history and the best file (the trainer's own tracking:
+//! [`Trainer::resume_last_or_best`], [`Trainer::selected`]). A finished model is not retrained. A
 //! checkpoint from a different configuration is a typed error naming the file; a larger `epochs`
 //! continues training.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use glmm_models::{
-    AdamConfig, ClassifierConfig, FitOptions, GlmmConfig, GmmPriorConfig, LegibilityClassifier,
-    TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
+    AdamConfig, CheckpointFiles, ClassifierConfig, FitOptions, GlmmConfig, GmmPriorConfig,
+    LegibilityClassifier, TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
 };
 use glmm_sim::TwoBlockEnv;
 use serde::{Deserialize, Serialize};
 
 use super::config::{StudyConfig, TrainingBudget};
-use super::policies::{GlmmRollout, RolloutPolicy, VaeRollout};
+use super::policies::{RolloutPolicy, glmm_rollout, vae_rollout};
 use super::rollouts::{self, RolloutSeeds};
 use super::seeds::{self, Stream};
 use crate::error::{Error, Result};
@@ -91,6 +92,7 @@ pub struct ClassifierAccuracy {
 }
 
 /// The trained networks.
+#[derive(Debug)]
 pub struct TrainedModels {
     /// The unconditioned VAE (baseline and GLMM's actor).
     pub vae: Trained<Vae>,
@@ -110,7 +112,6 @@ fn train_config(cfg: &StudyConfig, budget: &TrainingBudget, model: u64) -> Train
         steps_per_epoch: budget.steps_per_epoch,
         n_epochs: budget.epochs,
         seed: seeds::derive(cfg.seed, Stream::Training, model, 0),
-        progress: !cfg.quiet,
         ..TrainConfig::default()
     }
 }
@@ -141,74 +142,21 @@ fn due(budget: &TrainingBudget, epoch: usize) -> bool {
         && (epoch.is_multiple_of(budget.eval_every_epochs) || epoch == budget.epochs)
 }
 
-struct Selection<M> {
-    best: Option<(f64, usize, Trained<M>)>,
-    evaluations: Vec<EvalPoint>,
+/// Evaluation every epoch (the hook decides which epochs are due), the latest state every
+/// evaluation period, the best state on improvement.
+fn fit_options(files: &CheckpointFiles, budget: &TrainingBudget) -> FitOptions {
+    files.fit_options(
+        if budget.eval_every_epochs > 0 { 1 } else { 0 },
+        if budget.eval_every_epochs > 0 {
+            budget.eval_every_epochs
+        } else {
+            (budget.epochs / 10).max(1)
+        },
+    )
 }
 
-impl<M> Selection<M> {
-    fn new() -> Self {
-        Self {
-            best: None,
-            evaluations: Vec::new(),
-        }
-    }
-
-    /// The selected model, or the trainer's final one when nothing was evaluated.
-    fn into_model(self, trainer: &Trainer<M>) -> Result<Trained<M>>
-    where
-        M: glmm_models::TrainableModel,
-    {
-        match self.best {
-            Some((_, _, m)) => Ok(m),
-            None => Ok(trainer.trained()?),
-        }
-    }
-
-    /// Record an evaluation; keep `trained` if its success rate is strictly the best so far.
-    fn record(&mut self, epoch: usize, success_rate: f64, trained: Trained<M>) {
-        self.evaluations.push(EvalPoint {
-            epoch,
-            success_rate,
-        });
-        if self.best.as_ref().is_none_or(|b| success_rate > b.0) {
-            self.best = Some((success_rate, epoch, trained));
-        }
-    }
-}
-
-/// The two checkpoint files of one model.
-struct CheckpointFiles {
-    last: PathBuf,
-    best: PathBuf,
-}
-
-impl CheckpointFiles {
-    fn new(dir: &Path, stem: &str) -> Self {
-        Self {
-            last: dir.join(format!("{stem}.last.safetensors")),
-            best: dir.join(format!("{stem}.best.safetensors")),
-        }
-    }
-
-    /// Evaluation every epoch (the hook decides which epochs are due), the latest state every
-    /// evaluation period, the best state on improvement.
-    fn fit_options(&self, budget: &TrainingBudget) -> FitOptions {
-        FitOptions {
-            eval_every: if budget.eval_every_epochs > 0 { 1 } else { 0 },
-            checkpoint_path: Some(self.last.clone()),
-            checkpoint_every: if budget.eval_every_epochs > 0 {
-                budget.eval_every_epochs
-            } else {
-                (budget.epochs / 10).max(1)
-            },
-            best_path: Some(self.best.clone()),
-        }
-    }
-}
-
-/// A fresh trainer, or the one the checkpoints of an interrupted (or finished) run describe,
-/// with the checkpoint selection rebuilt from them (module docs: Resuming).
+/// A fresh trainer, or the one the checkpoints of an interrupted (or finished) run describe
+/// ([`Trainer::resume_last_or_best`]; module docs: Resuming).
 fn start_or_resume<M: glmm_models::TrainableModel>(
     name: &str,
     files: &CheckpointFiles,
@@ -216,79 +164,16 @@ fn start_or_resume<M: glmm_models::TrainableModel>(
     train: TrainConfig,
     set: &TrainingSet,
     quiet: bool,
-) -> Result<(Trainer<M>, Selection<M>)>
-where
-    M::Config: Clone,
-{
-    let load = |p: &Path| -> Result<Option<Trainer<M>>> {
-        if p.exists() {
-            Ok(Some(Trainer::resume(
-                p,
-                model_cfg.clone(),
-                train.clone(),
-                set,
-            )?))
-        } else {
-            Ok(None)
-        }
-    };
-    let (last, best) = (load(&files.last)?, load(&files.best)?);
-    // The best file's model and epoch, for the selection.
-    let best_model = match &best {
-        Some(b) => Some((b.epoch(), b.trained()?)),
-        None => None,
-    };
-    let trainer = match (last, best) {
-        (None, None) => return Ok((Trainer::new(model_cfg, train, set)?, Selection::new())),
-        (Some(l), Some(b)) => {
-            if b.epoch() > l.epoch() {
-                b
-            } else {
-                l
-            }
-        }
-        (Some(l), None) => l,
-        (None, Some(b)) => b,
-    };
-    if !quiet {
+) -> Result<Trainer<M>> {
+    let trainer = Trainer::resume_last_or_best(files, model_cfg, train, set)?;
+    if trainer.epoch() > 0 && !quiet {
         eprintln!(
             "{name}: resuming from {} at epoch {}",
             files.last.parent().unwrap_or(Path::new(".")).display(),
             trainer.epoch()
         );
     }
-    let mut sel = Selection::new();
-    sel.evaluations = trainer
-        .history()
-        .iter()
-        .filter_map(|r| {
-            r.eval_score.map(|s| EvalPoint {
-                epoch: r.epoch,
-                success_rate: s,
-            })
-        })
-        .collect();
-    if let Some(b) = trainer.state().best.clone() {
-        let bad = |reason: String| Error::CheckpointSelection {
-            file: files.best.clone(),
-            reason,
-        };
-        let (best_epoch, best_model) = best_model.ok_or_else(|| {
-            bad(format!(
-                "missing, but {} records a best epoch {}; delete the checkpoints folder to start afresh",
-                files.last.display(),
-                b.epoch
-            ))
-        })?;
-        if best_epoch != b.epoch {
-            return Err(bad(format!(
-                "holds epoch {best_epoch}, the run's best is epoch {}",
-                b.epoch
-            )));
-        }
-        sel.best = Some((b.score, b.epoch, best_model));
-    }
-    Ok((trainer, sel))
+    Ok(trainer)
 }
 
 /// Success rate of `budget.eval_rollouts` checkpoint-selection rollouts of `policy` (model
@@ -314,10 +199,10 @@ fn eval_success_rate(
 fn summarise<M: glmm_models::TrainableModel>(
     name: &str,
     trainer: &Trainer<M>,
-    sel: &Selection<M>,
     resumed_from_epoch: Option<usize>,
 ) -> TrainingSummary {
     let h = trainer.history();
+    let best = trainer.state().best.as_ref();
     TrainingSummary {
         model: name.to_string(),
         epochs: trainer.epoch(),
@@ -328,9 +213,17 @@ fn summarise<M: glmm_models::TrainableModel>(
             .iter()
             .map(|r| r.losses.first().map(|l| l.1).unwrap_or(f64::NAN))
             .collect(),
-        evaluations: sel.evaluations.clone(),
-        selected_epoch: sel.best.as_ref().map(|b| b.1).unwrap_or(trainer.epoch()),
-        selected_success_rate: sel.best.as_ref().map(|b| b.0),
+        evaluations: h
+            .iter()
+            .filter_map(|r| {
+                r.eval_score.map(|s| EvalPoint {
+                    epoch: r.epoch,
+                    success_rate: s,
+                })
+            })
+            .collect(),
+        selected_epoch: best.map(|b| b.epoch).unwrap_or(trainer.epoch()),
+        selected_success_rate: best.map(|b| b.score),
         classifier_accuracy: None,
         resumed_from_epoch,
     }
@@ -349,8 +242,8 @@ fn train_vae(
     } else {
         ("VAE", &cfg.vae, 0)
     };
-    let files = CheckpointFiles::new(ckpt_dir, if goal_conditioned { "gvae" } else { "vae" });
-    let (mut trainer, mut sel) = start_or_resume::<Vae>(
+    let files = CheckpointFiles::in_dir(ckpt_dir, if goal_conditioned { "gvae" } else { "vae" });
+    let mut trainer = start_or_resume::<Vae>(
         name,
         &files,
         vae_config(cfg, set, goal_conditioned),
@@ -358,21 +251,20 @@ fn train_vae(
         set,
         cfg.quiet,
     )?;
-    let opts = files.fit_options(budget);
+    let opts = fit_options(&files, budget);
     let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
-    trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
+    let mut bar = crate::progress::TrainingBar::new(cfg.quiet);
+    trainer.fit(set, &opts, &mut bar, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
         if !due(budget, epoch) {
             return Ok(None);
         }
-        let trained = ctx.trained()?;
-        let mut policy = VaeRollout::new(&trained, cfg.action_horizon)?;
+        let mut policy = vae_rollout(&ctx.trained()?, cfg.action_horizon)?;
         let sr = eval_success_rate(env, &mut policy, cfg, budget, model_idx)?;
-        sel.record(epoch, sr, trained);
         Ok(Some(sr))
     })?;
-    let summary = summarise(name, &trainer, &sel, resumed);
-    Ok((sel.into_model(&trainer)?, summary))
+    let summary = summarise(name, &trainer, resumed);
+    Ok((trainer.selected(&files.best)?, summary))
 }
 
 /// Train the classifier, selecting the checkpoint by GLMM rollouts with `vae` as the actor.
@@ -392,8 +284,8 @@ fn train_classifier(
         n_goals: set.windows().n_goals,
         ..ClassifierConfig::default()
     };
-    let files = CheckpointFiles::new(ckpt_dir, "classifier");
-    let (mut trainer, mut sel) = start_or_resume::<LegibilityClassifier>(
+    let files = CheckpointFiles::in_dir(ckpt_dir, "classifier");
+    let mut trainer = start_or_resume::<LegibilityClassifier>(
         "classifier",
         &files,
         clf_cfg,
@@ -401,26 +293,25 @@ fn train_classifier(
         set,
         cfg.quiet,
     )?;
-    let opts = files.fit_options(budget);
+    let opts = fit_options(&files, budget);
     let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
     let glmm_cfg = GlmmConfig {
         n_proposals: cfg.n_proposals,
         action_horizon: cfg.action_horizon,
         ..GlmmConfig::default()
     };
-    trainer.fit(set, &opts, |ctx| -> Result<Option<f64>> {
+    let mut bar = crate::progress::TrainingBar::new(cfg.quiet);
+    trainer.fit(set, &opts, &mut bar, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
         if !due(budget, epoch) {
             return Ok(None);
         }
-        let trained = ctx.trained()?;
-        let mut policy = GlmmRollout::new(vae, &trained, glmm_cfg.clone())?;
+        let mut policy = glmm_rollout(vae, &ctx.trained()?, glmm_cfg.clone())?;
         let sr = eval_success_rate(env, &mut policy, cfg, budget, 2)?;
-        sel.record(epoch, sr, trained);
         Ok(Some(sr))
     })?;
-    let mut summary = summarise("classifier", &trainer, &sel, resumed);
-    let model = sel.into_model(&trainer)?;
+    let mut summary = summarise("classifier", &trainer, resumed);
+    let model = trainer.selected(&files.best)?;
     summary.classifier_accuracy = Some(classifier_accuracy(&model, set, demo_lengths)?);
     Ok((model, summary))
 }

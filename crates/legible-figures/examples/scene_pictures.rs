@@ -60,7 +60,7 @@ fn main() -> anyhow::Result<()> {
             .iter()
             .map(|t| {
                 let u = t / 1.5;
-                let m = 10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5);
+                let m = viapoint::min_jerk_scaling(u);
                 let lift = 0.1 * (std::f64::consts::PI * u).sin();
                 let p = s + (g - s) * m;
                 [p.x, p.y, p.z + lift]

@@ -1,11 +1,13 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod box_plot;
 mod error;
 mod fonts;
 pub mod pictures;
 mod svg_png;
 
+pub use box_plot::{BoxPlotStyle, LabelPlacement, box_plot};
 pub use error::{Error, Result};
 pub use fonts::{DEJAVU_SANS, register_fonts};
 pub use svg_png::{Draw, write_svg_png};

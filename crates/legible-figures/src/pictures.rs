@@ -20,7 +20,7 @@ use crate::svg_png::{Draw, write_svg_png};
 pub enum SketchShape {
     /// Axis-aligned box.
     Box,
-    /// Vertical cylinder (radius = half_extents[0]).
+    /// Vertical cylinder (radius = `half_extents[0]`).
     Cylinder,
 }
 

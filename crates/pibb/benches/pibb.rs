@@ -53,18 +53,7 @@ const ACCELERATION_WEIGHT: f64 = 1e-4;
 /// The dmpbbo timing case: a 3-D DMP with 7 RBFs per dimension trained on a minimum-jerk demo
 /// from (0, 0, 0) to (1, 0.5, 1) over τ = 1 s (101 samples, ridge 1e-6).
 fn trained_dmp() -> Dmp {
-    let start = [0.0, 0.0, 0.0];
-    let goal = [1.0, 0.5, 1.0];
-    let times: Vec<f64> = (0..=100).map(|i| i as f64 * 0.01).collect();
-    let demo: Vec<Vec<f64>> = times
-        .iter()
-        .map(|&t| {
-            let s = 10.0 * t.powi(3) - 15.0 * t.powi(4) + 6.0 * t.powi(5);
-            (0..3)
-                .map(|d| start[d] + s * (goal[d] - start[d]))
-                .collect()
-        })
-        .collect();
+    let (times, demo) = viapoint::min_jerk_line([0.0, 0.0, 0.0], [1.0, 0.5, 1.0], 101, 0.01);
     Dmp::train(
         &DmpConfig {
             n_basis: 7,

@@ -88,7 +88,7 @@ pub enum Error {
     /// A saved state is internally inconsistent.
     #[error("invalid PI^BB state: {0}")]
     InvalidState(String),
-    /// Reading or writing a state file failed.
+    /// Reading a state file failed.
     #[error("I/O error on {path}: {source}")]
     Io {
         /// The file.
@@ -96,6 +96,9 @@ pub enum Error {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// A state file could not be written atomically ([`PiBB::save_json`](crate::PiBB::save_json)).
+    #[error(transparent)]
+    Write(#[from] study_kit::Error),
     /// A state file is not valid JSON for a PI^BB state.
     #[error("JSON error in {path}: {source}")]
     Json {

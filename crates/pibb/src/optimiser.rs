@@ -1,7 +1,6 @@
 //! The PI^BB optimiser with an ask/tell interface (Busch et al. Appendix 1).
 
 use std::fs;
-use std::io::Write;
 use std::ops::Range;
 use std::path::Path;
 
@@ -371,31 +370,14 @@ impl PiBB {
         serde_json::from_str(json)
     }
 
-    /// Writes the state as JSON to `path` atomically (temporary file in the same directory,
-    /// then rename), so a crash never leaves a half-written state.
+    /// Writes the state as JSON to `path` atomically (`study_kit::fs::write_atomic`: a temporary
+    /// file in the same directory, synced, then renamed), so a crash never leaves a half-written
+    /// state.
     pub fn save_json(&self, path: impl AsRef<Path>) -> Result<()> {
-        let path = path.as_ref();
-        let io = |source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        let file_name = path
-            .file_name()
-            .ok_or_else(|| io(std::io::Error::other("path has no file name")))?;
-        let mut tmp_name = std::ffi::OsString::from(".");
-        tmp_name.push(file_name);
-        tmp_name.push(format!(".tmp{}", std::process::id()));
-        let tmp = path.with_file_name(tmp_name);
-        let write = || -> std::io::Result<()> {
-            let mut f = fs::File::create(&tmp)?;
-            f.write_all(self.to_json().as_bytes())?;
-            f.sync_all()?;
-            fs::rename(&tmp, path)
-        };
-        write().map_err(|e| {
-            let _ = fs::remove_file(&tmp);
-            io(e)
-        })
+        Ok(study_kit::fs::write_atomic(
+            path.as_ref(),
+            self.to_json().as_bytes(),
+        )?)
     }
 
     /// Reads a state written by [`save_json`](PiBB::save_json); errors name the file.

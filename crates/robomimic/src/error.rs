@@ -104,3 +104,36 @@ fn demo_suffix(demo: &Option<String>) -> String {
 
 /// `Result` with [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
+
+pub(crate) fn bad_value(
+    file: &std::path::Path,
+    demo: Option<String>,
+    key: &str,
+    reason: String,
+) -> Error {
+    Error::BadValue {
+        file: file.to_path_buf(),
+        demo,
+        key: key.to_string(),
+        reason,
+    }
+}
+
+pub(crate) fn check_finite(
+    file: &std::path::Path,
+    demo: &str,
+    key: &str,
+    dim: usize,
+    values: &[f64],
+) -> Result<()> {
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        let (row, col) = (i / dim.max(1), i % dim.max(1));
+        return Err(bad_value(
+            file,
+            Some(demo.to_string()),
+            key,
+            format!("non-finite value {} at row {row}, column {col}", values[i]),
+        ));
+    }
+    Ok(())
+}

@@ -1,7 +1,7 @@
 //! Seed derivation: every stochastic stage of a study draws from its own stream of the master
 //! seed, so changing one stage's budget (e.g. the number of rollouts) leaves the others untouched.
 //!
-//! Each study names its streams with an enum implementing [`Stream`]; [`derive`] is the one
+//! Each study names its streams with an enum implementing [`Stream`]; [`derive()`] is the one
 //! derivation of the workspace.
 
 /// A named stream of a study's master seed. `id` must be distinct per stream and below 2^8
@@ -52,13 +52,10 @@ mod tests {
 
     #[test]
     fn values_are_pinned() {
-        // The GLMM study's seeds since its first results: derive(0, stream 4, 0, 0) and
-        // derive(7, stream 1, 2, 3), computed by this formula at commit 068bdef.
-        let pinned = [derive(0, S::B, 0, 0), derive(7, S::A, 2, 3)];
-        let again = [
-            mix(mix(mix(4 << 56) ^ 0) ^ 0),
-            mix(mix(mix(7 ^ (3 << 56)) ^ 2) ^ 3),
-        ];
-        assert_eq!(pinned, again);
+        // Computed independently in Python (splitmix64 finaliser, 64-bit wrapping):
+        //   derive(m, s, sub, i) = mix(mix(mix(m ^ (s << 56)) ^ sub) ^ i)
+        // The GLMM study's seeds since its first results follow this formula.
+        assert_eq!(derive(0, S::B, 0, 0), 6055275355786726736);
+        assert_eq!(derive(7, S::A, 2, 3), 12978720722681478750);
     }
 }

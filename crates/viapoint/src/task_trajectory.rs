@@ -37,7 +37,7 @@ impl TaskTrajectory {
         self.positions.iter().map(|p| [p.x, p.y, p.z]).collect()
     }
 
-    /// The sample spacing (times[1] − times[0]), or `None` with fewer than 2 samples.
+    /// The sample spacing (`times[1] − times[0]`), or `None` with fewer than 2 samples.
     pub fn dt(&self) -> Option<f64> {
         (self.times.len() >= 2).then(|| self.times[1] - self.times[0])
     }

@@ -1,7 +1,10 @@
 //! The statistics both papers report: mean ± std, box-plot statistics and the two-sided Wilcoxon
-//! signed-rank, Mann–Whitney U and Welch t tests, each following scipy's default behaviour (scipy 1.17).
+//! signed-rank, Mann–Whitney U and Welch t tests, each following scipy's default behaviour (scipy 1.17);
+//! plus the studies' diagnostics: Pearson's r and equal-width histograms.
 
+mod correlation;
 mod descriptive;
+mod histogram;
 mod mann_whitney;
 mod rank;
 pub mod special;
@@ -10,7 +13,9 @@ mod wilcoxon;
 
 use serde::{Deserialize, Serialize};
 
+pub use correlation::pearson;
 pub use descriptive::{BoxStats, MeanStd, box_stats, mean_std};
+pub use histogram::{HistogramBin, histogram, histogram_in};
 pub use mann_whitney::mann_whitney_u;
 pub use welch::welch_t_test;
 pub use wilcoxon::wilcoxon_signed_rank;

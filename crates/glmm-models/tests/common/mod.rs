@@ -5,11 +5,11 @@ use glmm_models::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-pub fn layout() -> ObsLayout {
+pub(crate) fn layout() -> ObsLayout {
     ObsLayout::new([("pos", 2), ("vel", 1)]).unwrap()
 }
 
-pub fn windows() -> WindowConfig {
+pub(crate) fn windows() -> WindowConfig {
     WindowConfig {
         horizon: 3,
         action_dim: 2,
@@ -19,7 +19,7 @@ pub fn windows() -> WindowConfig {
 
 /// Demos whose actions depend only on the target: target 0 pushes dim 0 to −`amp`, target 1 to
 /// +`amp`; observations are uniform noise (so the state does not reveal the mode).
-pub fn bimodal_demos(n: usize, t: usize, amp: f64, seed: u64) -> Vec<Demo> {
+pub(crate) fn bimodal_demos(n: usize, t: usize, amp: f64, seed: u64) -> Vec<Demo> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
         .map(|i| {
@@ -36,7 +36,7 @@ pub fn bimodal_demos(n: usize, t: usize, amp: f64, seed: u64) -> Vec<Demo> {
         .collect()
 }
 
-pub fn small_vae(goal_dim: usize) -> VaeConfig {
+pub(crate) fn small_vae(goal_dim: usize) -> VaeConfig {
     VaeConfig {
         obs_dim: 3,
         action_dim: 2,
@@ -54,7 +54,7 @@ pub fn small_vae(goal_dim: usize) -> VaeConfig {
     }
 }
 
-pub fn small_classifier() -> ClassifierConfig {
+pub(crate) fn small_classifier() -> ClassifierConfig {
     ClassifierConfig {
         obs_dim: 3,
         action_dim: 2,
@@ -64,7 +64,7 @@ pub fn small_classifier() -> ClassifierConfig {
     }
 }
 
-pub fn quick_train(seed: u64, n_epochs: usize) -> TrainConfig {
+pub(crate) fn quick_train(seed: u64, n_epochs: usize) -> TrainConfig {
     TrainConfig {
         adam: AdamConfig {
             lr: 1e-3,
@@ -74,11 +74,10 @@ pub fn quick_train(seed: u64, n_epochs: usize) -> TrainConfig {
         steps_per_epoch: 10,
         n_epochs,
         seed,
-        progress: false,
         ..Default::default()
     }
 }
 
-pub fn no_eval(_: &EvalContext<'_, impl TrainableModel>) -> Result<Option<f64>> {
+pub(crate) fn no_eval(_: &EvalContext<'_, impl TrainableModel>) -> Result<Option<f64>> {
     Ok(None)
 }

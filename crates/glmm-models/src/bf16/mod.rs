@@ -25,10 +25,30 @@
 //!
 //! Both are deterministic (one thread, fixed blocking): the same input gives the same output bits
 //! on the same backend; the two backends agree to f32 rounding, not bit for bit.
+//!
+//! Layout: [`convert`] (f32 ↔ bf16), [`tanh`] ([`fast_tanh`]), `aligned` (64-byte aligned
+//! buffers), `amx_x86_64` (the AMX `asm!` kernel; `amx_dummy` elsewhere) and [`mlp`]
+//! ([`Bf16Mlp`]). All of the crate's `unsafe` and `asm!` for inference lives in this folder.
 
 use std::sync::OnceLock;
 
 use crate::mlp::gemm_acc;
+
+mod aligned;
+#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+#[path = "amx_x86_64.rs"]
+mod amx;
+#[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
+#[path = "amx_dummy.rs"]
+mod amx;
+pub mod convert;
+pub mod mlp;
+pub mod tanh;
+
+use aligned::Aligned64;
+pub use convert::{bf16_to_f32, f32_to_bf16, round_bf16};
+pub use mlp::{Bf16Mlp, Bf16MlpScratch};
+pub use tanh::{fast_tanh, tanh_in_place};
 
 /// Which implementation the bf16 kernels use in this process.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -69,78 +89,6 @@ pub fn bf16_backend() -> Bf16Backend {
     })
 }
 
-/// Rounds an f32 to bf16 (round to nearest, ties to even; NaN stays a quiet NaN).
-#[inline]
-pub fn f32_to_bf16(x: f32) -> u16 {
-    let b = x.to_bits();
-    if x.is_nan() {
-        return ((b >> 16) as u16) | 0x0040;
-    }
-    (b.wrapping_add(0x7fff + ((b >> 16) & 1)) >> 16) as u16
-}
-
-/// The f32 value of a bf16.
-#[inline]
-pub fn bf16_to_f32(h: u16) -> f32 {
-    f32::from_bits((h as u32) << 16)
-}
-
-/// `x` rounded to the nearest bf16, as f32.
-#[inline]
-pub fn round_bf16(x: f32) -> f32 {
-    bf16_to_f32(f32_to_bf16(x))
-}
-
-/// tanh without a libm call, used for the decoder output of the bf16 path: |error| ≤ 2e-7
-/// absolute and ≤ 5e-7 relative vs f64 tanh (measured 8.9e-8 / 1.5e-7, `fast_tanh_is_accurate`). Odd Taylor series to x⁹
-/// for |x| < 0.25, else (1 − e)/(1 + e) with e = exp(−2|x|) (Cephes' expf polynomial, |x| clamped to
-/// 9 where tanh rounds to ±1); NaN stays NaN. Branch-free, so [`tanh_in_place`] vectorizes it
-/// without changing a bit.
-#[inline(always)]
-pub fn fast_tanh(x: f32) -> f32 {
-    const LOG2E: f32 = std::f32::consts::LOG2_E;
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
-    const ROUND: f32 = 12_582_912.0; // 1.5 · 2^23: adding and subtracting rounds to an integer
-    let ax = x.abs().min(9.0);
-    let y = -2.0 * ax;
-    let n = (y * LOG2E + ROUND) - ROUND;
-    let r = (y - n * LN2_HI) - n * LN2_LO;
-    let p = ((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
-        + 0.166_666_65)
-        * r
-        + 0.5;
-    let e = (p * r * r + r + 1.0) * f32::from_bits(((n as i32 + 127) as u32) << 23);
-    let big = (1.0 - e) / (1.0 + e);
-    let x2 = ax * ax;
-    let small = ax
-        * (1.0
-            + x2 * (-1.0 / 3.0 + x2 * (2.0 / 15.0 + x2 * (-17.0 / 315.0 + x2 * (62.0 / 2835.0)))));
-    let t = if ax < 0.25 { small } else { big };
-    if x.is_nan() { x } else { t.copysign(x) }
-}
-
-/// `x ← fast_tanh(x)` elementwise (AVX-512 where available, same bits either way).
-pub fn tanh_in_place(x: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: AVX512F is present (checked just above).
-        unsafe { tanh_avx512(x) };
-        return;
-    }
-    x.iter_mut().for_each(|v| *v = fast_tanh(*v));
-}
-
-/// # Safety
-/// The CPU must support AVX512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn tanh_avx512(x: &mut [f32]) {
-    // The same scalar code, vectorized by the compiler (elementwise IEEE operations, no
-    // reassociation and no FMA contraction, so the results are bit-identical to `fast_tanh`).
-    x.iter_mut().for_each(|v| *v = fast_tanh(*v));
-}
-
 const fn round_up(x: usize, m: usize) -> usize {
     x.div_ceil(m) * m
 }
@@ -152,77 +100,11 @@ const TILE_K: usize = 32;
 /// Rows / columns of the 2 × 2 block of accumulator tiles the AMX kernel computes at once.
 const BLOCK: usize = 2 * TILE;
 
-/// A zero-initialised buffer whose first element is 64-byte aligned (AMX tile rows are 64 bytes:
-/// unaligned rows would straddle two cache lines). Its length is fixed at creation.
-struct Aligned64<T> {
-    buf: Vec<T>,
-    off: usize,
-    len: usize,
-}
-
-impl<T: Copy + Default> Aligned64<T> {
-    fn zeroed(len: usize) -> Self {
-        let pad = 64 / std::mem::size_of::<T>();
-        let buf = vec![T::default(); len + pad];
-        let off = buf.as_ptr().align_offset(64);
-        assert!(off < pad, "cannot align the buffer");
-        Self { buf, off, len }
-    }
-
-    /// Makes the length `len` (reallocating, zeroed, if it differs; otherwise keeping contents).
-    fn set_len(&mut self, len: usize) {
-        if self.len != len {
-            *self = Self::zeroed(len);
-        }
-    }
-}
-
 /// `buf = bias` zero-padded to `n_pad` (the kernel loads the bias as a stride-0 tile row).
 fn stage_bias(buf: &mut Aligned64<f32>, bias: &[f32], n_pad: usize) {
     buf.set_len(n_pad);
     buf[..bias.len()].copy_from_slice(bias);
     buf[bias.len()..].fill(0.0);
-}
-
-impl<T: Copy + Default> Default for Aligned64<T> {
-    fn default() -> Self {
-        Self::zeroed(0)
-    }
-}
-
-impl<T> std::ops::Deref for Aligned64<T> {
-    type Target = [T];
-    fn deref(&self) -> &[T] {
-        &self.buf[self.off..self.off + self.len]
-    }
-}
-
-impl<T> std::ops::DerefMut for Aligned64<T> {
-    fn deref_mut(&mut self) -> &mut [T] {
-        &mut self.buf[self.off..self.off + self.len]
-    }
-}
-
-impl<T: Copy + Default> Clone for Aligned64<T> {
-    /// A new aligned buffer with the same elements (a plain `Vec` clone could change the
-    /// alignment offset).
-    fn clone(&self) -> Self {
-        let mut c = Self::zeroed(self.len);
-        c.copy_from_slice(self);
-        c
-    }
-}
-
-impl<T: PartialEq> PartialEq for Aligned64<T> {
-    fn eq(&self, other: &Self) -> bool {
-        **self == **other
-    }
-}
-
-impl<T> std::fmt::Debug for Aligned64<T> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Aligned64 {{ len: {} }}", self.len)
-    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -513,321 +395,6 @@ impl PackedBf16 {
                 std::mem::swap(&mut scratch.a16, &mut scratch.a16_next);
             }
         }
-    }
-}
-
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-mod amx {
-    use std::arch::x86_64::{
-        __cpuid, __cpuid_count, __m256bh, __m256i, _mm256_storeu_si256, _mm512_cvtneps_pbh,
-        _mm512_loadu_ps, _mm512_maskz_loadu_ps, _mm512_max_ps, _mm512_setzero_ps, _xgetbv,
-    };
-
-    use super::{BLOCK, TILE, TILE_K};
-
-    /// `ARCH_REQ_XCOMP_PERM` (arch/x86/include/uapi/asm/prctl.h).
-    const ARCH_REQ_XCOMP_PERM: libc::c_ulong = 0x1023;
-    /// `XFEATURE_XTILEDATA` (the AMX tile data state component).
-    const XFEATURE_XTILEDATA: libc::c_ulong = 18;
-
-    /// The 64-byte `LDTILECFG` operand (palette 1).
-    #[repr(C, align(64))]
-    struct TileConfig {
-        palette: u8,
-        start_row: u8,
-        reserved: [u8; 14],
-        colsb: [u16; 16],
-        rows: [u8; 16],
-    }
-
-    /// Reads XCR0.
-    ///
-    /// # Safety
-    /// The CPU must support XSAVE and the OS must have enabled it (CPUID.1:ECX.OSXSAVE).
-    #[target_feature(enable = "xsave")]
-    unsafe fn xcr0() -> u64 {
-        // SAFETY: the caller checked OSXSAVE, which makes XGETBV(0) a valid instruction.
-        unsafe { _xgetbv(0) }
-    }
-
-    /// Whether AMX-TILE + AMX-BF16 are present, enabled by the OS (XCR0 bits 17, 18), palette 1
-    /// has the geometry the kernel assumes (8 tiles of 16 rows × 64 bytes) and Linux granted this
-    /// process the tile data permission.
-    pub(super) fn usable() -> bool {
-        // CPUID exists on every x86_64 CPU; leaves above the maximum are not queried.
-        let max_leaf = __cpuid(0).eax;
-        if max_leaf < 0x1d {
-            return false;
-        }
-        let l7 = __cpuid_count(7, 0);
-        let (amx_bf16, amx_tile) = ((l7.edx >> 22) & 1 == 1, (l7.edx >> 24) & 1 == 1);
-        let osxsave = (__cpuid(1).ecx >> 27) & 1 == 1;
-        // The activations are converted with AVX512-BF16 (every AMX-BF16 CPU has it).
-        let avx512_bf16 =
-            is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512bf16");
-        if !(amx_bf16 && amx_tile && osxsave && avx512_bf16) {
-            return false;
-        }
-        // SAFETY: OSXSAVE is set, so XGETBV with ECX = 0 is a valid instruction.
-        let xcr0 = unsafe { xcr0() };
-        if (xcr0 >> 17) & 3 != 3 {
-            return false;
-        }
-        // Palette 1: EAX = total bytes | bytes per tile << 16, EBX = bytes per row | max names
-        // << 16, ECX = max rows.
-        let p = __cpuid_count(0x1d, 1);
-        if p.eax >> 16 < 1024 || (p.ebx & 0xffff) < 64 || p.ebx >> 16 < 8 || (p.ecx & 0xffff) < 16 {
-            return false;
-        }
-        // SAFETY: arch_prctl with an integer code and an integer argument reads no user memory;
-        // an unsupported request returns -1 (EINVAL), it does not fault.
-        let rc = unsafe {
-            libc::syscall(
-                libc::SYS_arch_prctl,
-                ARCH_REQ_XCOMP_PERM,
-                XFEATURE_XTILEDATA,
-            )
-        };
-        rc == 0
-    }
-
-    /// `dst[..src.len()] = bf16(act(src))` (`VCVTNEPS2BF16`: round to nearest even regardless of
-    /// MXCSR; `act` = ReLU if `relu`), `dst[src.len()..] = 0`.
-    ///
-    /// # Panics
-    /// If `dst` is shorter than `src`.
-    pub(super) fn to_bf16(src: &[f32], dst: &mut [u16], relu: bool) {
-        assert!(dst.len() >= src.len());
-        // `Vnni` weights, the only callers' precondition, exist only after `usable()` checked
-        // AVX512F and AVX512-BF16.
-        // A cached atomic load: cheap enough to keep in release, so a safe fn cannot reach the
-        // instructions on a CPU without them.
-        assert!(is_x86_feature_detected!("avx512bf16"));
-        // SAFETY: AVX512F + AVX512-BF16 are present (checked in `usable()`, a precondition of
-        // every `Vnni` matrix, the only callers).
-        unsafe { to_bf16_avx512(src, dst, relu) }
-    }
-
-    /// # Safety
-    /// The CPU must support AVX512F and AVX512-BF16; `dst.len() >= src.len()`.
-    #[target_feature(enable = "avx512f,avx512bf16")]
-    unsafe fn to_bf16_avx512(src: &[f32], dst: &mut [u16], relu: bool) {
-        let n = src.len();
-        let zero = _mm512_setzero_ps();
-        let mut i = 0;
-        while i < n {
-            let m = n - i;
-            let mask: u16 = if m >= 16 { u16::MAX } else { (1u16 << m) - 1 };
-            // SAFETY: the masked load reads only lanes i..i+min(16, m) < n of `src`.
-            let mut v = unsafe { _mm512_maskz_loadu_ps(mask, src.as_ptr().add(i)) };
-            if relu {
-                v = _mm512_max_ps(v, zero);
-            }
-            let h = _mm512_cvtneps_pbh(v);
-            if i + 16 <= dst.len() {
-                // SAFETY: 16 u16 lanes at i..i+16 ≤ dst.len(); masked-off lanes are zeros, i.e.
-                // padding. `__m256bh` and `__m256i` are both 32-byte vectors.
-                unsafe {
-                    _mm256_storeu_si256(
-                        dst.as_mut_ptr().add(i) as *mut __m256i,
-                        std::mem::transmute::<__m256bh, __m256i>(h),
-                    )
-                };
-            } else {
-                // SAFETY: as above; the vector is spilled and only dst.len() − i lanes copied.
-                let lanes = unsafe { std::mem::transmute::<__m256bh, [u16; 16]>(h) };
-                let rest = dst.len() - i;
-                dst[i..].copy_from_slice(&lanes[..rest]);
-            }
-            i += 16;
-        }
-        if i < dst.len() {
-            dst[i..].fill(0);
-        }
-    }
-
-    /// Destination of [`gemm`].
-    pub(super) enum Out<'a> {
-        /// f32 results, rows_pad × n_pad.
-        F32(&'a mut [f32]),
-        /// bf16(act(results)), rows_pad × n_pad (the next layer's padded input).
-        Bf16 { dst: &'a mut [u16], relu: bool },
-    }
-
-    /// One 32 × 32 f32 accumulator block, 64-byte aligned.
-    #[repr(C, align(64))]
-    struct Block([f32; BLOCK * BLOCK]);
-
-    /// Converts a 32 × 32 block to bf16 rows `stride` apart in `dst` (ReLU first if `relu`).
-    ///
-    /// # Safety
-    /// The CPU must support AVX512F and AVX512-BF16.
-    #[target_feature(enable = "avx512f,avx512bf16")]
-    unsafe fn block_to_bf16(blk: &Block, dst: &mut [u16], stride: usize, relu: bool) {
-        assert!(dst.len() >= (BLOCK - 1) * stride + BLOCK);
-        let zero = _mm512_setzero_ps();
-        for r in 0..BLOCK {
-            for h in 0..2 {
-                let src = &blk.0[r * BLOCK + h * TILE..r * BLOCK + (h + 1) * TILE];
-                // SAFETY: `src` holds 16 f32; the 16 u16 written at r·stride + 16h.. lie inside
-                // `dst` by the assert above; `__m256bh` and `__m256i` are both 32-byte vectors.
-                unsafe {
-                    let mut v = _mm512_loadu_ps(src.as_ptr());
-                    if relu {
-                        v = _mm512_max_ps(v, zero);
-                    }
-                    let b = _mm512_cvtneps_pbh(v);
-                    _mm256_storeu_si256(
-                        dst.as_mut_ptr().add(r * stride + h * TILE) as *mut __m256i,
-                        std::mem::transmute::<__m256bh, __m256i>(b),
-                    );
-                }
-            }
-        }
-    }
-
-    /// `out[rows_pad × n_pad] = bias (broadcast over rows) + a[rows_pad × k_pad] · W` with `w` in
-    /// the VNNI tile layout of [`super::PackedBf16::pack_for`]; `out` is f32 or, for a hidden
-    /// layer, the next layer's bf16 input (ReLU'd if asked), converted per 32 × 32 block while the
-    /// block is in L1.
-    pub(super) fn gemm(
-        w: &[u16],
-        k_pad: usize,
-        n_pad: usize,
-        a: &[u16],
-        rows_pad: usize,
-        bias: &[f32],
-        out: Out<'_>,
-    ) {
-        let out_len = match &out {
-            Out::F32(c) => c.len(),
-            Out::Bf16 { dst, .. } => dst.len(),
-        };
-        assert!(k_pad > 0 && k_pad.is_multiple_of(TILE_K));
-        assert!(n_pad.is_multiple_of(BLOCK) && rows_pad.is_multiple_of(BLOCK));
-        assert!(w.len() >= k_pad * n_pad && a.len() >= rows_pad * k_pad);
-        assert!(bias.len() >= n_pad && out_len >= rows_pad * n_pad);
-        // `Vnni` weights exist only after `usable()` returned true (see `pack_for`).
-        // One `OnceLock` read; kept in release so this safe fn never runs AMX code unchecked.
-        assert_eq!(super::bf16_backend(), super::Bf16Backend::Amx);
-        let mut cfg = TileConfig {
-            palette: 1,
-            start_row: 0,
-            reserved: [0; 14],
-            colsb: [0; 16],
-            rows: [0; 16],
-        };
-        cfg.colsb[..8].fill(64);
-        cfg.rows[..8].fill(TILE as u8);
-        let nkb = k_pad / TILE_K;
-        let a_stride = k_pad * 2; // bytes per activation row
-        let tile_bytes = 1024usize; // one packed B tile
-        // Where a block's accumulators go: straight into the f32 output, or into a 32 × 32 block
-        // buffer converted to bf16 afterwards.
-        let mut blk = Block([0.0; BLOCK * BLOCK]);
-        let mut out = out;
-        let c_stride = match out {
-            Out::F32(_) => n_pad * 4,
-            Out::Bf16 { .. } => BLOCK * 4,
-        };
-        // SAFETY: AMX is usable (the process holds the tile permission, XCR0 enables the state)
-        // because `Vnni` weights are only packed after `usable()` succeeded; `cfg` is a valid
-        // 64-byte palette-1 configuration (8 tiles of 16 rows × 64 bytes). Every tile load and
-        // store below stays inside the buffers checked by the asserts above: A tiles read rows
-        // r0..r0+32 (< rows_pad) and K bytes kb·64..kb·64+64 of rows a_stride apart; B tiles read
-        // 1 KiB at (jb·nkb + kb)·1024 < k_pad·n_pad·2 bytes; the bias tiles read 64 bytes at
-        // (j0 + 16·t)·4 < n_pad·4 with stride 0; C tiles write rows r0..r0+32, columns j0..j0+32
-        // of the f32 output (row stride n_pad·4 bytes), or all of `blk` (stride 128 bytes).
-        unsafe {
-            core::arch::asm!("ldtilecfg [{}]", in(reg) &cfg, options(nostack, readonly));
-            for r0 in (0..rows_pad).step_by(BLOCK) {
-                for j0 in (0..n_pad).step_by(BLOCK) {
-                    let a0 = a.as_ptr().add(r0 * k_pad);
-                    let a1 = a0.add(TILE * k_pad);
-                    let b0 = w.as_ptr().add((j0 / TILE) * nkb * 512);
-                    let b1 = b0.add(nkb * 512);
-                    let bias0 = bias.as_ptr().add(j0);
-                    let (c0, row) = match &mut out {
-                        Out::F32(c) => (c.as_mut_ptr().add(r0 * n_pad + j0), n_pad),
-                        Out::Bf16 { .. } => (blk.0.as_mut_ptr(), BLOCK),
-                    };
-                    let c1 = c0.add(TILE * row);
-                    core::arch::asm!(
-                        "tileloadd tmm0, [{bias} + {zero}*1]",
-                        "tileloadd tmm1, [{bias} + {zero}*1 + 64]",
-                        "tileloadd tmm2, [{bias} + {zero}*1]",
-                        "tileloadd tmm3, [{bias} + {zero}*1 + 64]",
-                        "2:",
-                        "tileloadd tmm4, [{a0} + {sa}*1]",
-                        "tileloadd tmm5, [{a1} + {sa}*1]",
-                        "tileloadd tmm6, [{b0} + {sb}*1]",
-                        "tileloadd tmm7, [{b1} + {sb}*1]",
-                        "tdpbf16ps tmm0, tmm4, tmm6",
-                        "tdpbf16ps tmm1, tmm4, tmm7",
-                        "tdpbf16ps tmm2, tmm5, tmm6",
-                        "tdpbf16ps tmm3, tmm5, tmm7",
-                        "add {a0}, 64",
-                        "add {a1}, 64",
-                        "add {b0}, {tb}",
-                        "add {b1}, {tb}",
-                        "dec {nk}",
-                        "jnz 2b",
-                        "tilestored [{c0} + {sc}*1], tmm0",
-                        "tilestored [{c0} + {sc}*1 + 64], tmm1",
-                        "tilestored [{c1} + {sc}*1], tmm2",
-                        "tilestored [{c1} + {sc}*1 + 64], tmm3",
-                        bias = in(reg) bias0,
-                        zero = in(reg) 0usize,
-                        a0 = inout(reg) a0 => _,
-                        a1 = inout(reg) a1 => _,
-                        b0 = inout(reg) b0 => _,
-                        b1 = inout(reg) b1 => _,
-                        nk = inout(reg) nkb => _,
-                        sa = in(reg) a_stride,
-                        sb = in(reg) 64usize,
-                        tb = in(reg) tile_bytes,
-                        c0 = in(reg) c0,
-                        c1 = in(reg) c1,
-                        sc = in(reg) c_stride,
-                        options(nostack),
-                    );
-                    if let Out::Bf16 { dst, relu } = &mut out {
-                        // AVX512F + AVX512-BF16 were checked in `usable()`; the block's rows
-                        // r0..r0+32, columns j0..j0+32 lie inside `dst` (rows_pad × n_pad).
-                        block_to_bf16(&blk, &mut dst[r0 * n_pad + j0..], n_pad, *relu);
-                    }
-                }
-            }
-            core::arch::asm!("tilerelease", options(nostack, nomem));
-        }
-    }
-}
-
-#[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
-mod amx {
-    pub(super) fn usable() -> bool {
-        false
-    }
-
-    pub(super) fn to_bf16(_src: &[f32], _dst: &mut [u16], _relu: bool) {
-        unreachable!("AMX weights are never packed off x86_64 Linux")
-    }
-
-    pub(super) enum Out<'a> {
-        F32(&'a mut [f32]),
-        Bf16 { dst: &'a mut [u16], relu: bool },
-    }
-
-    pub(super) fn gemm(
-        _w: &[u16],
-        _k_pad: usize,
-        _n_pad: usize,
-        _a: &[u16],
-        _rows_pad: usize,
-        _bias: &[f32],
-        _out: Out<'_>,
-    ) {
-        unreachable!("AMX weights are never packed off x86_64 Linux")
     }
 }
 

@@ -13,13 +13,23 @@
 //! for `hold` seconds so that the press registers. Σ|jerk| (Eq. 1's energy term, viapoint's
 //! `jerk_cost` at Δt = 0.2 s) is taken on the joint angles for the DMP and on the TCP for the
 //! viapoint policy and S.
+//!
+//! Each is a [`ButtonPolicy`] (dmpbbo's `TaskSolver`): initial parameters per button and a plan
+//! (the joint trajectory to play) for parameters θ. [`Robot`] holds a [`ButtonWorld`] and the three
+//! policies and executes a plan in the world.
 
-use dmp::{Dmp, DmpConfig, Integrator, RolloutPlan, Trajectory};
-use nalgebra::Vector3;
+mod dmp_policy;
+mod straight_line;
+mod viapoint_policy;
+
+pub use dmp_policy::DmpPolicy;
+pub use straight_line::StraightLine;
+pub use viapoint_policy::ViapointPolicy;
+
+use dmp::DmpConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::config_error;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::scene::ButtonWorld;
 
 /// Policy representation.
@@ -98,25 +108,25 @@ impl PolicyConfig {
             ("policy.dmp_weight_unit", self.dmp_weight_unit),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(config_error(f, v, "must be finite and > 0"));
+                return Err(Error::config(f, v, "must be finite and > 0"));
             }
         }
         if self.dt * 4.0 > self.duration {
-            return Err(config_error(
+            return Err(Error::config(
                 "policy.dt",
                 self.dt,
                 "must be much shorter than the duration",
             ));
         }
         if !(self.hold.is_finite() && self.hold >= 0.0) {
-            return Err(config_error(
+            return Err(Error::config(
                 "policy.hold",
                 self.hold,
                 "must be finite and >= 0",
             ));
         }
         if !(self.dmp_regularisation.is_finite() && self.dmp_regularisation >= 0.0) {
-            return Err(config_error(
+            return Err(Error::config(
                 "policy.dmp_regularisation",
                 self.dmp_regularisation,
                 "must be finite and >= 0",
@@ -126,9 +136,122 @@ impl PolicyConfig {
         Ok(())
     }
 
+    /// Samples of the motion itself, (duration / dt) + 1.
     fn n_motion(&self) -> usize {
         (self.duration / self.dt).round() as usize + 1
     }
+
+    /// Samples of the hold after the motion.
+    fn n_hold(&self) -> usize {
+        (self.hold / self.dt).round() as usize
+    }
+
+    /// Σ|jerk| at Δt of a sampled trajectory (viapoint's jerk cost).
+    fn jerk<P: AsRef<[f64]>>(&self, rows: &[P]) -> Result<f64> {
+        let cfg = viapoint::JerkCostConfig {
+            delta_t: self.jerk_delta_t,
+            norm: viapoint::JerkNorm::Abs,
+        };
+        Ok(viapoint::jerk_cost_rows(rows, self.dt, &cfg)?)
+    }
+
+    /// Appends the hold: the last configuration repeated every `dt` for `hold` seconds.
+    fn append_hold(&self, times: &mut Vec<f64>, q: &mut Vec<[f64; 7]>) {
+        let (Some(&last_t), Some(&last_q)) = (times.last(), q.last()) else {
+            return;
+        };
+        for i in 1..=self.n_hold() {
+            times.push(last_t + i as f64 * self.dt);
+            q.push(last_q);
+        }
+    }
+}
+
+/// A button index and policy parameters as every policy accepts them: button 0 (red) or 1
+/// (yellow), finite θ.
+fn check_request(button: usize, theta: &[f64]) -> Result<()> {
+    if button > 1 {
+        return Err(Error::config(
+            "button",
+            button,
+            "must be 0 (red) or 1 (yellow)",
+        ));
+    }
+    if let Some(v) = theta.iter().find(|v| !v.is_finite()) {
+        return Err(Error::config(
+            "theta",
+            v,
+            "policy parameters must be finite",
+        ));
+    }
+    Ok(())
+}
+
+/// A planned motion: the joint trajectory to play (hold included) and what Eq. 1 and the trial
+/// records need from the plan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointPlan {
+    /// Sample times (s from motion onset), hold included.
+    pub times: Vec<f64>,
+    /// Joint angles at `times` (rad).
+    pub q: Vec<[f64; 7]>,
+    /// Σ|jerk| at Δt (joint space for the DMP, task space otherwise), unscaled.
+    pub jerk: f64,
+    /// `false` if IK did not converge somewhere along the path.
+    pub ik_converged: bool,
+    /// Planned (commanded) TCP path: for the DMP the FK of its joint trajectory, otherwise the
+    /// task-space path given to IK.
+    pub planned_tcp: Vec<[f64; 3]>,
+}
+
+/// A parametrised policy reaching for one of the two buttons (dmpbbo's `TaskSolver`): PI^BB
+/// optimises θ per button, the protocol plays [`ButtonPolicy::plan`].
+///
+/// ```
+/// use busch_study::{ButtonPolicy, ButtonWorld, JointPlan, PolicyConfig, Robot, WorldConfig};
+///
+/// /// Stays at the home pose: presses nothing.
+/// struct Stay;
+///
+/// impl ButtonPolicy for Stay {
+///     fn theta0(&self, _button: usize) -> Vec<f64> {
+///         Vec::new()
+///     }
+///     fn plan(
+///         &mut self,
+///         world: &mut dyn ButtonWorld,
+///         _button: usize,
+///         _theta: &[f64],
+///     ) -> busch_study::Result<JointPlan> {
+///         Ok(JointPlan {
+///             times: vec![0.0, 0.5],
+///             q: vec![world.home_q(); 2],
+///             jerk: 0.0,
+///             ik_converged: true,
+///             planned_tcp: vec![world.home_tcp(); 2],
+///         })
+///     }
+/// }
+///
+/// let mut robot = Robot::new(PolicyConfig::default(), WorldConfig::default().build()?)?;
+/// let stay = robot.execute_with(&mut Stay, 0, &[])?;
+/// assert_eq!(stay.robot_pressed, None);
+/// let straight = robot.execute(busch_study::PolicyKind::Straight, 0, &[])?;
+/// assert_eq!(straight.robot_pressed, Some(0));
+/// # Ok::<(), busch_study::Error>(())
+/// ```
+pub trait ButtonPolicy: Send {
+    /// Initial parameters for `button` (0 red, 1 yellow; the built-in policies panic on another
+    /// index, like slice indexing).
+    fn theta0(&self, button: usize) -> Vec<f64>;
+    /// The motion towards `button` with parameters `theta`; `world` provides IK for task-space
+    /// policies. Errors name a bad button or θ.
+    fn plan(
+        &mut self,
+        world: &mut dyn ButtonWorld,
+        button: usize,
+        theta: &[f64],
+    ) -> Result<JointPlan>;
 }
 
 /// One executed trial motion.
@@ -151,42 +274,13 @@ pub struct Execution {
     pub planned_tcp: Vec<[f64; 3]>,
 }
 
-/// Straight minimum-jerk TCP path from `a` to `b` over `n` samples at `dt`.
-pub fn min_jerk_line(a: [f64; 3], b: [f64; 3], n: usize, dt: f64) -> (Vec<f64>, Vec<[f64; 3]>) {
-    let duration = (n - 1) as f64 * dt;
-    let times: Vec<f64> = (0..n).map(|i| i as f64 * dt).collect();
-    let path = times
-        .iter()
-        .map(|&t| {
-            let u = (t / duration).clamp(0.0, 1.0);
-            let s = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
-            [
-                a[0] + s * (b[0] - a[0]),
-                a[1] + s * (b[1] - a[1]),
-                a[2] + s * (b[2] - a[2]),
-            ]
-        })
-        .collect();
-    (times, path)
-}
-
 /// The robot: a button world and, per button, the initial DMP, the viapoint policy and S.
 pub struct Robot {
     world: Box<dyn ButtonWorld>,
     cfg: PolicyConfig,
-    dmps: Vec<Dmp>,
-    plan: RolloutPlan,
-    traj: Trajectory,
-    viapoints: Vec<viapoint::ViapointPolicy>,
-    straight: Vec<StraightLine>,
-}
-
-/// The straight minimum-jerk line to one button: times, TCP path and its IK joint angles.
-#[derive(Clone, Debug)]
-struct StraightLine {
-    times: Vec<f64>,
-    tcp: Vec<[f64; 3]>,
-    q: Vec<[f64; 7]>,
+    dmp: DmpPolicy,
+    viapoint: ViapointPolicy,
+    straight: StraightLine,
 }
 
 impl std::fmt::Debug for Robot {
@@ -201,39 +295,14 @@ impl Robot {
     /// Builds the policies for both buttons of `world`.
     pub fn new(cfg: PolicyConfig, mut world: Box<dyn ButtonWorld>) -> Result<Self> {
         cfg.validate()?;
-        let n = cfg.n_motion();
-        let home = world.home_tcp();
-        let mut dmps = Vec::new();
-        let mut straight = Vec::new();
-        let mut viapoints = Vec::new();
-        for b in 0..2 {
-            let goal = world.press_point(b);
-            let (times, path) = min_jerk_line(home, goal, n, cfg.dt);
-            let (q, _converged) = world.task_to_joints(&times, &path)?;
-            let rows: Vec<Vec<f64>> = q.iter().map(|r| r.to_vec()).collect();
-            let dmp = Dmp::train(&cfg.dmp, &times, &rows, cfg.dmp_regularisation)?;
-            dmps.push(dmp);
-            straight.push(StraightLine {
-                times,
-                tcp: path,
-                q,
-            });
-            viapoints.push(viapoint::ViapointPolicy::new(
-                Vector3::from(home),
-                Vector3::from(goal),
-                cfg.duration,
-            )?);
-        }
-        // The DMP keeps integrating (converging on its goal) through the hold period.
-        let n_hold = (cfg.hold / cfg.dt).round() as usize;
-        let plan = dmps[0].plan(cfg.dt, n + n_hold, Integrator::Rk4)?;
+        let straight = StraightLine::new(&cfg, world.as_mut())?;
+        let dmp = DmpPolicy::new(&cfg, &straight)?;
+        let viapoint = ViapointPolicy::new(&cfg, world.as_ref())?;
         Ok(Self {
             world,
             cfg,
-            dmps,
-            plan,
-            traj: Trajectory::new(),
-            viapoints,
+            dmp,
+            viapoint,
             straight,
         })
     }
@@ -253,18 +322,19 @@ impl Robot {
         self.world.buttons()
     }
 
+    /// The policy of `kind`.
+    pub fn policy(&self, kind: PolicyKind) -> &dyn ButtonPolicy {
+        match kind {
+            PolicyKind::Dmp => &self.dmp,
+            PolicyKind::Viapoint => &self.viapoint,
+            PolicyKind::Straight => &self.straight,
+        }
+    }
+
     /// Initial parameters of `kind` for `button` (DMP weights fitted to the demonstration,
     /// the viapoint policy's straight-line θ, nothing for S).
     pub fn theta0(&self, kind: PolicyKind, button: usize) -> Vec<f64> {
-        match kind {
-            PolicyKind::Dmp => self.dmps[button]
-                .weights()
-                .iter()
-                .map(|w| w / self.cfg.dmp_weight_unit)
-                .collect(),
-            PolicyKind::Viapoint => vec![0.0, 0.0],
-            PolicyKind::Straight => Vec::new(),
-        }
+        self.policy(kind).theta0(button)
     }
 
     /// Initial parameters for both buttons.
@@ -272,110 +342,42 @@ impl Robot {
         [self.theta0(kind, 0), self.theta0(kind, 1)]
     }
 
-    fn with_hold(&self, times: &mut Vec<f64>, q: &mut Vec<[f64; 7]>) {
-        let n_hold = (self.cfg.hold / self.cfg.dt).round() as usize;
-        let last_q = *q.last().expect("non-empty");
-        let last_t = *times.last().expect("non-empty");
-        for i in 1..=n_hold {
-            times.push(last_t + i as f64 * self.cfg.dt);
-            q.push(last_q);
-        }
-    }
-
-    /// Σ|jerk| at Δt of a sampled trajectory (viapoint's jerk cost).
-    fn jerk<P: AsRef<[f64]>>(&self, rows: &[P]) -> Result<f64> {
-        let cfg = viapoint::JerkCostConfig {
-            delta_t: self.cfg.jerk_delta_t,
-            norm: viapoint::JerkNorm::Abs,
-        };
-        Ok(viapoint::jerk_cost_rows(rows, self.cfg.dt, &cfg)?)
-    }
-
-    /// θ of the policy (h in units of `viapoint_h_unit`) → viapoint crate's (h in m, α in rad).
-    fn viapoint_theta(&self, theta: &[f64]) -> Result<[f64; 2]> {
-        if theta.len() != 2 {
-            return Err(config_error(
-                "theta",
-                theta.len(),
-                "the viapoint policy has 2 parameters (h, alpha)",
-            ));
-        }
-        Ok([theta[0] * self.cfg.viapoint_h_unit, theta[1]])
-    }
-
     /// Executes `kind` with parameters `theta` towards `button`.
     pub fn execute(&mut self, kind: PolicyKind, button: usize, theta: &[f64]) -> Result<Execution> {
-        if button > 1 {
-            return Err(config_error(
-                "button",
-                button,
-                "must be 0 (red) or 1 (yellow)",
-            ));
-        }
-        if let Some(v) = theta.iter().find(|v| !v.is_finite()) {
-            return Err(config_error("theta", v, "policy parameters must be finite"));
-        }
-        let (mut times, mut q, jerk, ik_converged, planned_tcp) = match kind {
-            PolicyKind::Dmp => {
-                let dmp = &mut self.dmps[button];
-                let saved = dmp.weights().to_vec();
-                let w: Vec<f64> = theta.iter().map(|t| t * self.cfg.dmp_weight_unit).collect();
-                dmp.set_weights(&w)?;
-                let r = dmp.integrate_into(&self.plan, &mut self.traj);
-                dmp.set_weights(&saved)?;
-                r?;
-                let n = self.traj.len();
-                let mut q = Vec::with_capacity(n);
-                for i in 0..n {
-                    let p = self.traj.position(i);
-                    let mut row = [0.0; 7];
-                    for (j, r) in row.iter_mut().enumerate() {
-                        *r = p[j].clamp(glmm_sim::Q_MIN[j], glmm_sim::Q_MAX[j]);
-                    }
-                    q.push(row);
-                }
-                let jerk = self.jerk(&q)?;
-                let planned = q
-                    .iter()
-                    .map(|r| {
-                        let p = glmm_sim::tcp_position(r);
-                        [p.x, p.y, p.z]
-                    })
-                    .collect();
-                (self.traj.times().to_vec(), q, jerk, true, planned)
-            }
-            PolicyKind::Viapoint => {
-                let th = self.viapoint_theta(theta)?;
-                let tt = self.viapoints[button].sample(&th, self.cfg.dt)?;
-                let path = tt.position_arrays();
-                let times = tt.times;
-                let jerk = self.jerk(&path)?;
-                let (q, ok) = self.world.task_to_joints(&times, &path)?;
-                (times, q, jerk, ok, path)
-            }
-            PolicyKind::Straight => {
-                let StraightLine {
-                    times,
-                    tcp: path,
-                    q,
-                } = self.straight[button].clone();
-                let jerk = self.jerk(&path)?;
-                (times, q, jerk, true, path)
-            }
+        let policy: &mut dyn ButtonPolicy = match kind {
+            PolicyKind::Dmp => &mut self.dmp,
+            PolicyKind::Viapoint => &mut self.viapoint,
+            PolicyKind::Straight => &mut self.straight,
         };
-        if kind != PolicyKind::Dmp {
-            self.with_hold(&mut times, &mut q);
-        }
-        let played = self.world.play(&times, &q)?;
-        let t_end = played.times.last().copied().unwrap_or(self.cfg.duration);
-        Ok(Execution {
-            t_robot: played.t_robot.unwrap_or(t_end),
-            robot_pressed: played.pressed,
-            times: played.times,
-            tcp: played.tcp,
-            jerk,
-            ik_converged,
-            planned_tcp,
-        })
+        let plan = policy.plan(self.world.as_mut(), button, theta)?;
+        play(self.world.as_mut(), plan, self.cfg.duration)
     }
+
+    /// Executes any [`ButtonPolicy`] with parameters `theta` towards `button` in this robot's
+    /// world.
+    pub fn execute_with(
+        &mut self,
+        policy: &mut dyn ButtonPolicy,
+        button: usize,
+        theta: &[f64],
+    ) -> Result<Execution> {
+        let plan = policy.plan(self.world.as_mut(), button, theta)?;
+        play(self.world.as_mut(), plan, self.cfg.duration)
+    }
+}
+
+/// Plays `plan` in `world`; T_robot is the end of the motion (or `duration` if it has no
+/// samples) when the robot pressed nothing.
+fn play(world: &mut dyn ButtonWorld, plan: JointPlan, duration: f64) -> Result<Execution> {
+    let played = world.play(&plan.times, &plan.q)?;
+    let t_end = played.times.last().copied().unwrap_or(duration);
+    Ok(Execution {
+        t_robot: played.t_robot.unwrap_or(t_end),
+        robot_pressed: played.pressed,
+        times: played.times,
+        tcp: played.tcp,
+        jerk: plan.jerk,
+        ik_converged: plan.ik_converged,
+        planned_tcp: plan.planned_tcp,
+    })
 }

@@ -1,84 +1,20 @@
-//! Policies over f64 observations (GLMM §4.1 and the two baselines).
-//!
-//! * [`GlmmPolicy`]: at each planning step compute the VAE prior p(z | s_t) once, draw N latents
-//!   (N = 64 default), decode them in one batch into N proposals τ (T_p × 4 windows), score each
-//!   with the classifier's log P(g* | s_t, τ) in one batch, and return the first T_a actions of
-//!   the best (T_a = 1 default, executed open loop). Options beyond the paper (its §7): pick the
-//!   n-th best ([`GlmmConfig::pick_rank`]) and drop proposals the VAE itself finds unlikely
-//!   ([`OodFilter`]).
-//! * [`VaePolicy`]: plain VAE or G-VAE — sample one proposal from the prior and execute its first
-//!   T_a actions (robomimic's test-time behaviour, extended to the 10-step window).
-//!
-//! Observations are normalised with the statistics stored with each model and converted to f32
-//! here (the crate's edge); inference runs on host snapshots of the weights
-//! ([`crate::vae::HostVae`], [`crate::legibility_classifier::HostClassifier`]) with
-//! single-threaded gemm, so a policy is independent of further training of its source model.
-//! [`GlmmConfig::precision`] = [`InferencePrecision::Bf16`] runs the GLMM decoder and classifier in
-//! bf16 with f32 accumulation ([`crate::amx_bf16`], Intel AMX where usable); F32 is the default.
+//! The GLMM policy (§4.1): N VAE proposals per planning step, ranked by the legibility
+//! classifier.
 
 use std::collections::VecDeque;
 
-use rand::Rng;
+use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
 
-use crate::amx_bf16::Bf16Backend;
-use crate::error::{Error, Result, invalid_config, invalid_input};
-use crate::gmm_prior::GaussianMixture;
+use super::ood_filter::{OodFilter, filter};
+use super::{Policy, Scratch, goal_check};
+use crate::bf16::{Bf16Backend, Bf16Mlp};
+use crate::error::{Result, invalid_config, invalid_input};
+use crate::host::{decode_batch, reencoded_density, shared_first_row, split_first_layer};
 use crate::legibility_classifier::{HostClassifier, LegibilityClassifier, log_softmax_rows};
-use crate::mlp::{Bf16Mlp, Bf16MlpScratch, HostMlp};
 use crate::training::Trained;
 use crate::vae::{HostVae, Vae};
 use crate::windows::ObsNormaliser;
-
-/// Out-of-distribution filter applied to the N proposals before ranking.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
-#[serde(deny_unknown_fields)]
-pub enum OodFilter {
-    /// Keep every proposal (the paper).
-    #[default]
-    None,
-    /// Keep proposals whose latent has prior log-density log p(z | s) at or above the given
-    /// empirical quantile (in [0, 1)) of the batch (e.g. 0.25 drops the least likely quarter).
-    LatentDensityQuantile {
-        /// Quantile in [0, 1).
-        quantile: f64,
-    },
-    /// Keep proposals with log p(z | s) ≥ `min_log_density`.
-    LatentDensityMin {
-        /// Absolute threshold (nats).
-        min_log_density: f64,
-    },
-    /// Re-encode each decoded proposal with the VAE encoder, q(z | τ, s), and keep those whose
-    /// posterior mean μ(τ) has prior log-density at or above the given batch quantile: a
-    /// reconstruction-based "does the VAE recognise this window" score.
-    ReencodedDensityQuantile {
-        /// Quantile in [0, 1).
-        quantile: f64,
-    },
-}
-
-impl OodFilter {
-    fn validate(&self) -> Result<()> {
-        match *self {
-            OodFilter::LatentDensityQuantile { quantile }
-            | OodFilter::ReencodedDensityQuantile { quantile } => {
-                if !(0.0..1.0).contains(&quantile) {
-                    return Err(invalid_config(
-                        "glmm.ood_filter.quantile",
-                        format!("must be in [0, 1), got {quantile}"),
-                    ));
-                }
-            }
-            OodFilter::LatentDensityMin { min_log_density } => {
-                if min_log_density.is_nan() {
-                    return Err(invalid_config("glmm.ood_filter.min_log_density", "NaN"));
-                }
-            }
-            OodFilter::None => {}
-        }
-        Ok(())
-    }
-}
 
 /// Arithmetic of the GLMM policy's decoder and classifier evaluations.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -90,7 +26,7 @@ pub enum InferencePrecision {
     F32,
     /// bf16 weights (rounded and packed once when the policy is built) and bf16-rounded layer
     /// inputs, f32 accumulation, f32 bias / ReLU / log-softmax, the decoder's tanh via
-    /// [`crate::amx_bf16::fast_tanh`] (within 2e-7 of tanh) ([`crate::amx_bf16`]): Intel
+    /// [`crate::bf16::fast_tanh`] (within 2e-7 of tanh) ([`crate::bf16`]): Intel
     /// AMX where usable, otherwise f32 gemm on the bf16-rounded operands (same math, f32 speed;
     /// [`GlmmPolicy::bf16_backend`] says which). Applies to every layer of the decoder and the
     /// classifier except the shared (observation / condition) part of their first layers, which is
@@ -171,96 +107,6 @@ pub struct GlmmPlan {
     pub ood_scores: Vec<f64>,
     /// All proposals, N × (T_p · action_dim) row-major, in [−1, 1].
     pub proposals: Vec<f32>,
-}
-
-#[derive(Clone, Debug, Default)]
-struct Work {
-    pre: Vec<f32>,
-    pre_row: Vec<f32>,
-    mlp: [Vec<f32>; 2],
-    bf16: Bf16MlpScratch,
-}
-
-#[derive(Clone, Debug, Default)]
-struct Scratch {
-    obs_v: Vec<f32>,
-    obs_c: Vec<f32>,
-    cond: Vec<f32>,
-    z: Vec<f32>,
-    windows: Vec<f32>,
-    logits: Vec<f32>,
-    work: Work,
-}
-
-fn goal_check(goal: usize, n: usize) -> Result<()> {
-    if goal >= n {
-        return Err(invalid_input(
-            "goal",
-            format!("{goal} is not < n_goals {n}"),
-        ));
-    }
-    Ok(())
-}
-
-/// Fills `pre_row` (h0) with the first layer's `bias + shared · W[shared_cols]` (f32).
-fn shared_first_row(
-    mlp: &HostMlp,
-    pre_row: &mut Vec<f32>,
-    shared: &[f32],
-    shared_cols: std::ops::Range<usize>,
-) {
-    pre_row.clear();
-    pre_row.extend_from_slice(mlp.first_bias());
-    if !shared.is_empty() {
-        mlp.first_layer_partial(pre_row, shared, 1, shared_cols);
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-/// Fills `pre` (rows × h0) with `bias + shared · W[shared_cols]` per row, then adds
-/// `per_row · W[row_cols]`.
-fn split_first_layer(
-    mlp: &HostMlp,
-    pre: &mut Vec<f32>,
-    pre_row: &mut Vec<f32>,
-    rows: usize,
-    per_row: &[f32],
-    row_cols: std::ops::Range<usize>,
-    shared: &[f32],
-    shared_cols: std::ops::Range<usize>,
-) {
-    shared_first_row(mlp, pre_row, shared, shared_cols);
-    pre.clear();
-    for _ in 0..rows {
-        pre.extend_from_slice(pre_row);
-    }
-    mlp.first_layer_partial(pre, per_row, rows, row_cols);
-}
-
-/// Decodes `n` latents `z` (n × L) given the condition row into tanh windows.
-fn decode_batch(
-    vae: &HostVae,
-    cond: &[f32],
-    z: &[f32],
-    n: usize,
-    s: &mut Work,
-    out: &mut Vec<f32>,
-) {
-    let l = vae.cfg.latent_dim;
-    let c = cond.len();
-    split_first_layer(
-        &vae.decoder,
-        &mut s.pre,
-        &mut s.pre_row,
-        n,
-        z,
-        0..l,
-        cond,
-        l..l + c,
-    );
-    vae.decoder
-        .forward_into(&[], n, Some(&s.pre), &mut s.mlp, out);
-    out.iter_mut().for_each(|v| *v = v.tanh());
 }
 
 /// The bf16 copies of the GLMM decoder (first layer: the latent columns) and classifier (first
@@ -360,24 +206,13 @@ impl GlmmPolicy {
         self.clf.cfg.n_goals
     }
 
-    /// Forgets queued actions (call at episode start).
-    pub fn reset(&mut self) {
-        self.queue.clear();
-    }
-
-    /// Next action: plans when the open-loop queue of T_a actions is empty.
-    pub fn act(&mut self, obs: &[f64], goal: usize, rng: &mut impl Rng) -> Result<Vec<f64>> {
-        if self.queue.is_empty() {
-            let plan = self.plan(obs, goal, rng)?;
-            self.queue.extend(plan.actions);
-        }
-        self.queue
-            .pop_front()
-            .ok_or_else(|| invalid_input("glmm", "empty plan"))
-    }
-
     /// One planning step for raw observation `obs` and commanded goal `goal`.
-    pub fn plan(&mut self, obs: &[f64], goal: usize, rng: &mut impl Rng) -> Result<GlmmPlan> {
+    pub fn plan<R: Rng + ?Sized>(
+        &mut self,
+        obs: &[f64],
+        goal: usize,
+        rng: &mut R,
+    ) -> Result<GlmmPlan> {
         let n_goals = self.clf.cfg.n_goals;
         goal_check(goal, n_goals)?;
         let vc = self.vae.cfg.clone();
@@ -415,7 +250,7 @@ impl GlmmPolicy {
             shared_first_row(&self.vae.decoder, &mut wk.pre_row, &s.cond, l..l + c);
             nets.decoder
                 .forward_into(&s.z, n, Some(&wk.pre_row), &mut wk.bf16, &mut windows);
-            crate::amx_bf16::tanh_in_place(&mut windows);
+            crate::bf16::tanh_in_place(&mut windows);
             shared_first_row(&self.clf.mlp, &mut wk.pre_row, &s.obs_c, 0..od);
             nets.classifier.forward_into(
                 &windows,
@@ -475,161 +310,20 @@ impl GlmmPolicy {
     }
 }
 
-/// log p(μ(τ_i) | s) for the encoder mean of every decoded proposal.
-fn reencoded_density(
-    vae: &HostVae,
-    mix: &GaussianMixture,
-    cond: &[f32],
-    windows: &[f32],
-    n: usize,
-    s: &mut Work,
-) -> Vec<f64> {
-    let w = vae.cfg.window_dim();
-    let l = vae.cfg.latent_dim;
-    let c = cond.len();
-    split_first_layer(
-        &vae.encoder,
-        &mut s.pre,
-        &mut s.pre_row,
-        n,
-        windows,
-        0..w,
-        cond,
-        w..w + c,
-    );
-    let mut out = Vec::new();
-    vae.encoder
-        .forward_into(&[], n, Some(&s.pre), &mut s.mlp, &mut out);
-    (0..n)
-        .map(|i| {
-            let mu: Vec<f64> = out[i * 2 * l..i * 2 * l + l]
-                .iter()
-                .map(|&v| v as f64)
-                .collect();
-            mix.log_density(&mu)
-        })
-        .collect()
-}
-
-/// Which proposals survive `filter` given their OOD scores. Always keeps at least one (the
-/// highest-scoring) proposal.
-fn filter(filter: &OodFilter, ood: &[f64], n: usize) -> Vec<bool> {
-    let threshold = match *filter {
-        OodFilter::None => return vec![true; n],
-        OodFilter::LatentDensityQuantile { quantile }
-        | OodFilter::ReencodedDensityQuantile { quantile } => {
-            let mut sorted = ood.to_vec();
-            sorted.sort_by(f64::total_cmp);
-            let idx = ((quantile * n as f64).floor() as usize).min(n - 1);
-            sorted[idx]
-        }
-        OodFilter::LatentDensityMin { min_log_density } => min_log_density,
-    };
-    let mut kept: Vec<bool> = ood.iter().map(|&d| d >= threshold).collect();
-    if !kept.iter().any(|&k| k) {
-        let best = (0..n)
-            .max_by(|&a, &b| ood[a].total_cmp(&ood[b]))
-            .unwrap_or(0);
-        kept[best] = true;
-    }
-    kept
-}
-
-/// Plain VAE / G-VAE policy configuration.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
-#[serde(default, deny_unknown_fields)]
-pub struct VaePolicyConfig {
-    /// Actions executed per sampled window T_a (1).
-    pub action_horizon: usize,
-}
-
-impl Default for VaePolicyConfig {
-    fn default() -> Self {
-        Self { action_horizon: 1 }
-    }
-}
-
-/// Samples one proposal from the (G-)VAE prior and executes its first T_a actions.
-#[derive(Clone, Debug)]
-pub struct VaePolicy {
-    vae: HostVae,
-    norm: ObsNormaliser,
-    n_goals: usize,
-    cfg: VaePolicyConfig,
-    queue: VecDeque<Vec<f64>>,
-    s: Scratch,
-}
-
-impl VaePolicy {
-    /// Builds the policy; `n_goals` comes from the training set's window config.
-    pub fn new(vae: &Trained<Vae>, cfg: VaePolicyConfig) -> Result<Self> {
-        let vc = vae.model.config();
-        if cfg.action_horizon == 0 || cfg.action_horizon > vc.horizon {
-            return Err(invalid_config(
-                "vae_policy.action_horizon",
-                format!("must be in 1..={}, got {}", vc.horizon, cfg.action_horizon),
-            ));
-        }
-        Ok(Self {
-            vae: vae.model.host()?,
-            norm: vae.normaliser.clone(),
-            n_goals: vae.windows.n_goals,
-            cfg,
-            queue: VecDeque::new(),
-            s: Scratch::default(),
-        })
-    }
-
-    /// Whether this is the goal-conditioned variant (G-VAE).
-    pub fn is_goal_conditioned(&self) -> bool {
-        self.vae.cfg.goal_dim > 0
-    }
-
-    /// Forgets queued actions.
-    pub fn reset(&mut self) {
+impl Policy for GlmmPolicy {
+    fn reset(&mut self) {
         self.queue.clear();
     }
 
-    /// Samples one window; returns it (T_p × action_dim, f64). `goal` is used by the G-VAE and
-    /// range-checked for both.
-    pub fn sample_window(
-        &mut self,
-        obs: &[f64],
-        goal: usize,
-        rng: &mut impl Rng,
-    ) -> Result<Vec<f64>> {
-        goal_check(goal, self.n_goals.max(self.vae.cfg.goal_dim))?;
-        let vc = &self.vae.cfg;
-        let s = &mut self.s;
-        self.norm.normalise_into(obs, &mut s.obs_v)?;
-        s.cond.clear();
-        s.cond.extend_from_slice(&s.obs_v);
-        if vc.goal_dim > 0 {
-            s.cond
-                .extend((0..vc.goal_dim).map(|g| if g == goal { 1.0 } else { 0.0 }));
-        }
-        let mix = self.vae.prior.mixture(&s.cond)?;
-        let (_, z) = mix.sample(rng);
-        s.z.clear();
-        s.z.extend(z.iter().map(|&v| v as f32));
-        let mut out = Vec::new();
-        decode_batch(&self.vae, &s.cond, &s.z, 1, &mut s.work, &mut out);
-        Ok(out.into_iter().map(|v| v as f64).collect())
-    }
-
-    /// Next action: samples a new window when the open-loop queue is empty.
-    pub fn act(&mut self, obs: &[f64], goal: usize, rng: &mut impl Rng) -> Result<Vec<f64>> {
+    /// Plans when the open-loop queue of T_a actions is empty.
+    fn act(&mut self, obs: &[f64], goal: usize, rng: &mut dyn RngCore) -> Result<Vec<f64>> {
         if self.queue.is_empty() {
-            let a = self.vae.cfg.action_dim;
-            let win = self.sample_window(obs, goal, rng)?;
-            for t in 0..self.cfg.action_horizon {
-                self.queue.push_back(win[t * a..(t + 1) * a].to_vec());
-            }
+            let plan = self.plan(obs, goal, rng)?;
+            self.queue.extend(plan.actions);
         }
-        self.queue.pop_front().ok_or_else(|| Error::InvalidInput {
-            what: "vae_policy".into(),
-            reason: "empty plan".into(),
-        })
+        self.queue
+            .pop_front()
+            .ok_or_else(|| invalid_input("glmm", "empty plan"))
     }
 }
 
@@ -669,7 +363,6 @@ mod tests {
         let set = TrainingSet::from_demos(&demos, &layout, &WindowConfig::default()).unwrap();
         let train = TrainConfig {
             batch_size: 32,
-            progress: false,
             adam: crate::AdamConfig {
                 lr: 1e-3,
                 ..Default::default()

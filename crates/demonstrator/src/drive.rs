@@ -1,0 +1,220 @@
+//! Driving the simulator like a person with a spacemouse: [`demonstrate`] closes the loop on the
+//! observation, a recorder stores what robomimic stores, and an [`Attempt`] is the outcome.
+
+use std::collections::BTreeMap;
+
+use glmm_sim::{OBS_LAYOUT, Obs, TwoBlockEnv};
+use nalgebra::Vector3;
+use rand::Rng;
+use robomimic::{Demo, Matrix};
+use viapoint::min_jerk_scaling;
+
+use crate::config::DemonstratorConfig;
+use crate::error::Result;
+use crate::plan::{Ar1, DemoPlan, bump, warped_phase};
+
+/// The outcome of one attempt.
+#[derive(Clone, Debug)]
+pub struct Attempt {
+    /// The recorded demo (named `demo_0`; [`crate::make_demos_report`] renames it).
+    pub demo: Demo,
+    /// The plan that produced it.
+    pub plan: DemoPlan,
+    /// True when the commanded cube was lifted within the horizon.
+    pub success: bool,
+    /// Why it failed, when it did.
+    pub failure: Option<String>,
+}
+
+/// `a + (b − a)·s`. (Not nalgebra's `lerp`, which computes `a·(1 − s) + b·s` and rounds
+/// differently: the demo sets must stay bit for bit.)
+fn lerp(a: Vector3<f64>, b: Vector3<f64>, s: f64) -> Vector3<f64> {
+    a + (b - a) * s
+}
+
+/// `[0, 0, z]`.
+fn up(z: f64) -> Vector3<f64> {
+    Vector3::new(0.0, 0.0, z)
+}
+
+/// The action that moves the position goal to `waypoint` (clipped to [-1, 1]) with gripper `grip`.
+fn action_towards(
+    eef: Vector3<f64>,
+    waypoint: Vector3<f64>,
+    grip: f64,
+    max_delta: f64,
+) -> [f64; 4] {
+    let d = waypoint - eef;
+    let c = |v: f64| (v / max_delta).clamp(-1.0, 1.0);
+    [c(d.x), c(d.y), c(d.z), grip]
+}
+
+/// Records observations/actions/rewards in robomimic's convention: obs[t] is seen before
+/// action[t]; reward[t] and done[t] follow it.
+#[derive(Debug, Default)]
+struct Recorder {
+    obs: Vec<Vec<f64>>,
+    /// The observation after the last action (the last row of `next_obs`).
+    last_obs: Vec<f64>,
+    actions: Vec<[f64; 4]>,
+    rewards: Vec<f64>,
+}
+
+impl Recorder {
+    fn into_demo(self, plan: &DemoPlan) -> Result<Demo> {
+        let t = self.actions.len();
+        let mut obs = BTreeMap::new();
+        let mut next_obs = BTreeMap::new();
+        for (key, range) in OBS_LAYOUT.iter() {
+            let dim = range.len();
+            let (mut m, mut next) = (Matrix::with_dim(dim), Matrix::with_dim(dim));
+            for row in &self.obs {
+                m.push_row(&row[range.clone()])?;
+            }
+            for row in self.obs.iter().skip(1).chain([&self.last_obs]) {
+                next.push_row(&row[range.clone()])?;
+            }
+            obs.insert((*key).to_string(), m);
+            next_obs.insert((*key).to_string(), next);
+        }
+        Ok(Demo {
+            name: "demo_0".into(),
+            obs,
+            next_obs: Some(next_obs),
+            actions: Matrix::from_rows(4, &self.actions)?,
+            rewards: self.rewards,
+            dones: (0..t).map(|j| j + 1 == t).collect(),
+            target: Some(plan.target.index()),
+            reset_seed: Some(plan.reset_seed),
+            mode: Some(plan.mode.as_str().to_string()),
+        })
+    }
+}
+
+/// Runs one scripted attempt of `plan` in `env` (which is reset with `plan.reset_seed`).
+///
+/// Noise is drawn from `rng`. The recorded demo ends at the step the simulator reports success
+/// (robomimic's convention: `dones[-1] = 1`), or at the horizon when it fails.
+pub fn demonstrate(
+    env: &mut TwoBlockEnv,
+    cfg: &DemonstratorConfig,
+    plan: &DemoPlan,
+    rng: &mut impl Rng,
+) -> Result<Attempt> {
+    let control_dt = 1.0 / env.config().control.control_hz;
+    let horizon = env.config().horizon;
+    let max_delta = env.config().control.max_delta;
+    let mut obs: Obs = env.reset(plan.reset_seed);
+    let target = plan.target.index();
+    let other = 1 - target;
+    let start = Vector3::from(obs.robot0_eef_pos);
+    let mut rec = Recorder::default();
+    let mut noise = Ar1::new(cfg.noise_std, cfg.noise_correlation, rng);
+    let mut success = false;
+    let mut failure = None;
+
+    // Sideways unit vector: horizontal, from the other cube toward the target (a legible swerve
+    // exaggerates the side the target is on; a deceptive one heads for the other cube first).
+    let apart = Vector3::from(obs.cubes[target].pos) - Vector3::from(obs.cubes[other].pos);
+    let h = (apart.x * apart.x + apart.y * apart.y).sqrt().max(1e-9);
+    let side = Vector3::new(apart.x / h, apart.y / h, 0.0);
+
+    let n_approach = ((plan.approach_duration / control_dt).round() as usize).max(2);
+    let n_descend = ((plan.descend_duration / control_dt).round() as usize).max(2);
+    let n_lift = ((plan.lift_duration / control_dt).round() as usize).max(2);
+    let mut phase = 0usize; // 0 approach, 1 descend, 2 settle, 3 grasp, 4 lift
+    let mut k = 0usize; // step within the phase
+    let mut grasp_point = Vector3::zeros();
+    let mut lift_from = Vector3::zeros();
+
+    for _ in 0..horizon {
+        let eef = Vector3::from(obs.robot0_eef_pos);
+        let cube = Vector3::from(obs.cubes[target].pos);
+        let hover = cube + up(cfg.hover_height);
+        let n = noise.step(rng);
+        let (waypoint, grip) = match phase {
+            0 => {
+                let tau = (k + 1) as f64 / n_approach as f64;
+                let s = min_jerk_scaling(warped_phase(tau, cfg.speed_wobble, plan.wobble));
+                let b = bump(s, plan.bump_peak);
+                let p = lerp(start, hover, s);
+                let p = p + side * (plan.lateral_amplitude * b);
+                let p = p + up(plan.vertical_amplitude * b);
+                (p + n, -1.0)
+            }
+            1 => {
+                let tau = (k + 1) as f64 / n_descend as f64;
+                let s = min_jerk_scaling(tau);
+                grasp_point = cube + up(-cfg.grasp_depth);
+                (lerp(hover, grasp_point, s) + n * (0.3 * (1.0 - s)), -1.0)
+            }
+            2 => (grasp_point, -1.0),
+            3 => (grasp_point, 1.0),
+            _ => {
+                let tau = (k + 1) as f64 / n_lift as f64;
+                let top = lift_from + up(cfg.lift_height);
+                (lerp(lift_from, top, min_jerk_scaling(tau)) + n * 0.3, 1.0)
+            }
+        };
+        let action = action_towards(eef, waypoint, grip, max_delta);
+        rec.obs.push(obs.to_flat());
+        rec.actions.push(action);
+        let step = env.step(&action)?;
+        rec.rewards.push(step.reward);
+        obs = step.obs;
+        if let Some(lifted) = step.lifted
+            && lifted.index() != target
+        {
+            failure = Some(format!("lifted the other cube ({lifted:?})"));
+            break;
+        }
+        if step.success {
+            success = true;
+            break;
+        }
+        if step.done {
+            break;
+        }
+        k += 1;
+        match phase {
+            0 if k >= n_approach => (phase, k) = (1, 0),
+            1 if k >= n_descend => (phase, k) = (2, 0),
+            2 if (Vector3::from(obs.robot0_eef_pos) - grasp_point).norm() < cfg.grasp_tolerance
+                || k >= cfg.max_settle_steps =>
+            {
+                (phase, k) = (3, 0)
+            }
+            3 if k >= cfg.grasp_steps => {
+                lift_from = grasp_point;
+                (phase, k) = (4, 0)
+            }
+            _ => {}
+        }
+    }
+    if !success && failure.is_none() {
+        failure = Some(format!(
+            "no success within {} steps (phase {phase})",
+            rec.actions.len()
+        ));
+    }
+    rec.last_obs = obs.to_flat();
+    Ok(Attempt {
+        demo: rec.into_demo(plan)?,
+        plan: plan.clone(),
+        success,
+        failure,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn action_is_clipped_and_scaled() {
+        let a = action_towards(Vector3::zeros(), Vector3::new(0.01, -0.2, 0.0), 1.0, 0.05);
+        assert_relative_eq!(a[0], 0.2, epsilon = 1e-12);
+        assert_eq!(a[1..], [-1.0, 0.0, 1.0]);
+    }
+}

@@ -1,0 +1,3 @@
+//! CPU control state the trainer sets around its steps.
+
+pub(crate) mod mxcsr;

@@ -1,0 +1,95 @@
+//! What the [`crate::Trainer`] needs of a model: [`TrainableModel`], and the [`Batch`] it feeds it.
+
+use candle_core::{Device, Tensor};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::error::{Error, Result};
+use crate::mlp::{ParamSet, ParamSpec};
+use crate::vae::one_hot;
+use crate::windows::TrainingSet;
+
+/// A minibatch as candle tensors.
+#[derive(Clone, Debug)]
+pub struct Batch {
+    /// (B, obs_dim) normalised observations.
+    pub obs: Tensor,
+    /// (B, window_dim) action windows.
+    pub actions: Tensor,
+    /// (B, n_goals) one-hot targets.
+    pub goal_one_hot: Tensor,
+    /// (B,) u32 targets.
+    pub targets: Tensor,
+}
+
+impl Batch {
+    /// Gathers rows `idx` of `set`.
+    pub fn gather(set: &TrainingSet, idx: &[usize]) -> Result<Self> {
+        let (o, a, t) = set.gather(idx);
+        let b = idx.len();
+        let dev = Device::Cpu;
+        Ok(Self {
+            obs: Tensor::from_vec(o, (b, set.obs_dim()), &dev)?,
+            actions: Tensor::from_vec(a, (b, set.windows().window_dim()), &dev)?,
+            goal_one_hot: one_hot(&t, set.windows().n_goals)?,
+            targets: Tensor::from_vec(t, b, &dev)?,
+        })
+    }
+}
+
+/// What [`TrainableModel::host_loss_and_grads`] returns: the loss terms and the gradient (one
+/// buffer per parameter, in parameter order).
+pub type HostStep<'s> = (Vec<f64>, &'s [Vec<f32>]);
+
+/// A model the [`Trainer`](crate::Trainer) can train and checkpoint.
+pub trait TrainableModel: Sized + Clone {
+    /// Its serde configuration.
+    type Config: Clone + std::fmt::Debug + PartialEq + Serialize + DeserializeOwned;
+    /// Reusable buffers of [`TrainableModel::host_loss_and_grads`] (`()` for a model without a
+    /// hand-written gradient); the [`crate::Trainer`] keeps one.
+    type Scratch: Default;
+    /// Name stored in checkpoints (`"vae"`, `"legibility_classifier"`).
+    const KIND: &'static str;
+    /// Parameter specs implied by a config.
+    fn specs(cfg: &Self::Config) -> Vec<ParamSpec>;
+    /// Validates a config.
+    fn validate(cfg: &Self::Config) -> Result<()>;
+    /// Binds a model to parameters.
+    fn bind(cfg: &Self::Config, params: ParamSet) -> Result<Self>;
+    /// The config.
+    fn config(&self) -> &Self::Config;
+    /// The parameters.
+    fn params(&self) -> &ParamSet;
+    /// Errors unless the config fits the training set (dimensions, goals).
+    fn check_set(cfg: &Self::Config, set: &TrainingSet) -> Result<()>;
+    /// Names of the logged loss terms (first = the optimised total).
+    fn loss_names() -> &'static [&'static str];
+    /// The loss terms of one batch (same order as `loss_names`); draws its noise from `rng`.
+    fn batch_losses(&self, batch: &Batch, rng: &mut ChaCha8Rng) -> Result<Vec<Tensor>>;
+    /// Optional hand-written gradient (same loss, same RNG draws as `batch_losses`): returns the
+    /// loss terms and the gradient (in parameter order, borrowed from `scratch`). `None` = use
+    /// candle's autograd.
+    fn host_loss_and_grads<'s>(
+        &self,
+        _set: &TrainingSet,
+        _idx: &[usize],
+        _rng: &mut ChaCha8Rng,
+        _scratch: &'s mut Self::Scratch,
+    ) -> Option<Result<HostStep<'s>>> {
+        None
+    }
+}
+
+/// `Ok` if `expected == found`, else a [`Error::DimensionMismatch`] about `what`.
+pub(crate) fn dim_check(what: &str, expected: usize, found: usize) -> Result<()> {
+    if expected == found {
+        Ok(())
+    } else {
+        Err(Error::DimensionMismatch {
+            what: what.into(),
+            expected,
+            found,
+        })
+    }
+}

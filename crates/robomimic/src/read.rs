@@ -1,0 +1,356 @@
+//! Reading a robomimic-layout file (ours, or one h5py/robomimic wrote): [`Dataset::read`].
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use rust_hdf5::{H5File, H5Group, Hdf5Error};
+
+use crate::dataset::Dataset;
+use crate::demo::Demo;
+use crate::error::{Error, Result, bad_value, check_finite};
+use crate::matrix::Matrix;
+
+impl Dataset {
+    /// Reads a robomimic-layout file (ours or one h5py/robomimic wrote).
+    ///
+    /// Demos are ordered like robomimic's `SequenceDataset` (by the integer after `demo_`, then
+    /// by name). Errors: [`Error::Io`] if the file cannot be opened, [`Error::Hdf5`] if it is
+    /// not (or no longer, e.g. truncated) valid HDF5, [`Error::MissingKey`],
+    /// [`Error::LengthMismatch`] and [`Error::BadValue`] naming the demo and key.
+    pub fn read(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        std::fs::metadata(path).map_err(|source| Error::Io {
+            file: path.to_path_buf(),
+            action: "open".into(),
+            source,
+        })?;
+        let r = Reader { file: path };
+        let f = H5File::open(path).map_err(|e| r.hdf5("/", None, e))?;
+        let root = f.root_group();
+        let data = r.group(&root, "data", None)?;
+        let env_args_str = r
+            .attr_string(&data, "data", "env_args", None)?
+            .ok_or_else(|| r.missing("data.env_args", None))?;
+        let env_args: serde_json::Value = serde_json::from_str(&env_args_str)
+            .map_err(|e| bad_value(path, None, "data.env_args", format!("not valid JSON: {e}")))?;
+        let total = r.attr_i64(&data, "data", "total", None)?;
+
+        let mut names = data.group_names().map_err(|e| r.hdf5("data", None, e))?;
+        names.sort_by(|a, b| demo_index(a).cmp(&demo_index(b)).then_with(|| a.cmp(b)));
+        let mut demos = Vec::with_capacity(names.len());
+        for name in &names {
+            demos.push(r.demo(&f, &data, name)?);
+        }
+        let sum: usize = demos.iter().map(Demo::num_samples).sum();
+        if let Some(total) = total
+            && usize::try_from(total).ok() != Some(sum)
+        {
+            return Err(Error::LengthMismatch {
+                file: path.to_path_buf(),
+                demo: None,
+                key: "data.total".into(),
+                what: "samples (Σ num_samples)",
+                expected: sum,
+                found: total.max(0) as usize,
+            });
+        }
+
+        let mut masks = BTreeMap::new();
+        let root_groups = root.group_names().map_err(|e| r.hdf5("/", None, e))?;
+        if root_groups.iter().any(|g| g == "mask") {
+            let mask = r.group(&root, "mask", None)?;
+            let splits = mask.dataset_names().map_err(|e| r.hdf5("mask", None, e))?;
+            for split in splits {
+                let key = format!("mask/{split}");
+                let ds = f.dataset(&key).map_err(|e| r.hdf5(&key, None, e))?;
+                let list = ds
+                    .read_strings()
+                    .or_else(|_| ds.read_vlen_strings())
+                    .map_err(|e| r.hdf5(&key, None, e))?;
+                if let Some(n) = list.iter().find(|n| !names.contains(n)) {
+                    return Err(bad_value(
+                        path,
+                        None,
+                        &key,
+                        format!("names demo {n:?}, which is not in data/"),
+                    ));
+                }
+                masks.insert(split, list);
+            }
+        }
+        Ok(Self {
+            demos,
+            env_args,
+            masks,
+        })
+    }
+}
+/// robomimic's sort key: the integer after `demo_` (names without one sort last).
+fn demo_index(name: &str) -> u64 {
+    name.strip_prefix("demo_")
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(u64::MAX)
+}
+
+/// Reading context: the file path for error messages.
+struct Reader<'a> {
+    file: &'a Path,
+}
+
+impl Reader<'_> {
+    fn hdf5(&self, key: &str, demo: Option<&str>, source: Hdf5Error) -> Error {
+        Error::Hdf5 {
+            file: self.file.to_path_buf(),
+            demo: demo.map(str::to_string),
+            key: key.to_string(),
+            source: Box::new(source),
+        }
+    }
+
+    fn missing(&self, key: &str, demo: Option<&str>) -> Error {
+        Error::MissingKey {
+            file: self.file.to_path_buf(),
+            demo: demo.map(str::to_string),
+            key: key.to_string(),
+        }
+    }
+
+    /// Child group `name` of `parent` (whose HDF5 path is `parent_key`), MissingKey if absent.
+    fn group(&self, parent: &H5Group, name: &str, demo: Option<&str>) -> Result<H5Group> {
+        let key = match parent.name() {
+            "/" | "" => name.to_string(),
+            p => format!("{}/{name}", p.trim_start_matches('/')),
+        };
+        let children = parent
+            .group_names()
+            .map_err(|e| self.hdf5(parent.name(), demo, e))?;
+        if !children.iter().any(|c| c == name) {
+            return Err(self.missing(&key, demo));
+        }
+        parent.group(name).map_err(|e| self.hdf5(&key, demo, e))
+    }
+
+    fn has_attr(&self, g: &H5Group, gkey: &str, name: &str, demo: Option<&str>) -> Result<bool> {
+        let names = g.attr_names().map_err(|e| self.hdf5(gkey, demo, e))?;
+        Ok(names.iter().any(|n| n == name))
+    }
+
+    fn attr_i64(
+        &self,
+        g: &H5Group,
+        gkey: &str,
+        name: &str,
+        demo: Option<&str>,
+    ) -> Result<Option<i64>> {
+        if !self.has_attr(g, gkey, name, demo)? {
+            return Ok(None);
+        }
+        let key = format!("{gkey}.{name}");
+        let v = g
+            .attr(name)
+            .and_then(|a| a.read_numeric_as::<i64>())
+            .map_err(|e| self.hdf5(&key, demo, e))?;
+        match v.as_slice() {
+            [x] => Ok(Some(*x)),
+            _ => Err(bad_value(
+                self.file,
+                demo.map(str::to_string),
+                &key,
+                format!("expected a scalar, found {} values", v.len()),
+            )),
+        }
+    }
+
+    fn attr_string(
+        &self,
+        g: &H5Group,
+        gkey: &str,
+        name: &str,
+        demo: Option<&str>,
+    ) -> Result<Option<String>> {
+        if !self.has_attr(g, gkey, name, demo)? {
+            return Ok(None);
+        }
+        let key = format!("{gkey}.{name}");
+        g.attr(name)
+            .and_then(|a| a.read_string())
+            .map(Some)
+            .map_err(|e| self.hdf5(&key, demo, e))
+    }
+
+    /// Reads dataset `key` as f64 with `t` rows; returns (dim, values). Rank 1 is dim 1.
+    fn matrix(&self, f: &H5File, key: &str, demo: &str, t: usize) -> Result<(usize, Vec<f64>)> {
+        let ds = f.dataset(key).map_err(|e| self.hdf5(key, Some(demo), e))?;
+        let shape = ds.shape();
+        let (rows, dim) = match shape.as_slice() {
+            [r] => (*r, 1),
+            [r, c] => (*r, *c),
+            s => {
+                return Err(bad_value(
+                    self.file,
+                    Some(demo.to_string()),
+                    key,
+                    format!("expected rank 1 or 2 (T or T × dim), found shape {s:?}"),
+                ));
+            }
+        };
+        if rows != t {
+            return Err(Error::LengthMismatch {
+                file: self.file.to_path_buf(),
+                demo: Some(demo.to_string()),
+                key: key.to_string(),
+                what: "rows (num_samples)",
+                expected: t,
+                found: rows,
+            });
+        }
+        let values = match ds.read_numeric_as::<f64>() {
+            Ok(v) => v,
+            // rust-hdf5 refuses integer → f64; integers that fit f64 exactly are fine here.
+            Err(Hdf5Error::TypeMismatch(_)) => ds
+                .read_numeric_as::<i64>()
+                .map_err(|e| self.hdf5(key, Some(demo), e))?
+                .into_iter()
+                .map(|x| x as f64)
+                .collect(),
+            Err(e) => return Err(self.hdf5(key, Some(demo), e)),
+        };
+        if values.len() != rows * dim {
+            return Err(Error::LengthMismatch {
+                file: self.file.to_path_buf(),
+                demo: Some(demo.to_string()),
+                key: key.to_string(),
+                what: "values (rows × dim)",
+                expected: rows * dim,
+                found: values.len(),
+            });
+        }
+        check_finite(self.file, demo, key, dim, &values)?;
+        Ok((dim, values))
+    }
+
+    /// Every dataset of `data/<demo>/<group>` as a `t`-row matrix.
+    fn obs_group(
+        &self,
+        f: &H5File,
+        g: &H5Group,
+        demo: &str,
+        group: &str,
+        t: usize,
+    ) -> Result<BTreeMap<String, Matrix>> {
+        let gkey = format!("data/{demo}/{group}");
+        let obs_g = self.group(g, group, Some(demo))?;
+        let mut obs = BTreeMap::new();
+        for k in obs_g
+            .dataset_names()
+            .map_err(|e| self.hdf5(&gkey, Some(demo), e))?
+        {
+            let (dim, values) = self.matrix(f, &format!("{gkey}/{k}"), demo, t)?;
+            obs.insert(k, Matrix { dim, values });
+        }
+        Ok(obs)
+    }
+
+    fn demo(&self, f: &H5File, data: &H5Group, name: &str) -> Result<Demo> {
+        let gkey = format!("data/{name}");
+        let d = Some(name);
+        let g = self.group(data, name, d)?;
+        let n = self
+            .attr_i64(&g, &gkey, "num_samples", d)?
+            .ok_or_else(|| self.missing(&format!("{gkey}.num_samples"), d))?;
+        let t = usize::try_from(n).map_err(|_| {
+            bad_value(
+                self.file,
+                Some(name.to_string()),
+                &format!("{gkey}.num_samples"),
+                format!("negative: {n}"),
+            )
+        })?;
+        let datasets = g.dataset_names().map_err(|e| self.hdf5(&gkey, d, e))?;
+        for k in ["actions", "rewards", "dones"] {
+            if !datasets.iter().any(|x| x == k) {
+                return Err(self.missing(&format!("{gkey}/{k}"), d));
+            }
+        }
+        let obs = self.obs_group(f, &g, name, "obs", t)?;
+        let subgroups = g.group_names().map_err(|e| self.hdf5(&gkey, d, e))?;
+        let next_obs = if subgroups.iter().any(|s| s == "next_obs") {
+            Some(self.obs_group(f, &g, name, "next_obs", t)?)
+        } else {
+            None
+        };
+        let (a_dim, a) = self.matrix(f, &format!("{gkey}/actions"), name, t)?;
+        let (r_dim, rewards) = self.matrix(f, &format!("{gkey}/rewards"), name, t)?;
+        let (d_dim, dones) = self.matrix(f, &format!("{gkey}/dones"), name, t)?;
+        for (k, dim) in [("rewards", r_dim), ("dones", d_dim)] {
+            if dim != 1 {
+                return Err(Error::LengthMismatch {
+                    file: self.file.to_path_buf(),
+                    demo: Some(name.to_string()),
+                    key: format!("{gkey}/{k}"),
+                    what: "columns",
+                    expected: 1,
+                    found: dim,
+                });
+            }
+        }
+        let target = match self.attr_i64(&g, &gkey, "target", d)? {
+            None => None,
+            Some(x) => Some(usize::try_from(x).map_err(|_| {
+                bad_value(
+                    self.file,
+                    Some(name.to_string()),
+                    &format!("{gkey}.target"),
+                    format!("negative: {x}"),
+                )
+            })?),
+        };
+        let reset_seed = if self.has_attr(&g, &gkey, "reset_seed", d)? {
+            let key = format!("{gkey}.reset_seed");
+            let v = g
+                .attr("reset_seed")
+                .and_then(|a| a.read_numeric_as::<u64>())
+                .map_err(|e| self.hdf5(&key, d, e))?;
+            match v.as_slice() {
+                [x] => Some(*x),
+                _ => {
+                    return Err(bad_value(
+                        self.file,
+                        Some(name.to_string()),
+                        &key,
+                        "expected a scalar".into(),
+                    ));
+                }
+            }
+        } else {
+            None
+        };
+        let mode = self.attr_string(&g, &gkey, "mode", d)?;
+        Ok(Demo {
+            name: name.to_string(),
+            obs,
+            next_obs,
+            actions: Matrix {
+                dim: a_dim,
+                values: a,
+            },
+            rewards,
+            dones: dones.into_iter().map(|x| x != 0.0).collect(),
+            target,
+            reset_seed,
+            mode,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn demo_index_orders_like_robomimic() {
+        let mut names = vec!["demo_10", "demo_2", "demo_1", "x"];
+        names.sort_by(|a, b| demo_index(a).cmp(&demo_index(b)).then_with(|| a.cmp(b)));
+        assert_eq!(names, ["demo_1", "demo_2", "demo_10", "x"]);
+    }
+}
