@@ -6,22 +6,27 @@
 //! `RAYON_NUM_THREADS=1 cargo bench --bench glmm`
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use glmm_models::{GlmmConfig, WindowConfig};
+use glmm_models::{GlmmConfig, TrainConfig, WindowConfig};
 use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
 use glmm_study::policies::{RolloutPolicy, glmm_rollout, vae_rollout};
 use glmm_study::rollouts::run_episode;
-use glmm_study::{StudyConfig, TrainingBudget, demos, training};
+use glmm_study::{ModelTraining, SelectionConfig, StudyConfig, demos, training};
 
 fn rollouts(c: &mut Criterion) {
     // SAFETY: first thing in the process, before any candle call or other thread.
     unsafe { glmm_models::set_single_compute_thread() };
     let tmp = tempfile::tempdir().unwrap();
-    let budget = TrainingBudget {
-        epochs: 1,
-        steps_per_epoch: 50,
-        batch_size: 100,
-        eval_every_epochs: 0,
-        eval_rollouts: 0,
+    let budget = ModelTraining {
+        train: TrainConfig {
+            n_epochs: 1,
+            steps_per_epoch: 50,
+            batch_size: 100,
+            ..TrainConfig::default()
+        },
+        selection: SelectionConfig {
+            eval_every_epochs: 0,
+            eval_rollouts: 0,
+        },
     };
     let cfg = StudyConfig {
         n_demos: 10,

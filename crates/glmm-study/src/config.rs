@@ -5,6 +5,15 @@
 //! *profile* of the example is [`Profile::Default`]: the same pipeline with a training budget that
 //! fits in ten minutes on a 2-core machine. [`Profile::Paper`] is `StudyConfig::default()`.
 //!
+//! The configuration composes the library's own configurations instead of repeating their
+//! fields: `vae_model` is the [`VaeConfig`] of both VAEs (its `horizon` is the study's prediction
+//! horizon T_p; the study adds the goal one-hot for the G-VAE), and each model's
+//! [`ModelTraining`] holds a [`TrainConfig`] (with the Adam settings inside) and the study's
+//! [`SelectionConfig`]. Nothing in it is silently overwritten: every model's training seed is
+//! derived from the study's `seed`, so `train.seed` must stay 0, and `vae_model.goal_dim` must
+//! stay 0 ([`StudyConfig::validate`] rejects anything else); `vae_model.obs_dim` and
+//! `action_dim` must be the demonstrations' widths (checked when training starts).
+//!
 //! The default profile departs from the paper in three documented ways (docs/GLMM_STUDY.md):
 //! * Adam lr 1e-3 instead of 1e-4, and 200 epochs per VAE instead of 2000 (the time budget);
 //! * checkpoint selection every 25 epochs on 20 evaluation rollouts;
@@ -16,7 +25,7 @@
 
 use std::path::PathBuf;
 
-use glmm_models::Reconstruction;
+use glmm_models::{AdamConfig, Reconstruction, TrainConfig, VaeConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -45,39 +54,45 @@ impl std::str::FromStr for Profile {
     }
 }
 
-/// Training budget and checkpoint selection of one model.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+/// Rollout-based checkpoint selection of one model (the paper: "the best performing checkpoint
+/// was used").
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(default, deny_unknown_fields)]
-pub struct TrainingBudget {
-    /// Number of epochs.
-    pub epochs: usize,
-    /// Gradient steps per epoch (robomimic: 100).
-    pub steps_per_epoch: usize,
-    /// Batch size (robomimic: 100).
-    pub batch_size: usize,
-    /// Evaluate every this many epochs (0 = only at the end); the best evaluated checkpoint is kept.
+pub struct SelectionConfig {
+    /// Evaluate every this many epochs and after the last (0 = never: the last epoch is used);
+    /// the best evaluated checkpoint is kept.
     pub eval_every_epochs: usize,
     /// Rollouts per evaluation (balanced commanded goals, on evaluation seeds disjoint from the
     /// study's test seeds).
     pub eval_rollouts: usize,
 }
 
-impl Default for TrainingBudget {
+impl Default for SelectionConfig {
     fn default() -> Self {
         Self {
-            epochs: 2000,
-            steps_per_epoch: 100,
-            batch_size: 100,
             eval_every_epochs: 50,
             eval_rollouts: 50,
         }
     }
 }
 
-impl TrainingBudget {
+/// How one model is trained: the library's [`TrainConfig`] (epochs, steps per epoch, batch size,
+/// Adam) and the study's checkpoint selection. `train.seed` must stay 0: the study derives each
+/// model's seed from its master seed.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModelTraining {
+    /// The trainer's configuration (the paper's: 2000 epochs × 100 steps, batch 100, Adam lr
+    /// 1e-4).
+    pub train: TrainConfig,
+    /// Checkpoint selection.
+    pub selection: SelectionConfig,
+}
+
+impl ModelTraining {
     /// Total gradient steps.
     pub fn total_steps(&self) -> usize {
-        self.epochs * self.steps_per_epoch
+        self.train.n_epochs * self.train.steps_per_epoch
     }
 
     fn validate(&self, name: &str) -> Result<()> {
@@ -87,22 +102,49 @@ impl TrainingBudget {
                 reason,
             })
         };
-        if self.epochs == 0 {
-            return bad("epochs", "must be ≥ 1".into());
+        if self.train.n_epochs == 0 {
+            return bad("train.n_epochs", "must be ≥ 1".into());
         }
-        if self.steps_per_epoch == 0 {
-            return bad("steps_per_epoch", "must be ≥ 1".into());
-        }
-        if self.batch_size == 0 {
-            return bad("batch_size", "must be ≥ 1".into());
-        }
-        if self.eval_every_epochs > 0 && self.eval_rollouts == 0 {
+        if self.train.seed != 0 {
             return bad(
-                "eval_rollouts",
-                "must be ≥ 1 when eval_every_epochs > 0".into(),
+                "train.seed",
+                format!(
+                    "{} would be ignored: every model's seed is derived from the study's `seed`; \
+                     leave it 0",
+                    self.train.seed
+                ),
+            );
+        }
+        self.train
+            .validate()
+            .map_err(|e| nested(&format!("{name}.train"), e))?;
+        if self.selection.eval_every_epochs > 0 && self.selection.eval_rollouts == 0 {
+            return bad(
+                "selection.eval_rollouts",
+                "must be ≥ 1 when selection.eval_every_epochs > 0".into(),
             );
         }
         Ok(())
+    }
+}
+
+/// A validation error of a library configuration, its field named from the study config's root:
+/// `prefix` + the library's dotted name (the library's leading `train.` is the `prefix`'s last
+/// part, so it is not repeated).
+fn nested(prefix: &str, e: glmm_models::Error) -> Error {
+    match e {
+        glmm_models::Error::InvalidConfig { field, reason } => {
+            let last = prefix.rsplit('.').next().unwrap_or(prefix);
+            let field = field
+                .strip_prefix(last)
+                .and_then(|f| f.strip_prefix('.'))
+                .unwrap_or(&field);
+            Error::InvalidConfig {
+                field: format!("{prefix}.{field}"),
+                reason,
+            }
+        }
+        other => other.into(),
     }
 }
 
@@ -119,27 +161,19 @@ pub struct StudyConfig {
     pub n_demos: usize,
     /// Load the demonstrations from this robomimic HDF5 file instead of generating them.
     pub demos_path: Option<PathBuf>,
-    /// Latent dimension of the VAEs (robomimic: 14).
-    pub latent_dim: usize,
-    /// GMM prior modes (robomimic: 10).
-    pub n_modes: usize,
-    /// Prediction horizon T_p (paper: 10).
-    pub prediction_horizon: usize,
     /// Action horizon T_a (paper: 1).
     pub action_horizon: usize,
-    /// Adam learning rate (robomimic: 1e-4).
-    pub learning_rate: f64,
-    /// KL weight (robomimic: 1.0).
-    pub kl_weight: f64,
-    /// Reduction of the VAEs' reconstruction error (robomimic: mean over the window's elements;
-    /// its `reconstruction_sum_across_elements = True` is `SumOverElements`).
-    pub reconstruction: Reconstruction,
-    /// Budget of the VAE (no goal conditioning; also GLMM's actor).
-    pub vae: TrainingBudget,
-    /// Budget of the goal-conditioned VAE.
-    pub gvae: TrainingBudget,
-    /// Budget of the legibility classifier.
-    pub classifier: TrainingBudget,
+    /// The VAE and the G-VAE (robomimic BC-VAE: latent 14, 10 GMM modes, KL weight 1, mean
+    /// reconstruction). Its `horizon` is the prediction horizon T_p (paper: 10), the window of the
+    /// classifier and GLMM too; `obs_dim` and `action_dim` must be the demonstrations' (two-block:
+    /// 29 and 4); `goal_dim` must be 0 (the study gives the G-VAE the goal one-hot).
+    pub vae_model: VaeConfig,
+    /// Training of the VAE (no goal conditioning; also GLMM's actor).
+    pub vae: ModelTraining,
+    /// Training of the goal-conditioned VAE.
+    pub gvae: ModelTraining,
+    /// Training of the legibility classifier.
+    pub classifier: ModelTraining,
     /// Test rollouts per algorithm (paper: 100), balanced over the commanded goals.
     pub n_rollouts: usize,
     /// Episode horizon in control steps (robomimic: 400).
@@ -167,16 +201,11 @@ impl Default for StudyConfig {
             seed: 0,
             n_demos: 280,
             demos_path: None,
-            latent_dim: 14,
-            n_modes: 10,
-            prediction_horizon: 10,
             action_horizon: 1,
-            learning_rate: 1e-4,
-            kl_weight: 1.0,
-            reconstruction: Reconstruction::MeanOverElements,
-            vae: TrainingBudget::default(),
-            gvae: TrainingBudget::default(),
-            classifier: TrainingBudget::default(),
+            vae_model: VaeConfig::default(),
+            vae: ModelTraining::default(),
+            gvae: ModelTraining::default(),
+            classifier: ModelTraining::default(),
             n_rollouts: 100,
             horizon: 400,
             n_proposals: 64,
@@ -194,32 +223,49 @@ impl StudyConfig {
         match profile {
             Profile::Paper => Self::default(),
             Profile::Default => {
-                let quick = TrainingBudget {
-                    epochs: 200,
-                    steps_per_epoch: 100,
-                    batch_size: 100,
-                    eval_every_epochs: 25,
-                    eval_rollouts: 20,
+                let quick = ModelTraining {
+                    train: TrainConfig {
+                        adam: AdamConfig {
+                            lr: 1e-3,
+                            ..AdamConfig::default()
+                        },
+                        n_epochs: 200,
+                        ..TrainConfig::default()
+                    },
+                    selection: SelectionConfig {
+                        eval_every_epochs: 25,
+                        eval_rollouts: 20,
+                    },
                 };
                 Self {
                     profile: Profile::Default,
-                    vae: quick.clone(),
-                    gvae: quick.clone(),
-                    classifier: TrainingBudget {
-                        epochs: 40,
-                        eval_every_epochs: 0,
-                        ..quick
+                    vae_model: VaeConfig {
+                        kl_weight: 1e-3,
+                        reconstruction: Reconstruction::SumOverElements,
+                        ..VaeConfig::default()
                     },
-                    learning_rate: 1e-3,
-                    kl_weight: 1e-3,
-                    reconstruction: Reconstruction::SumOverElements,
+                    classifier: ModelTraining {
+                        train: TrainConfig {
+                            n_epochs: 40,
+                            ..quick.train.clone()
+                        },
+                        selection: SelectionConfig {
+                            eval_every_epochs: 0,
+                            ..quick.selection
+                        },
+                    },
+                    vae: quick.clone(),
+                    gvae: quick,
                     ..Self::default()
                 }
             }
         }
     }
 
-    /// Check every field; the error names the bad one.
+    /// Check every field, the library configurations' own checks included; the error names the
+    /// bad field from the root (e.g. `vae.train.n_epochs`, `vae_model.prior.n_modes`).
+    /// `vae_model.obs_dim` and `action_dim` are checked against the demonstrations when training
+    /// starts.
     pub fn validate(&self) -> Result<()> {
         let bad = |f: &str, reason: String| {
             Err(Error::InvalidConfig {
@@ -233,34 +279,27 @@ impl StudyConfig {
                 format!("{} < 2 (need both targets)", self.n_demos),
             );
         }
-        if self.latent_dim == 0 {
-            return bad("latent_dim", "must be ≥ 1".into());
-        }
-        if self.n_modes == 0 {
-            return bad("n_modes", "must be ≥ 1".into());
-        }
-        if self.prediction_horizon == 0 {
-            return bad("prediction_horizon", "must be ≥ 1".into());
-        }
-        if self.action_horizon == 0 || self.action_horizon > self.prediction_horizon {
+        self.vae_model
+            .validate()
+            .map_err(|e| nested("vae_model", e))?;
+        if self.vae_model.goal_dim != 0 {
             return bad(
-                "action_horizon",
+                "vae_model.goal_dim",
                 format!(
-                    "{} not in 1..={} (prediction_horizon)",
-                    self.action_horizon, self.prediction_horizon
+                    "{} would be ignored: the study sets it (0 for the VAE, the number of goals \
+                     for the G-VAE); leave it 0",
+                    self.vae_model.goal_dim
                 ),
             );
         }
-        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
+        let t_p = self.vae_model.horizon;
+        if self.action_horizon == 0 || self.action_horizon > t_p {
             return bad(
-                "learning_rate",
-                format!("{} must be finite and > 0", self.learning_rate),
-            );
-        }
-        if !(self.kl_weight.is_finite() && self.kl_weight >= 0.0) {
-            return bad(
-                "kl_weight",
-                format!("{} must be finite and ≥ 0", self.kl_weight),
+                "action_horizon",
+                format!(
+                    "{} not in 1..={t_p} (vae_model.horizon, the prediction horizon)",
+                    self.action_horizon
+                ),
             );
         }
         self.vae.validate("vae")?;
@@ -298,6 +337,13 @@ impl StudyConfig {
 mod tests {
     use super::*;
 
+    fn field_of(c: &StudyConfig) -> String {
+        match c.validate() {
+            Err(Error::InvalidConfig { field, .. }) => field,
+            other => panic!("{other:?}"),
+        }
+    }
+
     #[test]
     fn default_is_the_paper_and_both_profiles_validate() {
         let d = StudyConfig::default();
@@ -306,35 +352,49 @@ mod tests {
         assert_eq!(d.n_rollouts, 100);
         assert_eq!(StudyConfig::for_profile(Profile::Paper), d);
         d.validate().unwrap();
-        assert_eq!(d.kl_weight, 1.0);
-        assert_eq!(d.reconstruction, Reconstruction::MeanOverElements);
+        assert_eq!(d.vae_model.kl_weight, 1.0);
+        assert_eq!(d.vae_model.reconstruction, Reconstruction::MeanOverElements);
+        assert_eq!(d.vae_model.latent_dim, 14);
+        assert_eq!(d.vae_model.prior.n_modes, 10);
+        assert_eq!(d.vae_model.horizon, 10);
+        assert_eq!(d.vae.train.adam.lr, 1e-4);
         let q = StudyConfig::for_profile(Profile::Default);
         q.validate().unwrap();
         assert_eq!(q.vae.total_steps(), 20_000);
-        assert_eq!(q.kl_weight, 1e-3);
-        assert_eq!(q.reconstruction, Reconstruction::SumOverElements);
+        assert_eq!(q.vae_model.kl_weight, 1e-3);
+        assert_eq!(q.vae_model.reconstruction, Reconstruction::SumOverElements);
+        assert_eq!(q.classifier.train.n_epochs, 40);
+        assert_eq!(q.classifier.train.adam.lr, 1e-3);
+        assert_eq!(q.classifier.selection.eval_every_epochs, 0);
     }
 
     #[test]
     fn bad_fields_are_named() {
-        let c = StudyConfig {
-            n_proposals: 0,
-            ..Default::default()
-        };
-        match c.validate() {
-            Err(Error::InvalidConfig { field, .. }) => assert_eq!(field, "n_proposals"),
-            other => panic!("{other:?}"),
-        }
-        let c = StudyConfig {
-            gvae: TrainingBudget {
-                epochs: 0,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
-        match c.validate() {
-            Err(Error::InvalidConfig { field, .. }) => assert_eq!(field, "gvae.epochs"),
-            other => panic!("{other:?}"),
+        type Edit = fn(&mut StudyConfig);
+        let cases: [(Edit, &str); 10] = [
+            (|c| c.n_proposals = 0, "n_proposals"),
+            (|c| c.gvae.train.n_epochs = 0, "gvae.train.n_epochs"),
+            // The library's own checks, named from the study config's root.
+            (
+                |c| c.classifier.train.batch_size = 0,
+                "classifier.train.batch_size",
+            ),
+            (|c| c.vae.train.adam.lr = -1.0, "vae.train.adam.lr"),
+            (|c| c.vae_model.prior.n_modes = 0, "vae_model.prior.n_modes"),
+            (|c| c.vae_model.latent_dim = 0, "vae_model.latent_dim"),
+            (|c| c.vae_model.horizon = 0, "vae_model.horizon"),
+            (|c| c.vae_model.goal_dim = 2, "vae_model.goal_dim"),
+            (
+                |c| c.vae.selection.eval_rollouts = 0,
+                "vae.selection.eval_rollouts",
+            ),
+            // A training seed would be ignored (the study derives it), so it is refused.
+            (|c| c.gvae.train.seed = 7, "gvae.train.seed"),
+        ];
+        for (edit, field) in cases {
+            let mut c = StudyConfig::default();
+            edit(&mut c);
+            assert_eq!(field_of(&c), field);
         }
         assert!("fast".parse::<Profile>().is_err());
         assert_eq!("paper".parse::<Profile>().unwrap(), Profile::Paper);
@@ -346,11 +406,15 @@ mod tests {
             serde_json::from_str(include_str!("../../../configs/glmm_robomimic_loss.json"))
                 .unwrap();
         c.validate().unwrap();
+        let d = StudyConfig::for_profile(Profile::Default);
         let expected = StudyConfig {
-            kl_weight: 1.0,
-            reconstruction: Reconstruction::MeanOverElements,
+            vae_model: VaeConfig {
+                kl_weight: 1.0,
+                reconstruction: Reconstruction::MeanOverElements,
+                ..d.vae_model.clone()
+            },
             out_dir: c.out_dir.clone(),
-            ..StudyConfig::for_profile(Profile::Default)
+            ..d
         };
         assert_eq!(c, expected);
     }
@@ -362,5 +426,13 @@ mod tests {
         let back: StudyConfig = serde_json::from_str(&s).unwrap();
         assert_eq!(back, c);
         assert!(serde_json::from_str::<StudyConfig>(r#"{"sed": 3}"#).is_err());
+        // The old mirrored fields are gone.
+        assert!(serde_json::from_str::<StudyConfig>(r#"{"learning_rate": 1e-3}"#).is_err());
+        assert!(serde_json::from_str::<StudyConfig>(r#"{"vae": {"epochs": 3}}"#).is_err());
+        let c: StudyConfig =
+            serde_json::from_str(r#"{"vae": {"train": {"n_epochs": 3}}}"#).unwrap();
+        assert_eq!(c.vae.train.n_epochs, 3);
+        assert_eq!(c.vae.train.steps_per_epoch, 100);
+        assert_eq!(c.vae.selection, SelectionConfig::default());
     }
 }

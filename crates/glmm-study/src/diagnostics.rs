@@ -8,9 +8,11 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use glmm_metrics::eq8::Eq8Normaliser;
+use glmm_metrics::eq8::{Eq8Normaliser, distance, start_term};
+use glmm_metrics::stats::pearson;
 
-use super::rollouts::Rollout;
+use super::policies::Algorithm;
+use super::rollouts::{Rollout, Runs};
 use super::seeds::{self, Stream};
 use crate::error::Result;
 
@@ -104,7 +106,7 @@ pub fn proposal_diversity(
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct DemoDistance {
     /// Algorithm.
-    pub name: String,
+    pub name: Algorithm,
     /// Mean over successful rollouts of the mean distance (m) from each TCP point to the nearest
     /// demonstration TCP point.
     pub successful_mean_m: Option<f64>,
@@ -124,16 +126,13 @@ fn nearest(p: &[f64; 3], demo_points: &[[f64; 3]]) -> f64 {
 
 /// Distance of each algorithm's rollouts to the demonstrations' TCP points (every 2nd demo point,
 /// every 2nd rollout point, to keep it cheap).
-pub fn demo_distance(
-    runs: &[(String, Vec<Rollout>)],
-    demo_paths: &[Vec<[f64; 3]>],
-) -> Vec<DemoDistance> {
+pub fn demo_distance(runs: &Runs, demo_paths: &[Vec<[f64; 3]>]) -> Vec<DemoDistance> {
     let demo_points: Vec<[f64; 3]> = demo_paths
         .iter()
         .flat_map(|p| p.iter().step_by(2).copied())
         .collect();
     runs.iter()
-        .map(|(name, rs)| {
+        .map(|(&name, rs)| {
             let (mut s, mut ns, mut f, mut nf, mut mx) = (0.0, 0usize, 0.0, 0usize, 0.0);
             for r in rs {
                 let d: Vec<f64> = r
@@ -156,7 +155,7 @@ pub fn demo_distance(
                 }
             }
             DemoDistance {
-                name: name.clone(),
+                name,
                 successful_mean_m: (ns > 0).then(|| s / ns as f64),
                 failed_mean_m: (nf > 0).then(|| f / nf as f64),
                 max_mean_m: if rs.is_empty() {
@@ -175,47 +174,29 @@ pub fn demo_distance(
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct LengthConfound {
     /// Algorithm.
-    pub name: String,
+    pub name: Algorithm,
     /// Pearson r(steps, legibility) over the successful rollouts (None with < 3 or no spread).
     pub r_steps_legibility: Option<f64>,
 }
 
-/// Pearson correlation of `x` and `y` (None with fewer than 3 pairs or zero variance).
-pub fn pearson(x: &[f64], y: &[f64]) -> Option<f64> {
-    let n = x.len().min(y.len());
-    if n < 3 {
-        return None;
-    }
-    let (mx, my) = (
-        x[..n].iter().sum::<f64>() / n as f64,
-        y[..n].iter().sum::<f64>() / n as f64,
-    );
-    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
-    for i in 0..n {
-        let (a, b) = (x[i] - mx, y[i] - my);
-        sxy += a * b;
-        sxx += a * a;
-        syy += b * b;
-    }
-    (sxx > 0.0 && syy > 0.0).then(|| sxy / (sxx * syy).sqrt())
-}
-
 /// Length confound of every algorithm (`legibility[k]` belongs to the k-th successful rollout).
-pub fn length_confound(
-    runs: &[(String, Vec<Rollout>)],
-    legibility: &[Vec<f64>],
-) -> Vec<LengthConfound> {
+pub fn length_confound(runs: &Runs, legibility: &[Vec<f64>]) -> Vec<LengthConfound> {
     runs.iter()
         .zip(legibility)
-        .map(|((name, rs), leg)| {
+        .map(|((&name, rs), leg)| {
             let steps: Vec<f64> = rs
                 .iter()
                 .filter(|r| r.success && r.legibility_raw.is_some())
                 .map(|r| r.steps as f64)
                 .collect();
             LengthConfound {
-                name: name.clone(),
-                r_steps_legibility: pearson(&steps, leg),
+                name,
+                // `glmm_metrics::stats::pearson` refuses unequal lengths; the study's copy used
+                // the common prefix (the lengths are equal: one legibility per scored success).
+                r_steps_legibility: {
+                    let n = steps.len().min(leg.len());
+                    pearson(&steps[..n], &leg[..n]).ok()
+                },
             }
         })
         .collect()
@@ -230,7 +211,7 @@ pub fn length_confound(
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct TargetChoice {
     /// Algorithm.
-    pub name: String,
+    pub name: Algorithm,
     /// Successful rollouts examined.
     pub n_successes: usize,
     /// Fraction of them that lifted the cube nearer to the start TCP position.
@@ -245,45 +226,21 @@ pub struct TargetChoice {
     pub path_term_normalised: Option<f64>,
 }
 
-fn dist3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
-/// The start term of Eq. 8 for a path: d(s_1, g≠g*) summed over the non-target goals, times
-/// H_n = Σ_{i≤n} 1/i — the score of a path of the same length that never left its start. Eq. 8
-/// minus this is what the path's shape (and speed) adds.
-pub fn eq8_start_term(path: &[[f64; 3]], goals: &[[f64; 3]], target: usize) -> f64 {
-    let Some(s1) = path.first() else {
-        return 0.0;
-    };
-    let h_n: f64 = (1..=path.len()).map(|i| 1.0 / i as f64).sum();
-    let d: f64 = goals
-        .iter()
-        .enumerate()
-        .filter(|&(g, _)| g != target)
-        .map(|(_, goal)| dist3(s1, goal))
-        .sum();
-    d * h_n
-}
-
 /// Target choice of every algorithm (successful rollouts only; `normaliser` is the demos' Eq. 8 range).
-pub fn target_choice(
-    runs: &[(String, Vec<Rollout>)],
-    normaliser: &Eq8Normaliser,
-) -> Result<Vec<TargetChoice>> {
+pub fn target_choice(runs: &Runs, normaliser: &Eq8Normaliser) -> Result<Vec<TargetChoice>> {
     runs.iter()
-        .map(|(name, rs)| {
+        .map(|(&name, rs)| {
             let (mut n, mut nearer, mut margin, mut start, mut path) =
                 (0usize, 0usize, 0.0, 0.0, 0.0);
             for r in rs {
                 let (Some(t), true, Some(s1)) = (r.lifted, r.success, r.tcp.first()) else {
                     continue;
                 };
-                let (d_t, d_o) = (dist3(s1, &r.goals[t]), dist3(s1, &r.goals[1 - t]));
+                let (d_t, d_o) = (distance(s1, &r.goals[t]), distance(s1, &r.goals[1 - t]));
                 n += 1;
                 nearer += usize::from(d_t < d_o);
                 margin += d_o - d_t;
-                let st = normaliser.normalise(eq8_start_term(&r.tcp, &r.goals, t), t)?;
+                let st = normaliser.normalise(start_term(&r.tcp, &r.goals, t), t)?;
                 start += st;
                 if let Some(raw) = r.legibility_raw {
                     path += normaliser.normalise(raw, t)? - st;
@@ -291,7 +248,7 @@ pub fn target_choice(
             }
             let mean = |v: f64| (n > 0).then(|| v / n as f64);
             Ok(TargetChoice {
-                name: name.clone(),
+                name,
                 n_successes: n,
                 nearer_cube_fraction: mean(nearer as f64),
                 start_distance_margin_m: mean(margin),
@@ -309,9 +266,9 @@ pub fn target_choice(
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct PairedComparison {
     /// The algorithm tested (GLMM or a variant).
-    pub name: String,
+    pub name: Algorithm,
     /// The baseline.
-    pub baseline: String,
+    pub baseline: Algorithm,
     /// Pairs used.
     pub n_pairs: usize,
     /// Mean of (algorithm − baseline) normalised legibility over the pairs.
@@ -320,15 +277,15 @@ pub struct PairedComparison {
     pub wilcoxon_p: Option<f64>,
 }
 
-/// Paired comparisons of `name` against each of `baselines` (names as in `runs`).
+/// Paired comparisons of `name` against each of `baselines` (those missing from `runs` are
+/// skipped).
 pub fn paired_comparisons(
-    runs: &[(String, Vec<Rollout>)],
+    runs: &Runs,
     normaliser: &Eq8Normaliser,
-    name: &str,
-    baselines: &[&str],
+    name: Algorithm,
+    baselines: &[Algorithm],
 ) -> Result<Vec<PairedComparison>> {
-    let find = |n: &str| runs.iter().find(|(k, _)| k == n).map(|(_, r)| r);
-    let Some(test) = find(name) else {
+    let Some(test) = runs.get(&name) else {
         return Ok(Vec::new());
     };
     let score = |r: &Rollout| -> Result<Option<f64>> {
@@ -339,7 +296,7 @@ pub fn paired_comparisons(
     };
     let mut out = Vec::new();
     for &b in baselines {
-        let Some(base) = find(b) else { continue };
+        let Some(base) = runs.get(&b) else { continue };
         let (mut x, mut y) = (Vec::new(), Vec::new());
         for (r, q) in test.iter().zip(base) {
             if r.env_seed != q.env_seed || r.lifted != q.lifted {
@@ -359,8 +316,8 @@ pub fn paired_comparisons(
             None
         };
         out.push(PairedComparison {
-            name: name.to_string(),
-            baseline: b.to_string(),
+            name,
+            baseline: b,
             n_pairs: n,
             mean_difference: (n > 0)
                 .then(|| x.iter().zip(&y).map(|(a, c)| a - c).sum::<f64>() / n as f64),
@@ -494,19 +451,19 @@ mod tests {
         // Start 2 cm towards cube 0: lifting cube 0 is the nearer choice.
         let tcp = vec![[0.0, 0.02, 1.0]; 3];
         let (d0, d1) = (
-            dist3(&tcp[0], &[0.0, 0.1, 0.8]),
-            dist3(&tcp[0], &[0.0, -0.1, 0.8]),
+            distance(&tcp[0], &[0.0, 0.1, 0.8]),
+            distance(&tcp[0], &[0.0, -0.1, 0.8]),
         );
         let h3 = 1.0 + 0.5 + 1.0 / 3.0;
         let norm = Eq8Normaliser::fit_global(&[0.0, 2.0]).unwrap();
-        let runs = vec![(
-            "A".to_string(),
+        let runs = Runs::from([(
+            Algorithm::Vae,
             vec![
                 rollout(1, Some(0), tcp.clone()),
                 rollout(2, Some(1), tcp.clone()),
                 rollout(3, None, tcp.clone()),
             ],
-        )];
+        )]);
         let c = &target_choice(&runs, &norm).unwrap()[0];
         assert_eq!(c.n_successes, 2);
         assert_relative_eq!(c.nearer_cube_fraction.unwrap(), 0.5);
@@ -520,7 +477,7 @@ mod tests {
         assert_relative_eq!(c.path_term_normalised.unwrap(), 0.0, epsilon = 1e-12);
         let moving = vec![[0.0, 0.02, 1.0], [0.0, 0.05, 1.0], [0.0, 0.08, 1.0]];
         assert_relative_eq!(
-            eq8_start_term(&moving, &[[0.0, 0.1, 0.8], [0.0, -0.1, 0.8]], 0),
+            start_term(&moving, &[[0.0, 0.1, 0.8], [0.0, -0.1, 0.8]], 0),
             d1 * h3,
             epsilon = 1e-12
         );
@@ -537,8 +494,15 @@ mod tests {
         let mut base: Vec<Rollout> = (0..6).map(|i| rollout(i, Some(0), near(0.0))).collect();
         base[4] = rollout(4, Some(1), near(0.0)); // different cube: dropped
         base[5] = rollout(5, None, near(0.0)); // failure: dropped
-        let runs = vec![("GLMM".to_string(), glmm), ("VAE".to_string(), base)];
-        let p = paired_comparisons(&runs, &norm, "GLMM", &["VAE", "missing"]).unwrap();
+        let runs = Runs::from([(Algorithm::GLMM, glmm), (Algorithm::Vae, base)]);
+        // G-VAE is missing from the runs: skipped.
+        let p = paired_comparisons(
+            &runs,
+            &norm,
+            Algorithm::GLMM,
+            &[Algorithm::Vae, Algorithm::GVae],
+        )
+        .unwrap();
         assert_eq!(p.len(), 1);
         assert_eq!(p[0].n_pairs, 4);
         assert!(p[0].mean_difference.unwrap() > 0.0);
@@ -552,7 +516,7 @@ mod tests {
         let r = pearson(&[1.0, 2.0, 3.0, 4.0], &[2.0, 4.0, 5.0, 9.0]).unwrap();
         assert_relative_eq!(r, 0.964_763_821_237_732_1, epsilon = 1e-12);
         assert_relative_eq!(pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]).unwrap(), -1.0);
-        assert!(pearson(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]).is_none());
-        assert!(pearson(&[1.0, 2.0], &[1.0, 2.0]).is_none());
+        assert!(pearson(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]).is_err());
+        assert!(pearson(&[1.0, 2.0], &[1.0, 2.0]).is_err());
     }
 }

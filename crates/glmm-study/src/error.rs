@@ -28,17 +28,8 @@ pub enum Error {
         source: serde_json::Error,
     },
 
-    /// A figure could not be drawn or written.
-    #[error("{}: cannot draw figure: {reason}", file.display())]
-    Plot {
-        /// The figure file.
-        file: PathBuf,
-        /// The plotting backend's message.
-        reason: String,
-    },
-
     /// A field of the GLMM study configuration is out of range (`field` may be nested, e.g.
-    /// `vae.epochs`).
+    /// `vae.train.n_epochs`).
     #[error("invalid study config: field `{field}`: {reason}")]
     InvalidConfig {
         /// The offending field.
@@ -47,13 +38,12 @@ pub enum Error {
         reason: String,
     },
 
-    /// The best checkpoint of a model could not be selected or restored.
-    #[error("{}: checkpoint selection: {reason}", file.display())]
-    CheckpointSelection {
-        /// The checkpoint file involved.
-        file: PathBuf,
-        /// What went wrong.
-        reason: String,
+    /// A name that is not the display name of an algorithm of the study
+    /// ([`crate::Algorithm::name`]).
+    #[error("unknown algorithm {found:?}")]
+    UnknownAlgorithm {
+        /// The name found.
+        found: String,
     },
 
     /// A dataset error (reading, writing or validating the demonstrations).

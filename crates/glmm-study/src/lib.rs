@@ -20,9 +20,9 @@ use glmm_models::{TrainingSet, WindowConfig};
 use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
 use serde::Serialize;
 
-pub use config::{Profile, StudyConfig, TrainingBudget};
-pub use policies::Algorithm;
-pub use rollouts::Rollout;
+pub use config::{ModelTraining, Profile, SelectionConfig, StudyConfig};
+pub use policies::{Algorithm, GlmmVariant, Quantile};
+pub use rollouts::{Rollout, Runs};
 pub use summary::Summary;
 pub use tables::Tables;
 
@@ -41,7 +41,7 @@ pub struct Timings {
 /// All rollouts of one algorithm (for `rollouts.json`).
 #[derive(Serialize)]
 struct AlgorithmRollouts<'a> {
-    name: &'a str,
+    name: Algorithm,
     rollouts: &'a [Rollout],
 }
 
@@ -87,7 +87,7 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
 
     // 2. Training.
     let windows = WindowConfig {
-        horizon: cfg.prediction_horizon,
+        horizon: cfg.vae_model.horizon,
         action_dim: 4,
         n_goals: 2,
     };
@@ -100,21 +100,20 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
     lap("training", &mut timings);
 
     // 3. Test rollouts.
-    let algorithms = Algorithm::study_list(
-        cfg.n_proposals,
-        cfg.action_horizon,
-        cfg.nth_best,
-        cfg.ood_drop_fraction,
-    );
-    let mut runs: Vec<(String, Vec<Rollout>)> = Vec::new();
-    for (k, alg) in algorithms.iter().enumerate() {
-        let mut policy = alg.policy(
-            &models.vae,
-            &models.gvae,
-            &models.classifier,
-            cfg.action_horizon,
-        )?;
-        let pb = study_kit::progress::bar(cfg.n_rollouts as u64, alg.name(), cfg.quiet);
+    let glmm = glmm_models::GlmmConfig {
+        n_proposals: cfg.n_proposals,
+        action_horizon: cfg.action_horizon,
+        ..Default::default()
+    };
+    let mut runs = Runs::new();
+    // The policy sampling stream of an algorithm is its index in the study list.
+    for (k, alg) in Algorithm::study_list(cfg.nth_best, cfg.ood_drop_fraction)?
+        .into_iter()
+        .enumerate()
+    {
+        let mut policy = alg.policy(&models.vae, &models.gvae, &models.classifier, &glmm)?;
+        let name = alg.name();
+        let pb = study_kit::progress::bar(cfg.n_rollouts as u64, &name, cfg.quiet);
         let rs = rollouts::run_rollouts(
             &mut env,
             policy.as_mut(),
@@ -124,8 +123,8 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
             Some(&pb),
         )?;
         pb.finish_and_clear();
-        runs.push((alg.name().to_string(), rs));
-        lap(&format!("rollouts {}", alg.name()), &mut timings);
+        runs.insert(alg, rs);
+        lap(&format!("rollouts {name}"), &mut timings);
     }
 
     // 4. Diagnostics, tables, figures, summary.
@@ -134,11 +133,7 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
             &mut env,
             &models.vae,
             &models.classifier,
-            glmm_models::GlmmConfig {
-                n_proposals: cfg.n_proposals,
-                action_horizon: cfg.action_horizon,
-                ..Default::default()
-            },
+            glmm.clone(),
             cfg.seed,
             10.min(cfg.n_rollouts),
         )?,
@@ -159,8 +154,8 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
         paired: diagnostics::paired_comparisons(
             &runs,
             &demos.normaliser,
-            "GLMM",
-            &["VAE", "G-VAE"],
+            Algorithm::GLMM,
+            &tables::BASELINES,
         )?,
         ..diagnostics
     };
@@ -178,10 +173,7 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
     study_kit::fs::write_atomic(&cfg.out_dir.join("tables.txt"), text.as_bytes())?;
     let all: Vec<AlgorithmRollouts<'_>> = runs
         .iter()
-        .map(|(n, r)| AlgorithmRollouts {
-            name: n,
-            rollouts: r,
-        })
+        .map(|(&name, rollouts)| AlgorithmRollouts { name, rollouts })
         .collect();
     study_kit::fs::write_json_atomic(&cfg.out_dir.join("rollouts.json"), &all)?;
     env.reset(seeds::derive(cfg.seed, seeds::Stream::TestReset, 0, 0));
@@ -189,12 +181,12 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
         side: legible_figures::pictures::SideAxis::YZ,
         ..legible_figures::pictures::SceneSketch::two_block(&env)
     };
-    for (name, rs) in &runs {
+    for (alg, rs) in &runs {
         figures::fig3_paths(
-            name,
+            alg,
             rs,
             &sketch,
-            &cfg.out_dir.join(format!("fig3_{}", slug(name))),
+            &cfg.out_dir.join(format!("fig3_{}", slug(&alg.name()))),
         )?;
     }
     figures::fig4_box_plot(&tables, &cfg.out_dir.join("fig4_legibility"))?;

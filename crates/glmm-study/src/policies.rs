@@ -7,10 +7,15 @@ use glmm_models::{
     GlmmConfig, GlmmPolicy, LegibilityClassifier, OodFilter, Policy, Trained, Vae, VaePolicy,
     VaePolicyConfig,
 };
+use std::cmp::Ordering;
+use std::fmt;
+use std::str::FromStr;
+
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// A policy that can run an episode of the two-block task.
 pub trait RolloutPolicy {
@@ -70,98 +75,309 @@ impl<P: Policy> RolloutPolicy for Seeded<P> {
     }
 }
 
-/// The algorithms of a study run, in display order.
-#[derive(Clone, Debug, PartialEq)]
+/// A quantile in [0, 1): the fraction of proposals an OOD filter drops. Totally ordered (so an
+/// [`Algorithm`] can key a map); displayed as the `f64` it holds.
+#[derive(Clone, Copy, Debug)]
+pub struct Quantile(f64);
+
+impl Quantile {
+    /// `q` in [0, 1) (−0 becomes 0).
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] naming `ood_drop_fraction` for a non-finite `q` or one outside
+    /// [0, 1).
+    pub fn new(q: f64) -> Result<Self> {
+        if !(q.is_finite() && (0.0..1.0).contains(&q)) {
+            return Err(Error::InvalidConfig {
+                field: "ood_drop_fraction".into(),
+                reason: format!("{q} not in [0, 1)"),
+            });
+        }
+        Ok(Self(if q == 0.0 { 0.0 } else { q }))
+    }
+
+    /// The fraction.
+    pub fn value(self) -> f64 {
+        self.0
+    }
+}
+
+impl PartialEq for Quantile {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+
+impl Eq for Quantile {}
+
+impl PartialOrd for Quantile {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Quantile {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+impl std::hash::Hash for Quantile {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        // Equal under `total_cmp` means equal bits.
+        self.0.to_bits().hash(state);
+    }
+}
+
+impl fmt::Display for Quantile {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&self.0, f)
+    }
+}
+
+/// GLMM and its §7 variants.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum GlmmVariant {
+    /// The paper's GLMM: the best proposal, no filter.
+    Paper,
+    /// The n-th best proposal (1-based: 2 = the second best), against outliers.
+    NthBest(usize),
+    /// The best proposal after dropping this fraction of the proposals whose latent the prior
+    /// finds least likely.
+    OodLatent(Quantile),
+    /// The best proposal after dropping this fraction of the proposals whose re-encoding the
+    /// prior finds least likely.
+    OodReencoded(Quantile),
+}
+
+/// An algorithm of the study. The derived order is the display order of the tables (VAE, G-VAE,
+/// GLMM, n-th best, OOD latent, OOD re-encoded), so a [`crate::Runs`] map iterates in it. It
+/// serialises as its [`Algorithm::name`] (and parses back from it), so the JSON outputs are keyed
+/// by the display names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
 pub enum Algorithm {
     /// The unconditioned VAE.
     Vae,
     /// The goal-conditioned VAE.
     GVae,
-    /// GLMM with the given selection options (the paper's GLMM: best proposal, no filter).
-    Glmm {
-        /// Display name.
-        name: String,
-        /// GLMM options.
-        cfg: GlmmConfig,
-    },
+    /// GLMM (the unconditioned VAE's proposals ranked by the legibility classifier) or a variant.
+    Glmm(GlmmVariant),
 }
 
 impl Algorithm {
-    /// Display name ("VAE", "G-VAE", "GLMM", ...).
-    pub fn name(&self) -> &str {
+    /// The paper's GLMM.
+    pub const GLMM: Algorithm = Algorithm::Glmm(GlmmVariant::Paper);
+
+    /// Display name: "VAE", "G-VAE", "GLMM", "GLMM n-th best (n=2)", "GLMM OOD latent (q=0.5)",
+    /// "GLMM OOD re-encoded (q=0.5)".
+    pub fn name(&self) -> String {
         match self {
-            Algorithm::Vae => "VAE",
-            Algorithm::GVae => "G-VAE",
-            Algorithm::Glmm { name, .. } => name,
+            Algorithm::Vae => "VAE".into(),
+            Algorithm::GVae => "G-VAE".into(),
+            Algorithm::Glmm(GlmmVariant::Paper) => "GLMM".into(),
+            Algorithm::Glmm(GlmmVariant::NthBest(n)) => format!("GLMM n-th best (n={n})"),
+            Algorithm::Glmm(GlmmVariant::OodLatent(q)) => format!("GLMM OOD latent (q={q})"),
+            Algorithm::Glmm(GlmmVariant::OodReencoded(q)) => {
+                format!("GLMM OOD re-encoded (q={q})")
+            }
         }
     }
 
-    /// The study's algorithm list: the paper's three and the enabled variants.
-    pub fn study_list(
-        n_proposals: usize,
-        action_horizon: usize,
-        nth_best: usize,
-        ood_drop_fraction: f64,
-    ) -> Vec<Algorithm> {
-        let base = GlmmConfig {
-            n_proposals,
-            action_horizon,
-            pick_rank: 0,
-            ood_filter: OodFilter::None,
-            ..Default::default()
-        };
-        let mut v = vec![
-            Algorithm::Vae,
-            Algorithm::GVae,
-            Algorithm::Glmm {
-                name: "GLMM".into(),
-                cfg: base.clone(),
-            },
-        ];
+    /// GLMM or one of its variants.
+    pub fn is_glmm(&self) -> bool {
+        matches!(self, Algorithm::Glmm(_))
+    }
+
+    /// The study's algorithm list, in display order: the paper's three, then the n-th-best
+    /// variant (`nth_best` ≥ 2) and the two OOD-filter variants (`ood_drop_fraction` > 0).
+    ///
+    /// # Errors
+    /// `ood_drop_fraction` outside [0, 1) ([`Quantile::new`]).
+    pub fn study_list(nth_best: usize, ood_drop_fraction: f64) -> Result<Vec<Algorithm>> {
+        let q = Quantile::new(ood_drop_fraction)?;
+        let mut v = vec![Algorithm::Vae, Algorithm::GVae, Algorithm::GLMM];
         if nth_best >= 2 {
-            v.push(Algorithm::Glmm {
-                name: format!("GLMM n-th best (n={nth_best})"),
-                cfg: GlmmConfig {
-                    pick_rank: nth_best - 1,
-                    ..base.clone()
-                },
-            });
+            v.push(Algorithm::Glmm(GlmmVariant::NthBest(nth_best)));
         }
-        if ood_drop_fraction > 0.0 {
-            v.push(Algorithm::Glmm {
-                name: format!("GLMM OOD latent (q={ood_drop_fraction})"),
-                cfg: GlmmConfig {
-                    ood_filter: OodFilter::LatentDensityQuantile {
-                        quantile: ood_drop_fraction,
-                    },
-                    ..base.clone()
-                },
-            });
-            v.push(Algorithm::Glmm {
-                name: format!("GLMM OOD re-encoded (q={ood_drop_fraction})"),
-                cfg: GlmmConfig {
-                    ood_filter: OodFilter::ReencodedDensityQuantile {
-                        quantile: ood_drop_fraction,
-                    },
-                    ..base
-                },
-            });
+        if q.value() > 0.0 {
+            v.push(Algorithm::Glmm(GlmmVariant::OodLatent(q)));
+            v.push(Algorithm::Glmm(GlmmVariant::OodReencoded(q)));
         }
-        v
+        Ok(v)
     }
 
-    /// Build the rollout policy from the trained models.
+    /// The GLMM options of a GLMM algorithm: `base` (its proposal count, action horizon and
+    /// precision) with this variant's pick rank and filter; `None` for the VAEs.
+    pub fn glmm_config(&self, base: &GlmmConfig) -> Option<GlmmConfig> {
+        let Algorithm::Glmm(variant) = self else {
+            return None;
+        };
+        let (pick_rank, ood_filter) = match *variant {
+            GlmmVariant::Paper => (0, OodFilter::None),
+            GlmmVariant::NthBest(n) => (n.saturating_sub(1), OodFilter::None),
+            GlmmVariant::OodLatent(q) => (
+                0,
+                OodFilter::LatentDensityQuantile {
+                    quantile: q.value(),
+                },
+            ),
+            GlmmVariant::OodReencoded(q) => (
+                0,
+                OodFilter::ReencodedDensityQuantile {
+                    quantile: q.value(),
+                },
+            ),
+        };
+        Some(GlmmConfig {
+            pick_rank,
+            ood_filter,
+            ..base.clone()
+        })
+    }
+
+    /// Build the rollout policy from the trained models; `glmm` gives the proposal count and
+    /// the action horizon (also the VAEs').
     pub fn policy(
         &self,
         vae: &Trained<Vae>,
         gvae: &Trained<Vae>,
         classifier: &Trained<LegibilityClassifier>,
-        action_horizon: usize,
+        glmm: &GlmmConfig,
     ) -> Result<Box<dyn RolloutPolicy>> {
-        Ok(match self {
-            Algorithm::Vae => Box::new(vae_rollout(vae, action_horizon)?),
-            Algorithm::GVae => Box::new(vae_rollout(gvae, action_horizon)?),
-            Algorithm::Glmm { cfg, .. } => Box::new(glmm_rollout(vae, classifier, cfg.clone())?),
+        Ok(match self.glmm_config(glmm) {
+            Some(cfg) => Box::new(glmm_rollout(vae, classifier, cfg)?),
+            None if *self == Algorithm::GVae => Box::new(vae_rollout(gvae, glmm.action_horizon)?),
+            None => Box::new(vae_rollout(vae, glmm.action_horizon)?),
         })
+    }
+}
+
+impl fmt::Display for Algorithm {
+    /// The [`Algorithm::name`], padded as the format asks (`{:<30}`).
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(&self.name())
+    }
+}
+
+impl From<Algorithm> for String {
+    fn from(a: Algorithm) -> String {
+        a.name()
+    }
+}
+
+impl FromStr for Algorithm {
+    type Err = Error;
+
+    /// The algorithm of a display name ([`Algorithm::name`] inverted).
+    fn from_str(s: &str) -> Result<Self> {
+        let unknown = || Error::UnknownAlgorithm {
+            found: s.to_string(),
+        };
+        let arg = |prefix: &str, key: &str| -> Option<String> {
+            s.strip_prefix(prefix)?
+                .strip_prefix(key)?
+                .strip_suffix(')')
+                .map(str::to_string)
+        };
+        let quantile = |q: String| -> Result<Quantile> {
+            Quantile::new(q.parse::<f64>().map_err(|_| unknown())?).map_err(|_| unknown())
+        };
+        Ok(match s {
+            "VAE" => Algorithm::Vae,
+            "G-VAE" => Algorithm::GVae,
+            "GLMM" => Algorithm::GLMM,
+            _ => {
+                if let Some(n) = arg("GLMM n-th best (", "n=") {
+                    Algorithm::Glmm(GlmmVariant::NthBest(n.parse().map_err(|_| unknown())?))
+                } else if let Some(q) = arg("GLMM OOD latent (", "q=") {
+                    Algorithm::Glmm(GlmmVariant::OodLatent(quantile(q)?))
+                } else if let Some(q) = arg("GLMM OOD re-encoded (", "q=") {
+                    Algorithm::Glmm(GlmmVariant::OodReencoded(quantile(q)?))
+                } else {
+                    return Err(unknown());
+                }
+            }
+        })
+    }
+}
+
+impl TryFrom<String> for Algorithm {
+    type Error = Error;
+
+    fn try_from(s: String) -> Result<Self> {
+        s.parse()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_the_display_strings_and_parse_back() {
+        let list = Algorithm::study_list(2, 0.5).unwrap();
+        let names: Vec<String> = list.iter().map(Algorithm::name).collect();
+        assert_eq!(
+            names,
+            [
+                "VAE",
+                "G-VAE",
+                "GLMM",
+                "GLMM n-th best (n=2)",
+                "GLMM OOD latent (q=0.5)",
+                "GLMM OOD re-encoded (q=0.5)"
+            ]
+        );
+        // The derived order is the display order.
+        let mut sorted = list.clone();
+        sorted.sort();
+        assert_eq!(sorted, list);
+        for a in &list {
+            assert_eq!(a.name().parse::<Algorithm>().unwrap(), *a);
+            let json = serde_json::to_string(a).unwrap();
+            assert_eq!(json, format!("\"{}\"", a.name()));
+            assert_eq!(serde_json::from_str::<Algorithm>(&json).unwrap(), *a);
+        }
+        assert_eq!(format!("{:<6}|", Algorithm::Vae), "VAE   |");
+        let q = Algorithm::study_list(0, 0.25).unwrap();
+        assert_eq!(q.len(), 5);
+        assert_eq!(q[3].name(), "GLMM OOD latent (q=0.25)");
+        assert_eq!(Algorithm::study_list(1, 0.0).unwrap().len(), 3);
+        assert!(Algorithm::study_list(2, 1.0).is_err());
+        for bad in [
+            "vae",
+            "GLMM n-th best (n=x)",
+            "GLMM OOD latent (q=2)",
+            "GLMM ",
+        ] {
+            assert!(bad.parse::<Algorithm>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn glmm_configs_of_the_variants() {
+        let base = GlmmConfig {
+            n_proposals: 8,
+            action_horizon: 2,
+            ..GlmmConfig::default()
+        };
+        assert_eq!(Algorithm::Vae.glmm_config(&base), None);
+        assert_eq!(Algorithm::GLMM.glmm_config(&base), Some(base.clone()));
+        let nth = Algorithm::Glmm(GlmmVariant::NthBest(3))
+            .glmm_config(&base)
+            .unwrap();
+        assert_eq!(
+            (nth.pick_rank, nth.n_proposals, nth.action_horizon),
+            (2, 8, 2)
+        );
+        let q = Quantile::new(0.25).unwrap();
+        assert_eq!(
+            Algorithm::Glmm(GlmmVariant::OodReencoded(q))
+                .glmm_config(&base)
+                .unwrap()
+                .ood_filter,
+            OodFilter::ReencodedDensityQuantile { quantile: 0.25 }
+        );
     }
 }

@@ -8,11 +8,14 @@
 //! which the final (lifting) action was taken. The demonstrations' Eq. 8 scores are computed on the
 //! same convention, so rollout and demo scores are comparable.
 
+use std::collections::BTreeMap;
+
+use glmm_metrics::eq8;
 use glmm_sim::TwoBlockEnv;
 use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 
-use super::policies::RolloutPolicy;
+use super::policies::{Algorithm, RolloutPolicy};
 use super::seeds::{self, Stream};
 use crate::error::Result;
 
@@ -44,7 +47,23 @@ impl Rollout {
     pub fn goal_correct(&self) -> bool {
         self.success && self.lifted == Some(self.commanded)
     }
+
+    /// This episode as `glmm-metrics` sees it, for [`eq8::summarise_rollouts`]: the TCP path, the
+    /// cubes as goals, the lifted cube (only when the episode succeeded) and the commanded one
+    /// (every algorithm is commanded, the unconditioned VAE ignores it).
+    pub fn as_eq8(&self) -> eq8::Rollout<'_> {
+        eq8::Rollout {
+            path: &self.tcp,
+            goals: &self.goals,
+            lifted: if self.success { self.lifted } else { None },
+            commanded: Some(self.commanded),
+        }
+    }
 }
+
+/// The test rollouts of every algorithm; iterates in display order (the order of
+/// [`Algorithm`]).
+pub type Runs = BTreeMap<Algorithm, Vec<Rollout>>;
 
 /// Where the seeds of a batch of rollouts come from.
 #[derive(Clone, Copy, Debug)]

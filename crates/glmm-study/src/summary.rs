@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::config::StudyConfig;
 use super::demos::DemoSummary;
 use super::diagnostics::Diagnostics;
+use super::policies::Algorithm;
 use super::tables::{AlgorithmResult, Comparison, Tables};
 use super::training::TrainingSummary;
 use crate::error::Result;
@@ -27,10 +28,10 @@ pub struct PaperNumbers {
 impl Default for PaperNumbers {
     fn default() -> Self {
         let m = |v: [f64; 3]| {
-            ["VAE", "G-VAE", "GLMM"]
+            [Algorithm::Vae, Algorithm::GVae, Algorithm::GLMM]
                 .iter()
                 .zip(v)
-                .map(|(k, x)| (k.to_string(), x))
+                .map(|(k, x)| (k.name(), x))
                 .collect()
         };
         Self {
@@ -55,10 +56,12 @@ pub struct Orderings {
 /// The study's result.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Summary {
-    /// Per algorithm: success_rate, legibility_mean, legibility_std, n_rollouts, goal accuracy, …
+    /// Per algorithm, keyed by its display name ([`Algorithm::name`]; [`Summary::get`] looks an
+    /// [`Algorithm`] up): success_rate, legibility_mean, legibility_std, n_rollouts, goal
+    /// accuracy, …
     pub algorithms: BTreeMap<String, AlgorithmResult>,
     /// Display order of `algorithms`.
-    pub order: Vec<String>,
+    pub order: Vec<Algorithm>,
     /// Welch's t-tests on legibility, GLMM and variants vs the baselines.
     pub comparisons: Vec<Comparison>,
     /// Whether the paper's orderings hold.
@@ -86,11 +89,11 @@ impl Summary {
         diagnostics: Diagnostics,
         config: &StudyConfig,
     ) -> Self {
-        let order = tables.algorithms.iter().map(|a| a.name.clone()).collect();
+        let order = tables.algorithms.iter().map(|a| a.name).collect();
         let algorithms = tables
             .algorithms
             .iter()
-            .map(|a| (a.name.clone(), a.clone()))
+            .map(|a| (a.name.name(), a.clone()))
             .collect();
         Self {
             algorithms,
@@ -106,6 +109,11 @@ impl Summary {
         }
     }
 
+    /// The result of `algorithm`.
+    pub fn get(&self, algorithm: &Algorithm) -> Option<&AlgorithmResult> {
+        self.algorithms.get(&algorithm.name())
+    }
+
     /// Write as pretty JSON, atomically.
     pub fn write(&self, path: &Path) -> Result<()> {
         Ok(study_kit::fs::write_json_atomic(path, self)?)
@@ -114,24 +122,19 @@ impl Summary {
 
 /// The paper's orderings, evaluated on `tables`.
 pub fn orderings(tables: &Tables) -> Orderings {
-    let leg = |n: &str| tables.get(n).and_then(|a| a.legibility_mean);
-    let p = |b: &str| {
-        tables
-            .comparisons
-            .iter()
-            .find(|c| c.a == "GLMM" && c.b == b)
-            .map(|c| c.p_value)
-    };
-    let glmm_most_legible = match (leg("GLMM"), leg("VAE"), leg("G-VAE")) {
+    let (vae, gvae, glmm) = (Algorithm::Vae, Algorithm::GVae, Algorithm::GLMM);
+    let leg = |a: Algorithm| tables.get(&a).and_then(|r| r.legibility_mean);
+    let p = |b: Algorithm| tables.comparison(&glmm, &b).map(|c| c.p_value);
+    let glmm_most_legible = match (leg(glmm), leg(vae), leg(gvae)) {
         (Some(g), Some(v), Some(gv)) => g > v && g > gv,
         _ => false,
     };
-    let p01 = matches!((p("VAE"), p("G-VAE")), (Some(a), Some(b)) if a < 0.01 && b < 0.01);
-    let sr = |n: &str| tables.get(n).map(|a| a.success_rate);
+    let p01 = matches!((p(vae), p(gvae)), (Some(a), Some(b)) if a < 0.01 && b < 0.01);
+    let sr = |a: Algorithm| tables.get(&a).map(|r| r.success_rate);
     Orderings {
         glmm_most_legible_p01: glmm_most_legible && p01,
         glmm_most_legible,
-        vae_success_ge_glmm: matches!((sr("VAE"), sr("GLMM")), (Some(v), Some(g)) if v >= g),
+        vae_success_ge_glmm: matches!((sr(vae), sr(glmm)), (Some(v), Some(g)) if v >= g),
     }
 }
 

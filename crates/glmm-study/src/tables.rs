@@ -9,18 +9,22 @@
 
 use std::fmt::Write as _;
 
-use glmm_metrics::eq8::Eq8Normaliser;
+use glmm_metrics::eq8::{self, Eq8Normaliser, Eq8Summary};
 use glmm_metrics::stats::{self, BoxStats};
 use serde::{Deserialize, Serialize};
 
-use super::rollouts::Rollout;
+use super::policies::Algorithm;
+use super::rollouts::{Rollout, Runs};
 use crate::error::Result;
 
-/// The results of one algorithm.
+/// The results of one algorithm, built on the workspace's one rollout summary
+/// ([`eq8::summarise_rollouts`] over [`Rollout::as_eq8`]); the field names are the study's
+/// (`goal_accuracy` is `glmm-metrics`' `commanded_success_rate`, `goal_accuracy_of_successes` its
+/// `goal_accuracy`).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct AlgorithmResult {
-    /// Display name ("VAE", "G-VAE", "GLMM", variants).
-    pub name: String,
+    /// The algorithm (serialised as its display name: "VAE", "G-VAE", "GLMM", variants).
+    pub name: Algorithm,
     /// Rollouts run.
     pub n_rollouts: usize,
     /// Rollouts that lifted a block.
@@ -51,9 +55,9 @@ pub struct AlgorithmResult {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Comparison {
     /// First algorithm (GLMM or a variant).
-    pub a: String,
+    pub a: Algorithm,
     /// Second algorithm (a baseline).
-    pub b: String,
+    pub b: Algorithm,
     /// Mean legibility of a minus that of b.
     pub mean_difference: f64,
     /// Welch's t statistic.
@@ -72,95 +76,99 @@ pub struct Tables {
 }
 
 /// The baselines the comparisons are made against.
-pub const BASELINES: [&str; 2] = ["VAE", "G-VAE"];
+pub const BASELINES: [Algorithm; 2] = [Algorithm::Vae, Algorithm::GVae];
 
-/// Score one algorithm's rollouts.
+/// The summary of no rollout (what [`eq8::summarise_rollouts`] refuses): rates 0, nothing scored.
+fn empty_summary() -> Eq8Summary {
+    Eq8Summary {
+        n_rollouts: 0,
+        n_successful: 0,
+        success_rate: 0.0,
+        scored: Vec::new(),
+        raw: Vec::new(),
+        legibility: Vec::new(),
+        n_commanded_successful: 0,
+        n_commanded: 0,
+        n_goal_correct: 0,
+        goal_accuracy: None,
+        commanded_success_rate: None,
+    }
+}
+
+/// Score one algorithm's rollouts: [`eq8::summarise_rollouts`] (success rate, goal accuracy,
+/// Eq. 8 of the successes with g* = the lifted cube, normalised) plus the study's statistics of
+/// it (mean ± std, box, mean episode length). No rollout gives rates of 0.
 pub fn algorithm_result(
-    name: &str,
+    algorithm: Algorithm,
     rollouts: &[Rollout],
     normaliser: &Eq8Normaliser,
 ) -> Result<AlgorithmResult> {
-    let n = rollouts.len();
-    let successes: Vec<&Rollout> = rollouts.iter().filter(|r| r.success).collect();
-    let n_successes = successes.len();
-    let n_goal_correct = rollouts.iter().filter(|r| r.goal_correct()).count();
-    let mut legibility = Vec::with_capacity(n_successes);
-    let mut raw = Vec::with_capacity(n_successes);
-    for r in &successes {
-        if let (Some(score), Some(target)) = (r.legibility_raw, r.lifted) {
-            raw.push(score);
-            legibility.push(normaliser.normalise(score, target)?);
-        }
-    }
-    let (legibility_mean, legibility_std) = if legibility.is_empty() {
+    let s = if rollouts.is_empty() {
+        empty_summary()
+    } else {
+        let views: Vec<eq8::Rollout<'_>> = rollouts.iter().map(Rollout::as_eq8).collect();
+        eq8::summarise_rollouts(&views, normaliser)?
+    };
+    let (legibility_mean, legibility_std) = if s.legibility.is_empty() {
         (None, None)
     } else {
-        let ms = stats::mean_std(&legibility, 0)?;
+        let ms = stats::mean_std(&s.legibility, 0)?;
         (Some(ms.mean), Some(ms.std))
     };
-    let legibility_raw_mean = if raw.is_empty() {
+    let legibility_raw_mean = if s.raw.is_empty() {
         None
     } else {
-        Some(raw.iter().sum::<f64>() / raw.len() as f64)
+        Some(s.raw.iter().sum::<f64>() / s.raw.len() as f64)
     };
-    let legibility_box = if legibility.is_empty() {
+    let legibility_box = if s.legibility.is_empty() {
         None
     } else {
-        Some(stats::box_stats(&legibility)?)
+        Some(stats::box_stats(&s.legibility)?)
     };
-    let mean_steps_success = if successes.is_empty() {
+    let mean_steps_success = if s.scored.is_empty() {
         None
     } else {
-        Some(successes.iter().map(|r| r.steps as f64).sum::<f64>() / n_successes as f64)
+        Some(
+            s.scored
+                .iter()
+                .map(|&k| rollouts[k].steps as f64)
+                .sum::<f64>()
+                / s.n_successful as f64,
+        )
     };
     Ok(AlgorithmResult {
-        name: name.to_string(),
-        n_rollouts: n,
-        n_successes,
-        success_rate: if n == 0 {
-            0.0
-        } else {
-            n_successes as f64 / n as f64
-        },
-        n_goal_correct,
-        goal_accuracy: if n == 0 {
-            0.0
-        } else {
-            n_goal_correct as f64 / n as f64
-        },
-        goal_accuracy_of_successes: if n_successes == 0 {
-            None
-        } else {
-            Some(n_goal_correct as f64 / n_successes as f64)
-        },
+        name: algorithm,
+        n_rollouts: s.n_rollouts,
+        n_successes: s.n_successful,
+        success_rate: s.success_rate,
+        n_goal_correct: s.n_goal_correct,
+        goal_accuracy: s.commanded_success_rate.unwrap_or(0.0),
+        goal_accuracy_of_successes: s.goal_accuracy,
         legibility_mean,
         legibility_std,
         legibility_raw_mean,
         legibility_box,
         mean_steps_success,
-        legibility,
+        legibility: s.legibility,
     })
 }
 
 /// Score every algorithm and compare GLMM and its variants against the baselines.
-pub fn build(runs: &[(String, Vec<Rollout>)], normaliser: &Eq8Normaliser) -> Result<Tables> {
+pub fn build(runs: &Runs, normaliser: &Eq8Normaliser) -> Result<Tables> {
     let algorithms = runs
         .iter()
-        .map(|(name, r)| algorithm_result(name, r, normaliser))
+        .map(|(&alg, r)| algorithm_result(alg, r, normaliser))
         .collect::<Result<Vec<_>>>()?;
     let mut comparisons = Vec::new();
-    for a in algorithms.iter().filter(|a| a.name.starts_with("GLMM")) {
-        for b in algorithms
-            .iter()
-            .filter(|b| BASELINES.contains(&b.name.as_str()))
-        {
+    for a in algorithms.iter().filter(|a| a.name.is_glmm()) {
+        for b in algorithms.iter().filter(|b| BASELINES.contains(&b.name)) {
             if a.legibility.len() < 2 || b.legibility.len() < 2 {
                 continue;
             }
             let test = stats::welch_t_test(&a.legibility, &b.legibility)?;
             comparisons.push(Comparison {
-                a: a.name.clone(),
-                b: b.name.clone(),
+                a: a.name,
+                b: b.name,
                 mean_difference: a.legibility_mean.unwrap_or(f64::NAN)
                     - b.legibility_mean.unwrap_or(f64::NAN),
                 t: test.statistic,
@@ -191,14 +199,19 @@ fn opt(x: Option<f64>, f: impl Fn(f64) -> String) -> String {
 }
 
 impl Tables {
-    /// The result of an algorithm by name.
-    pub fn get(&self, name: &str) -> Option<&AlgorithmResult> {
-        self.algorithms.iter().find(|a| a.name == name)
+    /// The result of an algorithm.
+    pub fn get(&self, algorithm: &Algorithm) -> Option<&AlgorithmResult> {
+        self.algorithms.iter().find(|a| a.name == *algorithm)
+    }
+
+    /// The Welch test of `a` against `b`.
+    pub fn comparison(&self, a: &Algorithm, b: &Algorithm) -> Option<&Comparison> {
+        self.comparisons.iter().find(|c| c.a == *a && c.b == *b)
     }
 
     /// Table 1 in the paper's layout.
     pub fn table1(&self) -> String {
-        let n = self.get("VAE").map(|a| a.n_rollouts).unwrap_or(0);
+        let n = self.get(&Algorithm::Vae).map(|a| a.n_rollouts).unwrap_or(0);
         let mut s = format!(
             "Table 1. Success rate of generative algorithms taken after {n} task rollouts.\n\n"
         );
@@ -265,20 +278,36 @@ impl Tables {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::policies::GlmmVariant;
     use approx::assert_relative_eq;
 
+    /// A rollout whose Eq. 8 score is exactly `raw`: its path is one point `raw` metres from the
+    /// cube it did not lift (Eq. 8 of a one-point path is that distance).
     fn rollout(index: usize, commanded: usize, lifted: Option<usize>, raw: Option<f64>) -> Rollout {
-        Rollout {
+        let goals = [[0.5, -0.1, 0.82], [0.5, 0.1, 0.82]];
+        let tcp = match (lifted, raw) {
+            (Some(t), Some(d)) => {
+                let g = goals[1 - t];
+                vec![[g[0] + d, g[1], g[2]]]
+            }
+            _ => vec![[0.0; 3]; 10 + index],
+        };
+        let r = Rollout {
             index,
             env_seed: index as u64,
             commanded,
             success: lifted.is_some(),
             lifted,
             steps: 10 + index,
-            tcp: vec![[0.0; 3]; 10 + index],
-            goals: [[0.5, -0.1, 0.82], [0.5, 0.1, 0.82]],
+            tcp,
+            goals,
             legibility_raw: raw,
+        };
+        if let (Some(t), Some(d)) = (lifted, raw) {
+            let l = glmm_metrics::eq8::distance_legibility(&r.tcp, &r.goals, t).unwrap();
+            assert!((l - d).abs() <= 1e-15 * d.max(1.0), "{l} vs {d}");
         }
+        r
     }
 
     #[test]
@@ -291,7 +320,7 @@ mod tests {
             rollout(2, 0, None, None),         // failure: not scored
             rollout(3, 1, Some(1), Some(1.0)), // 0.0, correct
         ];
-        let a = algorithm_result("X", &rs, &norm).unwrap();
+        let a = algorithm_result(Algorithm::Vae, &rs, &norm).unwrap();
         assert_eq!(a.n_rollouts, 4);
         assert_eq!(a.n_successes, 3);
         assert_relative_eq!(a.success_rate, 0.75);
@@ -317,18 +346,18 @@ mod tests {
                 .map(|i| rollout(i, i % 2, Some(i % 2), Some(base + i as f64 * 0.1)))
                 .collect()
         };
-        let runs = vec![
-            ("VAE".to_string(), mk(2.0)),
-            ("G-VAE".to_string(), mk(2.5)),
-            ("GLMM".to_string(), mk(4.45)),
-            ("GLMM n-th best (n=2)".to_string(), mk(3.0)),
-        ];
+        let runs = Runs::from([
+            (Algorithm::Vae, mk(2.0)),
+            (Algorithm::GVae, mk(2.5)),
+            (Algorithm::GLMM, mk(4.45)),
+            (Algorithm::Glmm(GlmmVariant::NthBest(2)), mk(3.0)),
+        ]);
         let t = build(&runs, &norm).unwrap();
         assert_eq!(t.comparisons.len(), 4);
         let c = t
             .comparisons
             .iter()
-            .find(|c| c.a == "GLMM" && c.b == "VAE")
+            .find(|c| c.a == Algorithm::GLMM && c.b == Algorithm::Vae)
             .unwrap();
         assert_relative_eq!(c.mean_difference, 0.245, epsilon = 1e-12);
         assert!(c.p_value < 1e-6, "{}", c.p_value);

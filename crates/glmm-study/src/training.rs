@@ -3,9 +3,10 @@
 //! of the demonstrations.
 //!
 //! Checkpoint selection follows the paper ("the best performing checkpoint was used") the way
-//! robomimic does it: every `eval_every_epochs` epochs (and after the last epoch) the current
-//! weights run `eval_rollouts` rollouts on evaluation seeds disjoint from the test seeds, and the
-//! checkpoint with the strictly highest success rate is kept (ties keep the earlier one). The
+//! robomimic does it: every `selection.eval_every_epochs` epochs (and after the last epoch) the
+//! current weights run `selection.eval_rollouts` rollouts on evaluation seeds disjoint from the
+//! test seeds, and the checkpoint with the strictly highest success rate is kept (ties keep the
+//! earlier one). The
 //! VAE and G-VAE are evaluated as themselves; the classifier is evaluated as GLMM (the selected
 //! VAE ranked by the classifier being trained). Selection never looks at legibility.
 //!
@@ -20,20 +21,20 @@
 //! checkpoint, the evaluation rollouts use fixed seeds, and the selection is rebuilt from the
 //! checkpoint's evaluation history and the best file (the trainer's own tracking:
 //! [`Trainer::resume_last_or_best`], [`Trainer::selected`]). A finished model is not retrained. A
-//! checkpoint from a different configuration is a typed error naming the file; a larger `epochs`
-//! continues training.
+//! checkpoint from a different configuration is a typed error naming the file; a larger
+//! `train.n_epochs` continues training.
 
 use std::path::Path;
 
 use glmm_models::{
-    AdamConfig, CheckpointFiles, ClassifierConfig, FitOptions, GlmmConfig, GmmPriorConfig,
-    LegibilityClassifier, TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
+    CheckpointFiles, ClassifierConfig, FitOptions, GlmmConfig, LegibilityClassifier, TrainConfig,
+    Trained, Trainer, TrainingSet, Vae, VaeConfig,
 };
 use glmm_sim::TwoBlockEnv;
 use serde::{Deserialize, Serialize};
 
-use super::config::{StudyConfig, TrainingBudget};
-use super::policies::{RolloutPolicy, glmm_rollout, vae_rollout};
+use super::config::{ModelTraining, StudyConfig};
+use super::policies::{Algorithm, RolloutPolicy, glmm_rollout, vae_rollout};
 use super::rollouts::{self, RolloutSeeds};
 use super::seeds::{self, Stream};
 use crate::error::{Error, Result};
@@ -102,55 +103,30 @@ pub struct TrainedModels {
     pub classifier: Trained<LegibilityClassifier>,
 }
 
-fn train_config(cfg: &StudyConfig, budget: &TrainingBudget, model: u64) -> TrainConfig {
+/// The trainer configuration of model `model` (0 = VAE, 1 = G-VAE, 2 = classifier): the
+/// configured one with the seed derived from the study's master seed.
+fn train_config(cfg: &StudyConfig, training: &ModelTraining, model: u64) -> TrainConfig {
     TrainConfig {
-        adam: AdamConfig {
-            lr: cfg.learning_rate,
-            ..AdamConfig::default()
-        },
-        batch_size: budget.batch_size,
-        steps_per_epoch: budget.steps_per_epoch,
-        n_epochs: budget.epochs,
         seed: seeds::derive(cfg.seed, Stream::Training, model, 0),
-        ..TrainConfig::default()
+        ..training.train.clone()
     }
 }
 
-fn vae_config(cfg: &StudyConfig, set: &TrainingSet, goal_conditioned: bool) -> VaeConfig {
-    VaeConfig {
-        obs_dim: set.obs_dim(),
-        action_dim: set.windows().action_dim,
-        horizon: cfg.prediction_horizon,
-        goal_dim: if goal_conditioned {
-            set.windows().n_goals
-        } else {
-            0
-        },
-        latent_dim: cfg.latent_dim,
-        prior: GmmPriorConfig {
-            n_modes: cfg.n_modes,
-            ..GmmPriorConfig::default()
-        },
-        kl_weight: cfg.kl_weight,
-        reconstruction: cfg.reconstruction,
-        ..VaeConfig::default()
-    }
-}
-
-fn due(budget: &TrainingBudget, epoch: usize) -> bool {
-    budget.eval_every_epochs > 0
-        && (epoch.is_multiple_of(budget.eval_every_epochs) || epoch == budget.epochs)
+fn due(training: &ModelTraining, epoch: usize) -> bool {
+    let every = training.selection.eval_every_epochs;
+    every > 0 && (epoch.is_multiple_of(every) || epoch == training.train.n_epochs)
 }
 
 /// Evaluation every epoch (the hook decides which epochs are due), the latest state every
 /// evaluation period, the best state on improvement.
-fn fit_options(files: &CheckpointFiles, budget: &TrainingBudget) -> FitOptions {
+fn fit_options(files: &CheckpointFiles, training: &ModelTraining) -> FitOptions {
+    let every = training.selection.eval_every_epochs;
     files.fit_options(
-        if budget.eval_every_epochs > 0 { 1 } else { 0 },
-        if budget.eval_every_epochs > 0 {
-            budget.eval_every_epochs
+        if every > 0 { 1 } else { 0 },
+        if every > 0 {
+            every
         } else {
-            (budget.epochs / 10).max(1)
+            (training.train.n_epochs / 10).max(1)
         },
     )
 }
@@ -176,19 +152,19 @@ fn start_or_resume<M: glmm_models::TrainableModel>(
     Ok(trainer)
 }
 
-/// Success rate of `budget.eval_rollouts` checkpoint-selection rollouts of `policy` (model
+/// Success rate of `training.selection.eval_rollouts` checkpoint-selection rollouts of `policy` (model
 /// `model_idx`'s evaluation seeds, the same at every evaluation).
 fn eval_success_rate(
     env: &mut TwoBlockEnv,
     policy: &mut dyn RolloutPolicy,
     cfg: &StudyConfig,
-    budget: &TrainingBudget,
+    training: &ModelTraining,
     model_idx: u64,
 ) -> Result<f64> {
     let rs = rollouts::run_rollouts(
         env,
         policy,
-        budget.eval_rollouts,
+        training.selection.eval_rollouts,
         cfg.horizon,
         RolloutSeeds::eval(cfg.seed, model_idx),
         None,
@@ -237,30 +213,40 @@ fn train_vae(
     goal_conditioned: bool,
     ckpt_dir: &Path,
 ) -> Result<(Trained<Vae>, TrainingSummary)> {
-    let (name, budget, model_idx) = if goal_conditioned {
-        ("G-VAE", &cfg.gvae, 1)
+    let (alg, training, model_idx) = if goal_conditioned {
+        (Algorithm::GVae, &cfg.gvae, 1)
     } else {
-        ("VAE", &cfg.vae, 0)
+        (Algorithm::Vae, &cfg.vae, 0)
+    };
+    let name = alg.name();
+    let name = name.as_str();
+    let vae_cfg = VaeConfig {
+        goal_dim: if goal_conditioned {
+            set.windows().n_goals
+        } else {
+            0
+        },
+        ..cfg.vae_model.clone()
     };
     let files = CheckpointFiles::in_dir(ckpt_dir, if goal_conditioned { "gvae" } else { "vae" });
     let mut trainer = start_or_resume::<Vae>(
         name,
         &files,
-        vae_config(cfg, set, goal_conditioned),
-        train_config(cfg, budget, model_idx),
+        vae_cfg,
+        train_config(cfg, training, model_idx),
         set,
         cfg.quiet,
     )?;
-    let opts = fit_options(&files, budget);
+    let opts = fit_options(&files, training);
     let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
     let mut bar = crate::progress::TrainingBar::new(cfg.quiet);
     trainer.fit(set, &opts, &mut bar, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
-        if !due(budget, epoch) {
+        if !due(training, epoch) {
             return Ok(None);
         }
         let mut policy = vae_rollout(&ctx.trained()?, cfg.action_horizon)?;
-        let sr = eval_success_rate(env, &mut policy, cfg, budget, model_idx)?;
+        let sr = eval_success_rate(env, &mut policy, cfg, training, model_idx)?;
         Ok(Some(sr))
     })?;
     let summary = summarise(name, &trainer, resumed);
@@ -276,11 +262,11 @@ fn train_classifier(
     ckpt_dir: &Path,
     demo_lengths: &[usize],
 ) -> Result<(Trained<LegibilityClassifier>, TrainingSummary)> {
-    let budget = &cfg.classifier;
+    let training = &cfg.classifier;
     let clf_cfg = ClassifierConfig {
         obs_dim: set.obs_dim(),
         action_dim: set.windows().action_dim,
-        horizon: cfg.prediction_horizon,
+        horizon: cfg.vae_model.horizon,
         n_goals: set.windows().n_goals,
         ..ClassifierConfig::default()
     };
@@ -289,11 +275,11 @@ fn train_classifier(
         "classifier",
         &files,
         clf_cfg,
-        train_config(cfg, budget, 2),
+        train_config(cfg, training, 2),
         set,
         cfg.quiet,
     )?;
-    let opts = fit_options(&files, budget);
+    let opts = fit_options(&files, training);
     let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
     let glmm_cfg = GlmmConfig {
         n_proposals: cfg.n_proposals,
@@ -303,11 +289,11 @@ fn train_classifier(
     let mut bar = crate::progress::TrainingBar::new(cfg.quiet);
     trainer.fit(set, &opts, &mut bar, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
-        if !due(budget, epoch) {
+        if !due(training, epoch) {
             return Ok(None);
         }
         let mut policy = glmm_rollout(vae, &ctx.trained()?, glmm_cfg.clone())?;
-        let sr = eval_success_rate(env, &mut policy, cfg, budget, 2)?;
+        let sr = eval_success_rate(env, &mut policy, cfg, training, 2)?;
         Ok(Some(sr))
     })?;
     let mut summary = summarise("classifier", &trainer, resumed);
@@ -386,13 +372,38 @@ fn demo_thirds(demo_lengths: &[usize]) -> Vec<usize> {
         .collect()
 }
 
+/// `vae_model.obs_dim` and `action_dim` against the widths of the training set.
+fn check_widths(cfg: &StudyConfig, set: &TrainingSet) -> Result<()> {
+    for (field, configured, data) in [
+        ("vae_model.obs_dim", cfg.vae_model.obs_dim, set.obs_dim()),
+        (
+            "vae_model.action_dim",
+            cfg.vae_model.action_dim,
+            set.windows().action_dim,
+        ),
+    ] {
+        if configured != data {
+            return Err(Error::InvalidConfig {
+                field: field.into(),
+                reason: format!("{configured}, but the demonstrations' width is {data}"),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Train VAE, G-VAE and the classifier; checkpoints go to `out_dir/checkpoints/`.
+///
+/// # Errors
+/// `vae_model.obs_dim` or `action_dim` other than the widths of `set`; any training, checkpoint
+/// or evaluation error.
 pub fn train_all(
     cfg: &StudyConfig,
     set: &TrainingSet,
     demo_lengths: &[usize],
     env: &mut TwoBlockEnv,
 ) -> Result<(TrainedModels, Vec<TrainingSummary>)> {
+    check_widths(cfg, set)?;
     let ckpt_dir = cfg.out_dir.join("checkpoints");
     std::fs::create_dir_all(&ckpt_dir).map_err(|e| Error::Io {
         file: ckpt_dir.clone(),

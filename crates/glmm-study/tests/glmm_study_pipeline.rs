@@ -4,15 +4,22 @@
 
 use std::path::Path;
 
-use glmm_study::{self, Profile, StudyConfig, TrainingBudget};
+use glmm_models::{TrainConfig, VaeConfig};
+use glmm_study::{self, Algorithm, ModelTraining, Profile, SelectionConfig, StudyConfig};
 
 fn tiny(out: &Path) -> StudyConfig {
-    let budget = TrainingBudget {
-        epochs: 2,
-        steps_per_epoch: 5,
-        batch_size: 32,
-        eval_every_epochs: 1,
-        eval_rollouts: 2,
+    let d = StudyConfig::for_profile(Profile::Default);
+    let budget = ModelTraining {
+        train: TrainConfig {
+            n_epochs: 2,
+            steps_per_epoch: 5,
+            batch_size: 32,
+            ..d.vae.train.clone()
+        },
+        selection: SelectionConfig {
+            eval_every_epochs: 1,
+            eval_rollouts: 2,
+        },
     };
     StudyConfig {
         n_demos: 4,
@@ -26,7 +33,7 @@ fn tiny(out: &Path) -> StudyConfig {
         ood_drop_fraction: 0.25,
         out_dir: out.to_path_buf(),
         quiet: true,
-        ..StudyConfig::for_profile(Profile::Default)
+        ..d
     }
 }
 
@@ -83,6 +90,8 @@ fn tiny_study_end_to_end_is_structured_and_deterministic() {
         assert!(a.join(f).is_file(), "{f} not written");
     }
     assert_eq!(sa.algorithms["GLMM"].n_rollouts, 4);
+    assert_eq!(sa.get(&Algorithm::GLMM).unwrap().n_rollouts, 4);
+    assert_eq!(sa.order[0], Algorithm::Vae);
 
     // Same seed, same summary (bit for bit, as JSON).
     let mut cb = tiny(&b);
@@ -112,7 +121,7 @@ fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
     let four = |out: &Path| {
         let mut c = tiny(out);
         for b in [&mut c.vae, &mut c.gvae, &mut c.classifier] {
-            b.epochs = 4;
+            b.train.n_epochs = 4;
         }
         c
     };
@@ -150,9 +159,13 @@ fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
     assert_eq!(a["algorithms"], b["algorithms"]);
 
     // A checkpoint from another configuration is a typed error naming the file.
+    let four_cut = four(&cut);
     let other = StudyConfig {
-        kl_weight: 0.5,
-        ..four(&cut)
+        vae_model: VaeConfig {
+            kl_weight: 0.5,
+            ..four_cut.vae_model.clone()
+        },
+        ..four_cut
     };
     let err = glmm_study::run(&other).unwrap_err().to_string();
     assert!(err.contains("safetensors"), "{err}");
