@@ -1,5 +1,12 @@
 //! The rapier world and the one place where f64/nalgebra meets f32/glam.
 //!
+//! **The escape hatch.** The scenes ([`crate::TwoBlockEnv`], [`crate::ButtonScene`]) are the
+//! supported API and use this module internally; it is public (as rapier's own sets are) for
+//! users who need the raw rapier world: their own bodies and collision groups, the f64 ↔ f32
+//! conversions, or the robot as a rapier **multibody** ([`PhysicsWorld::insert_robot`], tested
+//! against the f64 FK in `tests/physics_robot.rs`, but used by no scene; see the README's
+//! Limitations). Its types expose rapier (f32, glam) and may change with rapier's versions.
+//!
 //! The robot is inserted through `rapier3d-urdf` as a multibody with a fixed root and
 //! kinematic joints: its joint coordinates are whatever the caller prescribes (computed in
 //! f64 by [`crate::kinematics`]); rapier only moves them with the prescribed joint velocities,
@@ -82,6 +89,25 @@ pub struct PhysicsWorld {
     pipeline: PhysicsPipeline,
     ccd: CCDSolver,
     soft: SoftBodySet,
+}
+
+impl std::fmt::Debug for PhysicsSets {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PhysicsSets")
+            .field("bodies", &self.bodies.len())
+            .field("colliders", &self.colliders.len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl std::fmt::Debug for PhysicsWorld {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PhysicsWorld")
+            .field("sets", &self.sets)
+            .field("dt", &self.params.dt)
+            .field("gravity", &self.gravity)
+            .finish_non_exhaustive()
+    }
 }
 
 /// A moving joint of an inserted robot and where its coordinate lives in the multibody.

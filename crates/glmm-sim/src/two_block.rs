@@ -292,6 +292,20 @@ pub struct TwoBlockEnv {
     poses: Vec<Isometry3<f64>>,
 }
 
+impl std::fmt::Debug for TwoBlockEnv {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TwoBlockEnv")
+            .field("cfg", &self.cfg)
+            .field("step", &self.step)
+            .field("q", &self.q)
+            .field("finger", &self.finger)
+            .field("held", &self.held)
+            .field("cube_start", &self.cube_start)
+            .field("world", &self.world)
+            .finish_non_exhaustive()
+    }
+}
+
 impl TwoBlockEnv {
     /// Builds the scene (robot, table, floor, cubes). Call [`Self::reset`] before stepping.
     pub fn new(cfg: TwoBlockConfig) -> Result<Self> {
