@@ -3,13 +3,15 @@
 //! reaches a button's top surface), and reports T_robot, the TCP path and the joint path.
 //!
 //! World frame = robot base frame; the table top is at `table_height` (robot mounted on it).
+//! The arm is the bundled Panda or any 7-DOF URDF arm ([`ButtonSceneConfig::robot`]).
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::ik::{IkConfig, IkStatus, ik_position};
-use crate::kinematics::{Q_MAX, Q_MIN, READY_POSE, tcp_position};
+use crate::ik::{IkConfig, IkStatus, solve_ik_7};
+use crate::kinematics::{Q_MAX, Q_MIN, READY_POSE};
+use crate::robot::{Robot, RobotConfig, RobotSource};
 
 /// The two buttons.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -53,6 +55,10 @@ pub struct ButtonSceneConfig {
     pub home_q: [f64; 7],
     /// IK settings for [`ButtonScene::task_path_to_joints`].
     pub ik: IkConfig,
+    /// The arm (default: the bundled Panda; the finger names are not used here). Left out of
+    /// the JSON when at its default, so a default config serialises as before it existed.
+    #[serde(skip_serializing_if = "RobotConfig::is_default")]
+    pub robot: RobotConfig,
 }
 
 impl Default for ButtonSceneConfig {
@@ -69,12 +75,14 @@ impl Default for ButtonSceneConfig {
                 max_iterations: 50,
                 ..IkConfig::default()
             },
+            robot: RobotConfig::default(),
         }
     }
 }
 
 impl ButtonSceneConfig {
-    /// Checks every field, naming the bad one.
+    /// Checks every field, naming the bad one (the limits of a URDF robot are checked by
+    /// [`ButtonScene::new`], which reads it).
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &'static str, v: f64| {
             Err(Error::InvalidConfig {
@@ -102,15 +110,17 @@ impl ButtonSceneConfig {
         if self.button_separation < 2.0 * self.button_radius {
             return bad("button_separation", self.button_separation);
         }
+        let bundled = self.robot.description == RobotSource::Bundled;
         for (i, v) in self.home_q.iter().enumerate() {
-            if !(v.is_finite() && *v >= Q_MIN[i] && *v <= Q_MAX[i]) {
+            if !(v.is_finite() && (!bundled || (*v >= Q_MIN[i] && *v <= Q_MAX[i]))) {
                 return Err(Error::InvalidConfig {
                     field: "home_q",
                     reason: format!("joint {i} = {v} outside the limits"),
                 });
             }
         }
-        self.ik.validate()
+        self.ik.validate()?;
+        self.robot.validate()
     }
 }
 
@@ -178,6 +188,7 @@ pub struct ButtonRollout {
 #[derive(Clone, Debug)]
 pub struct ButtonScene {
     cfg: ButtonSceneConfig,
+    arm: Robot,
 }
 
 impl ButtonScene {
@@ -185,10 +196,17 @@ impl ButtonScene {
     /// reachable (with the gripper pointing down) from the home pose.
     pub fn new(cfg: ButtonSceneConfig) -> Result<Self> {
         cfg.validate()?;
-        let s = Self { cfg };
+        let arm = Robot::load_arm(&cfg.robot)?;
+        if !arm.within_limits(&cfg.home_q) {
+            return Err(Error::InvalidConfig {
+                field: "home_q",
+                reason: format!("{:?} outside the robot's joint limits", cfg.home_q),
+            });
+        }
+        let s = Self { cfg, arm };
         for b in Button::ALL {
             let target = s.button_position(b);
-            let r = ik_position(target, &s.cfg.home_q, &s.cfg.ik);
+            let r = solve_ik_7(s.arm.chain(), target, &s.cfg.home_q, &s.cfg.ik);
             if !r.status.converged() {
                 return Err(Error::InvalidConfig {
                     field: "buttons_center",
@@ -207,6 +225,15 @@ impl ButtonScene {
         &self.cfg
     }
 
+    /// The loaded arm.
+    pub fn robot(&self) -> &Robot {
+        &self.arm
+    }
+
+    fn tcp_position(&self, q: &[f64; 7]) -> Vector3<f64> {
+        self.arm.chain().tip_pose(q).translation.vector
+    }
+
     /// Home joints.
     pub fn home_q(&self) -> [f64; 7] {
         self.cfg.home_q
@@ -214,7 +241,7 @@ impl ButtonScene {
 
     /// TCP at home.
     pub fn home_tcp(&self) -> Vector3<f64> {
-        tcp_position(&self.cfg.home_q)
+        self.tcp_position(&self.cfg.home_q)
     }
 
     /// Centre of a button's top surface (the press target).
@@ -244,14 +271,15 @@ impl ButtonScene {
         let mut q = Vec::with_capacity(traj.q.len());
         let mut tcp = Vec::with_capacity(traj.q.len());
         let mut press: Option<(usize, Button)> = None;
+        let (lo, hi) = (self.arm.lower_limits(), self.arm.upper_limits());
         for (i, row) in traj.q.iter().enumerate() {
             let mut r = *row;
             for j in 0..7 {
-                let c = r[j].clamp(Q_MIN[j], Q_MAX[j]);
+                let c = r[j].clamp(lo[j], hi[j]);
                 limits_clamped |= c != r[j];
                 r[j] = c;
             }
-            let p = tcp_position(&r);
+            let p = self.tcp_position(&r);
             if press.is_none()
                 && let Some(b) = self.button_at(&p)
             {
@@ -315,7 +343,7 @@ impl ButtonScene {
             residual: 0.0,
         };
         for p in tcp_path {
-            let r = ik_position(Vector3::from(*p), &q, &self.cfg.ik);
+            let r = solve_ik_7(self.arm.chain(), Vector3::from(*p), &q, &self.cfg.ik);
             q = r.q;
             let worse = match (r.status.converged(), worst.converged()) {
                 (false, true) => true,

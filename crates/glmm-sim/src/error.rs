@@ -84,6 +84,51 @@ pub enum Error {
         /// The package name.
         package: String,
     },
+    /// A mesh file exists but cannot be read or parsed (I/O error, malformed STL/OBJ/COLLADA).
+    #[error("link `{link}`: cannot read mesh {path}: {reason}")]
+    MeshUnreadable {
+        /// The link whose `<collision>` names the mesh.
+        link: String,
+        /// The file.
+        path: PathBuf,
+        /// The reader's message.
+        reason: String,
+    },
+    /// A mesh was read but gives no collider (no triangles, non-finite vertices, a flat or
+    /// degenerate shape whose convex hull does not exist).
+    #[error("link `{link}`: mesh {path} gives no collider: {reason}")]
+    MeshCollider {
+        /// The link whose `<collision>` names the mesh.
+        link: String,
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A link or joint named in a [`crate::RobotConfig`] is not in the URDF.
+    #[error("robot.{field}: {kind} `{name}` not found in {urdf}")]
+    RobotPartNotFound {
+        /// The config field that names it (`base_link`, `finger_joints`, …).
+        field: &'static str,
+        /// `link` or `joint`.
+        kind: &'static str,
+        /// The name that was asked for.
+        name: String,
+        /// The URDF (file path, or `<bundled panda.urdf>`).
+        urdf: String,
+    },
+    /// A link or joint named in a [`crate::RobotConfig`] exists but does not fit the role the
+    /// task needs (a finger joint that is not prismatic, a base that is not an ancestor of the
+    /// TCP, …).
+    #[error("robot.{field}: expected {expected}, found {found}")]
+    RobotStructure {
+        /// The config field.
+        field: &'static str,
+        /// What the task needs.
+        expected: String,
+        /// What the URDF has.
+        found: String,
+    },
     /// A number in a URDF element is not finite or out of its range.
     #[error("URDF element `{element}`: invalid {field} = {value}")]
     InvalidUrdfValue {

@@ -345,6 +345,11 @@ impl KinematicTree {
         self.names.iter().position(|n| n == name)
     }
 
+    /// The joint that places link `link` (by index) in its parent; `None` for the root.
+    pub fn joint(&self, link: usize) -> Option<&ChainJoint> {
+        self.joint.get(link).and_then(|j| j.as_ref())
+    }
+
     /// Poses of every link in the root frame for coordinates `q` ([`Self::dof`] entries),
     /// written into `out` ([`Self::link_names`] entries). Panics on wrong lengths.
     pub fn fk_into(&self, q: &[f64], out: &mut [Isometry3<f64>]) {

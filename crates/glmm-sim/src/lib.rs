@@ -2,16 +2,19 @@
 #![warn(missing_docs)]
 
 pub mod button_scene;
+pub mod collision_mesh;
 pub mod error;
 pub mod ik;
 pub mod kinematics;
 pub mod obs;
 pub mod osc_position;
 pub mod physics;
+pub mod robot;
 pub mod robot_description;
 pub mod two_block;
 
 pub use button_scene::{Button, ButtonRollout, ButtonScene, ButtonSceneConfig, JointTrajectory};
+pub use collision_mesh::MeshColliders;
 pub use error::{Error, Result};
 /// The old name of [`Error`], kept for one release.
 #[deprecated(note = "renamed to `Error`")]
@@ -24,5 +27,9 @@ pub use kinematics::{
 };
 pub use obs::{Cube, CubeObs, OBS_DIM, OBS_LAYOUT, Obs};
 pub use osc_position::OscPositionConfig;
-pub use robot_description::{RobotDescription, UrdfLoadOptions};
-pub use two_block::{EnvState, StepInfo, StepResult, TwoBlockConfig, TwoBlockEnv};
+pub use robot::{Robot, RobotConfig, RobotSource};
+pub use robot_description::{RobotDescription, UrdfLoadOptions, VisualMeshes};
+pub use two_block::{
+    EnvState, FailureReason, GraspConfig, GraspRule, StepInfo, StepResult, TableContact,
+    TableContactConfig, TablePenetration, TwoBlockConfig, TwoBlockEnv,
+};

@@ -7,8 +7,9 @@ use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::ik::{IkConfig, IkStatus, ik_position};
-use crate::kinematics::{FINGER_MAX, FINGER_SPEED, VELOCITY_LIMITS, tcp_position};
+use crate::ik::{IkConfig, IkStatus, solve_ik_7};
+use crate::kinematics::{FINGER_MAX, FINGER_SPEED, KinematicChain, VELOCITY_LIMITS, panda_chain};
+use crate::robot::Robot;
 
 /// Action length: 3 position deltas + 1 gripper.
 pub const ACTION_DIM: usize = 4;
@@ -103,8 +104,8 @@ pub struct ControlPlan {
     pub finger_goal: f64,
 }
 
-/// Plans one control step from joint state `q`, finger opening `finger` and a checked action.
-/// `min_tcp_z` (robot base frame) keeps the TCP goal above the table.
+/// Plans one control step of the bundled Panda from joint state `q`, finger opening `finger`
+/// and a checked action. `min_tcp_z` (robot base frame) keeps the TCP goal above the table.
 pub fn plan_step(
     cfg: &OscPositionConfig,
     q: &[f64; 7],
@@ -112,15 +113,61 @@ pub fn plan_step(
     action: &[f64; ACTION_DIM],
     min_tcp_z: f64,
 ) -> ControlPlan {
-    let p = tcp_position(q);
+    plan(
+        cfg,
+        panda_chain(),
+        &VELOCITY_LIMITS,
+        [0.0, FINGER_MAX],
+        q,
+        finger,
+        action,
+        min_tcp_z,
+    )
+}
+
+/// [`plan_step`] for a loaded robot: its chain, velocity limits and finger range (an arm
+/// without a gripper keeps the fingers at 0).
+pub fn plan_step_for(
+    cfg: &OscPositionConfig,
+    robot: &Robot,
+    q: &[f64; 7],
+    finger: f64,
+    action: &[f64; ACTION_DIM],
+    min_tcp_z: f64,
+) -> ControlPlan {
+    let range = robot.gripper().map_or([0.0, 0.0], |g| g.range);
+    plan(
+        cfg,
+        robot.chain(),
+        robot.velocity_limits(),
+        range,
+        q,
+        finger,
+        action,
+        min_tcp_z,
+    )
+}
+
+#[allow(clippy::too_many_arguments)] // the two public wrappers above name the cases
+fn plan(
+    cfg: &OscPositionConfig,
+    chain: &KinematicChain,
+    velocity_limits: &[f64; 7],
+    finger_range: [f64; 2],
+    q: &[f64; 7],
+    finger: f64,
+    action: &[f64; ACTION_DIM],
+    min_tcp_z: f64,
+) -> ControlPlan {
+    let p = chain.tip_pose(q).translation.vector;
     let mut goal = p + Vector3::new(action[0], action[1], action[2]) * cfg.max_delta;
     goal.z = goal.z.max(min_tcp_z);
-    let ik = ik_position(goal, q, &cfg.ik);
+    let ik = solve_ik_7(chain, goal, q, &cfg.ik);
     let t = cfg.period();
     let mut scale: f64 = 1.0;
     for i in 0..7 {
         let d = (ik.q[i] - q[i]).abs();
-        let m = VELOCITY_LIMITS[i] * t;
+        let m = velocity_limits[i] * t;
         if d > m {
             scale = scale.min(m / d);
         }
@@ -129,7 +176,8 @@ pub fn plan_step(
     for i in 0..7 {
         q_goal[i] = q[i] + scale * (ik.q[i] - q[i]);
     }
-    let finger_goal = (finger - action[3] * cfg.finger_speed * t).clamp(0.0, FINGER_MAX);
+    let finger_goal =
+        (finger - action[3] * cfg.finger_speed * t).clamp(finger_range[0], finger_range[1]);
     ControlPlan {
         q_goal,
         tcp_goal: goal,
@@ -147,7 +195,7 @@ pub fn tcp_world(base: &Isometry3<f64>, q: &[f64; 7]) -> Isometry3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::READY_POSE;
+    use crate::kinematics::{READY_POSE, tcp_position};
 
     #[test]
     fn action_checks() {

@@ -16,6 +16,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
+use crate::collision_mesh::{is_supported_mesh, load_collider_shape};
 use crate::error::{Error, Result};
 use crate::kinematics::KinematicTree;
 use crate::robot_description::{ResolvedMesh, RobotDescription};
@@ -132,9 +133,9 @@ pub struct RobotHandles {
     pub multibody: MultibodyIndex,
     /// The moving joints.
     pub dofs: Vec<RobotDof>,
-    /// Meshes that were found on disk but could not become colliders (no mesh loader is
-    /// compiled into `rapier3d-urdf` here); the link keeps its other geometry. Visible here
-    /// instead of being dropped silently.
+    /// Collision meshes in a format no loader reads (anything but STL, OBJ and COLLADA): they
+    /// have no collider, the link keeps its other geometry. Listed here instead of being
+    /// dropped silently; empty when every collision mesh is STL/OBJ/DAE.
     pub meshes_without_collider: Vec<ResolvedMesh>,
 }
 
@@ -182,6 +183,17 @@ impl KinematicRobotHandles {
     }
 }
 
+fn robot_collider_blueprint() -> ColliderBuilder {
+    ColliderBuilder::default()
+        .density(0.0)
+        .friction(1.0)
+        .collision_groups(InteractionGroups::new(
+            GROUP_ROBOT,
+            GROUP_OBJECT,
+            InteractionTestMode::And,
+        ))
+}
+
 fn robot_loader_options(base: &Isometry3<f64>) -> UrdfLoaderOptions {
     UrdfLoaderOptions {
         create_colliders_from_collision_shapes: true,
@@ -190,16 +202,31 @@ fn robot_loader_options(base: &Isometry3<f64>) -> UrdfLoaderOptions {
         enable_joint_collisions: false,
         make_roots_fixed: true,
         shift: to_pose(base),
-        collider_blueprint: ColliderBuilder::default()
-            .density(0.0)
-            .friction(1.0)
-            .collision_groups(InteractionGroups::new(
-                GROUP_ROBOT,
-                GROUP_OBJECT,
-                InteractionTestMode::And,
-            )),
+        collider_blueprint: robot_collider_blueprint(),
         ..Default::default()
     }
+}
+
+/// Colliders (in their link's frame) with their link's name.
+type LinkColliders = Vec<(String, Collider)>;
+
+/// The description's collision meshes as colliders, and the collision meshes no loader reads.
+/// rapier3d-urdf is built without its mesh features, so it skips `<mesh>` geometry and this is
+/// the only place meshes become colliders.
+fn mesh_colliders(desc: &RobotDescription) -> Result<(LinkColliders, Vec<ResolvedMesh>)> {
+    let mut colliders = Vec::new();
+    let mut without = Vec::new();
+    for m in desc.meshes().iter().filter(|m| m.collision) {
+        if !is_supported_mesh(&m.path) {
+            without.push(m.clone());
+            continue;
+        }
+        let shape = load_collider_shape(m, desc.mesh_colliders())?;
+        let mut b = robot_collider_blueprint();
+        b.shape = shape;
+        colliders.push((m.link.clone(), b.position(to_pose(&m.origin)).build()));
+    }
+    Ok((colliders, without))
 }
 
 impl PhysicsWorld {
@@ -212,6 +239,7 @@ impl PhysicsWorld {
         tree: &KinematicTree,
         base: &Isometry3<f64>,
     ) -> Result<KinematicRobotHandles> {
+        let (mut meshes, meshes_without_collider) = mesh_colliders(desc)?;
         let robot = UrdfRobot::from_robot(
             &desc.robot,
             robot_loader_options(base),
@@ -226,7 +254,7 @@ impl PhysicsWorld {
             let mut body = link.body;
             body.set_body_type(RigidBodyType::KinematicPositionBased, false);
             let h = self.sets.bodies.insert(body);
-            let cs = link
+            let mut cs: Vec<ColliderHandle> = link
                 .colliders
                 .into_iter()
                 .map(|c| {
@@ -235,16 +263,21 @@ impl PhysicsWorld {
                         .insert_with_parent(c.collider, h, &mut self.sets.bodies)
                 })
                 .collect();
+            for (_, c) in meshes.extract_if(.., |(l, _)| *l == name) {
+                cs.push(
+                    self.sets
+                        .colliders
+                        .insert_with_parent(c, h, &mut self.sets.bodies),
+                );
+            }
             links.push((name, ti, h, cs));
+        }
+        if let Some((link, _)) = meshes.first() {
+            return Err(Error::LinkNotFound { link: link.clone() });
         }
         Ok(KinematicRobotHandles {
             links,
-            meshes_without_collider: desc
-                .meshes()
-                .iter()
-                .filter(|m| m.collision)
-                .cloned()
-                .collect(),
+            meshes_without_collider,
             base: *base,
         })
     }
@@ -362,14 +395,9 @@ impl PhysicsWorld {
         base: &Isometry3<f64>,
     ) -> Result<RobotHandles> {
         let options = robot_loader_options(base);
-        // Meshes were resolved (and checked to exist) when the description was parsed; this
-        // build of rapier3d-urdf has no mesh loader, so they cannot become colliders.
-        let meshes_without_collider: Vec<ResolvedMesh> = desc
-            .meshes()
-            .iter()
-            .filter(|m| m.collision)
-            .cloned()
-            .collect();
+        // Meshes were resolved (and checked to exist) when the description was parsed; they
+        // are read and become colliders here (rapier3d-urdf skips them).
+        let (mut meshes, meshes_without_collider) = mesh_colliders(desc)?;
         let mesh_dir = std::path::Path::new(".");
         let mut robot = UrdfRobot::from_robot(&desc.robot, options, mesh_dir);
         // rapier 0.36 panics when building limit constraints for kinematic multibody joints
@@ -395,12 +423,24 @@ impl PhysicsWorld {
             UrdfMultibodyOptions::JOINTS_ARE_KINEMATIC
                 | UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
         );
-        let links: Vec<(String, RigidBodyHandle, Vec<ColliderHandle>)> = handles
+        let mut links: Vec<(String, RigidBodyHandle, Vec<ColliderHandle>)> = handles
             .links
             .iter()
             .zip(link_names)
             .map(|(l, n)| (n, l.body, l.colliders.iter().map(|c| c.handle).collect()))
             .collect();
+        for (name, body, cs) in &mut links {
+            for (_, c) in meshes.extract_if(.., |(l, _)| l == name) {
+                cs.push(
+                    self.sets
+                        .colliders
+                        .insert_with_parent(c, *body, &mut self.sets.bodies),
+                );
+            }
+        }
+        if let Some((link, _)) = meshes.first() {
+            return Err(Error::LinkNotFound { link: link.clone() });
+        }
         let root_body = links.first().map(|l| l.1).ok_or_else(|| Error::NotATree {
             reason: "no links".into(),
         })?;

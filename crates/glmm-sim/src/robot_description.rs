@@ -1,28 +1,50 @@
 //! Loading a robot description (URDF): parsing, validation, mesh resolution.
 //!
 //! Staged like rapier's own loader: [`UrdfLoadOptions`] → [`RobotDescription`] (parsed and
-//! checked) → [`RobotDescription::chain`] (f64 kinematics) and
-//! [`crate::physics::PhysicsWorld::insert_robot`] (rapier bodies).
+//! checked, meshes resolved to existing files) → [`RobotDescription::chain`] (f64 kinematics)
+//! and [`crate::physics::PhysicsWorld::insert_robot`] (rapier bodies; collision meshes are read
+//! and become convex colliders there, see [`crate::collision_mesh`]).
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 
+use crate::collision_mesh::MeshColliders;
 use crate::error::{Error, Result};
 use crate::kinematics::{ChainJoint, JointKind, KinematicChain, KinematicTree};
 
 /// The bundled Franka Panda description (primitive collision geometry, no meshes).
 pub const PANDA_URDF: &str = include_str!("../assets/panda.urdf");
 
+/// What to do with the meshes of `<visual>` elements (the scenes never draw them).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum VisualMeshes {
+    /// Resolve them like collision meshes: a missing file is [`Error::MissingMesh`].
+    #[default]
+    Check,
+    /// Skip them: not resolved, not listed in [`RobotDescription::meshes`] (for a description
+    /// shipped without its visual meshes, like this crate's test fixture).
+    Ignore,
+}
+
 /// Options for loading a URDF.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+#[serde(default, deny_unknown_fields)]
 pub struct UrdfLoadOptions {
     /// Folder that relative mesh paths are resolved against. `None`: the URDF file's folder
     /// (or the current directory for inline strings).
     pub mesh_dir: Option<PathBuf>,
-    /// `package://name/...` → folder that `name` maps to.
+    /// `package://name/...` → folder that `name` maps to. A key may also name a folder inside
+    /// a package (`example-robot-data/robots/panda_description` → a copy of just that
+    /// folder); the longest key that is a whole-component prefix of the URI's path wins.
     pub packages: BTreeMap<String, PathBuf>,
+    /// Whether `<visual>` meshes are resolved (default) or skipped.
+    pub visual_meshes: VisualMeshes,
+    /// How `<collision>` meshes become colliders (default: one convex hull each).
+    pub mesh_colliders: MeshColliders,
 }
 
 /// A mesh referenced by the URDF, resolved to an existing file.
@@ -36,6 +58,10 @@ pub struct ResolvedMesh {
     pub path: PathBuf,
     /// `true` for a `<collision>` mesh, `false` for a `<visual>` one.
     pub collision: bool,
+    /// The URDF's `<mesh scale>` (1, 1, 1 when absent); checked finite and non-zero.
+    pub scale: [f64; 3],
+    /// The element's `<origin>`: the mesh frame in the link frame.
+    pub origin: Isometry3<f64>,
 }
 
 /// A parsed and validated URDF.
@@ -44,7 +70,12 @@ pub struct RobotDescription {
     pub(crate) robot: urdf_rs::Robot,
     meshes: Vec<ResolvedMesh>,
     root: String,
+    origin: String,
+    mesh_colliders: MeshColliders,
 }
+
+/// [`RobotDescription::origin`] of the bundled Panda.
+pub const BUNDLED_ORIGIN: &str = "<bundled panda.urdf>";
 
 fn pose_to_isometry(p: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = p.xyz.0;
@@ -71,7 +102,7 @@ fn check_finite(element: &str, field: &'static str, values: &[f64]) -> Result<()
 impl RobotDescription {
     /// The bundled Franka Panda (`assets/panda.urdf`).
     pub fn panda() -> Self {
-        Self::from_urdf_str(PANDA_URDF, &UrdfLoadOptions::default())
+        Self::parse(PANDA_URDF, &UrdfLoadOptions::default(), BUNDLED_ORIGIN)
             .unwrap_or_else(|e| unreachable!("bundled panda.urdf is valid: {e}"))
     }
 
@@ -192,19 +223,37 @@ impl RobotDescription {
         let root = roots[0].to_string();
         let mut meshes = Vec::new();
         for l in &robot.links {
-            let geoms = l
-                .collision
+            let collisions = l.collision.iter().map(|c| (&c.geometry, &c.origin, true));
+            let visuals = l
+                .visual
                 .iter()
-                .map(|c| (&c.geometry, true))
-                .chain(l.visual.iter().map(|v| (&v.geometry, false)));
-            for (g, collision) in geoms {
-                if let urdf_rs::Geometry::Mesh { filename, .. } = g {
+                .filter(|_| opts.visual_meshes == VisualMeshes::Check)
+                .map(|v| (&v.geometry, &v.origin, false));
+            for (g, at, collision) in collisions.chain(visuals) {
+                if collision {
+                    check_finite(&l.name, "collision origin", &at.xyz.0)?;
+                    check_finite(&l.name, "collision origin rpy", &at.rpy.0)?;
+                    check_geometry(&l.name, g)?;
+                }
+                if let urdf_rs::Geometry::Mesh { filename, scale } = g {
+                    let scale = scale.map(|s| s.0).unwrap_or([1.0; 3]);
+                    for &v in &scale {
+                        if !v.is_finite() || v == 0.0 {
+                            return Err(Error::InvalidUrdfValue {
+                                element: l.name.clone(),
+                                field: "mesh scale",
+                                value: v,
+                            });
+                        }
+                    }
                     let path = resolve_mesh(&l.name, filename, opts)?;
                     meshes.push(ResolvedMesh {
                         link: l.name.clone(),
                         filename: filename.clone(),
                         path,
                         collision,
+                        scale,
+                        origin: pose_to_isometry(at),
                     });
                 }
             }
@@ -213,6 +262,8 @@ impl RobotDescription {
             robot,
             meshes,
             root,
+            origin: origin.to_string(),
+            mesh_colliders: opts.mesh_colliders,
         })
     }
 
@@ -231,28 +282,69 @@ impl RobotDescription {
         self.robot.links.iter().map(|l| l.name.as_str()).collect()
     }
 
-    /// All meshes the URDF references, resolved to existing files.
+    /// All meshes the URDF references, resolved to existing files (visual ones only with
+    /// [`VisualMeshes::Check`]).
     pub fn meshes(&self) -> &[ResolvedMesh] {
         &self.meshes
+    }
+
+    /// Where the description came from: the file path, `<string>` for inline text, or
+    /// [`BUNDLED_ORIGIN`].
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    /// How its collision meshes become colliders ([`UrdfLoadOptions::mesh_colliders`]).
+    pub fn mesh_colliders(&self) -> MeshColliders {
+        self.mesh_colliders
+    }
+
+    /// Whether a link named `name` exists.
+    pub fn has_link(&self, name: &str) -> bool {
+        self.robot.links.iter().any(|l| l.name == name)
+    }
+
+    /// The joint named `name`: its type (lower case, as in the URDF), parent and child link.
+    pub fn joint_info(&self, name: &str) -> Option<(String, &str, &str)> {
+        self.robot.joints.iter().find(|j| j.name == name).map(|j| {
+            (
+                format!("{:?}", j.joint_type).to_lowercase(),
+                j.parent.link.as_str(),
+                j.child.link.as_str(),
+            )
+        })
     }
 
     /// The serial chain from the root link to `tip`, checked to have `expected_dof` moving
     /// joints (revolute, continuous or prismatic).
     pub fn chain(&self, tip: &str, expected_dof: usize) -> Result<KinematicChain> {
-        if !self.robot.links.iter().any(|l| l.name == tip) {
-            return Err(Error::LinkNotFound {
-                link: tip.to_string(),
-            });
+        self.chain_between(&self.root, tip, expected_dof)
+    }
+
+    /// The serial chain from link `base` down to link `tip`, checked to have `expected_dof`
+    /// moving joints. Poses are in the `base` frame. `base` must be an ancestor of `tip` (or
+    /// `tip` itself); otherwise [`Error::NotATree`] names both.
+    pub fn chain_between(
+        &self,
+        base: &str,
+        tip: &str,
+        expected_dof: usize,
+    ) -> Result<KinematicChain> {
+        for link in [base, tip] {
+            if !self.has_link(link) {
+                return Err(Error::LinkNotFound {
+                    link: link.to_string(),
+                });
+            }
         }
         let mut rev = Vec::new();
         let mut cur = tip.to_string();
-        while cur != self.root {
-            let j = self
-                .robot
-                .joints
-                .iter()
-                .find(|j| j.child.link == cur)
-                .unwrap_or_else(|| unreachable!("validated tree"));
+        while cur != base {
+            let Some(j) = self.robot.joints.iter().find(|j| j.child.link == cur) else {
+                return Err(Error::NotATree {
+                    reason: format!("link `{base}` is not an ancestor of `{tip}`"),
+                });
+            };
             rev.push(j);
             cur = j.parent.link.clone();
         }
@@ -261,13 +353,13 @@ impl RobotDescription {
         let found = joints.iter().filter(|j| j.kind != JointKind::Fixed).count();
         if found != expected_dof {
             return Err(Error::WrongDof {
-                root: self.root.clone(),
+                root: base.to_string(),
                 tip: tip.to_string(),
                 expected: expected_dof,
                 found,
             });
         }
-        Ok(KinematicChain::new(self.root.clone(), joints))
+        Ok(KinematicChain::new(base.to_string(), joints))
     }
 }
 
@@ -330,18 +422,59 @@ impl RobotDescription {
     }
 }
 
+/// Checks the numbers of a collision geometry (finite, non-negative sizes).
+fn check_geometry(link: &str, g: &urdf_rs::Geometry) -> Result<()> {
+    use urdf_rs::Geometry as G;
+    let (field, values): (&'static str, Vec<f64>) = match g {
+        G::Box { size } => ("box size", size.0.to_vec()),
+        G::Cylinder { radius, length } => ("cylinder radius/length", vec![*radius, *length]),
+        G::Capsule { radius, length } => ("capsule radius/length", vec![*radius, *length]),
+        G::Sphere { radius } => ("sphere radius", vec![*radius]),
+        G::Mesh { .. } => return Ok(()),
+    };
+    for v in values {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(Error::InvalidUrdfValue {
+                element: link.to_string(),
+                field,
+                value: v,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The folder a `package://` URI's path (`name/inner/...`) lives in: the longest key of
+/// `packages` that is a whole-component prefix of it, joined with the rest.
+fn resolve_package(rest: &str, packages: &BTreeMap<String, PathBuf>) -> Option<PathBuf> {
+    packages
+        .iter()
+        .filter_map(|(key, dir)| {
+            let key = key.trim_end_matches('/');
+            let tail = rest.strip_prefix(key)?;
+            let tail = if tail.is_empty() {
+                tail
+            } else {
+                tail.strip_prefix('/')?
+            };
+            Some((key.len(), dir.join(tail)))
+        })
+        .max_by_key(|(n, _)| *n)
+        .map(|(_, p)| p)
+}
+
 /// Resolves a URDF mesh filename to an existing path.
 fn resolve_mesh(link: &str, filename: &str, opts: &UrdfLoadOptions) -> Result<PathBuf> {
     let path = if let Some(rest) = filename.strip_prefix("package://") {
-        let (package, inner) = rest.split_once('/').unwrap_or((rest, ""));
-        let Some(dir) = opts.packages.get(package) else {
+        let Some(p) = resolve_package(rest, &opts.packages) else {
+            let package = rest.split_once('/').map_or(rest, |(p, _)| p);
             return Err(Error::UnmappedPackage {
                 link: link.to_string(),
                 filename: filename.to_string(),
                 package: package.to_string(),
             });
         };
-        dir.join(inner)
+        p
     } else {
         let f = filename.strip_prefix("file://").unwrap_or(filename);
         let p = Path::new(f);

@@ -1,6 +1,11 @@
 //! The GLMM two-block pick task (GLMM §5.1, robosuite-like): a Panda on a table in front of a
 //! red and a green cube, OSC_POSITION-like control at 20 Hz, contact-based grasping,
 //! success = a cube lifted more than 0.04 m above the table.
+//!
+//! The robot is the bundled Panda or any URDF with a 7-DOF arm and a two-finger prismatic
+//! gripper ([`TwoBlockConfig::robot`]); how a closing gripper grasps ([`GraspConfig`]) and what
+//! a link sunk into the table does ([`TableContactConfig`]) are configurable, with today's
+//! behaviour as the default.
 
 use std::sync::Arc;
 
@@ -9,18 +14,157 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rapier3d::parry::bounding_volume::BoundingVolume;
+use rapier3d::parry::query;
 use rapier3d::prelude::{
-    Aabb, ColliderHandle, RigidBodyHandle, RigidBodyType, SharedShape, Vector as RVector,
+    Aabb, ColliderHandle, Pose, RigidBodyHandle, RigidBodyType, Shape, SharedShape,
+    Vector as RVector,
 };
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::ik::IkStatus;
-use crate::kinematics::{FINGER_MAX, KinematicTree, Q_MAX, Q_MIN, ROBOSUITE_INIT_POSE};
+use crate::kinematics::{FINGER_MAX, Q_MAX, Q_MIN, ROBOSUITE_INIT_POSE};
 use crate::obs::{Cube, CubeObs, Obs};
-use crate::osc_position::{OscPositionConfig, check_action, plan_step};
+use crate::osc_position::{OscPositionConfig, check_action, plan_step_for};
 use crate::physics::{KinematicRobotHandles, PhysicsSets, PhysicsWorld, from_vec, to_pose, to_vec};
-use crate::robot_description::RobotDescription;
+use crate::robot::{Robot, RobotConfig, RobotSource};
+
+/// When a closing gripper takes hold of a cube.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum GraspRule {
+    /// Both fingers' colliders within [`TwoBlockConfig::touch_tolerance`] of the cube, anywhere
+    /// (the rule the studies ran with; closing with the fingertips on the cube's top face also
+    /// grasps it).
+    #[default]
+    Proximity,
+    /// The cube between the finger pads: each finger touches it with a collider whose contact
+    /// normal on the cube points along that finger's opening direction (so the two contacts
+    /// are on opposing faces, those the fingers squeeze), and that collider overlaps the cube
+    /// by at least [`GraspConfig::min_pad_overlap`] along the hand's z (approach) axis.
+    BetweenPads,
+}
+
+/// The grasp rule and its parameters.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct GraspConfig {
+    /// The rule (default [`GraspRule::Proximity`], the rule the studies ran with).
+    pub rule: GraspRule,
+    /// [`GraspRule::BetweenPads`]: least overlap of a pad and the cube along the hand's z (m).
+    pub min_pad_overlap: f64,
+    /// [`GraspRule::BetweenPads`]: largest angle between a contact normal (on the cube,
+    /// towards the finger) and the finger's opening direction (rad).
+    pub max_normal_angle: f64,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        Self {
+            rule: GraspRule::Proximity,
+            min_pad_overlap: 0.005,
+            max_normal_angle: 0.5,
+        }
+    }
+}
+
+impl GraspConfig {
+    /// `true` for [`GraspConfig::default`] (not serialised then).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Checks every field, naming the bad one.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.min_pad_overlap.is_finite() && (0.0..1.0).contains(&self.min_pad_overlap)) {
+            return Err(Error::InvalidConfig {
+                field: "grasp.min_pad_overlap",
+                reason: format!("must be in [0, 1) m, got {}", self.min_pad_overlap),
+            });
+        }
+        let a = self.max_normal_angle;
+        if !(a.is_finite() && a > 0.0 && a <= std::f64::consts::FRAC_PI_2) {
+            return Err(Error::InvalidConfig {
+                field: "grasp.max_normal_angle",
+                reason: format!("must be in (0, π/2] rad, got {a}"),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What the task does when a robot link sinks into the table (the arm is kinematic, so it
+/// can).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum TableContact {
+    /// Nothing (not even checked; what the studies ran with).
+    #[default]
+    Ignore,
+    /// Report the deepest penetration in [`StepInfo::table_penetration`]; the episode goes on.
+    Report,
+    /// Report it, and end the episode as a failure ([`StepInfo::failure`], `done`, no success).
+    EndEpisode,
+}
+
+/// Link–table penetration handling.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct TableContactConfig {
+    /// What to do (default [`TableContact::Ignore`]).
+    pub mode: TableContact,
+    /// Penetration depths up to this are contact, not penetration (m).
+    pub tolerance: f64,
+}
+
+impl Default for TableContactConfig {
+    fn default() -> Self {
+        Self {
+            mode: TableContact::Ignore,
+            tolerance: 1e-3,
+        }
+    }
+}
+
+impl TableContactConfig {
+    /// `true` for [`TableContactConfig::default`] (not serialised then).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Checks every field, naming the bad one.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return Err(Error::InvalidConfig {
+                field: "table_contact.tolerance",
+                reason: format!("must be finite and ≥ 0, got {}", self.tolerance),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A robot link sunk into the table.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct TablePenetration {
+    /// The link (the deepest one, if several).
+    pub link: String,
+    /// Penetration depth (m, > [`TableContactConfig::tolerance`]).
+    pub depth: f64,
+}
+
+/// Why an episode ended as a failure before its horizon.
+#[non_exhaustive]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub enum FailureReason {
+    /// A link sank into the table ([`TableContact::EndEpisode`]).
+    TablePenetration {
+        /// The link.
+        link: String,
+        /// Penetration depth (m).
+        depth: f64,
+    },
+}
 
 /// Settings of the two-block task. `Default` = robosuite-like values.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -62,6 +206,16 @@ pub struct TwoBlockConfig {
     pub touch_tolerance: f64,
     /// The TCP goal is kept this far above the table top (m) (fingertips reach ~1 cm below the TCP).
     pub min_tcp_height: f64,
+    /// The robot (default: the bundled Panda). Like the two fields below, it is left out of the
+    /// JSON when at its default, so a default config serialises as it did before it existed.
+    #[serde(skip_serializing_if = "RobotConfig::is_default")]
+    pub robot: RobotConfig,
+    /// When a closing gripper grasps a cube (default: [`GraspRule::Proximity`]).
+    #[serde(skip_serializing_if = "GraspConfig::is_default")]
+    pub grasp: GraspConfig,
+    /// Link–table penetration (default: [`TableContact::Ignore`]).
+    #[serde(skip_serializing_if = "TableContactConfig::is_default")]
+    pub table_contact: TableContactConfig,
 }
 
 impl Default for TwoBlockConfig {
@@ -85,14 +239,19 @@ impl Default for TwoBlockConfig {
             success_height: 0.04,
             touch_tolerance: 1e-3,
             min_tcp_height: 0.012,
+            robot: RobotConfig::default(),
+            grasp: GraspConfig::default(),
+            table_contact: TableContactConfig::default(),
         }
     }
 }
 
 impl TwoBlockConfig {
-    /// Checks every field, naming the bad one.
+    /// Checks every field, naming the bad one. The joint limits and finger range of a robot
+    /// loaded from a URDF are checked by [`TwoBlockEnv::new`], which reads it.
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &'static str, reason: String| Err(Error::InvalidConfig { field, reason });
+        let bundled = self.robot.description == RobotSource::Bundled;
         if self.horizon == 0 {
             return bad("horizon", "must be ≥ 1".into());
         }
@@ -131,7 +290,7 @@ impl TwoBlockConfig {
             (
                 "init_finger",
                 self.init_finger,
-                nonneg(self.init_finger) && self.init_finger <= FINGER_MAX,
+                nonneg(self.init_finger) && (!bundled || self.init_finger <= FINGER_MAX),
             ),
             ("cube_density", self.cube_density, pos(self.cube_density)),
             ("friction", self.friction, nonneg(self.friction)),
@@ -164,16 +323,18 @@ impl TwoBlockConfig {
             return bad("robot_base/cube_xy", "must be finite".into());
         }
         for (i, v) in self.init_q.iter().enumerate() {
-            if !(v.is_finite() && *v >= Q_MIN[i] && *v <= Q_MAX[i]) {
+            if !(v.is_finite() && (!bundled || (*v >= Q_MIN[i] && *v <= Q_MAX[i]))) {
                 return bad("init_q", format!("joint {i} = {v} outside the limits"));
             }
         }
-        Ok(())
+        self.robot.validate()?;
+        self.grasp.validate()?;
+        self.table_contact.validate()
     }
 }
 
 /// Extra information of a step.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct StepInfo {
     /// Control steps taken in this episode (after this one).
     pub step: usize,
@@ -189,20 +350,28 @@ pub struct StepInfo {
     pub physics_steps: usize,
     /// The horizon was reached.
     pub truncated: bool,
+    /// The deepest link–table penetration at the end of the step
+    /// ([`TableContact::Report`] and [`TableContact::EndEpisode`]; `None` with `Ignore`).
+    #[serde(default)]
+    pub table_penetration: Option<TablePenetration>,
+    /// Why the episode ended as a failure at this step ([`TableContact::EndEpisode`]).
+    #[serde(default)]
+    pub failure: Option<FailureReason>,
 }
 
 /// Result of [`TwoBlockEnv::step`].
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct StepResult {
     /// Observation after the step.
     pub obs: Obs,
     /// Sparse reward: 1 on success, else 0.
     pub reward: f64,
-    /// A cube is lifted (see [`TwoBlockConfig::success_height`]).
+    /// A cube is lifted (see [`TwoBlockConfig::success_height`]) and the step did not fail
+    /// ([`StepInfo::failure`]).
     pub success: bool,
-    /// Which cube is lifted (the higher one if both).
+    /// Which cube is lifted (the higher one if both), failure or not.
     pub lifted: Option<Cube>,
-    /// `success || truncated`.
+    /// `success || truncated || info.failure.is_some()`.
     pub done: bool,
     /// Details.
     pub info: StepInfo,
@@ -270,15 +439,28 @@ struct ArmCollider {
     shape: SharedShape,
 }
 
+/// The z range of `shape` at `pose`, in the frame `frame` (its AABB there).
+fn z_range(frame: &Pose, pose: &Pose, shape: &dyn Shape) -> [f64; 2] {
+    let bb = shape.compute_aabb(&(*frame * *pose));
+    [bb.mins.z as f64, bb.maxs.z as f64]
+}
+
 /// The two-block pick environment.
 pub struct TwoBlockEnv {
     cfg: TwoBlockConfig,
     world: PhysicsWorld,
     pristine: PhysicsSets,
     robot: KinematicRobotHandles,
-    tree: KinematicTree,
+    arm: Robot,
     hand_link: usize,
+    /// World pose of the base link (`cfg.robot_base`): chain poses are relative to it.
     base: Isometry3<f64>,
+    /// World pose of the URDF root: tree poses are relative to it (= `base` unless the base
+    /// link is below the root).
+    root: Isometry3<f64>,
+    table: (Pose, SharedShape),
+    coords: Vec<f64>,
+    boxes: Vec<Option<Aabb>>,
     cubes: [(RigidBodyHandle, ColliderHandle); 2],
     left_pads: Vec<ColliderHandle>,
     right_pads: Vec<ColliderHandle>,
@@ -308,45 +490,57 @@ impl std::fmt::Debug for TwoBlockEnv {
 
 impl TwoBlockEnv {
     /// Builds the scene (robot, table, floor, cubes). Call [`Self::reset`] before stepping.
+    ///
+    /// Reads the robot description of `cfg.robot` (and its collision meshes); every missing or
+    /// wrong part is a typed error (see [`Robot::load`]).
     pub fn new(cfg: TwoBlockConfig) -> Result<Self> {
         cfg.validate()?;
+        let arm = Robot::load(&cfg.robot)?;
+        let gripper = arm
+            .gripper()
+            .cloned()
+            .unwrap_or_else(|| unreachable!("Robot::load checks the gripper"));
+        if !arm.is_bundled() {
+            for (i, v) in cfg.init_q.iter().enumerate() {
+                let (lo, hi) = (arm.lower_limits()[i], arm.upper_limits()[i]);
+                if !(*v >= lo && *v <= hi) {
+                    return Err(Error::InvalidConfig {
+                        field: "init_q",
+                        reason: format!("joint {i} = {v} outside the robot's limits [{lo}, {hi}]"),
+                    });
+                }
+            }
+            let [lo, hi] = gripper.range;
+            if !(cfg.init_finger >= lo && cfg.init_finger <= hi) {
+                return Err(Error::InvalidConfig {
+                    field: "init_finger",
+                    reason: format!(
+                        "{} outside the robot's finger range [{lo}, {hi}]",
+                        cfg.init_finger
+                    ),
+                });
+            }
+        }
         let dt = cfg.control.period() / cfg.substeps as f64;
         let mut world = PhysicsWorld::new(dt);
         let base = Isometry3::translation(cfg.robot_base[0], cfg.robot_base[1], cfg.robot_base[2]);
-        let desc = RobotDescription::panda();
-        let tree = desc.tree();
-        let expected = [
-            "panda_joint1",
-            "panda_joint2",
-            "panda_joint3",
-            "panda_joint4",
-            "panda_joint5",
-            "panda_joint6",
-            "panda_joint7",
-            "panda_finger_joint1",
-            "panda_finger_joint2",
-        ];
-        if tree.dof_names() != expected {
-            return Err(Error::WrongDof {
-                root: "panda_link0".into(),
-                tip: "panda_leftfinger/panda_rightfinger".into(),
-                expected: 9,
-                found: tree.dof(),
-            });
-        }
-        let hand_link = tree
-            .link_index("panda_hand")
-            .ok_or_else(|| Error::LinkNotFound {
-                link: "panda_hand".into(),
-            })?;
-        let robot = world.insert_robot_kinematic_bodies(&desc, &tree, &base)?;
+        let root = arm.root_pose(&base);
+        let hand_link = arm.hand_link();
+        let robot = world.insert_robot_kinematic_bodies(arm.description(), arm.tree(), &root)?;
         let table_half_z = 0.025;
-        world.add_static_box(
-            &Isometry3::translation(0.0, 0.0, cfg.table_height - table_half_z),
-            Vector3::new(
-                cfg.table_size[0] / 2.0,
-                cfg.table_size[1] / 2.0,
-                table_half_z,
+        let table_pose = Isometry3::translation(0.0, 0.0, cfg.table_height - table_half_z);
+        let table_half = Vector3::new(
+            cfg.table_size[0] / 2.0,
+            cfg.table_size[1] / 2.0,
+            table_half_z,
+        );
+        world.add_static_box(&table_pose, table_half);
+        let table = (
+            to_pose(&table_pose),
+            SharedShape::cuboid(
+                table_half.x as f32,
+                table_half.y as f32,
+                table_half.z as f32,
             ),
         );
         world.add_static_box(
@@ -360,12 +554,19 @@ impl TwoBlockEnv {
                 Isometry3::translation(cfg.cube_xy[i][0], cfg.cube_xy[i][1], cfg.table_height + h);
             *c = world.add_dynamic_box(&p, Vector3::new(h, h, h), cfg.cube_density, cfg.friction);
         }
-        let left_pads = robot.colliders("panda_leftfinger").to_vec();
-        let right_pads = robot.colliders("panda_rightfinger").to_vec();
-        if left_pads.is_empty() || right_pads.is_empty() {
-            return Err(Error::LinkNotFound {
-                link: "panda_leftfinger/panda_rightfinger collision".into(),
-            });
+        let left_pads = robot.colliders(&cfg.robot.finger_links[0]).to_vec();
+        let right_pads = robot.colliders(&cfg.robot.finger_links[1]).to_vec();
+        for (pads, link) in [(&left_pads, 0), (&right_pads, 1)] {
+            if pads.is_empty() {
+                return Err(Error::RobotStructure {
+                    field: "finger_links",
+                    expected: format!(
+                        "finger link `{}` with collision geometry",
+                        cfg.robot.finger_links[link]
+                    ),
+                    found: "no collider".into(),
+                });
+            }
         }
         let mut arm_colliders = Vec::new();
         for (_name, ti, _body, colls) in &robot.links {
@@ -387,15 +588,22 @@ impl TwoBlockEnv {
             act.time_until_sleep = 0.5;
         }
         let pristine = world.sets.clone();
+        let n_links = arm.tree().link_names().len();
+        let n_coords = arm.tree().dof();
+        let n_colliders = arm_colliders.len();
         let mut env = Self {
             cfg,
             world,
             pristine,
-            poses: vec![Isometry3::identity(); tree.link_names().len()],
+            poses: vec![Isometry3::identity(); n_links],
             robot,
-            tree,
+            arm,
             hand_link,
             base,
+            root,
+            table,
+            coords: vec![0.0; n_coords],
+            boxes: vec![None; n_colliders],
             cubes,
             left_pads,
             right_pads,
@@ -421,6 +629,17 @@ impl TwoBlockEnv {
         self.base
     }
 
+    /// The loaded robot (description, chain, limits, gripper).
+    pub fn robot(&self) -> &Robot {
+        &self.arm
+    }
+
+    /// The robot's rapier bodies and colliders (including
+    /// [`KinematicRobotHandles::meshes_without_collider`]).
+    pub fn robot_bodies(&self) -> &KinematicRobotHandles {
+        &self.robot
+    }
+
     /// Starts an episode: robosuite's init pose with seeded joint noise, cubes at their
     /// nominal places with seeded placement noise, resting (asleep) on the table.
     pub fn reset(&mut self, seed: u64) -> Obs {
@@ -429,7 +648,8 @@ impl TwoBlockEnv {
         if self.cfg.joint_noise > 0.0 {
             let n = Normal::new(0.0, self.cfg.joint_noise).unwrap_or_else(|_| unreachable!());
             for (i, v) in q.iter_mut().enumerate() {
-                *v = (*v + n.sample(&mut rng)).clamp(Q_MIN[i], Q_MAX[i]);
+                *v = (*v + n.sample(&mut rng))
+                    .clamp(self.arm.lower_limits()[i], self.arm.upper_limits()[i]);
             }
         }
         self.world.sets.clone_from(&self.pristine);
@@ -470,17 +690,15 @@ impl TwoBlockEnv {
         self.observe()
     }
 
-    fn coords9(&self) -> [f64; 9] {
-        let mut c = [0.0; 9];
-        c[..7].copy_from_slice(&self.q);
-        c[7] = self.finger;
-        c[8] = self.finger;
-        c
+    /// Tree FK of arm joints `q` and finger opening `w` into `self.poses`.
+    fn tree_fk(&mut self, q: &[f64; 7], w: f64) {
+        self.arm.tree_coords(q, w, &mut self.coords);
+        self.arm.tree().fk_into(&self.coords, &mut self.poses);
     }
 
     fn teleport_arm(&mut self) {
-        let c = self.coords9();
-        self.tree.fk_into(&c, &mut self.poses);
+        let (q, w) = (self.q, self.finger);
+        self.tree_fk(&q, w);
         self.world
             .drive_kinematic_robot(&self.robot, &self.poses, true);
         self.synced = true;
@@ -518,11 +736,11 @@ impl TwoBlockEnv {
 
     /// World pose of the TCP.
     pub fn tcp_pose(&self) -> Isometry3<f64> {
-        self.base * crate::kinematics::tcp_pose(&self.q)
+        self.base * self.arm.chain().tip_pose(&self.q)
     }
 
     fn hand_world(&self, q: &[f64; 7]) -> Isometry3<f64> {
-        self.base * crate::kinematics::panda_chain().fk(q)[crate::kinematics::HAND_FRAME]
+        self.base * self.arm.chain().fk(q)[self.arm.hand_frame()]
     }
 
     /// Steps the environment by one control period.
@@ -533,7 +751,14 @@ impl TwoBlockEnv {
         let a = check_action(action)?;
         let min_z_world = self.cfg.table_height + self.cfg.min_tcp_height;
         let min_z_base = min_z_world - self.base.translation.vector.z;
-        let mut plan = plan_step(&self.cfg.control, &self.q, self.finger, &a, min_z_base);
+        let mut plan = plan_step_for(
+            &self.cfg.control,
+            &self.arm,
+            &self.q,
+            self.finger,
+            &a,
+            min_z_base,
+        );
         // Release on an opening command.
         if a[3] < 0.0
             && let Some(h) = self.held.take()
@@ -573,20 +798,18 @@ impl TwoBlockEnv {
             let mut w_end = w1;
             for k in 1..=n {
                 let s = k as f64 / n as f64;
-                let mut c9 = [0.0; 9];
+                let mut qk = [0.0; 7];
                 for i in 0..7 {
-                    c9[i] = q0[i] + s * (q1[i] - q0[i]);
+                    qk[i] = q0[i] + s * (q1[i] - q0[i]);
                 }
                 let mut wk = w0 + s * (w_end - w0);
                 if let Some(h) = self.held {
                     wk = wk.max(h.width);
                 }
-                c9[7] = wk;
-                c9[8] = wk;
-                self.tree.fk_into(&c9, &mut self.poses);
+                self.tree_fk(&qk, wk);
                 self.world
                     .drive_kinematic_robot(&self.robot, &self.poses, false);
-                let hand = self.base * self.poses[self.hand_link];
+                let hand = self.root * self.poses[self.hand_link];
                 if let Some(h) = self.held {
                     let rel = Isometry3::from_parts(
                         Translation3::from(Vector3::from(h.rel_translation)),
@@ -604,7 +827,7 @@ impl TwoBlockEnv {
                 physics_steps += 1;
                 if closing
                     && self.held.is_none()
-                    && let Some(cube) = self.touching_cube()
+                    && let Some(cube) = self.grasped_cube(&hand)
                 {
                     let cube_pose = self.world.body_pose(self.cubes[cube.index()].0);
                     let rel = hand.inverse() * cube_pose;
@@ -631,7 +854,18 @@ impl TwoBlockEnv {
         self.step += 1;
         let obs = self.observe();
         let lifted = self.lifted();
-        let success = lifted.is_some();
+        let table_penetration = match self.cfg.table_contact.mode {
+            TableContact::Ignore => None,
+            TableContact::Report | TableContact::EndEpisode => self.table_penetration(),
+        };
+        let failure = match (&self.cfg.table_contact.mode, &table_penetration) {
+            (TableContact::EndEpisode, Some(p)) => Some(FailureReason::TablePenetration {
+                link: p.link.clone(),
+                depth: p.depth,
+            }),
+            _ => None,
+        };
+        let success = lifted.is_some() && failure.is_none();
         let truncated = self.step >= self.cfg.horizon;
         let g = self.base * nalgebra::Point3::from(plan.tcp_goal);
         Ok(StepResult {
@@ -639,7 +873,7 @@ impl TwoBlockEnv {
             reward: if success { 1.0 } else { 0.0 },
             success,
             lifted,
-            done: success || truncated,
+            done: success || truncated || failure.is_some(),
             info: StepInfo {
                 step: self.step,
                 ik: plan.ik,
@@ -648,7 +882,87 @@ impl TwoBlockEnv {
                 held: self.held.map(|h| h.cube),
                 physics_steps,
                 truncated,
+                table_penetration,
+                failure,
             },
+        })
+    }
+
+    /// The cube the closing gripper grasps now, by [`TwoBlockConfig::grasp`]; `hand` is the
+    /// hand's world pose at this physics step.
+    fn grasped_cube(&self, hand: &Isometry3<f64>) -> Option<Cube> {
+        match self.cfg.grasp.rule {
+            GraspRule::Proximity => self.touching_cube(),
+            GraspRule::BetweenPads => self.cube_between_pads(hand),
+        }
+    }
+
+    /// [`GraspRule::BetweenPads`]: a cube that both fingers squeeze on opposing faces with
+    /// pads overlapping it along the hand's z.
+    fn cube_between_pads(&self, hand: &Isometry3<f64>) -> Option<Cube> {
+        let g = self.arm.gripper()?;
+        let tol = self.cfg.touch_tolerance;
+        let cos_max = self.cfg.grasp.max_normal_angle.cos();
+        let min_overlap = self.cfg.grasp.min_pad_overlap;
+        let in_hand = to_pose(&hand.inverse());
+        let colliders = &self.world.sets.colliders;
+        let open_dirs = [0, 1].map(|k| {
+            let finger = self.root * self.poses[g.links[k]];
+            finger.rotation * g.axes[k].into_inner()
+        });
+        Cube::ALL.into_iter().find(|cube| {
+            let cc = &colliders[self.cubes[cube.index()].1];
+            let cube_z = z_range(&in_hand, cc.position(), cc.shape());
+            [&self.left_pads, &self.right_pads]
+                .into_iter()
+                .zip(open_dirs)
+                .all(|(pads, open)| {
+                    pads.iter().any(|p| {
+                        let pc = &colliders[*p];
+                        let contact = query::contact(
+                            cc.position(),
+                            cc.shape(),
+                            pc.position(),
+                            pc.shape(),
+                            tol as f32,
+                        );
+                        let Ok(Some(c)) = contact else {
+                            return false;
+                        };
+                        if c.dist as f64 > tol || from_vec(c.normal1).dot(&open) < cos_max {
+                            return false;
+                        }
+                        let pad_z = z_range(&in_hand, pc.position(), pc.shape());
+                        pad_z[1].min(cube_z[1]) - pad_z[0].max(cube_z[0]) >= min_overlap
+                    })
+                })
+        })
+    }
+
+    /// The deepest link–table penetration beyond the tolerance at the current configuration.
+    fn table_penetration(&mut self) -> Option<TablePenetration> {
+        let (q, w) = (self.q, self.finger);
+        self.tree_fk(&q, w);
+        let tol = self.cfg.table_contact.tolerance;
+        let (table_pose, table_shape) = &self.table;
+        let table_box = table_shape.compute_aabb(table_pose);
+        let mut worst: Option<(usize, f64)> = None;
+        for ac in &self.arm_colliders {
+            let pose = to_pose(&(self.root * self.poses[ac.link] * ac.local));
+            if !ac.shape.compute_aabb(&pose).intersects(&table_box) {
+                continue;
+            }
+            let contact = query::contact(table_pose, &**table_shape, &pose, &*ac.shape, 0.0);
+            if let Ok(Some(c)) = contact {
+                let depth = -(c.dist as f64);
+                if depth > tol && worst.is_none_or(|(_, d)| depth > d) {
+                    worst = Some((ac.link, depth));
+                }
+            }
+        }
+        worst.map(|(link, depth)| TablePenetration {
+            link: self.arm.tree().link_names()[link].clone(),
+            depth,
         })
     }
 
@@ -694,23 +1008,19 @@ impl TwoBlockEnv {
             let a = self.world.sets.colliders[c.1].compute_aabb();
             cube_boxes[i] = a.loosened(margin);
         }
-        let mut boxes: [Option<Aabb>; 32] = [None; 32];
+        self.boxes.fill(None);
         for (q, w) in [(q0, w0), (q1, w1)] {
-            let mut c9 = [0.0; 9];
-            c9[..7].copy_from_slice(q);
-            c9[7] = w;
-            c9[8] = w;
-            self.tree.fk_into(&c9, &mut self.poses);
-            for (k, ac) in self.arm_colliders.iter().enumerate().take(32) {
-                let pose = to_pose(&(self.base * self.poses[ac.link] * ac.local));
+            self.tree_fk(q, w);
+            for (k, ac) in self.arm_colliders.iter().enumerate() {
+                let pose = to_pose(&(self.root * self.poses[ac.link] * ac.local));
                 let bb = ac.shape.compute_aabb(&pose);
-                boxes[k] = Some(match boxes[k] {
+                self.boxes[k] = Some(match self.boxes[k] {
                     Some(b) => b.merged(&bb),
                     None => bb,
                 });
             }
         }
-        boxes
+        self.boxes
             .iter()
             .flatten()
             .any(|b| cube_boxes.iter().any(|c| c.intersects(b)))
@@ -775,13 +1085,15 @@ impl TwoBlockEnv {
     /// finiteness first; on error the environment is unchanged.
     pub fn set_state(&mut self, s: &EnvState) -> Result<()> {
         let bad = |reason: String| Err(Error::InvalidState { reason });
+        let (lo, hi) = (self.arm.lower_limits(), self.arm.upper_limits());
         for (i, v) in s.q.iter().enumerate() {
-            if !(v.is_finite() && *v >= Q_MIN[i] - 1e-9 && *v <= Q_MAX[i] + 1e-9) {
+            if !(v.is_finite() && *v >= lo[i] - 1e-9 && *v <= hi[i] + 1e-9) {
                 return bad(format!("q[{i}] = {v} outside the joint limits"));
             }
         }
-        if !(s.finger.is_finite() && (0.0..=FINGER_MAX).contains(&s.finger)) {
-            return bad(format!("finger = {} outside 0..=0.04", s.finger));
+        let [f_lo, f_hi] = self.arm.gripper().map_or([0.0, FINGER_MAX], |g| g.range);
+        if !(s.finger.is_finite() && (f_lo..=f_hi).contains(&s.finger)) {
+            return bad(format!("finger = {} outside {f_lo}..={f_hi}", s.finger));
         }
         let all = s
             .cube_poses
