@@ -90,6 +90,16 @@ pub fn load_collider_shape(mesh: &ResolvedMesh, mode: MeshColliders) -> Result<S
     let hull = SharedShape::convex_hull(&vertices).ok_or_else(|| {
         no_collider("its convex hull does not exist (flat or degenerate mesh)".into())
     })?;
+    // parry builds a hull of coplanar points too; a collider without volume has no inside
+    // to push a cube out of, so it is refused as well.
+    let bb = hull.compute_local_aabb();
+    let diag = (bb.maxs - bb.mins).length() as f64;
+    let volume = hull.mass_properties(1.0).mass() as f64;
+    if !(diag > 0.0 && volume > 1e-9 * diag.powi(3)) {
+        return Err(no_collider(format!(
+            "its convex hull is flat (volume {volume:e} m³ across {diag:e} m)"
+        )));
+    }
     match mode {
         MeshColliders::ConvexHull => Ok(hull),
         MeshColliders::ConvexDecomposition => {
