@@ -1,26 +1,51 @@
 //! Simulator benches (issue 3): `env_step` (random actions, two-block task), `env_step_contact`
-//! (a scripted pick, physics running every step), `env_reset`, `fk`, `ik`.
+//! (a scripted pick, physics running every step), `env_reset`, `fk`, `ik`; issue 17: the same
+//! steps on the example-robot-data Panda with mesh colliders (`env_step_mesh`,
+//! `env_step_contact_mesh`, `…_vhacd` with convex decompositions) and with the stricter grasp
+//! and table rules (`…_strict`).
 //! Peer figures (robosuite 1.5.2 Lift, OSC_POSITION): 169 steps/s, soft reset 1.55 ms.
 //! Targets: ≥ 17 000 steps/s and reset ≤ 50 µs.
 //!
 //! Run: `RAYON_NUM_THREADS=1 cargo bench --bench sim`.
 
 use std::hint::black_box;
+use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glmm_sim::ik::{IkConfig, ik_position};
 use glmm_sim::kinematics::{PANDA_FRAMES, Q_MAX, Q_MIN, READY_POSE, panda_chain, tcp_position};
-use glmm_sim::{Cube, TwoBlockConfig, TwoBlockEnv};
+use glmm_sim::{
+    Cube, GraspConfig, GraspRule, MeshColliders, RobotConfig, TableContact, TableContactConfig,
+    TwoBlockConfig, TwoBlockEnv, UrdfLoadOptions, VisualMeshes,
+};
 use nalgebra::Isometry3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-fn env_step(c: &mut Criterion) {
-    let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
+/// The example-robot-data Panda of the test fixture: link0…7 and the hand as convex hulls (or
+/// V-HACD decompositions) of their collision STLs, fingers as 4 boxes each.
+fn fixture_robot(mesh_colliders: MeshColliders) -> RobotConfig {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/example-robot-data/panda_description");
+    let mut opts = UrdfLoadOptions {
+        visual_meshes: VisualMeshes::Ignore,
+        mesh_colliders,
+        ..Default::default()
+    };
+    opts.packages.insert(
+        "example-robot-data/robots/panda_description".into(),
+        dir.clone(),
+    );
+    RobotConfig::urdf(dir.join("urdf/panda.urdf"), opts)
+}
+
+/// Random actions, reset when done.
+fn bench_random_steps(c: &mut Criterion, name: &str, cfg: TwoBlockConfig) {
+    let mut env = TwoBlockEnv::new(cfg).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut episode = 0;
     env.reset(episode);
-    c.bench_function("env_step", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             let a: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
             let r = env.step(black_box(&a)).unwrap();
@@ -31,10 +56,12 @@ fn env_step(c: &mut Criterion) {
             r.obs
         })
     });
+}
 
-    // A scripted pick of the red cube (approach, descend, close, lift): every step near the
-    // cubes runs physics, so this is the contact-heavy cost.
-    let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
+/// A scripted pick of the red cube (approach, descend, close, lift): every step near the
+/// cubes runs physics, so this is the contact-heavy cost.
+fn bench_contact_steps(c: &mut Criterion, name: &str, cfg: TwoBlockConfig) {
+    let mut env = TwoBlockEnv::new(cfg).unwrap();
     let mut actions = Vec::new();
     let mut obs = env.reset(1);
     let cp = obs.cubes[Cube::Red.index()].pos;
@@ -53,10 +80,10 @@ fn env_step(c: &mut Criterion) {
             actions.push(a);
         }
     }
-    assert_eq!(env.held(), Some(Cube::Red));
+    assert_eq!(env.held(), Some(Cube::Red), "{name}");
     let mut k = 0;
     env.reset(1);
-    c.bench_function("env_step_contact", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             if k == actions.len() {
                 k = 0;
@@ -67,6 +94,50 @@ fn env_step(c: &mut Criterion) {
             r.obs
         })
     });
+}
+
+fn env_step(c: &mut Criterion) {
+    bench_random_steps(c, "env_step", TwoBlockConfig::default());
+    bench_contact_steps(c, "env_step_contact", TwoBlockConfig::default());
+    // The same with the example-robot-data Panda's mesh colliders (convex hulls).
+    let mesh = TwoBlockConfig {
+        robot: fixture_robot(MeshColliders::ConvexHull),
+        ..Default::default()
+    };
+    bench_random_steps(c, "env_step_mesh", mesh.clone());
+    bench_contact_steps(c, "env_step_contact_mesh", mesh);
+    bench_contact_steps(
+        c,
+        "env_step_contact_mesh_vhacd",
+        TwoBlockConfig {
+            robot: fixture_robot(MeshColliders::ConvexDecomposition),
+            ..Default::default()
+        },
+    );
+    // The stricter rules of issue 12: grasp between the pads, link–table check every step.
+    let strict = |robot| TwoBlockConfig {
+        robot,
+        grasp: GraspConfig {
+            rule: GraspRule::BetweenPads,
+            ..Default::default()
+        },
+        table_contact: TableContactConfig {
+            mode: TableContact::EndEpisode,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    bench_random_steps(c, "env_step_strict", strict(RobotConfig::default()));
+    bench_random_steps(
+        c,
+        "env_step_mesh_strict",
+        strict(fixture_robot(MeshColliders::ConvexHull)),
+    );
+    bench_contact_steps(
+        c,
+        "env_step_contact_mesh_strict",
+        strict(fixture_robot(MeshColliders::ConvexHull)),
+    );
 }
 
 fn env_reset(c: &mut Criterion) {

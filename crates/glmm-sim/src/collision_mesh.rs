@@ -20,7 +20,8 @@ use crate::robot_description::ResolvedMesh;
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[serde(rename_all = "snake_case")]
 pub enum MeshColliders {
-    /// One convex hull per mesh (fast; fills concavities, e.g. the inside of a hand's U).
+    /// One convex hull per mesh (fast; fills concavities, e.g. the inside of a hand's U). Held
+    /// as a one-part compound shape, whose bounding box is cheap to move.
     #[default]
     ConvexHull,
     /// A convex decomposition per mesh (parry's V-HACD with its default parameters: voxel
@@ -101,7 +102,10 @@ pub fn load_collider_shape(mesh: &ResolvedMesh, mode: MeshColliders) -> Result<S
         )));
     }
     match mode {
-        MeshColliders::ConvexHull => Ok(hull),
+        // A one-part compound: its bounding box is the hull's local box moved with the link,
+        // not recomputed from its 100–150 vertices at every query (rapier's broad phase asks
+        // every physics step), which halves the step time of a mesh robot.
+        MeshColliders::ConvexHull => Ok(SharedShape::compound(vec![(Pose::IDENTITY, hull)])),
         MeshColliders::ConvexDecomposition => {
             let params = VHACDParameters::default();
             let decomp = VHACD::decompose(&params, &vertices, &faces, true);

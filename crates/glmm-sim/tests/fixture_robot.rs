@@ -100,15 +100,24 @@ fn fixture_loads_with_mesh_colliders_and_none_left_without() {
             .insert_robot_kinematic_bodies(&desc, &tree, &Isometry3::identity())
             .unwrap();
         assert!(r.meshes_without_collider.is_empty());
-        let want = match mode {
-            MeshColliders::ConvexHull => ShapeType::ConvexPolyhedron,
-            _ => ShapeType::Compound,
-        };
         for m in &meshes {
             let cs = r.colliders(&m.link);
             assert_eq!(cs.len(), 1, "{}", m.link);
             let c = &w.sets.colliders[cs[0]];
-            assert_eq!(c.shape().shape_type(), want, "{}", m.link);
+            // Both are compounds of convex polyhedra: the hull a one-part compound (a cheap
+            // bounding box), the decomposition several parts.
+            let parts = c.shape().as_compound().unwrap().shapes();
+            assert!(
+                parts
+                    .iter()
+                    .all(|(_, s)| s.shape_type() == ShapeType::ConvexPolyhedron),
+                "{}",
+                m.link
+            );
+            match mode {
+                MeshColliders::ConvexHull => assert_eq!(parts.len(), 1, "{}", m.link),
+                _ => assert!(parts.len() >= 2, "{}: {} parts", m.link, parts.len()),
+            }
             // Franka's link meshes are 10–30 cm across.
             let bb = c.shape().compute_local_aabb();
             let size = (bb.maxs - bb.mins).max_element();

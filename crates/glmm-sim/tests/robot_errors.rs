@@ -417,7 +417,9 @@ fn obj_meshes_become_colliders_and_other_formats_are_listed() {
         .insert_robot_kinematic_bodies(&desc, &desc.tree(), &Isometry3::identity())
         .unwrap();
     let c = &w.sets.colliders[r.colliders("panda_link3")[0]];
-    assert_eq!(c.shape().shape_type(), ShapeType::ConvexPolyhedron);
+    let parts = c.shape().as_compound().unwrap().shapes();
+    assert_eq!(parts.len(), 1);
+    assert_eq!(parts[0].1.shape_type(), ShapeType::ConvexPolyhedron);
     let bb = c.shape().compute_local_aabb();
     assert!(((bb.maxs - bb.mins).max_element() - 0.1).abs() < 1e-6);
 }
@@ -459,7 +461,9 @@ fn collada_meshes_become_colliders() {
         .unwrap();
     assert!(r.meshes_without_collider.is_empty());
     let c = &w.sets.colliders[r.colliders("panda_link5")[0]];
-    assert_eq!(c.shape().shape_type(), ShapeType::ConvexPolyhedron);
+    let parts = c.shape().as_compound().unwrap().shapes();
+    assert_eq!(parts.len(), 1);
+    assert_eq!(parts[0].1.shape_type(), ShapeType::ConvexPolyhedron);
     let bb = c.shape().compute_local_aabb();
     assert!(((bb.maxs - bb.mins).max_element() - 0.1).abs() < 1e-6);
     // Broken XML in a .dae is unreadable, not a panic.
