@@ -294,6 +294,15 @@ impl Robot {
         cfg: &RobotConfig,
         not_found: &dyn Fn(&'static str, &'static str, &str) -> Error,
     ) -> Result<Gripper> {
+        if cfg.finger_joints[0] == cfg.finger_joints[1]
+            || cfg.finger_links[0] == cfg.finger_links[1]
+        {
+            return Err(Error::RobotStructure {
+                field: "finger_joints",
+                expected: "two different finger joints and links".into(),
+                found: format!("{:?} / {:?}", cfg.finger_joints, cfg.finger_links),
+            });
+        }
         let mut coords = [0; 2];
         let mut links = [0; 2];
         let mut range = [f64::NEG_INFINITY, f64::INFINITY];

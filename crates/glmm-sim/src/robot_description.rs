@@ -145,6 +145,14 @@ impl RobotDescription {
                 });
             }
         }
+        let mut joint_names: HashMap<&str, usize> = HashMap::new();
+        for (i, j) in robot.joints.iter().enumerate() {
+            if joint_names.insert(j.name.as_str(), i).is_some() {
+                return Err(Error::NotATree {
+                    reason: format!("joint `{}` declared twice", j.name),
+                });
+            }
+        }
         let mut parent_of: HashMap<&str, &str> = HashMap::new();
         for j in &robot.joints {
             for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {

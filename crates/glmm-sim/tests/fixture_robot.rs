@@ -316,4 +316,13 @@ fn robot_source_round_trips_through_json() {
     for key in ["\"robot\"", "\"grasp\"", "\"table_contact\""] {
         assert!(!json.contains(key), "{key} in {json}");
     }
+    let json = serde_json::to_string(&ButtonSceneConfig::default()).unwrap();
+    assert!(!json.contains("\"robot\""), "{json}");
+    let cfg = ButtonSceneConfig {
+        robot: fixture_robot(),
+        ..Default::default()
+    };
+    let back: ButtonSceneConfig =
+        serde_json::from_str(&serde_json::to_string(&cfg).unwrap()).unwrap();
+    assert_eq!(back, cfg);
 }

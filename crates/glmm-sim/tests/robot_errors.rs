@@ -330,6 +330,15 @@ fn missing_and_misused_links_and_joints_are_named() {
         }),
         "finger_joints"
     );
+    // The same finger twice.
+    assert_eq!(
+        structure(RobotConfig {
+            finger_joints: ["panda_finger_joint1".into(), "panda_finger_joint1".into()],
+            finger_links: ["panda_leftfinger".into(), "panda_leftfinger".into()],
+            ..base.clone()
+        }),
+        "finger_joints"
+    );
     // The hand must be on the arm chain; the base an ancestor of the TCP.
     assert_eq!(
         structure(RobotConfig {

@@ -99,6 +99,18 @@ fn two_parents_is_not_a_tree() {
 }
 
 #[test]
+fn a_joint_declared_twice_is_not_a_tree() {
+    let xml = TWO_LINKS.replace(
+        "</robot>",
+        r#"<link name="c"/><joint name="j" type="fixed"><parent link="b"/><child link="c"/></joint></robot>"#,
+    );
+    match load(&xml).unwrap_err() {
+        Error::NotATree { reason } => assert!(reason.contains("`j` declared twice"), "{reason}"),
+        e => panic!("{e:?}"),
+    }
+}
+
+#[test]
 fn limit_lower_above_upper_is_invalid() {
     let xml = TWO_LINKS.replace("lower=\"-1\" upper=\"1\"", "lower=\"2\" upper=\"1\"");
     assert!(matches!(
