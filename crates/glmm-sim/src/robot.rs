@@ -33,7 +33,7 @@ pub enum RobotSource {
     /// A URDF file; relative meshes resolve against its folder unless `options.mesh_dir` says
     /// otherwise, `package://` URIs through `options.packages`.
     Urdf {
-        /// The `.urdf` file.
+        /// The `.urdf` file (a relative path is relative to the process's working directory).
         path: PathBuf,
         /// Mesh folder, package map, visual-mesh policy, mesh → collider conversion.
         #[serde(default)]
