@@ -26,6 +26,13 @@ impl Default for WorldConfig {
 }
 
 impl WorldConfig {
+    /// Checks the world's configuration (the error is the world crate's, naming the field).
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            WorldConfig::ButtonScene(c) => Ok(c.validate()?),
+        }
+    }
+
     /// Creates the world.
     pub fn build(&self) -> Result<Box<dyn ButtonWorld>> {
         match self {
@@ -144,7 +151,8 @@ impl StudyConfig {
         }
         self.protocol.validate()?;
         self.population.validate()?;
-        self.policy.validate()
+        self.policy.validate()?;
+        self.world.validate()
     }
 
     /// Whether experiment `e` runs (asked for, or needed by C or D).
@@ -155,6 +163,37 @@ impl StudyConfig {
                 asked(e) || asked(Experiment::C) || asked(Experiment::D)
             }
             _ => asked(e),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `StudyConfig::validate` did not look at `world`: a config file with a NaN button radius
+    /// (or one wider than the separation) validated, and the study failed only once running.
+    #[test]
+    fn validate_checks_the_world_config() {
+        StudyConfig::default().validate().unwrap();
+        let world = |f: fn(&mut glmm_sim::ButtonSceneConfig)| {
+            let mut c = glmm_sim::ButtonSceneConfig::default();
+            f(&mut c);
+            StudyConfig {
+                world: WorldConfig::ButtonScene(c),
+                ..Default::default()
+            }
+        };
+        for (cfg, field) in [
+            (world(|c| c.button_radius = f64::NAN), "button_radius"),
+            (world(|c| c.button_separation = 0.01), "button_separation"),
+        ] {
+            match cfg.validate() {
+                Err(Error::Sim(glmm_sim::Error::InvalidConfig { field: f, .. })) => {
+                    assert_eq!(f, field)
+                }
+                other => panic!("expected the world's InvalidConfig for {field}, got {other:?}"),
+            }
         }
     }
 }

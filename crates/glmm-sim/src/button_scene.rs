@@ -369,20 +369,8 @@ mod tests {
     use super::*;
 
     fn straight(scene: &ButtonScene, b: Button, n: usize, dur: f64) -> (Vec<f64>, Vec<[f64; 3]>) {
-        let s = scene.home_tcp();
-        let g = scene.button_position(b);
-        let times: Vec<f64> = (0..n).map(|i| dur * i as f64 / (n - 1) as f64).collect();
-        let path = times
-            .iter()
-            .map(|t| {
-                let u = t / dur;
-                // Minimum-jerk profile.
-                let m = 10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5);
-                let p = s + (g - s) * m;
-                [p.x, p.y, p.z]
-            })
-            .collect();
-        (times, path)
+        let (s, g) = (scene.home_tcp(), scene.button_position(b));
+        viapoint::min_jerk_line([s.x, s.y, s.z], [g.x, g.y, g.z], n, dur / (n - 1) as f64)
     }
 
     #[test]

@@ -86,6 +86,61 @@ fn pose_to_isometry(p: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
+/// Largest URDF text accepted (bytes): a real robot description is a few hundred kB at most.
+pub const MAX_URDF_BYTES: usize = 16 << 20;
+
+/// Deepest element nesting accepted: URDF needs about five levels (robot → link → collision →
+/// geometry → mesh). urdf-rs's parser takes time that grows about cubically with nesting depth
+/// (found by the fuzz harness: 72 000 nested `<link>`s took 3.3 s), so deeper files are refused
+/// before it sees them.
+pub const MAX_URDF_DEPTH: usize = 64;
+
+/// Refuses text that is too large or too deeply nested for a URDF, in one linear scan (tags are
+/// counted, not validated: urdf-rs does that).
+fn check_xml_shape(xml: &str, origin: &str) -> Result<()> {
+    let bad = |message: String| Error::MalformedUrdf {
+        origin: origin.to_string(),
+        message,
+    };
+    if xml.len() > MAX_URDF_BYTES {
+        return Err(bad(format!(
+            "{} bytes, more than the {MAX_URDF_BYTES} a URDF may have",
+            xml.len()
+        )));
+    }
+    let b = xml.as_bytes();
+    let (mut depth, mut deepest) = (0usize, 0usize);
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let next = b.get(i + 1).copied();
+        // Comments, CDATA, declarations and processing instructions do not nest elements.
+        if matches!(next, Some(b'!') | Some(b'?')) {
+            i += 2;
+            continue;
+        }
+        let close = next == Some(b'/');
+        let end = b[i..].iter().position(|&c| c == b'>').map(|k| i + k);
+        let self_closing = end.is_some_and(|e| e > i && b[e - 1] == b'/');
+        if close {
+            depth = depth.saturating_sub(1);
+        } else if !self_closing {
+            depth += 1;
+            deepest = deepest.max(depth);
+            if deepest > MAX_URDF_DEPTH {
+                return Err(bad(format!(
+                    "elements nested more than {MAX_URDF_DEPTH} deep (at byte {i})"
+                )));
+            }
+        }
+        i = end.map_or(b.len(), |e| e + 1);
+    }
+    Ok(())
+}
+
 fn check_finite(element: &str, field: &'static str, values: &[f64]) -> Result<()> {
     for &v in values {
         if !v.is_finite() {
@@ -127,6 +182,7 @@ impl RobotDescription {
     }
 
     fn parse(xml: &str, opts: &UrdfLoadOptions, origin: &str) -> Result<Self> {
+        check_xml_shape(xml, origin)?;
         let robot = urdf_rs::read_from_string(xml).map_err(|e| Error::MalformedUrdf {
             origin: origin.to_string(),
             message: e.to_string(),

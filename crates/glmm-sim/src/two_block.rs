@@ -34,14 +34,15 @@ use crate::robot::{Robot, RobotConfig, RobotSource};
 #[serde(rename_all = "snake_case")]
 pub enum GraspRule {
     /// Both fingers' colliders within [`TwoBlockConfig::touch_tolerance`] of the cube, anywhere
-    /// (the rule the studies ran with; closing with the fingertips on the cube's top face also
-    /// grasps it).
-    #[default]
+    /// (the rule the studies ran with until 2026-12-15; closing with the fingertips on the cube's
+    /// top face also grasps it, so it is kept only to reproduce old results).
     Proximity,
     /// The cube between the finger pads: each finger touches it with a collider whose contact
     /// normal on the cube points along that finger's opening direction (so the two contacts
     /// are on opposing faces, those the fingers squeeze), and that collider overlaps the cube
-    /// by at least [`GraspConfig::min_pad_overlap`] along the hand's z (approach) axis.
+    /// by at least [`GraspConfig::min_pad_overlap`] along the hand's z (approach) axis. The
+    /// default.
+    #[default]
     BetweenPads,
 }
 
@@ -49,7 +50,7 @@ pub enum GraspRule {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct GraspConfig {
-    /// The rule (default [`GraspRule::Proximity`], the rule the studies ran with).
+    /// The rule (default [`GraspRule::BetweenPads`]).
     pub rule: GraspRule,
     /// [`GraspRule::BetweenPads`]: least overlap of a pad and the cube along the hand's z (m).
     pub min_pad_overlap: f64,
@@ -61,7 +62,7 @@ pub struct GraspConfig {
 impl Default for GraspConfig {
     fn default() -> Self {
         Self {
-            rule: GraspRule::Proximity,
+            rule: GraspRule::BetweenPads,
             min_pad_overlap: 0.005,
             max_normal_angle: 0.5,
         }
@@ -69,7 +70,7 @@ impl Default for GraspConfig {
 }
 
 impl GraspConfig {
-    /// `true` for [`GraspConfig::default`] (not serialised then).
+    /// `true` for [`GraspConfig::default`].
     pub fn is_default(&self) -> bool {
         *self == Self::default()
     }
@@ -98,12 +99,13 @@ impl GraspConfig {
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[serde(rename_all = "snake_case")]
 pub enum TableContact {
-    /// Nothing (not even checked; what the studies ran with).
-    #[default]
+    /// Nothing (not even checked; what the studies ran with until 2026-12-15).
     Ignore,
     /// Report the deepest penetration in [`StepInfo::table_penetration`]; the episode goes on.
     Report,
     /// Report it, and end the episode as a failure ([`StepInfo::failure`], `done`, no success).
+    /// The default.
+    #[default]
     EndEpisode,
 }
 
@@ -111,7 +113,7 @@ pub enum TableContact {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct TableContactConfig {
-    /// What to do (default [`TableContact::Ignore`]).
+    /// What to do (default [`TableContact::EndEpisode`]).
     pub mode: TableContact,
     /// Penetration depths up to this are contact, not penetration (m).
     pub tolerance: f64,
@@ -120,14 +122,14 @@ pub struct TableContactConfig {
 impl Default for TableContactConfig {
     fn default() -> Self {
         Self {
-            mode: TableContact::Ignore,
+            mode: TableContact::EndEpisode,
             tolerance: 1e-3,
         }
     }
 }
 
 impl TableContactConfig {
-    /// `true` for [`TableContactConfig::default`] (not serialised then).
+    /// `true` for [`TableContactConfig::default`].
     pub fn is_default(&self) -> bool {
         *self == Self::default()
     }
@@ -210,11 +212,11 @@ pub struct TwoBlockConfig {
     /// JSON when at its default, so a default config serialises as it did before it existed.
     #[serde(skip_serializing_if = "RobotConfig::is_default")]
     pub robot: RobotConfig,
-    /// When a closing gripper grasps a cube (default: [`GraspRule::Proximity`]).
-    #[serde(skip_serializing_if = "GraspConfig::is_default")]
+    /// When a closing gripper grasps a cube (default: [`GraspRule::BetweenPads`]; a file
+    /// written before this field existed ran with [`GraspRule::Proximity`]).
     pub grasp: GraspConfig,
-    /// Link–table penetration (default: [`TableContact::Ignore`]).
-    #[serde(skip_serializing_if = "TableContactConfig::is_default")]
+    /// Link–table penetration (default: [`TableContact::EndEpisode`]; a file written before this
+    /// field existed ran with [`TableContact::Ignore`]).
     pub table_contact: TableContactConfig,
 }
 

@@ -311,10 +311,12 @@ fn robot_source_round_trips_through_json() {
     let back: TwoBlockConfig = serde_json::from_str(&json).unwrap();
     assert_eq!(back, cfg);
     assert!(matches!(back.robot.description, RobotSource::Urdf { .. }));
-    // A default config serialises without the new fields.
+    // A default config leaves the bundled robot out, but always records the grasp and table
+    // rules (so a demos file says which rule made it).
     let json = serde_json::to_string(&TwoBlockConfig::default()).unwrap();
-    for key in ["\"robot\"", "\"grasp\"", "\"table_contact\""] {
-        assert!(!json.contains(key), "{key} in {json}");
+    assert!(!json.contains("\"robot\""), "{json}");
+    for key in ["\"grasp\"", "\"table_contact\""] {
+        assert!(json.contains(key), "{key} not in {json}");
     }
     let json = serde_json::to_string(&ButtonSceneConfig::default()).unwrap();
     assert!(!json.contains("\"robot\""), "{json}");

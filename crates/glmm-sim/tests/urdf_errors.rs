@@ -189,3 +189,24 @@ fn bundled_panda_has_seven_dof_chain_and_no_meshes() {
     assert_eq!(c.frame_names().len(), 11);
     assert!(d.chain("panda_leftfinger", 7).is_err()); // 8 moving joints on that branch
 }
+
+#[test]
+fn deeply_nested_or_huge_text_is_refused_before_the_xml_parser_sees_it() {
+    use glmm_sim::robot_description::MAX_URDF_BYTES;
+    // Regression: crates/legible-fuzz/findings/urdf/hang-deep-nesting.urdf (72 000 nested
+    // `<link>`s) took 3.3 s inside urdf-rs.
+    let deep = format!(
+        "<robot name=\"r\">{}{}</robot>",
+        "<link name=\"n\">".repeat(72_000),
+        "</link>".repeat(72_000)
+    );
+    let t = std::time::Instant::now();
+    let e = RobotDescription::from_urdf_str(&deep, &UrdfLoadOptions::default()).unwrap_err();
+    assert!(t.elapsed().as_secs_f64() < 0.5, "{:?}", t.elapsed());
+    assert!(e.to_string().contains("nested more than 64"), "{e}");
+    let huge = format!("<robot name=\"r\">{}</robot>", " ".repeat(MAX_URDF_BYTES));
+    let e = RobotDescription::from_urdf_str(&huge, &UrdfLoadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("bytes"), "{e}");
+    // The bundled description passes the scan.
+    let _ = RobotDescription::panda();
+}

@@ -443,6 +443,9 @@ mod tests {
             tcp,
             goals,
             legibility_raw,
+            failure: lifted
+                .is_none()
+                .then_some(crate::rollouts::Failure::Timeout),
         }
     }
 

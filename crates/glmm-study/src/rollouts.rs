@@ -19,6 +19,30 @@ use super::policies::{Algorithm, RolloutPolicy};
 use super::seeds::{self, Stream};
 use crate::error::Result;
 
+/// Why an episode did not lift a cube.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum Failure {
+    /// The horizon (or the environment's own time limit) ended the episode.
+    Timeout,
+    /// A robot link sank into the table and the task ended the episode
+    /// (`glmm_sim::TableContact::EndEpisode`).
+    TablePenetration,
+}
+
+impl Failure {
+    /// Every reason, in report order.
+    pub const ALL: [Failure; 2] = [Failure::Timeout, Failure::TablePenetration];
+
+    /// The reason as written in tables and JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Failure::Timeout => "timeout",
+            Failure::TablePenetration => "table_penetration",
+        }
+    }
+}
+
 /// One episode.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Rollout {
@@ -40,6 +64,9 @@ pub struct Rollout {
     pub goals: [[f64; 3]; 2],
     /// Eq. 8 score with g* = the lifted cube (successful episodes only), before normalisation.
     pub legibility_raw: Option<f64>,
+    /// Why the episode failed (`None` exactly when it succeeded).
+    #[serde(default)]
+    pub failure: Option<Failure>,
 }
 
 impl Rollout {
@@ -117,6 +144,7 @@ pub fn run_episode(
     let mut tcp = Vec::with_capacity(horizon);
     let mut success = false;
     let mut lifted = None;
+    let mut failure = Some(Failure::Timeout);
     for _ in 0..horizon {
         let flat = obs.to_flat();
         tcp.push(obs.robot0_eef_pos);
@@ -126,9 +154,13 @@ pub fn run_episode(
         if step.success {
             success = true;
             lifted = step.lifted.map(|c| c.index());
+            failure = None;
             break;
         }
         if step.done {
+            if let Some(glmm_sim::FailureReason::TablePenetration { .. }) = step.info.failure {
+                failure = Some(Failure::TablePenetration);
+            }
             break;
         }
     }
@@ -148,6 +180,7 @@ pub fn run_episode(
         tcp,
         goals,
         legibility_raw,
+        failure,
     })
 }
 

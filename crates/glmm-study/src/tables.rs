@@ -7,6 +7,7 @@
 //! normalised by the Eq. 8 normaliser fitted on the demonstrations (0 = least legible demo,
 //! 1 = most legible; not clipped, so a rollout may score outside [0, 1]).
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use glmm_metrics::eq8::{self, Eq8Normaliser, Eq8Summary};
@@ -14,7 +15,7 @@ use glmm_metrics::stats::{self, BoxStats};
 use serde::{Deserialize, Serialize};
 
 use super::policies::Algorithm;
-use super::rollouts::{Rollout, Runs};
+use super::rollouts::{Failure, Rollout, Runs};
 use crate::error::Result;
 
 /// The results of one algorithm, built on the workspace's one rollout summary
@@ -49,6 +50,9 @@ pub struct AlgorithmResult {
     pub mean_steps_success: Option<f64>,
     /// Normalised legibility of each successful rollout, in rollout order.
     pub legibility: Vec<f64>,
+    /// Failed rollouts by reason ("timeout", "table_penetration"; every reason listed, zeros
+    /// included).
+    pub failures: BTreeMap<String, usize>,
 }
 
 /// Welch's t-test of `a` against `b` on the normalised legibility.
@@ -150,6 +154,13 @@ pub fn algorithm_result(
         legibility_box,
         mean_steps_success,
         legibility: s.legibility,
+        failures: Failure::ALL
+            .iter()
+            .map(|&f| {
+                let n = rollouts.iter().filter(|r| r.failure == Some(f)).count();
+                (f.name().to_string(), n)
+            })
+            .collect(),
     })
 }
 
@@ -261,6 +272,19 @@ impl Tables {
                 opt(a.mean_steps_success, |x| format!("{x:.1}")),
             );
         }
+        let _ = writeln!(s, "\nFailed rollouts by reason:\n");
+        let _ = write!(s, "{:<30}", "ALGORITHM");
+        for f in Failure::ALL {
+            let _ = write!(s, "{:>20}", f.name().to_uppercase());
+        }
+        let _ = writeln!(s);
+        for a in &self.algorithms {
+            let _ = write!(s, "{:<30}", a.name);
+            for f in Failure::ALL {
+                let _ = write!(s, "{:>20}", a.failures.get(f.name()).copied().unwrap_or(0));
+            }
+            let _ = writeln!(s);
+        }
         if !self.comparisons.is_empty() {
             let _ = writeln!(s, "\nWelch's t-test on legibility (two-sided):\n");
             for c in &self.comparisons {
@@ -302,6 +326,7 @@ mod tests {
             tcp,
             goals,
             legibility_raw: raw,
+            failure: lifted.is_none().then_some(Failure::Timeout),
         };
         if let (Some(t), Some(d)) = (lifted, raw) {
             let l = glmm_metrics::eq8::distance_legibility(&r.tcp, &r.goals, t).unwrap();
@@ -336,6 +361,31 @@ mod tests {
             epsilon = 1e-12
         );
         assert_relative_eq!(a.mean_steps_success.unwrap(), (10.0 + 11.0 + 13.0) / 3.0);
+        assert_eq!(a.failures["timeout"], 1);
+        assert_eq!(a.failures["table_penetration"], 0);
+    }
+
+    #[test]
+    fn failure_reasons_are_counted_per_algorithm_and_printed() {
+        let norm = Eq8Normaliser::fit_global(&[1.0, 3.0]).unwrap();
+        let mut table = rollout(1, 1, None, None);
+        table.failure = Some(Failure::TablePenetration);
+        let rs = vec![
+            rollout(0, 0, Some(0), Some(2.0)),
+            table,
+            rollout(2, 0, None, None),
+            rollout(3, 1, None, None),
+        ];
+        let runs = Runs::from([(Algorithm::Vae, rs)]);
+        let t = build(&runs, &norm).unwrap();
+        let a = t.get(&Algorithm::Vae).unwrap();
+        assert_eq!(a.failures["timeout"], 2);
+        assert_eq!(a.failures["table_penetration"], 1);
+        let text = t.extras();
+        assert!(text.contains("TABLE_PENETRATION"), "{text}");
+        let row = text.lines().rev().find(|l| l.starts_with("VAE ")).unwrap();
+        let cells: Vec<&str> = row.split_whitespace().collect();
+        assert_eq!(&cells[1..], ["2", "1"], "{row}");
     }
 
     #[test]

@@ -41,6 +41,11 @@ impl Default for PiBBConfig {
     }
 }
 
+/// The most numbers one [`PiBB::ask`](crate::PiBB::ask) may hand out: K · dim θ ≤ 2^24
+/// (128 MiB of f64). A configuration or a saved state asking for more is refused by `validate` /
+/// the constructors / deserialisation instead of exhausting memory at the first `ask`.
+pub const MAX_SAMPLE_VALUES: usize = 1 << 24;
+
 fn invalid(field: &'static str, value: impl std::fmt::Display, reason: &'static str) -> Error {
     Error::InvalidConfig {
         field,
@@ -57,6 +62,13 @@ impl PiBBConfig {
                 "n_samples",
                 self.n_samples,
                 "PI^BB needs at least 2 samples per update",
+            ));
+        }
+        if self.n_samples > MAX_SAMPLE_VALUES {
+            return Err(invalid(
+                "n_samples",
+                self.n_samples,
+                "must be ≤ 2^24 (pibb::config::MAX_SAMPLE_VALUES, with dim θ = 1)",
             ));
         }
         if !(self.sigma0.is_finite() && self.sigma0 > 0.0) {
@@ -115,6 +127,13 @@ mod tests {
         assert_eq!(
             field_of(PiBBConfig {
                 n_samples: 0,
+                ..d()
+            }),
+            "n_samples"
+        );
+        assert_eq!(
+            field_of(PiBBConfig {
+                n_samples: 1_000_000_000_000,
                 ..d()
             }),
             "n_samples"

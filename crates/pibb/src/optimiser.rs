@@ -9,7 +9,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::config::PiBBConfig;
+use crate::config::{MAX_SAMPLE_VALUES, PiBBConfig};
 use crate::eq6::cost_weights;
 use crate::eq7::reward_weighted_mean;
 use crate::error::{Error, Result};
@@ -51,6 +51,7 @@ impl TryFrom<PiBBState> for PiBB {
     fn try_from(state: PiBBState) -> Result<Self> {
         state.config.validate()?;
         check_mean(&state.mean, "mean")?;
+        check_sample_budget(&state.config, state.mean.len())?;
         let covariance = check_covariance(&state.covariance, state.mean.len())?;
         if covariance != state.covariance {
             return Err(Error::InvalidState(
@@ -80,6 +81,9 @@ impl TryFrom<PiBBState> for PiBB {
                 state.n_updates
             )));
         }
+        for (i, r) in state.history.iter().enumerate() {
+            check_record(i, r, state.mean.len())?;
+        }
         Ok(PiBB { state, chol })
     }
 }
@@ -88,6 +92,56 @@ impl From<PiBB> for PiBBState {
     fn from(p: PiBB) -> Self {
         p.state
     }
+}
+
+/// K · dim θ ≤ [`MAX_SAMPLE_VALUES`]: what one `ask` allocates.
+fn check_sample_budget(cfg: &PiBBConfig, dim: usize) -> Result<()> {
+    if cfg.n_samples.saturating_mul(dim) > MAX_SAMPLE_VALUES {
+        return Err(Error::InvalidConfig {
+            field: "n_samples",
+            value: format!("{} (with dim θ = {dim})", cfg.n_samples),
+            reason: "n_samples × dim θ must be ≤ 2^24 (pibb::config::MAX_SAMPLE_VALUES)",
+        });
+    }
+    Ok(())
+}
+
+/// A history record has this optimiser's shapes: dim-θ means and samples, dim × dim covariances,
+/// one cost and weight per sample, and its own index.
+fn check_record(i: usize, r: &UpdateRecord, dim: usize) -> Result<()> {
+    let bad = |what: String| Err(Error::InvalidState(format!("history[{i}]: {what}")));
+    if r.update != i {
+        return bad(format!("update {} (expected {i})", r.update));
+    }
+    for (what, len) in [("mean", r.mean.len()), ("new_mean", r.new_mean.len())] {
+        if len != dim {
+            return bad(format!("{what} has {len} entries, expected {dim}"));
+        }
+    }
+    for (what, c) in [
+        ("covariance", &r.covariance),
+        ("new_covariance", &r.new_covariance),
+    ] {
+        if (c.nrows(), c.ncols()) != (dim, dim) {
+            return bad(format!(
+                "{what} is {} × {}, expected {dim} × {dim}",
+                c.nrows(),
+                c.ncols()
+            ));
+        }
+    }
+    let k = r.samples.len();
+    if r.costs.len() != k || r.weights.len() != k {
+        return bad(format!(
+            "{k} samples, {} costs, {} weights",
+            r.costs.len(),
+            r.weights.len()
+        ));
+    }
+    if let Some(s) = r.samples.iter().find(|s| s.len() != dim) {
+        return bad(format!("a sample has {} entries, expected {dim}", s.len()));
+    }
+    Ok(())
 }
 
 fn check_len(found: usize, expected: usize, what: &'static str) -> Result<()> {
@@ -167,6 +221,7 @@ impl PiBB {
     pub fn new(cfg: PiBBConfig, theta0: Vec<f64>) -> Result<Self> {
         cfg.validate()?;
         check_mean(&theta0, "theta0")?;
+        check_sample_budget(&cfg, theta0.len())?;
         let n = theta0.len();
         let cov = DMatrix::<f64>::identity(n, n) * cfg.sigma0;
         Self::build(cfg, theta0, cov)
@@ -182,6 +237,7 @@ impl PiBB {
     ) -> Result<Self> {
         cfg.validate()?;
         check_mean(&theta0, "theta0")?;
+        check_sample_budget(&cfg, theta0.len())?;
         let cov = check_covariance(&covariance, theta0.len())?;
         Self::build(cfg, theta0, cov)
     }

@@ -436,3 +436,71 @@ fn error_bad_theta0() {
         })
     ));
 }
+
+/// A saved state after two updates of a 3-d optimiser with K = 3, as JSON.
+fn two_update_state() -> serde_json::Value {
+    let mut opt = PiBB::new(
+        PiBBConfig {
+            n_samples: 3,
+            seed: 7,
+            ..Default::default()
+        },
+        vec![1.0, -2.0, 0.5],
+    )
+    .unwrap();
+    for _ in 0..2 {
+        let s = opt.ask();
+        let c: Vec<f64> = s.iter().map(|t| cost(t)).collect();
+        opt.tell(&c).unwrap();
+    }
+    serde_json::from_str(&opt.to_json()).unwrap()
+}
+
+/// Found by legible-fuzz (pibb_state, seed 4, input 11525): a state file with
+/// `"n_samples": 1000000000000` loaded fine and the first `ask` tried to allocate 24 TB.
+#[test]
+fn state_declaring_a_trillion_samples_is_refused_at_load() {
+    let mut v = two_update_state();
+    v["config"]["n_samples"] = serde_json::json!(1_000_000_000_000u64);
+    let e = PiBB::from_json(&v.to_string()).unwrap_err().to_string();
+    assert!(e.contains("`n_samples` = 1000000000000"), "{e}");
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("state.json");
+    std::fs::write(&p, v.to_string()).unwrap();
+    match PiBB::load_json(&p) {
+        Err(Error::Json { .. }) => {}
+        other => panic!("expected a JSON error naming the file, got {other:?}"),
+    }
+    // K · dim θ is bounded too (here 2^23 · 3 > 2^24), also for a fresh optimiser.
+    let cfg = PiBBConfig {
+        n_samples: 1 << 23,
+        ..Default::default()
+    };
+    match PiBB::new(cfg, vec![0.0; 3]) {
+        Err(Error::InvalidConfig { field, .. }) => assert_eq!(field, "n_samples"),
+        other => panic!("expected InvalidConfig, got {other:?}"),
+    }
+}
+
+/// History records were not checked against the optimiser's shapes; a record whose covariance
+/// claims 2^32 × 2^32 with no data (the product wraps to 0 = data length in nalgebra's check)
+/// deserialised into a matrix whose element accesses are out of bounds.
+#[test]
+fn state_with_a_history_record_of_the_wrong_shape_is_refused() {
+    let mut v = two_update_state();
+    v["history"][1]["covariance"] = serde_json::json!([[], 1u64 << 32, 1u64 << 32]);
+    let e = PiBB::from_json(&v.to_string()).unwrap_err().to_string();
+    assert!(
+        e.contains("history[1]: covariance is 4294967296 × 4294967296"),
+        "{e}"
+    );
+    let mut v = two_update_state();
+    v["history"][0]["weights"] = serde_json::json!([1.0]);
+    let e = PiBB::from_json(&v.to_string()).unwrap_err().to_string();
+    assert!(
+        e.contains("history[0]: 3 samples, 3 costs, 1 weights"),
+        "{e}"
+    );
+    // The unmodified state still loads.
+    PiBB::from_json(&two_update_state().to_string()).unwrap();
+}

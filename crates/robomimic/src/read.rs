@@ -19,12 +19,17 @@ impl Dataset {
     /// [`Error::LengthMismatch`] and [`Error::BadValue`] naming the demo and key.
     pub fn read(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        std::fs::metadata(path).map_err(|source| Error::Io {
-            file: path.to_path_buf(),
-            action: "open".into(),
-            source,
-        })?;
-        let r = Reader { file: path };
+        let file_len = std::fs::metadata(path)
+            .map_err(|source| Error::Io {
+                file: path.to_path_buf(),
+                action: "open".into(),
+                source,
+            })?
+            .len();
+        let r = Reader {
+            file: path,
+            file_len,
+        };
         let f = H5File::open(path).map_err(|e| r.hdf5("/", None, e))?;
         let root = f.root_group();
         let data = r.group(&root, "data", None)?;
@@ -63,6 +68,7 @@ impl Dataset {
             for split in splits {
                 let key = format!("mask/{split}");
                 let ds = f.dataset(&key).map_err(|e| r.hdf5(&key, None, e))?;
+                r.check_declared_size(&ds, &key, None)?;
                 let list = ds
                     .read_strings()
                     .or_else(|_| ds.read_vlen_strings())
@@ -92,12 +98,67 @@ fn demo_index(name: &str) -> u64 {
         .unwrap_or(u64::MAX)
 }
 
-/// Reading context: the file path for error messages.
+/// deflate's largest possible compression ratio (a 258-byte match in ≈ 2 bits): no compressed
+/// dataset can hold more than this many bytes per byte of file.
+pub(crate) const MAX_DEFLATE_RATIO: u64 = 1032;
+
+/// Reading context: the file path for error messages, its length for bounding declared sizes.
 struct Reader<'a> {
     file: &'a Path,
+    file_len: u64,
 }
 
 impl Reader<'_> {
+    /// Refuses a dataset whose declared size (shape × element size) cannot come from this file:
+    /// more bytes than the file has (uncompressed), or more than [`MAX_DEFLATE_RATIO`] times
+    /// that (filtered). Checked before anything is allocated for it, so a file declaring a
+    /// 10^12-element dataset is a [`Error::BadValue`], not an out-of-memory abort.
+    fn check_declared_size(
+        &self,
+        ds: &rust_hdf5::H5Dataset,
+        key: &str,
+        demo: Option<&str>,
+    ) -> Result<()> {
+        let filtered = !ds
+            .filters()
+            .map_err(|e| self.hdf5(key, demo, e))?
+            .is_empty();
+        let ratio = if filtered { MAX_DEFLATE_RATIO } else { 1 };
+        let limit = self.file_len.saturating_mul(ratio);
+        let elem = ds.element_size().max(1);
+        // The dataset's shape, and (chunked layout) the chunk shape: a chunk is decoded into a
+        // buffer of its full size, whatever the dataset's shape.
+        let shapes = [
+            Some(("shape", ds.shape())),
+            ds.chunk_dims().map(|c| ("chunk shape", c)),
+        ];
+        for (what, shape) in shapes.into_iter().flatten() {
+            let bytes = shape
+                .iter()
+                .try_fold(elem as u64, |acc, &d| acc.checked_mul(d as u64));
+            if bytes.is_some_and(|b| b <= limit) {
+                continue;
+            }
+            return Err(bad_value(
+                self.file,
+                demo.map(str::to_string),
+                key,
+                format!(
+                    "declares {what} {shape:?} of {elem}-byte elements ({} bytes), more than a \
+                     {}-byte file can hold{}",
+                    bytes.map_or_else(|| "over 2^64".to_string(), |b| b.to_string()),
+                    self.file_len,
+                    if filtered {
+                        format!(" even compressed ({MAX_DEFLATE_RATIO}:1, deflate's maximum)")
+                    } else {
+                        String::new()
+                    }
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     fn hdf5(&self, key: &str, demo: Option<&str>, source: Hdf5Error) -> Error {
         Error::Hdf5 {
             file: self.file.to_path_buf(),
@@ -181,6 +242,7 @@ impl Reader<'_> {
     /// Reads dataset `key` as f64 with `t` rows; returns (dim, values). Rank 1 is dim 1.
     fn matrix(&self, f: &H5File, key: &str, demo: &str, t: usize) -> Result<(usize, Vec<f64>)> {
         let ds = f.dataset(key).map_err(|e| self.hdf5(key, Some(demo), e))?;
+        self.check_declared_size(&ds, key, Some(demo))?;
         let shape = ds.shape();
         let (rows, dim) = match shape.as_slice() {
             [r] => (*r, 1),

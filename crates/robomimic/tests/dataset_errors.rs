@@ -284,3 +284,53 @@ fn bit_flips_never_panic() {
     assert_eq!(ok + err, 400);
     assert!(err > 0, "no flip was detected at all");
 }
+
+/// The h5py fixture (HDF5 "earliest" format: no checksums) with `patch` applied at `offset`.
+fn patched_fixture(dir: &Path, offset: usize, patch: &[u8]) -> std::path::PathBuf {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/dataset_fixtures/h5py_robomimic_style.hdf5");
+    let mut bytes = std::fs::read(fixture).unwrap();
+    bytes[offset..offset + patch.len()].copy_from_slice(patch);
+    let p = dir.join("patched.hdf5");
+    std::fs::write(&p, &bytes).unwrap();
+    p
+}
+
+fn declared_size_error(path: &Path, expected_key: &str) -> String {
+    match Dataset::read(path) {
+        Err(Error::BadValue { key, reason, .. }) => {
+            assert_eq!(key, expected_key);
+            reason
+        }
+        other => panic!("expected BadValue, got {other:?}"),
+    }
+}
+
+/// Found by legible-fuzz (robomimic_hdf5, seed 2, input 246): the dataspace of
+/// `data/demo_2/obs/robot0_gripper_qpos` (5 × 2 f32, at byte 15320 of the fixture) inflated to
+/// 5 × 3906250000 made `Dataset::read` allocate 78 GB for an 88 KB file. Here it declares
+/// 5 × 2·10^11 = 10^12 elements: a typed error, raised before anything is allocated.
+#[test]
+fn dataset_declaring_more_elements_than_the_file_holds_is_a_typed_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = patched_fixture(dir.path(), 15328, &200_000_000_000u64.to_le_bytes());
+    let reason = declared_size_error(&p, "data/demo_2/obs/robot0_gripper_qpos");
+    assert!(
+        reason.contains("shape [5, 200000000000] of 4-byte elements"),
+        "{reason}"
+    );
+    assert!(reason.contains("4000000000000 bytes"), "{reason}");
+    assert!(reason.contains("88104-byte file"), "{reason}");
+}
+
+/// Found by legible-fuzz (robomimic_hdf5, seed 2, input 4281): one byte of the chunk shape of the
+/// gzip dataset `data/demo_11/obs/robot0_eef_pos` (6 × 3 f64) set to 0xff made its chunk
+/// 6 × 4278190083 and the reader allocate a 205 GB decompression buffer.
+#[test]
+fn chunk_declaring_more_bytes_than_the_file_can_decompress_to_is_a_typed_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = patched_fixture(dir.path(), 69874, &[0xff]);
+    let reason = declared_size_error(&p, "data/demo_11/obs/robot0_eef_pos");
+    assert!(reason.contains("chunk shape [6, 4278190083]"), "{reason}");
+    assert!(reason.contains("deflate's maximum"), "{reason}");
+}
