@@ -37,12 +37,14 @@ fn rollouts(c: &mut Criterion) {
         quiet: true,
         ..StudyConfig::default()
     };
-    let d = demos::obtain(&cfg, &indicatif::ProgressBar::hidden()).unwrap();
+    let mut resume = glmm_study::Resume::open(&cfg).unwrap();
+    let d = demos::obtain(&cfg, &indicatif::ProgressBar::hidden(), &mut resume).unwrap();
     let set =
         glmm_models::TrainingSet::from_demos(&d.model_demos, &d.layout, &WindowConfig::default())
             .unwrap();
     let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
-    let (models, _) = training::train_all(&cfg, &set, &d.lengths(), &mut env).unwrap();
+    let (models, _) =
+        training::train_all(&cfg, &set, &d.lengths(), &mut env, &mut resume, &mut ()).unwrap();
     let horizon = 200;
 
     let mut glmm = glmm_rollout(&models.vae, &models.classifier, GlmmConfig::default()).unwrap();

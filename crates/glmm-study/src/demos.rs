@@ -17,6 +17,7 @@ use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 
 use super::config::StudyConfig;
+use super::resume::Resume;
 use super::seeds::{self, Stream};
 use crate::error::{Error, Result};
 /// Per approach mode of the demonstrator: the demonstrator's one per-mode type, here over
@@ -230,9 +231,27 @@ pub fn from_dataset(
 
 /// Generate (seeded from the study's seed) or load the demonstrations. Generated demos are also
 /// written to `out_dir/demos.hdf5` so a later run can `--demos` them.
-pub fn obtain(cfg: &StudyConfig, progress: &ProgressBar) -> Result<StudyDemos> {
+///
+/// The demos file's bytes (the `demos_path` file, or the generated file before it replaces
+/// `out_dir/demos.hdf5`) are checked against the output folder's fingerprint and recorded in it
+/// ([`Resume::check_demos`]).
+///
+/// # Errors
+/// [`Error::ResumeMismatch`] (`demos file`) when they differ from the recorded ones; a read,
+/// write or dataset error.
+pub fn obtain(
+    cfg: &StudyConfig,
+    progress: &ProgressBar,
+    resume: &mut Resume,
+) -> Result<StudyDemos> {
     match &cfg.demos_path {
         Some(p) => {
+            let bytes = std::fs::read(p).map_err(|source| Error::Io {
+                file: p.clone(),
+                action: "read the demonstrations".into(),
+                source,
+            })?;
+            resume.check_demos(&bytes)?;
             let ds = Dataset::read(p)?;
             from_dataset(ds, p.display().to_string(), 0)
         }
@@ -248,7 +267,27 @@ pub fn obtain(cfg: &StudyConfig, progress: &ProgressBar) -> Result<StudyDemos> {
             pb.finish_and_clear();
             let failed = report.failures.len();
             let ds = to_dataset(report.demos, &sim, &dcfg, seed)?;
-            ds.write_atomic(cfg.out_dir.join("demos.hdf5"))?;
+            // Staged beside the destination and checked before it replaces the folder's file.
+            let file = cfg.out_dir.join("demos.hdf5");
+            let staged = cfg.out_dir.join(".demos.staged.hdf5");
+            ds.write_atomic(&staged)?;
+            let io = |file: &PathBuf, action: &str| {
+                let (file, action) = (file.clone(), action.to_string());
+                move |source| Error::Io {
+                    file,
+                    action,
+                    source,
+                }
+            };
+            let checked = std::fs::read(&staged)
+                .map_err(io(&staged, "read the generated demonstrations"))
+                .and_then(|bytes| resume.check_demos(&bytes));
+            if let Err(e) = checked {
+                let _ = std::fs::remove_file(&staged);
+                return Err(e);
+            }
+            std::fs::rename(&staged, &file)
+                .map_err(io(&file, "rename the generated demonstrations"))?;
             from_dataset(
                 ds,
                 format!("generated: {} demos, seed {seed}", cfg.n_demos),

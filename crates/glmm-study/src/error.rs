@@ -38,6 +38,44 @@ pub enum Error {
         reason: String,
     },
 
+    /// A run into an output folder that was produced with something else: a config field
+    /// (named by its dotted path, e.g. `vae.selection.eval_rollouts`), the demonstrations file
+    /// (`demos file`) or the VAE checkpoint the classifier was selected with (`classifier parent
+    /// (VAE best checkpoint)`) differs from the folder's fingerprint (`crate::resume`).
+    /// Resuming would mix the two settings in one folder.
+    #[error(
+        "{}: cannot resume: `{field}` was {stored} in this output folder, now {found}; \
+         resuming would mix the two settings: use a fresh --out{}",
+        dir.display(),
+        n_epochs_hint(.field)
+    )]
+    ResumeMismatch {
+        /// The field that differs.
+        field: String,
+        /// Its value recorded in the folder (JSON, or a digest).
+        stored: String,
+        /// Its value in this run.
+        found: String,
+        /// The output folder.
+        dir: PathBuf,
+    },
+
+    /// The output folder holds checkpoints but no fingerprint (written by a version without
+    /// resume checks): what they were trained with cannot be checked, so they are not resumed.
+    #[error(
+        "{}: holds the checkpoint {} but no fingerprint.json (written before resume checks \
+         existed): the selection settings, horizons and demos it was trained with cannot be \
+         checked; use a fresh --out, or delete its checkpoints/ to retrain there",
+        dir.display(),
+        checkpoint.display()
+    )]
+    ResumeWithoutFingerprint {
+        /// The output folder.
+        dir: PathBuf,
+        /// A checkpoint found in it.
+        checkpoint: PathBuf,
+    },
+
     /// A name that is not the display name of an algorithm of the study
     /// ([`crate::Algorithm::name`]).
     #[error("unknown algorithm {found:?}")]
@@ -73,6 +111,16 @@ pub enum Error {
     /// An atomic write failed.
     #[error(transparent)]
     Write(#[from] study_kit::Error),
+}
+
+/// What a shrinking (or oddly grown) `train.n_epochs` may do instead.
+fn n_epochs_hint(field: &str) -> &'static str {
+    if field.ends_with("train.n_epochs") {
+        " (a model's `train.n_epochs` may only grow, from a multiple of its \
+         `selection.eval_every_epochs`)"
+    } else {
+        ""
+    }
 }
 
 /// `Result` with [`Error`].

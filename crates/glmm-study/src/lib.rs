@@ -8,6 +8,7 @@ pub mod error;
 pub mod figures;
 pub mod policies;
 pub mod progress;
+pub mod resume;
 pub mod rollouts;
 pub mod seeds;
 pub mod summary;
@@ -22,6 +23,7 @@ use serde::Serialize;
 
 pub use config::{ModelTraining, Profile, SelectionConfig, StudyConfig};
 pub use policies::{Algorithm, GlmmVariant, Quantile};
+pub use resume::{Fingerprint, Resume};
 pub use rollouts::{Rollout, Runs};
 pub use summary::Summary;
 pub use tables::Tables;
@@ -58,9 +60,19 @@ pub fn slug(name: &str) -> String {
     s.trim_matches('_').to_string()
 }
 
-/// Run the whole study; see the module docs for what is written where.
+/// Run the whole study; see the module docs for what is written where, and Resuming for what a
+/// run into a folder that holds a previous run's checkpoints checks.
 pub fn run(cfg: &StudyConfig) -> Result<Summary> {
+    run_with(cfg, &mut ())
+}
+
+/// [`run`], reporting the training progress of the VAE, the G-VAE and the classifier (in that
+/// order, one [`glmm_models::FitObserver::on_start`] each) to `observer` as well as to the
+/// progress bar.
+pub fn run_with(cfg: &StudyConfig, observer: &mut dyn glmm_models::FitObserver) -> Result<Summary> {
     cfg.validate()?;
+    // Before anything is written: the folder's fingerprint against this configuration.
+    let mut resume = Resume::open(cfg)?;
     let t_start = Instant::now();
     let mut timings = Timings::default();
     let mut lap = {
@@ -82,6 +94,7 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
     let demos = demos::obtain(
         cfg,
         &study_kit::progress::bar(cfg.n_demos as u64, "demos", cfg.quiet),
+        &mut resume,
     )?;
     lap("demos", &mut timings);
 
@@ -96,7 +109,8 @@ pub fn run(cfg: &StudyConfig) -> Result<Summary> {
         horizon: cfg.horizon,
         ..TwoBlockConfig::default()
     })?;
-    let (models, training) = training::train_all(cfg, &set, &demos.lengths(), &mut env)?;
+    let (models, training) =
+        training::train_all(cfg, &set, &demos.lengths(), &mut env, &mut resume, observer)?;
     lap("training", &mut timings);
 
     // 3. Test rollouts.

@@ -44,3 +44,31 @@ impl FitObserver for TrainingBar {
         self.bar.finish_and_clear();
     }
 }
+
+/// Two observers in one: the study's bar and the caller's.
+pub(crate) struct Tee<'a>(
+    pub(crate) &'a mut dyn FitObserver,
+    pub(crate) &'a mut dyn FitObserver,
+);
+
+impl FitObserver for Tee<'_> {
+    fn on_start(&mut self, kind: &str, total_steps: u64) {
+        self.0.on_start(kind, total_steps);
+        self.1.on_start(kind, total_steps);
+    }
+
+    fn on_step(&mut self, step: u64) {
+        self.0.on_step(step);
+        self.1.on_step(step);
+    }
+
+    fn on_epoch(&mut self, rec: &EpochRecord) {
+        self.0.on_epoch(rec);
+        self.1.on_epoch(rec);
+    }
+
+    fn on_finish(&mut self) {
+        self.0.on_finish();
+        self.1.on_finish();
+    }
+}

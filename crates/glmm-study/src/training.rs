@@ -20,21 +20,28 @@
 //! uninterrupted run would: the trainer's RNG, batch sampler and Adam moments are in the
 //! checkpoint, the evaluation rollouts use fixed seeds, and the selection is rebuilt from the
 //! checkpoint's evaluation history and the best file (the trainer's own tracking:
-//! [`Trainer::resume_last_or_best`], [`Trainer::selected`]). A finished model is not retrained. A
-//! checkpoint from a different configuration is a typed error naming the file; a larger
-//! `train.n_epochs` continues training.
+//! [`Trainer::resume_last_or_best`], [`Trainer::selected`]). A finished model is not retrained.
+//! Before anything is resumed, the run is checked against the folder's fingerprint (every config
+//! field but `out_dir` and `quiet`, the demos file's hash, the classifier's parent VAE
+//! checkpoint; [`crate::resume`]); a difference is [`Error::ResumeMismatch`] naming the field.
+//! A larger `train.n_epochs` continues training when the recorded one is a multiple of the
+//! model's `selection.eval_every_epochs`. A checkpoint that does not fit the model, training,
+//! normaliser or window config (e.g. copied in by hand) is the trainer's typed error naming the
+//! file.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glmm_models::{
-    CheckpointFiles, ClassifierConfig, FitOptions, GlmmConfig, LegibilityClassifier, TrainConfig,
-    Trained, Trainer, TrainingSet, Vae, VaeConfig,
+    CheckpointFiles, ClassifierConfig, FitObserver, FitOptions, GlmmConfig, LegibilityClassifier,
+    TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
 };
 use glmm_sim::TwoBlockEnv;
 use serde::{Deserialize, Serialize};
 
 use super::config::{ModelTraining, StudyConfig};
 use super::policies::{Algorithm, RolloutPolicy, glmm_rollout, vae_rollout};
+use super::progress::Tee;
+use super::resume::Resume;
 use super::rollouts::{self, RolloutSeeds};
 use super::seeds::{self, Stream};
 use crate::error::{Error, Result};
@@ -212,7 +219,8 @@ fn train_vae(
     env: &mut TwoBlockEnv,
     goal_conditioned: bool,
     ckpt_dir: &Path,
-) -> Result<(Trained<Vae>, TrainingSummary)> {
+    observer: &mut dyn FitObserver,
+) -> Result<(Trained<Vae>, TrainingSummary, PathBuf)> {
     let (alg, training, model_idx) = if goal_conditioned {
         (Algorithm::GVae, &cfg.gvae, 1)
     } else {
@@ -240,7 +248,8 @@ fn train_vae(
     let opts = fit_options(&files, training);
     let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
     let mut bar = crate::progress::TrainingBar::new(cfg.quiet);
-    trainer.fit(set, &opts, &mut bar, |ctx| -> Result<Option<f64>> {
+    let mut observers = Tee(&mut bar, observer);
+    trainer.fit(set, &opts, &mut observers, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
         if !due(training, epoch) {
             return Ok(None);
@@ -250,7 +259,13 @@ fn train_vae(
         Ok(Some(sr))
     })?;
     let summary = summarise(name, &trainer, resumed);
-    Ok((trainer.selected(&files.best)?, summary))
+    // The file holding the selected weights: the best one, or the last without evaluation.
+    let selected_file = if trainer.state().best.is_some() {
+        files.best.clone()
+    } else {
+        files.last.clone()
+    };
+    Ok((trainer.selected(&files.best)?, summary, selected_file))
 }
 
 /// Train the classifier, selecting the checkpoint by GLMM rollouts with `vae` as the actor.
@@ -261,6 +276,7 @@ fn train_classifier(
     vae: &Trained<Vae>,
     ckpt_dir: &Path,
     demo_lengths: &[usize],
+    observer: &mut dyn FitObserver,
 ) -> Result<(Trained<LegibilityClassifier>, TrainingSummary)> {
     let training = &cfg.classifier;
     let clf_cfg = ClassifierConfig {
@@ -287,7 +303,8 @@ fn train_classifier(
         ..GlmmConfig::default()
     };
     let mut bar = crate::progress::TrainingBar::new(cfg.quiet);
-    trainer.fit(set, &opts, &mut bar, |ctx| -> Result<Option<f64>> {
+    let mut observers = Tee(&mut bar, observer);
+    trainer.fit(set, &opts, &mut observers, |ctx| -> Result<Option<f64>> {
         let epoch = ctx.record.epoch;
         if !due(training, epoch) {
             return Ok(None);
@@ -392,16 +409,24 @@ fn check_widths(cfg: &StudyConfig, set: &TrainingSet) -> Result<()> {
     Ok(())
 }
 
-/// Train VAE, G-VAE and the classifier; checkpoints go to `out_dir/checkpoints/`.
+/// Train VAE, G-VAE and the classifier; checkpoints go to `out_dir/checkpoints/`. Progress of
+/// each model's training goes to the study's progress bar and to `observer` (`&mut ()` for
+/// none), which sees the three models in that order (one [`FitObserver::on_start`] each, also for
+/// a model that is already trained). Before the G-VAE and the classifier train, the VAE
+/// checkpoint the classifier is selected with is checked against the folder's fingerprint
+/// ([`Resume::check_classifier_parent`], when `classifier.selection.eval_every_epochs > 0`).
 ///
 /// # Errors
-/// `vae_model.obs_dim` or `action_dim` other than the widths of `set`; any training, checkpoint
-/// or evaluation error.
+/// `vae_model.obs_dim` or `action_dim` other than the widths of `set`;
+/// [`Error::ResumeMismatch`] for a changed classifier parent; any training, checkpoint or
+/// evaluation error.
 pub fn train_all(
     cfg: &StudyConfig,
     set: &TrainingSet,
     demo_lengths: &[usize],
     env: &mut TwoBlockEnv,
+    resume: &mut Resume,
+    observer: &mut dyn FitObserver,
 ) -> Result<(TrainedModels, Vec<TrainingSummary>)> {
     check_widths(cfg, set)?;
     let ckpt_dir = cfg.out_dir.join("checkpoints");
@@ -410,9 +435,13 @@ pub fn train_all(
         action: "create checkpoint folder".into(),
         source: e,
     })?;
-    let (vae, s_vae) = train_vae(cfg, set, env, false, &ckpt_dir)?;
-    let (gvae, s_gvae) = train_vae(cfg, set, env, true, &ckpt_dir)?;
-    let (classifier, s_clf) = train_classifier(cfg, set, env, &vae, &ckpt_dir, demo_lengths)?;
+    let (vae, s_vae, vae_file) = train_vae(cfg, set, env, false, &ckpt_dir, observer)?;
+    if cfg.classifier.selection.eval_every_epochs > 0 {
+        resume.check_classifier_parent(&vae_file)?;
+    }
+    let (gvae, s_gvae, _) = train_vae(cfg, set, env, true, &ckpt_dir, observer)?;
+    let (classifier, s_clf) =
+        train_classifier(cfg, set, env, &vae, &ckpt_dir, demo_lengths, observer)?;
     Ok((
         TrainedModels {
             vae,

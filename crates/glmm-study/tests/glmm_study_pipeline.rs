@@ -2,53 +2,17 @@
 //! summary. Checks the summary's structure, the files, that the same seed gives the same summary,
 //! and that `demos_path` reloads the generated demos.
 
+mod common;
+
 use std::path::Path;
 
-use glmm_models::{TrainConfig, VaeConfig};
-use glmm_study::{self, Algorithm, ModelTraining, Profile, SelectionConfig, StudyConfig};
-
-fn tiny(out: &Path) -> StudyConfig {
-    let d = StudyConfig::for_profile(Profile::Default);
-    let budget = ModelTraining {
-        train: TrainConfig {
-            n_epochs: 2,
-            steps_per_epoch: 5,
-            batch_size: 32,
-            ..d.vae.train.clone()
-        },
-        selection: SelectionConfig {
-            eval_every_epochs: 1,
-            eval_rollouts: 2,
-        },
-    };
-    StudyConfig {
-        n_demos: 4,
-        vae: budget.clone(),
-        gvae: budget.clone(),
-        classifier: budget,
-        n_rollouts: 4,
-        horizon: 40,
-        n_proposals: 8,
-        nth_best: 2,
-        ood_drop_fraction: 0.25,
-        out_dir: out.to_path_buf(),
-        quiet: true,
-        ..d
-    }
-}
-
-fn summary_json(dir: &Path) -> serde_json::Value {
-    let mut v: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
-    // The output folder is the only field allowed to differ between the two runs.
-    v["config"]["out_dir"] = serde_json::Value::Null;
-    v
-}
+use common::{summary_json, tiny};
+use glmm_models::VaeConfig;
+use glmm_study::{self, Algorithm, Error, StudyConfig};
 
 #[test]
 fn tiny_study_end_to_end_is_structured_and_deterministic() {
-    // SAFETY: set before any candle call in this test binary (one test in this file).
-    unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
+    common::single_thread();
     let tmp = tempfile::tempdir().unwrap();
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     let sa = glmm_study::run(&tiny(&a)).unwrap();
@@ -115,8 +79,7 @@ fn tiny_study_end_to_end_is_structured_and_deterministic() {
 
 #[test]
 fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
-    // SAFETY: set before any candle call in this test binary.
-    unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
+    common::single_thread();
     let tmp = tempfile::tempdir().unwrap();
     let four = |out: &Path| {
         let mut c = tiny(out);
@@ -128,7 +91,8 @@ fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
     let (full, cut) = (tmp.path().join("full"), tmp.path().join("cut"));
     glmm_study::run(&four(&full)).unwrap();
 
-    // "Interrupted" after 2 of 4 epochs: the same run with a smaller budget into `cut`.
+    // "Interrupted" after 2 of 4 epochs: the same run with a smaller budget into `cut` (a budget
+    // may grow from an evaluated epoch; tests/resume.rs kills a run part-way instead).
     glmm_study::run(&tiny(&cut)).unwrap();
     // And the VAE's latest checkpoint lost (as if killed between the best and the last write):
     // the VAE resumes from its best checkpoint instead.
@@ -158,7 +122,8 @@ fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
     assert_eq!(a["training"], b["training"]);
     assert_eq!(a["algorithms"], b["algorithms"]);
 
-    // A checkpoint from another configuration is a typed error naming the file.
+    // Another configuration is refused before anything runs, naming the field (the folder's
+    // fingerprint; tests/resume.rs has one test per field group).
     let four_cut = four(&cut);
     let other = StudyConfig {
         vae_model: VaeConfig {
@@ -167,6 +132,8 @@ fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
         },
         ..four_cut
     };
-    let err = glmm_study::run(&other).unwrap_err().to_string();
-    assert!(err.contains("safetensors"), "{err}");
+    match glmm_study::run(&other) {
+        Err(Error::ResumeMismatch { field, .. }) => assert_eq!(field, "vae_model.kl_weight"),
+        other => panic!("{other:?}"),
+    }
 }

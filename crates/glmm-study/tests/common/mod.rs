@@ -1,0 +1,57 @@
+//! What the integration tests share: the tiny budget, reading a summary, the compute thread.
+#![allow(dead_code)] // each test binary uses a part
+
+use std::path::Path;
+use std::sync::Once;
+
+use glmm_models::TrainConfig;
+use glmm_study::{ModelTraining, Profile, SelectionConfig, StudyConfig};
+
+/// One candle compute thread, set once before any test of the binary calls candle (every test
+/// calls this first, so no other test thread runs candle or reads the environment meanwhile).
+pub(crate) fn single_thread() {
+    static ONCE: Once = Once::new();
+    // SAFETY: see above; the `Once` blocks every other test until the variable is set.
+    ONCE.call_once(|| unsafe { glmm_models::set_single_compute_thread() });
+}
+
+/// The default profile on a budget of seconds: 4 demos, 2 epochs × 5 steps per model, an
+/// evaluation of 2 rollouts after every epoch, 4 test rollouts of 40 steps.
+pub(crate) fn tiny(out: &Path) -> StudyConfig {
+    let d = StudyConfig::for_profile(Profile::Default);
+    let budget = ModelTraining {
+        train: TrainConfig {
+            n_epochs: 2,
+            steps_per_epoch: 5,
+            batch_size: 32,
+            ..d.vae.train.clone()
+        },
+        selection: SelectionConfig {
+            eval_every_epochs: 1,
+            eval_rollouts: 2,
+        },
+    };
+    StudyConfig {
+        n_demos: 4,
+        vae: budget.clone(),
+        gvae: budget.clone(),
+        classifier: budget,
+        n_rollouts: 4,
+        horizon: 40,
+        n_proposals: 8,
+        nth_best: 2,
+        ood_drop_fraction: 0.25,
+        out_dir: out.to_path_buf(),
+        quiet: true,
+        ..d
+    }
+}
+
+/// `dir/summary.json` with the output folder (the only config field allowed to differ between
+/// two runs) nulled.
+pub(crate) fn summary_json(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    v["config"]["out_dir"] = serde_json::Value::Null;
+    v
+}
