@@ -12,6 +12,8 @@
 //!
 //! Running again into the same `--out` resumes the training from its checkpoints (an interrupted
 //! `--profile paper` run loses at most one evaluation period); use a fresh `--out` to start over.
+//! A run whose configuration (any field but `--out` and `--quiet`) or demos differ from the
+//! folder's `fingerprint.json` is refused with the field's name.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -24,7 +26,8 @@ use glmm_study::{Profile, StudyConfig};
 #[derive(Parser, Debug)]
 #[command(name = "glmm_two_blocks")]
 struct Args {
-    /// Output directory; running again into it resumes training from its checkpoints
+    /// Output directory; running again into it with the same configuration resumes training
+    /// from its checkpoints (another configuration is refused)
     /// [default: results/glmm_two_blocks, or the config file's].
     #[arg(long)]
     out: Option<PathBuf>,
