@@ -65,16 +65,26 @@ pub struct Adam {
     step: u64,
     m: Vec<Vec<f32>>,
     v: Vec<Vec<f32>>,
+    flush: bool,
+}
+
+/// `x`, or a zero of `x`'s sign if `x` is subnormal (|x| < `f32::MIN_POSITIVE`, x ≠ 0): what an
+/// FPU in flush-to-zero mode makes of a subnormal result, done in software. It works on the bits
+/// with integer operations (zero exponent field ⇔ zero or subnormal), so a subnormal input costs
+/// no floating-point assist, and it vectorises; NaN, ±∞, ±0 and normal numbers pass unchanged
+/// (bit for bit).
+#[inline(always)]
+pub fn flush_subnormal(x: f32) -> f32 {
+    const EXPONENT: u32 = 0x7f80_0000;
+    const SIGN: u32 = 0x8000_0000;
+    let b = x.to_bits();
+    f32::from_bits(if b & EXPONENT == 0 { b & SIGN } else { b })
 }
 
 struct Kernel<'a> {
     m: RefCell<&'a mut [f32]>,
     v: RefCell<&'a mut [f32]>,
-    lr_t: f32,
-    b1: f32,
-    b2: f32,
-    eps: f32,
-    sqrt_bc2: f32,
+    h: Hyper,
 }
 
 #[derive(Clone, Copy)]
@@ -84,24 +94,40 @@ struct Hyper {
     b2: f32,
     eps: f32,
     sqrt_bc2: f32,
+    flush: bool,
+}
+
+/// One fused Adam update of a parameter slice. With `FLUSH` it is exactly the IEEE update of
+/// the gradient and moments with their subnormals replaced by zeros, with every stored result
+/// (moments, parameter) passed through [`flush_subnormal`]; the state never holds a subnormal.
+/// The arithmetic in between is the same IEEE operations in the same order in both cases.
+#[inline(always)]
+fn adam_body<const FLUSH: bool>(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], h: Hyper) {
+    let f = |x: f32| if FLUSH { flush_subnormal(x) } else { x };
+    let (c1, c2) = (1.0 - h.b1, 1.0 - h.b2);
+    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let g = f(g);
+        let mi = h.b1 * f(*m) + c1 * g;
+        let vi = h.b2 * f(*v) + c2 * g * g;
+        *p = f(*p - h.lr_t * mi / (vi.sqrt() / h.sqrt_bc2 + h.eps));
+        *m = f(mi);
+        *v = f(vi);
+    }
 }
 
 #[inline(always)]
-fn adam_body(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], h: Hyper) {
-    let (c1, c2) = (1.0 - h.b1, 1.0 - h.b2);
-    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        let mi = h.b1 * *m + c1 * g;
-        let vi = h.b2 * *v + c2 * g * g;
-        *m = mi;
-        *v = vi;
-        *p -= h.lr_t * mi / (vi.sqrt() / h.sqrt_bc2 + h.eps);
+fn adam_dispatch(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], h: Hyper) {
+    if h.flush {
+        adam_body::<true>(p, g, m, v, h)
+    } else {
+        adam_body::<false>(p, g, m, v, h)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn adam_avx512(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], h: Hyper) {
-    adam_body(p, g, m, v, h)
+    adam_dispatch(p, g, m, v, h)
 }
 
 /// The fused update; the same IEEE operations in the same order on every path (no FMA
@@ -113,7 +139,7 @@ fn adam_kernel(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], h: Hyper)
         unsafe { adam_avx512(p, g, m, v, h) };
         return;
     }
-    adam_body(p, g, m, v, h)
+    adam_dispatch(p, g, m, v, h)
 }
 
 impl InplaceOp2 for Kernel<'_> {
@@ -147,20 +173,14 @@ impl InplaceOp2 for Kernel<'_> {
         if p.len() != g.len() || m.len() != p.len() || v.len() != p.len() {
             return Err(candle_core::Error::Msg("adam: length mismatch".into()));
         }
-        let h = Hyper {
-            lr_t: self.lr_t,
-            b1: self.b1,
-            b2: self.b2,
-            eps: self.eps,
-            sqrt_bc2: self.sqrt_bc2,
-        };
-        adam_kernel(p, g, &mut m, &mut v, h);
+        adam_kernel(p, g, &mut m, &mut v, self.h);
         Ok(())
     }
 }
 
 impl Adam {
-    /// Zero moments for parameters of the given sizes.
+    /// Zero moments for parameters of the given sizes; subnormals are flushed
+    /// ([`Adam::set_flush_subnormals`]).
     pub fn new(cfg: AdamConfig, sizes: &[usize]) -> Result<Self> {
         cfg.validate()?;
         Ok(Self {
@@ -168,6 +188,7 @@ impl Adam {
             step: 0,
             m: sizes.iter().map(|&n| vec![0.0; n]).collect(),
             v: sizes.iter().map(|&n| vec![0.0; n]).collect(),
+            flush: true,
         })
     }
 
@@ -177,9 +198,44 @@ impl Adam {
         step: u64,
         m: Vec<Vec<f32>>,
         v: Vec<Vec<f32>>,
+        flush: bool,
     ) -> Result<Self> {
         cfg.validate()?;
-        Ok(Self { cfg, step, m, v })
+        Ok(Self {
+            cfg,
+            step,
+            m,
+            v,
+            flush,
+        })
+    }
+
+    /// Whether updates flush subnormals to zero (on by default): the gradient and the moments
+    /// are read, and the moments and the parameters written, through [`flush_subnormal`], so the
+    /// optimiser state never holds a subnormal. Off: plain IEEE arithmetic, which slows down
+    /// ~2× late in training, when the first moments of dead units sit in the subnormal range
+    /// ([`crate::TrainConfig::flush_denormals`]).
+    pub fn set_flush_subnormals(&mut self, on: bool) {
+        self.flush = on;
+    }
+
+    /// See [`Adam::set_flush_subnormals`].
+    pub fn flushes_subnormals(&self) -> bool {
+        self.flush
+    }
+
+    fn hyper(&self) -> Hyper {
+        let t = self.step as i32;
+        let bc1 = 1.0 - self.cfg.beta1.powi(t);
+        let bc2 = 1.0 - self.cfg.beta2.powi(t);
+        Hyper {
+            lr_t: (self.cfg.lr / bc1) as f32,
+            b1: self.cfg.beta1 as f32,
+            b2: self.cfg.beta2 as f32,
+            eps: self.cfg.eps as f32,
+            sqrt_bc2: bc2.sqrt() as f32,
+            flush: self.flush,
+        }
     }
 
     /// Completed update steps.
@@ -201,20 +257,14 @@ impl Adam {
     /// is skipped entirely, as PyTorch does.
     pub fn update(&mut self, vars: &[Var], grads: &[Option<candle_core::Tensor>]) -> Result<()> {
         self.step += 1;
-        let t = self.step as i32;
-        let bc1 = 1.0 - self.cfg.beta1.powi(t);
-        let bc2 = 1.0 - self.cfg.beta2.powi(t);
+        let h = self.hyper();
         for (i, (var, g)) in vars.iter().zip(grads).enumerate() {
             let Some(g) = g else { continue };
             let g = g.contiguous()?;
             let k = Kernel {
                 m: RefCell::new(&mut self.m[i]),
                 v: RefCell::new(&mut self.v[i]),
-                lr_t: (self.cfg.lr / bc1) as f32,
-                b1: self.cfg.beta1 as f32,
-                b2: self.cfg.beta2 as f32,
-                eps: self.cfg.eps as f32,
-                sqrt_bc2: bc2.sqrt() as f32,
+                h,
             };
             var.as_tensor().inplace_op2(&g, &k)?;
         }
@@ -249,15 +299,7 @@ impl candle_core::InplaceOp1 for HostKernel<'_> {
         if p.len() != self.g.len() || m.len() != p.len() || v.len() != p.len() {
             return Err(candle_core::Error::Msg("adam: length mismatch".into()));
         }
-        let k = &self.inner;
-        let h = Hyper {
-            lr_t: k.lr_t,
-            b1: k.b1,
-            b2: k.b2,
-            eps: k.eps,
-            sqrt_bc2: k.sqrt_bc2,
-        };
-        adam_kernel(p, self.g, &mut m, &mut v, h);
+        adam_kernel(p, self.g, &mut m, &mut v, self.inner.h);
         Ok(())
     }
 }
@@ -272,20 +314,14 @@ impl Adam {
             ));
         }
         self.step += 1;
-        let t = self.step as i32;
-        let bc1 = 1.0 - self.cfg.beta1.powi(t);
-        let bc2 = 1.0 - self.cfg.beta2.powi(t);
+        let h = self.hyper();
         for (i, (var, g)) in vars.iter().zip(grads).enumerate() {
             let k = HostKernel {
                 g,
                 inner: Kernel {
                     m: RefCell::new(&mut self.m[i]),
                     v: RefCell::new(&mut self.v[i]),
-                    lr_t: (self.cfg.lr / bc1) as f32,
-                    b1: self.cfg.beta1 as f32,
-                    b2: self.cfg.beta2 as f32,
-                    eps: self.cfg.eps as f32,
-                    sqrt_bc2: bc2.sqrt() as f32,
+                    h,
                 },
             };
             var.as_tensor().inplace_op1(&k)?;
@@ -331,5 +367,137 @@ mod tests {
         approx::assert_abs_diff_eq!(got[1] as f64, p[1], epsilon = 1e-5);
         approx::assert_abs_diff_eq!(p[0], 0.7, epsilon = 3e-3);
         assert_eq!(adam.step_count(), 3);
+    }
+
+    const SIGN: u32 = 0x8000_0000;
+
+    #[test]
+    fn flush_subnormal_zeroes_exactly_the_subnormals() {
+        let dmin = f32::from_bits(1);
+        let below = f32::from_bits(f32::MIN_POSITIVE.to_bits() - 1); // largest subnormal
+        for x in [dmin, below, 5.0 * dmin, -dmin, -below] {
+            assert!(x.is_subnormal());
+            let y = flush_subnormal(x);
+            assert_eq!(y, 0.0);
+            assert_eq!(y.is_sign_negative(), x.is_sign_negative(), "{x:e}");
+        }
+        let nan = f32::from_bits(0x7fc0_1234);
+        for x in [
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+            0.0,
+            -0.0,
+            1.0,
+            f32::MAX,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            nan,
+        ] {
+            assert_eq!(flush_subnormal(x).to_bits(), x.to_bits(), "{x:e}");
+        }
+    }
+
+    /// The gradient / moment values a late training run produces, and the edge cases around
+    /// them: ordinary values, zeros, subnormals (the stuck `k · 2⁻¹⁴⁹` ones among them) and
+    /// normals just above `f32::MIN_POSITIVE`, which the update turns subnormal.
+    fn value(scale: f32) -> impl proptest::strategy::Strategy<Value = f32> {
+        use proptest::prelude::*;
+        let signed = |b: u32, neg: bool| f32::from_bits(b | if neg { SIGN } else { 0 });
+        prop_oneof![
+            -scale..scale,
+            Just(0.0f32),
+            Just(-0.0f32),
+            (1u32..5, any::<bool>()).prop_map(move |(k, n)| signed(k, n)),
+            (1u32..0x0080_0000, any::<bool>()).prop_map(move |(b, n)| signed(b, n)),
+            (0x0080_0000u32..0x0200_0000, any::<bool>()).prop_map(move |(b, n)| signed(b, n)),
+        ]
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn flush_subnormal_is_identity_except_on_subnormals(bits in proptest::prelude::any::<u32>()) {
+            let x = f32::from_bits(bits);
+            let y = flush_subnormal(x);
+            if x.is_subnormal() {
+                proptest::prop_assert_eq!(y.to_bits(), bits & SIGN);
+            } else {
+                proptest::prop_assert_eq!(y.to_bits(), bits);
+            }
+        }
+
+        /// The flushed update (on the dispatched, AVX-512 if available, kernel) equals the IEEE
+        /// update of the flushed gradient and moments, with its results flushed; no subnormal is
+        /// left in the moments or the parameters.
+        #[test]
+        fn flushed_update_is_the_ieee_update_with_subnormals_zeroed(
+            rows in proptest::collection::vec((value(1.0), value(10.0), value(1.0), value(1.0)), 0..70),
+            lr in 1e-5f64..1e-1,
+            step in 1i32..100_000,
+        ) {
+            let cfg = AdamConfig { lr, ..Default::default() };
+            let mut adam = Adam::new(cfg, &[]).unwrap();
+            adam.step = step as u64;
+            let mut h = adam.hyper();
+            let (p, g, m, v): (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) = rows.iter().fold(
+                Default::default(),
+                |(mut p, mut g, mut m, mut v), &(a, b, c, d)| {
+                    p.push(a);
+                    g.push(b);
+                    m.push(c);
+                    v.push(d.abs());
+                    (p, g, m, v)
+                },
+            );
+            let z = |xs: &[f32]| xs.iter().map(|&x| flush_subnormal(x)).collect::<Vec<f32>>();
+            let bits = |xs: &[f32]| xs.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+            let (mut p1, mut m1, mut v1) = (p.clone(), m.clone(), v.clone());
+            h.flush = true;
+            adam_kernel(&mut p1, &g, &mut m1, &mut v1, h);
+            let (mut p2, mut m2, mut v2) = (p.clone(), z(&m), z(&v));
+            h.flush = false;
+            adam_kernel(&mut p2, &z(&g), &mut m2, &mut v2, h);
+            proptest::prop_assert_eq!(bits(&p1), bits(&z(&p2)));
+            proptest::prop_assert_eq!(bits(&m1), bits(&z(&m2)));
+            proptest::prop_assert_eq!(bits(&v1), bits(&z(&v2)));
+            for x in p1.iter().chain(&m1).chain(&v1) {
+                proptest::prop_assert!(!x.is_subnormal(), "subnormal {x:e} survived");
+            }
+        }
+    }
+
+    /// Late in training, the first moment of a dead unit's parameter (gradient exactly 0)
+    /// decays by β₁ per step into the subnormal range and stays there: 0.9 · k · 2⁻¹⁴⁹ rounds
+    /// back to k · 2⁻¹⁴⁹ for k ≤ 4. IEEE keeps it forever; the flush clears it in one step.
+    #[test]
+    fn no_subnormal_survives_in_the_moments_after_a_step() {
+        let dmin = f32::from_bits(1);
+        let m0: Vec<f32> = (1..=4)
+            .flat_map(|k| [k as f32 * dmin, -(k as f32) * dmin])
+            .collect();
+        let v0: Vec<f32> = (1..=8).map(|k| k as f32 * 100.0 * dmin).collect();
+        let n = m0.len();
+        let run = |flush: bool| {
+            let var =
+                Var::from_tensor(&Tensor::new(vec![0.5f32; n], &Device::Cpu).unwrap()).unwrap();
+            let mut adam = Adam::from_parts(
+                AdamConfig::default(),
+                2000,
+                vec![m0.clone()],
+                vec![v0.clone()],
+                flush,
+            )
+            .unwrap();
+            adam.update_host(std::slice::from_ref(&var), &[vec![0.0; n]])
+                .unwrap();
+            let p = var.as_tensor().to_vec1::<f32>().unwrap();
+            (adam.m[0].clone(), adam.v[0].clone(), p)
+        };
+        let (m, v, p) = run(false);
+        assert_eq!(m, m0, "IEEE: the stuck first moments stay subnormal");
+        assert!(v.iter().all(|x| x.is_subnormal()));
+        assert!(p.iter().all(|&x| x == 0.5));
+        let (m, v, p) = run(true);
+        assert!(m.iter().chain(&v).all(|&x| x == 0.0), "{m:?} {v:?}");
+        assert!(p.iter().all(|&x| x == 0.5));
     }
 }

@@ -224,6 +224,7 @@ pub(crate) fn load_trainer<M: TrainableModel>(path: &Path) -> Result<Trainer<M>>
         meta.adam_step,
         to_vecs(m)?,
         to_vecs(v)?,
+        meta.train.flush_denormals,
     )?;
     Ok(Trainer {
         model,

@@ -4,7 +4,6 @@
 pub mod adam;
 pub mod bf16;
 pub mod checkpoint;
-mod cpu;
 pub mod error;
 pub mod gmm_prior;
 pub mod host;

@@ -31,7 +31,6 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::adam::{Adam, AdamConfig};
-use crate::cpu::mxcsr::FlushDenormals;
 use crate::error::{Error, Result, invalid_config};
 use crate::mlp::ParamSet;
 use crate::windows::{ObsNormaliser, TrainingSet, WindowConfig};
@@ -55,13 +54,18 @@ pub struct TrainConfig {
     pub n_epochs: usize,
     /// Seed of the single training RNG (init, batches, noise).
     pub seed: u64,
-    /// Flush subnormal floats to zero during each gradient step (x86-64 MXCSR FTZ + DAZ, set on
-    /// the training thread for the step and restored after it; PyTorch's
-    /// `torch.set_flush_denormal(True)`). Late in training, gradients and Adam moments of
-    /// near-dead units underflow into subnormals, which the CPU handles ~100× slower: on the
-    /// two-block demos the VAE step fell from ≈ 190 to ≈ 120 steps/s, and runs at ≈ 300 with the
-    /// flush. Results stay bit-for-bit reproducible either way; `false` keeps IEEE subnormals.
-    /// No effect on other architectures.
+    /// Flush subnormal floats to zero in the optimiser state: every Adam update reads the
+    /// gradient and the moments, and writes the moments and the parameters, with each subnormal
+    /// value replaced by a zero of the same sign (in software, [`crate::adam::flush_subnormal`];
+    /// the FPU's control register is never touched). Late in training the first moments of the
+    /// parameters of dead ReLU units decay by `beta1` per step into the subnormal range and stay
+    /// there (`0.9 · k · 2⁻¹⁴⁹` rounds back to `k · 2⁻¹⁴⁹` for k ≤ 4), and arithmetic on
+    /// subnormals is ~100× slower: on the two-block demos a VAE step after 20 000 steps ran at
+    /// about half the speed without the flush (docs/PERFORMANCE.md, bench `vae_train_step_late`).
+    /// `false` keeps IEEE subnormals (slow; results differ only where a value fell below
+    /// `f32::MIN_POSITIVE`). Part of the resume key: a run resumes only with the value it was
+    /// started with. Checkpoints of earlier versions, whose `true` meant the x86 MXCSR FTZ + DAZ
+    /// mode during the whole step, resume with the software flush.
     pub flush_denormals: bool,
 }
 
@@ -245,8 +249,10 @@ impl<M: TrainableModel> Trainer<M> {
         let params = ParamSet::init(&specs, &mut rng)?;
         let sizes: Vec<usize> = params.vars().iter().map(|v| v.elem_count()).collect();
         let model = M::bind(&model_cfg, params)?;
+        let mut adam = Adam::new(train.adam.clone(), &sizes)?;
+        adam.set_flush_subnormals(train.flush_denormals);
         Ok(Self {
-            adam: Adam::new(train.adam.clone(), &sizes)?,
+            adam,
             model,
             train,
             state: TrainerState {
@@ -382,7 +388,6 @@ impl<M: TrainableModel> Trainer<M> {
 
     /// One gradient step; returns the loss terms.
     pub fn train_step(&mut self, set: &TrainingSet) -> Result<Vec<f64>> {
-        let _flush = FlushDenormals::new(self.train.flush_denormals);
         let idx =
             self.state
                 .sampler

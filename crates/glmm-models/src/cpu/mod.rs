@@ -1,3 +1,0 @@
-//! CPU control state the trainer sets around its steps.
-
-pub(crate) mod mxcsr;
