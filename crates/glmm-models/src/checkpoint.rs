@@ -10,6 +10,15 @@
 //!   step, RNG, sampler, loss history, best evaluation).
 //!
 //! The same file serves inference ([`load_trained`]) and resumption ([`crate::training::Trainer::resume`]).
+//!
+//! Reading validates everything a run restores before anything uses it, so a damaged or crafted
+//! file is an error, never a panic: the stored configs (as their `validate`), the observation
+//! layout and normaliser, the batch sampler (a permutation, cursor inside it), the Adam step
+//! against the trainer's step, the history (one record per epoch, finite losses) and best
+//! epoch, and every tensor value (finite; second moments ≥ 0). A bad field is an
+//! [`Error::InvalidCheckpointField`] naming the file and the field (e.g. `state.sampler.perm[3]`,
+//! `adam_v/encoder.l0.weight[17]`); a tensor of the wrong name or shape is an
+//! [`Error::CheckpointMismatch`].
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -17,7 +26,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::adam::Adam;
-use crate::error::{Error, Result};
+use crate::error::{Error, FieldError, Result};
 use crate::mlp::ParamSet;
 use crate::training::{TrainConfig, TrainableModel, Trained, Trainer, TrainerState};
 use crate::windows::{ObsNormaliser, WindowConfig};
@@ -133,7 +142,7 @@ fn read(path: &Path) -> Result<(Meta, Tensors)> {
             meta.format_version
         )));
     }
-    meta.normaliser.validate()?;
+    check_meta(&meta).map_err(|e| e.at(path))?;
     let mut tensors = HashMap::new();
     for (name, view) in st.tensors() {
         if view.dtype() != safetensors::Dtype::F32 {
@@ -147,9 +156,69 @@ fn read(path: &Path) -> Result<(Meta, Tensors)> {
             .chunks_exact(4)
             .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect();
+        check_tensor(&name, &data).map_err(|e| e.at(path))?;
         tensors.insert(name, (view.shape().to_vec(), data));
     }
     Ok((meta, tensors))
+}
+
+/// Validates the metadata fields (see the module docs).
+fn check_meta(meta: &Meta) -> std::result::Result<(), FieldError> {
+    let named = |e: Error| {
+        FieldError::from_validation(&e)
+            .unwrap_or_else(|| FieldError::new("metadata", e.to_string()))
+    };
+    meta.train.validate().map_err(named)?;
+    meta.windows.validate().map_err(named)?;
+    let layout = &meta.normaliser.layout;
+    crate::windows::ObsLayout::new(layout.fields.clone()).map_err(|e| {
+        let mut f = named(e);
+        f.field = f
+            .field
+            .replacen("obs_layout", "normaliser.layout.fields", 1);
+        f
+    })?;
+    if layout
+        .fields
+        .iter()
+        .try_fold(0usize, |a, (_, d)| a.checked_add(*d))
+        .is_none()
+    {
+        return Err(FieldError::new(
+            "normaliser.layout",
+            "total width overflows",
+        ));
+    }
+    meta.normaliser.validate().map_err(named)?;
+    if meta.adam_step != meta.state.step {
+        return Err(FieldError::new(
+            "adam_step",
+            format!(
+                "{} Adam steps, but the trainer completed {} gradient steps",
+                meta.adam_step, meta.state.step
+            ),
+        ));
+    }
+    meta.state.check()
+}
+
+/// Tensor values a run can use: finite, and second moments non-negative.
+fn check_tensor(name: &str, data: &[f32]) -> std::result::Result<(), FieldError> {
+    if let Some(i) = data.iter().position(|x| !x.is_finite()) {
+        return Err(FieldError::new(
+            format!("{name}[{i}]"),
+            format!("non-finite value {}", data[i]),
+        ));
+    }
+    if name.starts_with("adam_v/")
+        && let Some(i) = data.iter().position(|&x| x < 0.0)
+    {
+        return Err(FieldError::new(
+            format!("{name}[{i}]"),
+            format!("negative second moment {}", data[i]),
+        ));
+    }
+    Ok(())
 }
 
 fn split(tensors: Tensors, prefix: &str) -> Tensors {

@@ -66,6 +66,18 @@ pub enum Error {
         /// What is wrong.
         reason: String,
     },
+    /// A checkpoint's metadata or tensors hold a value no run can continue from: an
+    /// out-of-range or repeated batch-sampler index, inconsistent step or epoch counts, a NaN
+    /// weight or moment, an invalid stored config.
+    #[error("checkpoint {path:?}: invalid `{field}`: {reason}")]
+    InvalidCheckpointField {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// The field, e.g. `state.sampler.perm[17]`, `adam_v/encoder.l0.weight[3]`.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A training loss became NaN or infinite.
     #[error("training diverged at step {step}: loss {loss}")]
     Diverged {
@@ -111,6 +123,45 @@ pub(crate) fn invalid_input(what: impl Into<String>, reason: impl Into<String>) 
     Error::InvalidInput {
         what: what.into(),
         reason: reason.into(),
+    }
+}
+
+/// A bad field of a stored state, before it is tied to a file ([`FieldError::at`]).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct FieldError {
+    pub(crate) field: String,
+    pub(crate) reason: String,
+}
+
+impl FieldError {
+    pub(crate) fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// The [`Error::InvalidCheckpointField`] of this field in the checkpoint `path`.
+    pub(crate) fn at(self, path: &std::path::Path) -> Error {
+        Error::InvalidCheckpointField {
+            path: path.to_path_buf(),
+            field: self.field,
+            reason: self.reason,
+        }
+    }
+
+    /// The field a validation error names, if it names one (config, input and non-finite
+    /// errors); `None` for any other error.
+    pub(crate) fn from_validation(e: &Error) -> Option<Self> {
+        match e {
+            Error::InvalidConfig { field, reason } => Some(Self::new(field, reason)),
+            Error::InvalidInput { what, reason } => Some(Self::new(what, reason)),
+            Error::NonFinite { what, index, value } => Some(Self::new(
+                format!("{what}[{index}]"),
+                format!("non-finite value {value}"),
+            )),
+            _ => None,
+        }
     }
 }
 

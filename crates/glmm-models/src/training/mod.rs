@@ -234,16 +234,7 @@ impl<M: TrainableModel> Trainer<M> {
         M::validate(&model_cfg)?;
         train.validate()?;
         M::check_set(&model_cfg, set)?;
-        if train.batch_size > set.len() {
-            return Err(invalid_config(
-                "train.batch_size",
-                format!(
-                    "{} exceeds the {} training windows",
-                    train.batch_size,
-                    set.len()
-                ),
-            ));
-        }
+        check_batch_size(&train, set)?;
         let mut rng = ChaCha8Rng::seed_from_u64(train.seed);
         let specs = M::specs(&model_cfg);
         let params = ParamSet::init(&specs, &mut rng)?;
@@ -308,6 +299,15 @@ impl<M: TrainableModel> Trainer<M> {
                 "window config differs: {:?} vs {:?}",
                 t.windows,
                 set.windows()
+            )));
+        }
+        M::check_set(t.model.config(), set)?;
+        check_batch_size(&train, set)?;
+        let covered = t.state.sampler.len();
+        if covered != 0 && covered != set.len() {
+            return Err(mismatch(format!(
+                "state.sampler: its permutation covers {covered} windows, the training set has {}",
+                set.len()
             )));
         }
         t.train = train;
@@ -383,11 +383,23 @@ impl<M: TrainableModel> Trainer<M> {
                 "normalisation statistics differ from the ones this trainer was built with",
             ));
         }
-        Ok(())
+        if set.windows() != &self.windows {
+            return Err(crate::error::invalid_input(
+                "training set",
+                "window config differs from the one this trainer was built with",
+            ));
+        }
+        check_batch_size(&self.train, set)
     }
 
-    /// One gradient step; returns the loss terms.
+    /// One gradient step; returns the loss terms. `set` must be the training set this trainer
+    /// was built (or resumed) with (else a typed error).
     pub fn train_step(&mut self, set: &TrainingSet) -> Result<Vec<f64>> {
+        self.check_same_set(set)?;
+        self.train_step_unchecked(set)
+    }
+
+    fn train_step_unchecked(&mut self, set: &TrainingSet) -> Result<Vec<f64>> {
         let idx =
             self.state
                 .sampler
@@ -448,7 +460,7 @@ impl<M: TrainableModel> Trainer<M> {
         let names = M::loss_names();
         let mut sums = vec![0.0; names.len()];
         for _ in 0..self.train.steps_per_epoch {
-            let v = self.train_step(set)?;
+            let v = self.train_step_unchecked(set)?;
             sums.iter_mut().zip(&v).for_each(|(s, x)| *s += x);
             observer.on_step(self.state.step);
         }
@@ -602,6 +614,21 @@ impl<M: TrainableModel> Trainer<M> {
     pub fn save_checkpoint(&self, path: &Path) -> Result<()> {
         crate::checkpoint::save_trainer(self, path)
     }
+}
+
+/// Errors unless a batch fits in the set (sampling is without replacement).
+fn check_batch_size(train: &TrainConfig, set: &TrainingSet) -> Result<()> {
+    if train.batch_size > set.len() {
+        return Err(invalid_config(
+            "train.batch_size",
+            format!(
+                "{} exceeds the {} training windows",
+                train.batch_size,
+                set.len()
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Errors unless the best checkpoint (at `found`, `None` = missing) holds the run's best epoch.

@@ -5,6 +5,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::sampler::BatchSampler;
+use crate::error::FieldError;
 use crate::windows::{ObsNormaliser, WindowConfig};
 
 /// Mean losses of one epoch.
@@ -47,6 +48,71 @@ pub struct TrainerState {
     pub history: Vec<EpochRecord>,
     /// Best evaluation so far.
     pub best: Option<BestRecord>,
+}
+
+impl TrainerState {
+    /// Errors unless a run can continue from this state (as restored from a checkpoint): the
+    /// sampler's permutation ([`BatchSampler`]), one history record per completed epoch with
+    /// finite losses and scores, a best epoch among those completed.
+    pub(crate) fn check(&self) -> Result<(), FieldError> {
+        self.sampler.check()?;
+        if self.history.len() != self.epoch {
+            return Err(FieldError::new(
+                "state.history",
+                format!(
+                    "{} records for {} completed epochs",
+                    self.history.len(),
+                    self.epoch
+                ),
+            ));
+        }
+        let mut prev_step = 0;
+        for (i, r) in self.history.iter().enumerate() {
+            let field = |f: &str| format!("state.history[{i}].{f}");
+            if r.epoch != i + 1 {
+                return Err(FieldError::new(
+                    field("epoch"),
+                    format!("{}, expected {}", r.epoch, i + 1),
+                ));
+            }
+            if r.step < prev_step || r.step > self.step {
+                return Err(FieldError::new(
+                    field("step"),
+                    format!(
+                        "{} is not between the previous record's {prev_step} and the state's {}",
+                        r.step, self.step
+                    ),
+                ));
+            }
+            prev_step = r.step;
+            if let Some((k, (name, v))) = r
+                .losses
+                .iter()
+                .enumerate()
+                .find(|(_, (_, v))| !v.is_finite())
+            {
+                return Err(FieldError::new(
+                    format!("state.history[{i}].losses[{k}]"),
+                    format!("`{name}` is {v}"),
+                ));
+            }
+            if let Some(s) = r.eval_score.filter(|s| !s.is_finite()) {
+                return Err(FieldError::new(field("eval_score"), format!("{s}")));
+            }
+        }
+        if let Some(b) = &self.best {
+            if b.epoch == 0 || b.epoch > self.epoch {
+                return Err(FieldError::new(
+                    "state.best.epoch",
+                    format!("{} is not a completed epoch (1..={})", b.epoch, self.epoch),
+                ));
+            }
+            if !b.score.is_finite() {
+                return Err(FieldError::new("state.best.score", format!("{}", b.score)));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A trained model with what is needed to use it: the observation normaliser (and layout) and
