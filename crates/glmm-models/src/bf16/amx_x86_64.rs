@@ -1,5 +1,5 @@
 //! The Intel AMX kernel (`TDPBF16PS` tiles, inline assembly) and its run-time detection
-//! (x86-64 Linux only; `amx_dummy.rs` elsewhere).
+//! (x86-64 Linux with the `amx` feature; `amx_dummy.rs` otherwise).
 
 use std::arch::x86_64::{
     __cpuid, __cpuid_count, __m256bh, __m256i, _mm256_storeu_si256, _mm512_cvtneps_pbh,

@@ -10,7 +10,8 @@
 //!
 //! * [`Bf16Backend::Amx`] — Intel AMX (`TDPBF16PS`, a 16 × 32 · 32 × 16 bf16 tile product with f32
 //!   accumulation) through inline assembly (the AMX intrinsics and the `amx-tile` target feature
-//!   are unstable in Rust 1.95; `asm!` is stable). Used when CPUID reports AMX-TILE and AMX-BF16,
+//!   are unstable in Rust 1.95; `asm!` is stable). Compiled with the cargo feature `amx` (on by
+//!   default; x86-64 Linux only) and used when CPUID reports AMX-TILE and AMX-BF16,
 //!   the OS enables the tile state in XCR0 and Linux grants the process the tile data permission
 //!   (`arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA)`). Weights are stored in the VNNI tile
 //!   layout, K padded to a multiple of 32 and N and the rows to multiples of 32 (a 2 × 2 block of
@@ -27,18 +28,19 @@
 //! on the same backend; the two backends agree to f32 rounding, not bit for bit.
 //!
 //! Layout: [`convert`] (f32 ↔ bf16), [`tanh`] ([`fast_tanh`]), `aligned` (64-byte aligned
-//! buffers), `amx_x86_64` (the AMX `asm!` kernel; `amx_dummy` elsewhere) and [`mlp`]
-//! ([`Bf16Mlp`]). All of the crate's `unsafe` and `asm!` for inference lives in this folder.
+//! buffers), `amx_x86_64` (the AMX `asm!` kernel; `amx_dummy` without the `amx` feature or off
+//! x86-64 Linux) and [`mlp`] ([`Bf16Mlp`]). The crate's only `asm!` is in `amx_x86_64`; its
+//! `unsafe` blocks are listed in the crate README ("Unsafe code").
 
 use std::sync::OnceLock;
 
 use crate::mlp::gemm_acc;
 
 mod aligned;
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+#[cfg(all(feature = "amx", target_arch = "x86_64", target_os = "linux"))]
 #[path = "amx_x86_64.rs"]
 mod amx;
-#[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
+#[cfg(not(all(feature = "amx", target_arch = "x86_64", target_os = "linux")))]
 #[path = "amx_dummy.rs"]
 mod amx;
 pub mod convert;
@@ -54,7 +56,7 @@ pub use tanh::{fast_tanh, tanh_in_place};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum Bf16Backend {
-    /// Intel AMX tiles (`TDPBF16PS`), via inline assembly.
+    /// Intel AMX tiles (`TDPBF16PS`), via inline assembly (only with the `amx` feature).
     Amx,
     /// Single-threaded f32 gemm on bf16-rounded operands (same math, f32 speed).
     F32Gemm,
@@ -442,12 +444,30 @@ mod tests {
         out
     }
 
-    fn backends() -> Vec<Bf16Backend> {
+    /// Says on the test output that `test` did not check `what`, and why. Written to stderr
+    /// directly: libtest captures `println!` / `eprintln!` of a passing test, so a skip
+    /// announced with them would look like a plain pass.
+    fn skipped(test: &str, what: &str) {
+        use std::io::Write;
+        let why = if cfg!(not(feature = "amx")) {
+            "built without the `amx` feature"
+        } else if cfg!(not(all(target_arch = "x86_64", target_os = "linux"))) {
+            "AMX needs x86-64 Linux"
+        } else {
+            "AMX is not usable on this machine (CPU, OS or arch_prctl permission)"
+        };
+        let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {what}: {why}");
+    }
+
+    fn backends(test: &str) -> Vec<Bf16Backend> {
         let mut v = vec![Bf16Backend::F32Gemm];
         if bf16_backend() == Bf16Backend::Amx {
             v.push(Bf16Backend::Amx);
         } else {
-            println!("AMX is not usable on this machine: only the f32-gemm fallback is tested");
+            skipped(
+                test,
+                "the AMX backend (only the f32-gemm fallback is tested)",
+            );
         }
         v
     }
@@ -468,9 +488,13 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(not(feature = "amx"), ignore = "needs the `amx` feature")]
     fn vector_conversion_matches_scalar_rounding() {
         if bf16_backend() != Bf16Backend::Amx {
-            println!("AMX is not usable on this machine: skipping the AVX512-BF16 conversion test");
+            skipped(
+                "vector_conversion_matches_scalar_rounding",
+                "the AVX512-BF16 conversion of the AMX path",
+            );
             return;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -531,7 +555,19 @@ mod tests {
         let cpu = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
         let has = cpu.contains(" amx_bf16") && cpu.contains(" amx_tile");
         println!("bf16 backend: {}", bf16_backend());
-        if has {
+        if !cfg!(feature = "amx") {
+            assert_eq!(
+                bf16_backend(),
+                Bf16Backend::F32Gemm,
+                "no AMX without the feature"
+            );
+            if has {
+                skipped(
+                    "amx_is_detected_on_amx_machines",
+                    "AMX detection (cpuinfo lists AMX)",
+                );
+            }
+        } else if has {
             assert_eq!(bf16_backend(), Bf16Backend::Amx, "cpuinfo lists AMX");
         }
     }
@@ -541,7 +577,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let mut scratch = Bf16Scratch::default();
         let mut out = Vec::new();
-        for backend in backends() {
+        for backend in backends("bf16_matmul_matches_f64_reference_on_odd_shapes") {
             for &k in &[14usize, 29, 40, 300] {
                 for &n in &[2usize, 40, 300, 400] {
                     for &rows in &[1usize, 17, 64] {
@@ -584,7 +620,7 @@ mod tests {
         let dense: Vec<f32> = (0..rows)
             .flat_map(|r| a[r * stride..r * stride + k].to_vec())
             .collect();
-        for backend in backends() {
+        for backend in backends("bf16_matmul_is_deterministic_and_strided") {
             let p = PackedBf16::pack_for(backend, &w, k, n);
             let mut s = Bf16Scratch::default();
             let (mut x, mut y, mut z) = (Vec::new(), Vec::new(), Vec::new());
@@ -609,7 +645,7 @@ mod tests {
     #[test]
     fn fused_hand_off_equals_two_separate_matmuls() {
         let mut rng = ChaCha8Rng::seed_from_u64(21);
-        for backend in backends() {
+        for backend in backends("fused_hand_off_equals_two_separate_matmuls") {
             for &(rows, k, n, m) in &[(17usize, 29usize, 40usize, 2usize), (64, 300, 400, 40)] {
                 let a = random(rows * k, &mut rng);
                 let w1 = random(k * n, &mut rng);
@@ -632,9 +668,10 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(not(feature = "amx"), ignore = "needs the `amx` feature")]
     fn amx_and_fallback_agree() {
         if bf16_backend() != Bf16Backend::Amx {
-            println!("AMX is not usable on this machine: skipping the AMX vs fallback comparison");
+            skipped("amx_and_fallback_agree", "the AMX vs fallback comparison");
             return;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(9);
