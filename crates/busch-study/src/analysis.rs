@@ -31,8 +31,12 @@ pub struct SessionSeries {
     pub normalised: Vec<f64>,
     /// Completion at prediction per trial (%).
     pub completion: Vec<f64>,
-    /// Errors per trial (0 or 1).
+    /// Errors per trial (0 or 1): δ_buttons of Eq. 1, the observer's button differs from the one
+    /// the robot pressed (a trial in which the robot pressed no button is an error).
     pub errors: Vec<f64>,
+    /// Trials in which the robot pressed no button or the wrong one (0 or 1); part of `errors`.
+    #[serde(default)]
+    pub robot_misses: Vec<f64>,
 }
 
 /// Computes the series of one session; `norm_block` is the (0-based) block normalised to 100.
@@ -49,6 +53,11 @@ pub fn session_series(session: &Session, block: usize, norm_block: usize) -> Ses
             .trials
             .iter()
             .map(|r| f64::from(u8::from(r.error)))
+            .collect(),
+        robot_misses: session
+            .trials
+            .iter()
+            .map(|r| f64::from(u8::from(!r.robot_ok)))
             .collect(),
         t_subject,
         t_robot,
@@ -94,6 +103,10 @@ pub struct KeyBlock {
     pub completion_std: f64,
     /// Mean errors per block.
     pub errors: f64,
+    /// Mean robot misses per block (trials in which the robot pressed no button or the wrong
+    /// one; they are counted in `errors` too).
+    #[serde(default)]
+    pub robot_misses: f64,
     /// Box statistics of the trial-level normalised T_subject.
     pub boxplot: Option<BoxStats>,
 }
@@ -127,6 +140,9 @@ pub struct LearningAnalysis {
     pub curve_std: Vec<f64>,
     /// The key blocks 1–8, 25–32, 33–40, 81–88, 121–128 (for the default schedule).
     pub key_blocks: Vec<KeyBlock>,
+    /// 0-based index of the last habituation block (the block normalised to 100).
+    #[serde(default)]
+    pub habituation_end_block: usize,
     /// Change of normalised T_subject from habituation end to optimisation end (%).
     pub optimisation_change_percent: f64,
     /// Change of normalised T_subject from the first block to habituation end (%).
@@ -150,6 +166,9 @@ pub struct BlockMeans {
     pub completion: Vec<f64>,
     /// Errors per block.
     pub errors: Vec<f64>,
+    /// Robot misses per block (part of `errors`).
+    #[serde(default)]
+    pub robot_misses: Vec<f64>,
 }
 
 fn block_slice(x: &[f64], block: usize, b: usize) -> &[f64] {
@@ -225,6 +244,9 @@ pub fn analyse_learning(
         blocks
             .errors
             .push(mean(&block_mean(|s| &s.errors, b, true)));
+        blocks
+            .robot_misses
+            .push(mean(&block_mean(|s| &s.robot_misses, b, true)));
     }
     let curve_vals = |i: usize| -> Vec<f64> { series.iter().map(|s| s.normalised[i]).collect() };
     let curve = (0..n_trials).map(|i| mean(&curve_vals(i))).collect();
@@ -244,6 +266,7 @@ pub fn analyse_learning(
                 completion: mean(&comp),
                 completion_std: std(&comp),
                 errors: blocks.errors[b],
+                robot_misses: blocks.robot_misses[b],
                 boxplot: stats::box_stats(&pooled(&series, |s| &s.normalised, block, b)).ok(),
             }
         })
@@ -291,6 +314,7 @@ pub fn analyse_learning(
         .collect();
     LearningAnalysis {
         n_observers: sessions.len(),
+        habituation_end_block: norm_block,
         optimisation_change_percent: at(last) - 100.0,
         habituation_change_percent: 100.0 * (at(norm_block) - at(0)) / at(0),
         blocks,

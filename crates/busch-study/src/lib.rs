@@ -12,6 +12,7 @@ pub mod learning_only_observer;
 pub mod observer;
 pub mod observer_model;
 mod output;
+pub mod paper_claims;
 pub mod policies;
 pub mod population;
 pub mod protocol;
@@ -30,6 +31,7 @@ pub use learning_only_observer::{LearningOnlyObserver, LearningOnlyParams};
 pub use observer::{Evaluator, ObserverParams, Response, SimulatedObserver, Trial};
 pub use observer_model::{ObserverModel, new_observer};
 pub use output::write_outputs;
+pub use paper_claims::{ClaimFigure, ClaimRun, claim_figures, robustness_table};
 pub use policies::{
     ButtonPolicy, DmpPolicy, Execution, JointPlan, PolicyConfig, PolicyKind, Robot, StraightLine,
     ViapointPolicy,

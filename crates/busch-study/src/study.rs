@@ -69,7 +69,6 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
     let bar = study_kit::progress::bar(total_jobs as u64, "sessions", cfg.quiet);
     let mut main_robot = Robot::new(cfg.policy.clone(), factory()?)?;
     let buttons = main_robot.buttons();
-    let home_tcp = main_robot.home_tcp();
     let runner = Runner {
         cfg,
         factory,
@@ -95,29 +94,8 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
                 })
                 .collect())
         };
-    let mut summary = StudySummary {
-        seed: cfg.seed,
-        a: None,
-        b: None,
-        c: None,
-        d: None,
-        robot_misses: 0,
-        ik_failures: 0,
-        n_trials: 0,
-        wall_time_s: 0.0,
-        paths: Vec::new(),
-        buttons,
-        home_tcp,
-        sessions: StudySessions::default(),
-    };
-    for b in 0..2 {
-        let s = main_robot.execute(PolicyKind::Straight, b, &[])?;
-        summary.paths.push(LabelledPath {
-            label: "S".into(),
-            button: b,
-            tcp: s.tcp,
-        });
-    }
+    // A's and B's analyses rank their observers for C and D (summarise_sessions analyses all).
+    let (mut analysis_a, mut analysis_b) = (None, None);
     if cfg.runs(Experiment::A) {
         runner.bar.set_prefix("Experiment A");
         let theta0 = main_robot.theta0_pair(PolicyKind::Dmp);
@@ -125,7 +103,7 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
             &learn_jobs(PolicyKind::Dmp, &theta0, cfg.observers_ab, Group::A)?,
             &[],
         )?;
-        summary.a = Some(analysis::analyse_learning(
+        analysis_a = Some(analysis::analyse_learning(
             &sessions.a,
             p.block_size,
             p.habituation_trials,
@@ -138,46 +116,22 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
             &learn_jobs(PolicyKind::Viapoint, &theta0, cfg.observers_ab, Group::B)?,
             &[],
         )?;
-        summary.b = Some(analysis::analyse_learning(
+        analysis_b = Some(analysis::analyse_learning(
             &sessions.b,
             p.block_size,
             p.habituation_trials,
         ));
     }
-    let rank_a = summary
-        .a
+    let rank_a = analysis_a
         .as_ref()
         .map(|a| by_drop(&a.observer_drop_percent))
         .unwrap_or_default();
-    let rank_b = summary
-        .b
+    let rank_b = analysis_b
         .as_ref()
         .map(|b| by_drop(&b.observer_drop_percent))
         .unwrap_or_default();
     let final_pair =
         |s: &Session| -> [Vec<f64>; 2] { [s.final_theta[0].clone(), s.final_theta[1].clone()] };
-    // Optimised paths of the most legible observers (figures 5 and 8).
-    for (label, kind, rank, ss) in [
-        ("DMP", PolicyKind::Dmp, &rank_a, &sessions.a),
-        ("VP", PolicyKind::Viapoint, &rank_b, &sessions.b),
-    ] {
-        if let Some(&best) = rank.first() {
-            for b in 0..2 {
-                let init = main_robot.execute(kind, b, &ss[best].initial_theta[b])?;
-                summary.paths.push(LabelledPath {
-                    label: format!("{label} initial"),
-                    button: b,
-                    tcp: init.tcp,
-                });
-                let opt = main_robot.execute(kind, b, &ss[best].final_theta[b])?;
-                summary.paths.push(LabelledPath {
-                    label: format!("{label} optimised"),
-                    button: b,
-                    tcp: opt.tcp,
-                });
-            }
-        }
-    }
     if cfg.runs(Experiment::C) {
         runner.bar.set_prefix("Experiment C");
         let (ba, bb) = (rank_a[0], rank_b[0]);
@@ -196,33 +150,11 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
         let mut c = runner.run(&jobs, &[])?;
         sessions.c_viapoint = c.split_off(cfg.observers_c);
         sessions.c_dmp = c;
-        summary.c = Some(TransferSummary {
-            dmp: analysis::analyse_learning(&sessions.c_dmp, p.block_size, p.habituation_trials),
-            viapoint: analysis::analyse_learning(
-                &sessions.c_viapoint,
-                p.block_size,
-                p.habituation_trials,
-            ),
-            dmp_source_observer: ba,
-            viapoint_source_observer: bb,
-            dmp_vs_a: analysis::compare_learning(
-                &sessions.c_dmp,
-                &sessions.a,
-                p.block_size,
-                p.habituation_trials,
-            ),
-            viapoint_vs_b: analysis::compare_learning(
-                &sessions.c_viapoint,
-                &sessions.b,
-                p.block_size,
-                p.habituation_trials,
-            ),
-        });
     }
+    let mut d_sources = BTreeMap::new();
     if cfg.runs(Experiment::D) {
         runner.bar.set_prefix("Experiment D");
         let mut presented = Vec::new();
-        let mut sources = BTreeMap::new();
         for (fam, kind, rank, ss) in [
             ("DMP", PolicyKind::Dmp, &rank_a, &sessions.a),
             ("VP", PolicyKind::Viapoint, &rank_b, &sessions.b),
@@ -237,7 +169,7 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
                         main_robot.execute(kind, 1, &th[1])?,
                     ],
                 });
-                sources.insert(label, o);
+                d_sources.insert(label, o);
             }
         }
         presented.push(Presented {
@@ -260,26 +192,14 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
             })
             .collect();
         sessions.d = runner.run(&jobs, &presented)?;
-        summary.d = Some(PresentationSummary {
-            analysis: analysis::analyse_presentation(&sessions.d),
-            sources,
-        });
     }
     runner.bar.finish_and_clear();
-    let all = || {
-        sessions
-            .a
-            .iter()
-            .chain(&sessions.b)
-            .chain(&sessions.c_dmp)
-            .chain(&sessions.c_viapoint)
-            .chain(&sessions.d)
-            .flat_map(|s| &s.trials)
-    };
-    summary.n_trials = all().count();
-    summary.robot_misses = all().filter(|r| !r.robot_ok).count();
-    summary.ik_failures = all().filter(|r| !r.ik_converged).count();
-    summary.sessions = sessions;
+    // The summary of the sessions is the one a browser study's export computes: the same function.
+    let c_sources = (
+        rank_a.first().copied().unwrap_or(0),
+        rank_b.first().copied().unwrap_or(0),
+    );
+    let mut summary = summarise_sessions(cfg, sessions, c_sources, d_sources, &mut main_robot)?;
     summary.wall_time_s = start.elapsed().as_secs_f64();
     if let Some(out) = &cfg.out {
         write_outputs(out, cfg, &summary)?;
@@ -369,12 +289,13 @@ pub fn summarise_sessions(
         .chain(&sessions.d)
         .flat_map(|s| &s.trials)
         .collect();
-    Ok(StudySummary {
+    let mut summary = StudySummary {
         seed: cfg.seed,
         a,
         b,
         c,
         d,
+        claims: BTreeMap::new(),
         robot_misses: all.iter().filter(|r| !r.robot_ok).count(),
         ik_failures: all.iter().filter(|r| !r.ik_converged).count(),
         n_trials: all.len(),
@@ -383,5 +304,7 @@ pub fn summarise_sessions(
         buttons: robot.buttons(),
         home_tcp: robot.home_tcp(),
         sessions,
-    })
+    };
+    summary.claims = crate::paper_claims::claim_figures(&summary);
+    Ok(summary)
 }

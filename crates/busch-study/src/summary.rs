@@ -7,6 +7,7 @@ use std::fmt::Write as _;
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::{LearningAnalysis, PresentationAnalysis, Test};
+use crate::paper_claims::{CLAIMS, ClaimFigure};
 use crate::protocol::Session;
 
 /// Experiment C: both arms and their comparison with A and B.
@@ -79,6 +80,10 @@ pub struct StudySummary {
     /// Experiment D.
     #[serde(rename = "D")]
     pub d: Option<PresentationSummary>,
+    /// The paper's claims as signed figures with their p-values
+    /// ([`paper_claims`](crate::paper_claims)); absent for experiments that did not run.
+    #[serde(default)]
+    pub claims: BTreeMap<String, ClaimFigure>,
     /// Trials in which the robot did not press its button.
     pub robot_misses: usize,
     /// Trials in which IK did not converge (viapoint policy).
@@ -109,20 +114,21 @@ fn learning_table(out: &mut String, name: &str, a: &LearningAnalysis) {
     let _ = writeln!(out, "{name} ({} observers)", a.n_observers);
     let _ = writeln!(
         out,
-        "  {:>9} {:>12} {:>10} {:>12} {:>8}",
-        "trials", "norm T_subj", "T_subj(s)", "completion%", "errors"
+        "  {:>9} {:>12} {:>10} {:>12} {:>8} {:>8}",
+        "trials", "norm T_subj", "T_subj(s)", "completion%", "errors", "(robot)"
     );
     for k in &a.key_blocks {
         let _ = writeln!(
             out,
-            "  {:>9} {:>7.1} ±{:<4.1} {:>10.2} {:>7.1} ±{:<4.1} {:>8.2}",
+            "  {:>9} {:>7.1} ±{:<4.1} {:>10.2} {:>7.1} ±{:<4.1} {:>8.2} {:>8.2}",
             k.label,
             k.normalised_t_subject,
             k.normalised_t_subject_std,
             k.t_subject,
             k.completion,
             k.completion_std,
-            k.errors
+            k.errors,
+            k.robot_misses
         );
     }
     let _ = writeln!(
@@ -188,6 +194,18 @@ impl StudySummary {
             }
             for (k, t) in &d.analysis.tests {
                 let _ = writeln!(out, "  {k}: {}", fmt_test(t));
+            }
+        }
+        if !self.claims.is_empty() {
+            let _ = writeln!(
+                out,
+                "The paper's claims (size in the paper's direction, positive = as the paper; p)"
+            );
+            for (id, text) in CLAIMS {
+                if let Some(c) = self.claims.get(id) {
+                    let p = c.p.map_or("n/a".to_string(), |p| format!("{p:.2e}"));
+                    let _ = writeln!(out, "  {id} {:>+9.3}  p = {p:<9} {text}", c.size);
+                }
             }
         }
         let _ = writeln!(

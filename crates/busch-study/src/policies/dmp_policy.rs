@@ -54,13 +54,16 @@ impl DmpPolicy {
 }
 
 impl DmpPolicy {
-    /// Root mean square, over the weights of both buttons' DMPs, of the largest TCP
-    /// displacement (m) over the motion per unit change of one raw forcing-term weight (finite
-    /// difference of one weight unit through the forward kinematics). The geometry the θ units
-    /// rule needs ([`PolicyConfig::theta_unit_fraction`]).
-    pub fn tcp_per_weight(&mut self, world: &mut dyn ButtonWorld) -> Result<f64> {
+    /// How far one standard-normal sample of raw forcing-term weights moves the TCP (m): the
+    /// root of the sum over one DMP's weights of the squared largest TCP displacement over the
+    /// motion per unit change of that weight (finite difference of one weight unit through the
+    /// forward kinematics), the sum averaged over both buttons' DMPs. For a linear map from the
+    /// weights to the path this is the root-mean-square displacement that a sample with unit
+    /// variance in every weight causes. The geometry the θ units rule needs
+    /// ([`PolicyConfig::theta_unit_fraction`]).
+    pub fn tcp_per_weight_sample(&mut self, world: &mut dyn ButtonWorld) -> Result<f64> {
         let delta = 1.0;
-        let (mut sum, mut n) = (0.0, 0usize);
+        let mut sum = 0.0;
         for b in 0..2 {
             let theta0 = self.theta0[b].clone();
             let base = self.plan(world, b, &theta0)?.planned_tcp;
@@ -77,12 +80,11 @@ impl DmpPolicy {
                     })
                     .fold(0.0, f64::max);
                 sum += (largest / delta).powi(2);
-                n += 1;
             }
             // Leave the DMP with its initial weights.
             self.plan(world, b, &theta0)?;
         }
-        Ok((sum / n.max(1) as f64).sqrt())
+        Ok((sum / 2.0).sqrt())
     }
 }
 

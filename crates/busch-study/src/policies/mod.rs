@@ -70,21 +70,25 @@ pub struct PolicyConfig {
     pub dmp_regularisation: f64,
     /// Jerk Δt (s), Busch's 0.2.
     pub jerk_delta_t: f64,
-    /// The θ units rule (geometry only, the same for both policies): `Some(f)` makes one unit
-    /// of a θ coordinate move the TCP by `f` × the distance between the buttons, measured as
-    /// the largest TCP displacement over the motion — for the viapoint policy h directly (the
-    /// path passes through the viapoint, so `viapoint_h_unit = f · separation`), for the DMP the
-    /// root mean square over its 21 weights of the largest displacement that a unit change of
-    /// one weight causes (finite difference through the forward kinematics, both buttons;
-    /// `dmp_weight_unit = f · separation / that`). [`Robot::new`] resolves the rule into
-    /// `viapoint_h_unit` and `dmp_weight_unit` ([`Robot::config`] shows the resolved values).
-    /// `None` uses the two fields as given. `Some(0.5)`: one θ unit is half the buttons'
-    /// separation (5 cm in the default scene), so PI^BB's Σ₀ = 5 I explores ≈ √5 × 5 cm ≈
-    /// 11 cm, about the separation, per coordinate (DMP weight unit 56.9 instead of 5).
-    /// Default `None` (the old units, h in 5 cm and DMP weight ÷ 5): with `Some(0.5)` the
-    /// DMP's exploration makes the robot miss both buttons in some optimisation trials
-    /// (`robot_pressed` is None in busch-web's browser test, trial 9), which the protocol
-    /// was not built for; docs/BUSCH_STUDY.md's tables were run with `Some(0.5)`.
+    /// The θ units rule (geometry only, the same for both policies): `Some(f)` makes one
+    /// standard-normal sample of θ (unit variance in every coordinate) move the TCP by `f` ×
+    /// the distance between the buttons, measured as the largest TCP displacement over the
+    /// motion. For the viapoint policy that is h's unit (the path passes through the
+    /// viapoint, and α, the rotation about S–G, leaves the distance to S–G unchanged:
+    /// `viapoint_h_unit = f · separation`); for the DMP it is the root of the sum over its 21
+    /// weights of the squared displacement a unit change of one weight causes (finite
+    /// difference through the forward kinematics, averaged over both buttons;
+    /// `dmp_weight_unit = f · separation / that`, [`DmpPolicy::tcp_per_weight_sample`]). So
+    /// PI^BB's Σ₀ explores the same distance in the task for both policies. [`Robot::new`]
+    /// resolves the rule into `viapoint_h_unit` and `dmp_weight_unit` ([`Robot::config`] shows
+    /// the resolved values); `None` uses the two fields as given.
+    ///
+    /// Default `Some(0.5)`: one θ sample moves the hand by half the buttons' separation (5 cm
+    /// in the default scene), Σ₀ = 5 I by ≈ √5 × 5 cm ≈ 11 cm, about the separation (DMP weight
+    /// unit 12.4, h unit 5 cm). An earlier form of the rule matched one *coordinate* instead
+    /// of one sample (DMP weight unit 56.9): with 21 coordinates the DMP then explored √21 ×
+    /// as far as the viapoint and the robot pressed no button in 76 % of Experiment A's
+    /// optimisation trials (seed 0), so the rule was changed (docs/BUSCH_STUDY.md).
     pub theta_unit_fraction: Option<f64>,
     /// Metres per unit of the viapoint parameter h (overwritten by `theta_unit_fraction`).
     /// The paper does not give units.
@@ -103,7 +107,7 @@ impl Default for PolicyConfig {
             dmp: DmpConfig::default(),
             dmp_regularisation: 1e-8,
             jerk_delta_t: 0.2,
-            theta_unit_fraction: None,
+            theta_unit_fraction: Some(0.5),
             viapoint_h_unit: 0.05,
             dmp_weight_unit: 5.0,
         }
@@ -336,9 +340,9 @@ impl Robot {
                 },
                 &straight,
             )?;
-            let per_weight = probe.tcp_per_weight(world.as_mut())?;
+            let per_sample = probe.tcp_per_weight_sample(world.as_mut())?;
             cfg.viapoint_h_unit = unit;
-            cfg.dmp_weight_unit = unit / per_weight;
+            cfg.dmp_weight_unit = unit / per_sample;
         }
         let dmp = DmpPolicy::new(&cfg, &straight)?;
         let viapoint = ViapointPolicy::new(&cfg, world.as_ref())?;
