@@ -14,6 +14,12 @@
 //! ([`PopulationConfig::drift_diffusion`](crate::PopulationConfig)). Bound, noise and Ter are
 //! these published values and are not tuned to Busch's numbers.
 //!
+//! *Verification status:* the ranges are the conventional ones for the `s = 0.1` scaling (the
+//! two boundary separations 0.08 and 0.16 and Ter ≈ 0.3 s are also the values Ratcliff &
+//! Tuerlinckx (2002, *Psychonomic Bulletin & Review* 9(3), 438–481) simulate as representative
+//! of fits to data). They were written from those papers' text as recalled; on 2026-12-19 the
+//! papers' parameter tables could not be retrieved here to re-check the numbers line by line.
+//!
 //! The drift is proportional to the stimulus strength, as in the proportional-rate diffusion
 //! model that Palmer, Huk & Shadlen (2005, *Journal of Vision* 5(5), 376–404) fitted to
 //! motion-direction discrimination (mean drift = k · motion coherence). Here the stimulus is the

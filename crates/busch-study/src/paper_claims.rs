@@ -293,7 +293,12 @@ pub fn robustness_table(runs: &[ClaimRun<'_>], source: &str) -> String {
                 .collect::<Vec<_>>()
         )
     );
-    for (id, text) in CLAIMS {
+    // Only the claims whose experiments ran in some run.
+    let claims: Vec<(&str, &str)> = CLAIMS
+        .into_iter()
+        .filter(|(id, _)| runs.iter().any(|r| r.summary.claims.contains_key(*id)))
+        .collect();
+    for &(id, text) in &claims {
         let cells: Vec<String> = models
             .iter()
             .map(|m| cell(&select(m, "default"), id))
@@ -331,7 +336,7 @@ pub fn robustness_table(runs: &[ClaimRun<'_>], source: &str) -> String {
             "{}",
             header(&variants.iter().map(|v| v.to_string()).collect::<Vec<_>>())
         );
-        for (id, _) in CLAIMS {
+        for &(id, _) in &claims {
             let cells: Vec<String> = variants.iter().map(|v| cell(&select(m, v), id)).collect();
             let _ = writeln!(md, "| {id} | {} |", cells.join(" | "));
         }

@@ -724,5 +724,87 @@ pub fn aggregate(plan: &Plan) -> Result<Written> {
     study_kit::fs::write_atomic(&files[1], tables_txt(&summary).as_bytes())?;
     study_kit::fs::write_atomic(&files[2], tables_md(&summary).as_bytes())?;
     files.extend(figures(&summary, &plan.dir)?);
+    if summary.study == StudyKind::Busch {
+        let file = plan.dir.join("robustness.md");
+        study_kit::fs::write_atomic(&file, robustness_md(plan)?.as_bytes())?;
+        files.push(file);
+    }
     Ok(Written { summary, files })
+}
+
+/// `robustness.md` of a Busch sweep: busch-study's robustness table over the runs, one column
+/// group per observer model (`population.model`), one variant per configuration (its overrides
+/// other than the model and those every run shares; `default` when none is left).
+pub fn robustness_md(plan: &Plan) -> Result<String> {
+    let runs = plan.runs();
+    let mut summaries = Vec::with_capacity(runs.len());
+    let mut models = Vec::with_capacity(runs.len());
+    for r in runs {
+        let file = plan.run_dir(r).join("summary.json");
+        let v = read_summary(&file)?;
+        let s: busch_study::StudySummary =
+            serde_json::from_value(v).map_err(|e| Error::BadSummary {
+                file: file.clone(),
+                reason: format!("is not a Busch study summary: {e}"),
+            })?;
+        let cfg = plan.run_file(r)?.config;
+        let model: busch_study::PopulationModel = cfg
+            .pointer("/population/model")
+            .cloned()
+            .map(serde_json::from_value)
+            .transpose()
+            .map_err(|e| Error::BadSummary {
+                file: plan.run_dir(r).join("sweep_run.json"),
+                reason: format!("population.model: {e}"),
+            })?
+            .unwrap_or_default();
+        summaries.push(s);
+        models.push(model.name().to_string());
+    }
+    // Overrides every run shares (threads, figures, …) say nothing about a variant.
+    let shared: BTreeMap<&String, &Value> = runs
+        .first()
+        .map(|r0| {
+            r0.overrides
+                .iter()
+                .filter(|(k, v)| runs.iter().all(|r| r.overrides.get(*k) == Some(*v)))
+                .collect()
+        })
+        .unwrap_or_default();
+    let variants: Vec<String> = runs
+        .iter()
+        .map(|r| {
+            let parts: Vec<String> = r
+                .overrides
+                .iter()
+                .filter(|(k, _)| k.as_str() != "population.model" && !shared.contains_key(k))
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect();
+            if parts.is_empty() {
+                "default".to_string()
+            } else {
+                parts.join(", ")
+            }
+        })
+        .collect();
+    let claim_runs: Vec<busch_study::ClaimRun<'_>> = summaries
+        .iter()
+        .zip(&models)
+        .zip(&variants)
+        .map(|((summary, model), variant)| busch_study::ClaimRun {
+            model,
+            variant,
+            summary,
+        })
+        .collect();
+    Ok(busch_study::robustness_table(
+        &claim_runs,
+        &format!(
+            "`sweep aggregate` of the sweep `{}`",
+            plan.dir.file_name().map_or_else(
+                || plan.dir.display().to_string(),
+                |n| n.to_string_lossy().into_owned()
+            )
+        ),
+    ))
 }

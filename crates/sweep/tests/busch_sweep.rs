@@ -79,3 +79,68 @@ fn busch_sweep_runs_and_aggregates_a_vs_b() {
     let md = std::fs::read_to_string(out.join("tables.md")).unwrap();
     assert!(md.contains("| protocol.pibb.lambda=0.8 | 3 | B |"), "{md}");
 }
+
+/// A robustness sweep (two observer models, one sensitivity variant): the aggregate has every
+/// claim's mean ± CI per configuration and `robustness.md`, the claims table per model.
+#[test]
+fn busch_robustness_sweep_writes_the_claims_table() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = StudyConfig {
+        experiments: vec![Experiment::A, Experiment::B],
+        observers_ab: 2,
+        protocol: ProtocolConfig {
+            habituation_trials: 16,
+            optimisation_trials: 16,
+            ..Default::default()
+        },
+        threads: 1,
+        figures: false,
+        ..Default::default()
+    };
+    std::fs::write(
+        tmp.path().join("base.json"),
+        serde_json::to_string(&base).unwrap(),
+    )
+    .unwrap();
+    let file = tmp.path().join("robust.toml");
+    std::fs::write(
+        &file,
+        "study = \"busch\"\nbase = \"base.json\"\nseeds = [0, 1]\nlist = [\n  \
+         { \"population.model\" = \"DraganMemory\" },\n  \
+         { \"population.model\" = \"DraganMemory\", \"population.base.beta\" = 270.0 },\n  \
+         { \"population.model\" = \"LearningOnly\" },\n]\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    sweep(
+        &[
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--jobs",
+            "2",
+            "--quiet",
+        ],
+        true,
+    );
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("sweep_summary.json")).unwrap()).unwrap();
+    let m = &s["configurations"][0]["metrics"]["claims.A1.size"];
+    assert_eq!(m["n"], 2, "{m}");
+    let md = std::fs::read_to_string(out.join("robustness.md")).unwrap();
+    assert!(
+        md.contains("| claim | dragan_memory (default) | learning_only (default) |"),
+        "{md}"
+    );
+    assert!(md.contains("### dragan_memory: sensitivity"), "{md}");
+    assert!(md.contains("population.base.beta = 270.0"), "{md}");
+    assert!(!md.contains("### learning_only: sensitivity"), "{md}");
+    let a1 = md
+        .lines()
+        .find(|l| l.starts_with("| A1 A: T_subject falls"))
+        .unwrap_or_else(|| panic!("no A1 row: {md}"));
+    // two model columns, each "mean · sign/2 · for/against (median p)"
+    assert_eq!(a1.matches("/2 · ").count(), 2, "{a1}");
+    assert!(!md.contains("| C1"), "C did not run: {md}");
+}
