@@ -15,7 +15,7 @@ fn do_trial(c: &Client, id: &str, key: &str, t: f64) -> Value {
     let (s, view) = c.get(&format!("/api/p/{id}/trial"), &key_header(key));
     assert_eq!(s, 200, "{view}");
     let trial = view["trial"].as_u64().unwrap();
-    let button = view["robot_pressed"].as_u64().unwrap_or(0);
+    let button = common::answer(&view);
     let (s, reply) = c.post(
         &format!("/api/p/{id}/press"),
         &key_header(key),

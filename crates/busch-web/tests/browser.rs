@@ -376,7 +376,7 @@ fn experimenter_page_shows_progress() -> anyhow::Result<()> {
     c.post("/api/p/e1/consent", &h, "");
     for t in 0..12 {
         let (_, view) = c.get("/api/p/e1/trial", &h);
-        let button = view["robot_pressed"].as_u64().unwrap_or(0);
+        let button = common::answer(&view);
         let body = format!(
             r#"{{"trial":{t},"pressed":{button},"t_subject":{}}}"#,
             1.5 - 0.05 * t as f64

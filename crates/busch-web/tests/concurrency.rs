@@ -43,7 +43,7 @@ fn twenty_concurrent_participants_lose_and_double_nothing() {
                     let mut rts = Vec::new();
                     for t in 0..n {
                         assert_eq!(view["trial"].as_u64(), Some(t as u64));
-                        let button = view["robot_pressed"].as_u64().unwrap_or(0);
+                        let button = common::answer(&view);
                         let body = format!(
                             r#"{{"trial":{t},"pressed":{button},"t_subject":{}}}"#,
                             0.4 + 0.001 * t as f64
@@ -112,7 +112,7 @@ fn single_participant_round_trip() {
     let (_, mut view) = c.get("/api/p/solo/trial", &h);
     let mut rts = Vec::new();
     for t in 0..n {
-        let button = view["robot_pressed"].as_u64().unwrap_or(0);
+        let button = common::answer(&view);
         let body = format!(r#"{{"trial":{t},"pressed":{button},"t_subject":0.5}}"#);
         let start = Instant::now();
         assert_eq!(c.post("/api/p/solo/press", &h, &body).0, 200);

@@ -12,7 +12,7 @@ fn complete(c: &Client, id: &str, key: &str, n: usize) {
     for t in 0..n {
         let (s, view) = c.get(&format!("/api/p/{id}/trial"), &h);
         assert_eq!(s, 200, "{view}");
-        let button = view["robot_pressed"].as_u64().unwrap_or(0);
+        let button = common::answer(&view);
         // Faster as the session goes on: the normalised T_subject falls.
         let ts = 1.8 - 0.05 * t as f64;
         let (s, r) = c.post(

@@ -137,7 +137,7 @@ fn parent() {
             }
             // The page kept the trial on screen and presses it: the new process knows from the
             // database that it was shown.
-            let button = view["robot_pressed"].as_u64().unwrap_or(0);
+            let button = common::answer(&view);
             let body = format!(
                 r#"{{"trial":{trial},"pressed":{button},"t_subject":{}}}"#,
                 0.5 + 0.01 * trial as f64
@@ -149,7 +149,7 @@ fn parent() {
             trial += 1;
             continue;
         }
-        let button = view["robot_pressed"].as_u64().unwrap_or(0);
+        let button = common::answer(&view);
         let body = format!(
             r#"{{"trial":{trial},"pressed":{button},"t_subject":{}}}"#,
             0.5 + 0.01 * trial as f64

@@ -117,3 +117,13 @@ impl Client {
         v["key"].as_str().unwrap().to_string()
     }
 }
+
+/// The button a scripted participant presses for a trial view: the robot's, or red (0) when the
+/// robot pressed none (`robot_pressed: null`, PI^BB's exploration can make it miss). Any press is
+/// valid then; the study counts the trial as an error whichever button is pressed.
+pub fn answer(view: &Value) -> u64 {
+    match &view["robot_pressed"] {
+        Value::Null => 0,
+        v => v.as_u64().expect("robot_pressed: a button or null"),
+    }
+}
