@@ -194,7 +194,10 @@ async function runTrials() {
     legible.lastReply = reply;
     if (reply.status !== 200) { legible.state = 'error'; legible.error = reply.json; message(`<p>Error: ${reply.json && reply.json.error}</p><p>Reload the page to continue.</p>`); return; }
     legible.state = 'feedback';
-    $('feedback').textContent = reply.json.record.error ? '✗' : '✓';
+    // The robot may press no button (its exploration can miss both): a neutral message, not ✓/✗.
+    legible.feedback = tr.robot_pressed === null ? 'The robot did not press a button'
+      : reply.json.record.error ? '✗' : '✓';
+    $('feedback').textContent = legible.feedback;
     await sleep(FEEDBACK_MS);
     $('feedback').textContent = '';
   }

@@ -17,7 +17,11 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
     let k = protocol.pibb.n_samples;
     let hab = protocol.habituation_trials;
     let n = protocol.n_trials();
-    let server = start(config(dir.path(), protocol));
+    let mut cfg = config(dir.path(), protocol);
+    // θ units of half the buttons' separation: PI^BB's exploration makes the robot miss both
+    // buttons in some trials (trial 9 here), which the page must show as such.
+    cfg.study.policy.theta_unit_fraction = Some(0.5);
+    let server = start(cfg);
     let c = Client::new(&server);
     let key = c.create("p1", "A");
     let mut b = Browser::launch(&format!("{}/p/p1?key={key}", c.base))?;
@@ -41,6 +45,7 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
     let mut handling_ms: Vec<f64> = Vec::new();
     let mut stored_t = Vec::new();
     let mut samples = [0usize; 2];
+    let mut misses = 0;
     let t0 = Instant::now();
     for t in 0..n {
         let onset = b.eval("legible.waitOnset().then((o) => o.trial)")?;
@@ -60,8 +65,10 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
         // ms is performance.timeOrigin + the first frame's timestamp.
         let onset_epoch = b.eval("legible.onsetEpoch")?.as_f64().unwrap();
         let delay_ms = 450.0 + 61.0 * (t % 9) as f64;
-        let robot = b.eval("legible.robotButton")?.as_u64().unwrap_or(0) as usize;
-        b.key_at(if robot == 0 { 'j' } else { 'f' }, onset_epoch + delay_ms)?;
+        // The robot's button, or None when it presses none (then any answer is an error; press red).
+        let robot = b.eval("legible.robotButton")?.as_u64().map(|v| v as usize);
+        let answer = robot.unwrap_or(0);
+        b.key_at(if answer == 0 { 'j' } else { 'f' }, onset_epoch + delay_ms)?;
         if t == 2 {
             // Mid-motion (the motion lasts 3.4 s): the arm's pixels differ from the background.
             let with_arm = b.screenshot()?;
@@ -94,11 +101,24 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
             Duration::from_secs(20),
         )?;
         let reply = b.eval("legible.lastReply.json")?;
+        // Lit: the robot's button once it pressed it, nothing when it pressed none.
         assert_eq!(
             b.eval("legible.lit")?.as_u64(),
-            Some(robot as u64),
-            "trial {t}: the robot's button is lit after it pressed"
+            robot.map(|r| r as u64),
+            "trial {t}: lit == robot_pressed {robot:?}"
         );
+        let feedback = b.eval("legible.feedback")?;
+        if robot.is_none() {
+            misses += 1;
+            assert_eq!(
+                feedback.as_str(),
+                Some("The robot did not press a button"),
+                "trial {t}: neutral feedback when the robot pressed none"
+            );
+        } else {
+            let want = if reply["record"]["error"] == true { "✗" } else { "✓" };
+            assert_eq!(feedback.as_str(), Some(want), "trial {t}");
+        }
         handling_ms.push(
             b.eval("legible.press.handlingMs")?
                 .as_f64()
@@ -115,8 +135,8 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
         let rec = &reply["record"];
         assert_eq!(
             rec["pressed"].as_u64(),
-            Some(robot as u64),
-            "trial {t}: the key of the robot's button"
+            Some(answer as u64),
+            "trial {t}: the button answered"
         );
         let row = server
             .app()
@@ -170,6 +190,9 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
         );
     }
     assert_eq!(samples, [k, k]);
+    // The neutral feedback was exercised (with these θ units trial 9's DMP misses both buttons).
+    assert!(misses >= 1, "no trial in which the robot pressed no button");
+    println!("trials in which the robot pressed no button: {misses}");
     b.wait_for("legible.state === 'done'", Duration::from_secs(20))?;
     let rows = server.app().with_store(|s| s.trials("p1"))?;
     assert_eq!(rows.len(), n);
