@@ -334,3 +334,44 @@ fn a_killed_server_resumes_at_the_right_trial() {
     server.stop();
     s2.stop();
 }
+
+/// A consented participant's press for the current trial before the page fetched it (the trial
+/// was never shown): 409 with the reason, nothing stored, and the trial can then be shown and
+/// pressed as usual.
+#[test]
+fn a_press_for_a_trial_never_shown_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(config(dir.path(), short_protocol()));
+    let c = Client::new(&server);
+    let key = c.create("p1", "A");
+    assert_eq!(c.post("/api/p/p1/consent", &key_header(&key), "").0, 200);
+    let digest = || server.app().with_store(|st| st.digest()).unwrap();
+    let before = digest();
+    for _ in 0..2 {
+        let (s, v) = c.post(
+            "/api/p/p1/press",
+            &key_header(&key),
+            r#"{"trial":0,"pressed":0,"t_subject":0.5}"#,
+        );
+        assert_eq!(s, 409, "{v}");
+        assert_eq!(
+            v["error"].as_str(),
+            Some("trial 0 has not been shown yet"),
+            "{v}"
+        );
+        assert_eq!(digest(), before, "the database changed");
+    }
+    let row = server
+        .app()
+        .with_store(|st| st.participant("p1"))
+        .unwrap()
+        .unwrap();
+    assert_eq!((row.n_done, row.shown), (0, None));
+    let (s, st) = c.get("/api/p/p1/status", &key_header(&key));
+    assert_eq!((s, st["n_done"].as_u64()), (200, Some(0)));
+    // Shown, then pressed: stored as trial 0.
+    let r = do_trial(&c, "p1", &key, 0.5);
+    assert_eq!(r["record"]["trial"].as_u64(), Some(0));
+    assert_eq!(r["duplicate"], false);
+    server.stop();
+}

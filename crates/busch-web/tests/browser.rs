@@ -68,7 +68,14 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
         // The robot's button, or None when it presses none (then any answer is an error; press red).
         let robot = b.eval("legible.robotButton")?.as_u64().map(|v| v as usize);
         let answer = robot.unwrap_or(0);
-        b.key_at(if answer == 0 { 'j' } else { 'f' }, onset_epoch + delay_ms)?;
+        let by_click = t == 3 || t == 11;
+        if by_click {
+            // A click on the coloured box instead of a key, at the scripted moment.
+            let (x, y) = pos(&mut b, &format!("key{answer}"))?;
+            b.click_at(x, y, onset_epoch + delay_ms)?;
+        } else {
+            b.key_at(if answer == 0 { 'j' } else { 'f' }, onset_epoch + delay_ms)?;
+        }
         if t == 2 {
             // Mid-motion (the motion lasts 3.4 s): the arm's pixels differ from the background.
             let with_arm = b.screenshot()?;
@@ -142,7 +149,7 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
             .app()
             .with_store(|s| s.trial("p1", t))?
             .expect("stored");
-        assert_eq!(row.source, "key");
+        assert_eq!(row.source, if by_click { "click" } else { "key" }, "trial {t}");
         let err = row.t_subject * 1000.0 - delay_ms;
         errors_ms.push(err);
         stored_t.push(row.t_subject);

@@ -229,6 +229,24 @@ impl Browser {
         Ok(())
     }
 
+    /// A left click (press and release) at page coordinates at wall-clock time `at_epoch_ms`:
+    /// waits until then and time-stamps the events with it, as [`Browser::key_at`] does.
+    pub fn click_at(&mut self, x: f64, y: f64, at_epoch_ms: f64) -> Result<()> {
+        let now_ms = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)?
+            .as_secs_f64()
+            * 1000.0;
+        let wait = (at_epoch_ms - now_ms).clamp(0.0, 60_000.0);
+        std::thread::sleep(Duration::from_secs_f64(wait / 1000.0));
+        for ty in ["mousePressed", "mouseReleased"] {
+            self.call(
+                "Input.dispatchMouseEvent",
+                json!({ "type": ty, "x": x, "y": y, "button": "left", "clickCount": 1, "timestamp": at_epoch_ms / 1000.0 }),
+            )?;
+        }
+        Ok(())
+    }
+
     /// A PNG screenshot of the viewport.
     pub fn screenshot(&mut self) -> Result<Vec<u8>> {
         use base64::Engine;
