@@ -203,6 +203,14 @@ async function runTrials() {
   }
 }
 
+// About how long `n` trials take: fixation, the motion (with the final hold), feedback, and a
+// second for loading and a press after the motion ends; whole minutes, at least 1.
+function estimatedMinutes(n, motionS) {
+  const perTrialS = (FIXATION_MS + FEEDBACK_MS) / 1000 + motionS + 1.0;
+  return Math.max(1, Math.round((n * perTrialS) / 60));
+}
+legible.estimatedMinutes = estimatedMinutes;
+
 async function main() {
   const sc = await retry(() => fetch('/api/scene').then((r) => r.json()));
   buildScene(sc);
@@ -210,6 +218,11 @@ async function main() {
   const st = await retry(() => api('GET', 'status'));
   if (st.status !== 200) { legible.state = 'error'; message(`<p>${st.json && st.json.error}</p>`); return; }
   if (!st.json.consent) {
+    // The session's own length: its trials, and an estimate of the time they take.
+    const left = st.json.n_trials - st.json.n_done;
+    const min = estimatedMinutes(left, st.json.motion_s);
+    $('n-trials').textContent = String(left);
+    $('minutes').textContent = `${min} minute${min === 1 ? '' : 's'}`;
     legible.state = 'consent';
     $('consent').classList.add('on');
     $('agree').addEventListener('change', (e) => { $('start').disabled = !e.target.checked; });

@@ -602,6 +602,8 @@ impl App {
             "block_size": self.cfg.study.protocol.block_size,
             "n_updates": g.state.n_updates(),
             "done": g.state.trials().len() >= g.state.n_trials(),
+            // A trial's motion with its final hold (s), for the page's length estimate.
+            "motion_s": self.cfg.study.policy.duration + self.cfg.study.policy.hold,
         })
     }
 

@@ -21,6 +21,7 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
     // θ units of half the buttons' separation: PI^BB's exploration makes the robot miss both
     // buttons in some trials (trial 9 here), which the page must show as such.
     cfg.study.policy.theta_unit_fraction = Some(0.5);
+    let motion_s = cfg.study.policy.duration + cfg.study.policy.hold;
     let server = start(cfg);
     let c = Client::new(&server);
     let key = c.create("p1", "A");
@@ -29,6 +30,18 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
         "!!(window.legible && legible.state === 'consent')",
         Duration::from_secs(30),
     )?;
+    // The consent text gives the session's own length: its trials and an estimate of the time
+    // (fixation 0.8 s + motion + feedback 0.7 s + 1 s per trial, whole minutes).
+    let text = b.eval("document.getElementById('consent').textContent")?;
+    let minutes = ((n as f64 * (0.8 + 0.7 + motion_s + 1.0)) / 60.0).round().max(1.0) as usize;
+    let want = format!(
+        "There are {n} short trials (about {minutes} minute{})",
+        if minutes == 1 { "" } else { "s" }
+    );
+    assert!(
+        text.as_str().unwrap_or("").contains(&want),
+        "consent text {text} lacks `{want}`"
+    );
     // Consent: tick the box and press Start with real mouse clicks.
     let pos = |b: &mut Browser, id: &str| -> anyhow::Result<(f64, f64)> {
         let r = b.eval(&format!(
