@@ -12,6 +12,24 @@ async function refresh() {
     <td>${p.error_percent.length ? p.error_percent[p.error_percent.length - 1].toFixed(0) + ' %' : ''}</td>
     <td>${p.last_press_ms ? new Date(p.last_press_ms).toLocaleTimeString() : ''}</td></tr>`).join('');
   plot(ps);
+  blocks(ps);
+}
+
+// Completion (the study's measure) and error rate per block, live: one row per participant and
+// measure, one column per block.
+function blocks(ps) {
+  const nb = Math.max(0, ...ps.map((p) => Math.max(p.completion_percent.length, p.error_percent.length)));
+  let head = '<tr><th>id</th><th></th>';
+  for (let i = 0; i < nb; i++) head += `<th>${i + 1}</th>`;
+  $('blocks-head').innerHTML = head + '</tr>';
+  const cells = (v) => {
+    let s = '';
+    for (let i = 0; i < nb; i++) s += `<td class="v">${i < v.length ? v[i].toFixed(1) : ''}</td>`;
+    return s;
+  };
+  $('blocks-rows').innerHTML = ps.map((p) =>
+    `<tr data-id="${p.id}" data-measure="completion"><td>${p.id}</td><td>completion</td>${cells(p.completion_percent)}</tr>` +
+    `<tr data-id="${p.id}" data-measure="error"><td></td><td>errors</td>${cells(p.error_percent)}</tr>`).join('');
 }
 
 function plot(ps) {

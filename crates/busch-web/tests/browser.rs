@@ -408,7 +408,9 @@ fn simulated_observer_through_the_browser_equals_the_in_process_run() -> anyhow:
     Ok(())
 }
 
-/// The experimenter page behind the token: the participants' table and the live plot.
+/// The experimenter page behind the token: the participants' table, the live plot, and the
+/// completion and error rates per block (a table beside the plot) equal to the API's, updated
+/// live as presses arrive.
 #[test]
 fn experimenter_page_shows_progress() -> anyhow::Result<()> {
     let dir = tempfile::tempdir()?;
@@ -417,14 +419,21 @@ fn experimenter_page_shows_progress() -> anyhow::Result<()> {
     let key = c.create("e1", "B");
     let h = [("x-participant-key", key.as_str())];
     c.post("/api/p/e1/consent", &h, "");
-    for t in 0..12 {
+    let press = |t: usize| {
         let (_, view) = c.get("/api/p/e1/trial", &h);
-        let button = common::answer(&view);
+        // Trials 1 and 9 with the other button: errors in both blocks.
+        let mut button = common::answer(&view);
+        if t == 1 || t == 9 {
+            button = 1 - button;
+        }
         let body = format!(
             r#"{{"trial":{t},"pressed":{button},"t_subject":{}}}"#,
             1.5 - 0.05 * t as f64
         );
         assert_eq!(c.post("/api/p/e1/press", &h, &body).0, 200);
+    };
+    for t in 0..12 {
+        press(t);
     }
     let mut b = Browser::launch(&format!("{}/experimenter?token={}", c.base, common::TOKEN))?;
     b.wait_for(
@@ -435,6 +444,39 @@ fn experimenter_page_shows_progress() -> anyhow::Result<()> {
         "document.querySelectorAll('#plot polyline').length === 1",
         Duration::from_secs(10),
     )?;
+    // The per-block table shows the API's completion and error rates, one decimal.
+    let expect_blocks = |b: &mut Browser| -> anyhow::Result<()> {
+        let (_, list) = c.exp_get("/api/exp/participants");
+        let e1 = &list[0];
+        for (measure, field) in [
+            ("completion", "completion_percent"),
+            ("error", "error_percent"),
+        ] {
+            let want: Vec<String> = e1[field]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| format!("{:.1}", v.as_f64().unwrap()))
+                .collect();
+            assert!(!want.is_empty(), "{field}: {e1}");
+            let js = format!(
+                "JSON.stringify([...document.querySelectorAll('#blocks tr[data-id=\"e1\"][data-measure=\"{measure}\"] td.v')].map((td) => td.textContent).filter((t) => t !== '')) === {:?}",
+                serde_json::to_string(&want)?
+            );
+            b.wait_for(&js, Duration::from_secs(10))?;
+        }
+        Ok(())
+    };
+    expect_blocks(&mut b)?;
+    let (_, list) = c.exp_get("/api/exp/participants");
+    assert_eq!(
+        list[0]["error_percent"],
+        serde_json::json!([12.5, 25.0]),
+        "one error in each block"
+    );
+    // Live: one more press changes the second block's figures on the page.
+    press(12);
+    expect_blocks(&mut b)?;
     // Without the token the page shows the refusal and no participant.
     let mut b2 = Browser::launch(&format!("{}/experimenter", c.base))?;
     b2.wait_for(
