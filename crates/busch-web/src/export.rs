@@ -8,7 +8,8 @@ use std::collections::BTreeMap;
 use busch_study::{PolicyKind, StudyConfig, StudySessions};
 use serde::Deserialize;
 
-use crate::app::{ApiError, ApiResult, App};
+use crate::app::{ApiError, ApiResult, App, SessionState};
+use crate::error::Error;
 
 /// Export options.
 #[derive(Deserialize, Debug, Default)]
@@ -18,57 +19,145 @@ pub struct ExportRequest {
     pub figures: bool,
 }
 
-/// Writes the export into the configured `export_dir`; returns what was written.
-pub fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Value> {
-    let complete = |exp: &str| -> ApiResult<Vec<(String, busch_study::Session)>> {
-        Ok(app
-            .sessions(exp)?
-            .into_iter()
-            .filter(|(_, s)| {
-                s.trials.len()
-                    == if s.kind.is_some() {
-                        app.config().study.protocol.n_trials()
-                    } else {
-                        s.trials.len().max(1)
-                    }
-            })
-            .collect())
+/// A participant whose session is complete.
+struct Done {
+    id: String,
+    source: Option<String>,
+    session: busch_study::Session,
+}
+
+/// Every participant of `experiment` whose session has all its trials (A–C: the protocol's
+/// trials, D: its presentation trials; a half-finished D session has no policy kind, so the
+/// kind cannot tell).
+fn complete(app: &App, experiment: &str) -> ApiResult<Vec<Done>> {
+    let rows = app.with_store(|st| st.participants())?;
+    rows.into_iter()
+        .filter(|r| r.experiment == experiment)
+        .map(|row| {
+            let state: SessionState = serde_json::from_str(&row.state_json).map_err(|e| {
+                ApiError::from(Error::CorruptRow {
+                    participant: row.id.clone(),
+                    reason: e.to_string(),
+                })
+            })?;
+            let done = state.n_trials() > 0 && state.trials().len() == state.n_trials();
+            Ok(done.then(|| Done {
+                id: row.id,
+                source: row.source,
+                session: state.to_session(),
+            }))
+        })
+        .filter_map(Result::transpose)
+        .collect()
+}
+
+fn index_in(list: &[Done], id: &str) -> Option<usize> {
+    list.iter().position(|d| d.id == id)
+}
+
+/// The one value every participant of a group agrees on, or a 409 naming who differs.
+fn agreed<T: PartialEq + std::fmt::Debug>(
+    what: &str,
+    per_participant: Vec<(String, T)>,
+) -> ApiResult<Option<T>> {
+    let mut it = per_participant.iter();
+    let Some((first_id, first)) = it.next() else {
+        return Ok(None);
     };
-    let a = complete("A")?;
-    let b = complete("B")?;
-    let c = complete("C")?;
-    let d = complete("D")?;
+    if let Some((id, other)) = it.find(|(_, v)| v != first) {
+        return Err(ApiError::new(
+            409,
+            format!(
+                "{what} differ between participants (`{first_id}`: {first:?}, `{id}`: {other:?}); \
+                 summary.json holds one per group: export them separately"
+            ),
+        ));
+    }
+    Ok(per_participant.into_iter().next().map(|(_, v)| v))
+}
+
+/// Writes the export into the configured `export_dir`; returns what was written.
+///
+/// C's source observers (`summary.json`'s `C.dmp_source_observer` / `viapoint_source_observer`,
+/// indices among the exported A / B sessions) come from the C participants' stored `source`;
+/// D's label → source mapping (`D.sources`) from the D participants' stored `source`, checked
+/// to be the same for all of them. Participants of one group that started from different
+/// sources get a 409 and nothing is written: the summary holds one source per group.
+pub fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Value> {
+    let a = complete(app, "A")?;
+    let b = complete(app, "B")?;
+    let c = complete(app, "C")?;
+    let d = complete(app, "D")?;
     let (c_dmp, c_vp): (Vec<_>, Vec<_>) = c
         .into_iter()
-        .partition(|(_, s)| s.kind == Some(PolicyKind::Dmp));
-    // D's trajectory labels → the index of their source among the exported A (DMP_k) or B
-    // (VP_k) sessions, as in the simulated study; from the first D participant's sources.
-    let mut d_sources = BTreeMap::new();
-    let rows = app.with_store(|st| st.participants())?;
-    if let Some(src) = rows
+        .partition(|x| x.session.kind == Some(PolicyKind::Dmp));
+    // C: the index of each participant's source among the exported A (C-DMP) or B (C-VP).
+    let c_source = |group: &[Done], list: &[Done], from: &str| -> ApiResult<Option<usize>> {
+        let per = group
+            .iter()
+            .map(|x| {
+                let src = x.source.as_deref().unwrap_or("");
+                index_in(list, src).map(|i| (x.id.clone(), i)).ok_or_else(|| {
+                    ApiError::new(
+                        409,
+                        format!(
+                            "C participant `{}`: source `{src}` is not a complete {from} participant",
+                            x.id
+                        ),
+                    )
+                })
+            })
+            .collect::<ApiResult<Vec<_>>>()?;
+        agreed(&format!("the {from} sources of C"), per)
+    };
+    let c_sources = (
+        c_source(&c_dmp, &a, "A")?.unwrap_or(0),
+        c_source(&c_vp, &b, "B")?.unwrap_or(0),
+    );
+    // D: trajectory labels → the index of their source among the exported A (DMP_k) or B
+    // (VP_k) sessions, as in the simulated study, labelled as at creation.
+    let per_d = d
         .iter()
-        .find(|r| r.experiment == "D" && d.iter().any(|(id, _)| id == &r.id))
-        .and_then(|r| r.source.clone())
-    {
-        let mut counts = [0usize; 2];
-        for id in src.split(',').filter(|s| !s.is_empty()).take(8) {
-            for (c, fam, list) in [(0, "DMP", &a), (1, "VP", &b)] {
-                if let Some(i) = list.iter().position(|(x, _)| x == id) {
-                    counts[c] += 1;
-                    d_sources.insert(format!("{fam}_{}", counts[c]), i);
-                }
+        .map(|x| {
+            let mut map = BTreeMap::new();
+            let mut counts = [0usize; 2];
+            let src = x.source.as_deref().unwrap_or("");
+            for id in src.split(',').filter(|s| !s.is_empty()).take(8) {
+                let (c, fam, i) = match (index_in(&a, id), index_in(&b, id)) {
+                    (Some(i), _) => (0, "DMP", i),
+                    (None, Some(i)) => (1, "VP", i),
+                    (None, None) => {
+                        return Err(ApiError::new(
+                            409,
+                            format!(
+                                "D participant `{}`: source `{id}` is not a complete A or B participant",
+                                x.id
+                            ),
+                        ));
+                    }
+                };
+                counts[c] += 1;
+                map.insert(format!("{fam}_{}", counts[c]), i);
             }
-        }
-    }
+            Ok((x.id.clone(), map))
+        })
+        .collect::<ApiResult<Vec<_>>>()?;
+    let d_sources = agreed("the sources of D", per_d)?.unwrap_or_default();
+    let sources: BTreeMap<String, Option<String>> = c_dmp
+        .iter()
+        .chain(&c_vp)
+        .chain(&d)
+        .map(|x| (x.id.clone(), x.source.clone()))
+        .collect();
     let ids: Vec<String> = a
         .iter()
         .chain(&b)
         .chain(&c_dmp)
         .chain(&c_vp)
         .chain(&d)
-        .map(|(id, _)| id.clone())
+        .map(|x| x.id.clone())
         .collect();
-    let take = |v: Vec<(String, busch_study::Session)>| v.into_iter().map(|(_, s)| s).collect();
+    let take = |v: Vec<Done>| v.into_iter().map(|x| x.session).collect();
     let sessions = StudySessions {
         a: take(a),
         b: take(b),
@@ -89,7 +178,7 @@ pub fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Value> {
             .map_err(|e| ApiError::new(500, e.to_string()))?,
     )
     .map_err(|e| ApiError::new(500, e.to_string()))?;
-    let summary = busch_study::summarise_sessions(&cfg, sessions, (0, 0), d_sources, &mut robot)
+    let summary = busch_study::summarise_sessions(&cfg, sessions, c_sources, d_sources, &mut robot)
         .map_err(|e| ApiError::new(500, e.to_string()))?;
     let out = &app.config().export_dir;
     busch_study::write_outputs(out, &cfg, &summary)
@@ -97,6 +186,7 @@ pub fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Value> {
     Ok(serde_json::json!({
         "out": out.display().to_string(),
         "participants": ids,
+        "sources": sources,
         "n_trials": summary.n_trials,
         "tables": summary.tables(),
     }))

@@ -121,3 +121,90 @@ fn export_writes_the_study_outputs_and_c_d_replay_stored_policies() {
     assert_eq!(c.post("/api/exp/export", &[], "{}").0, 401);
     server.stop();
 }
+
+fn create_from(c: &Client, id: &str, exp: &str, source: &str) -> (String, usize) {
+    let (s, v) = c.exp_post(
+        "/api/exp/participants",
+        &format!(r#"{{"id":"{id}","experiment":"{exp}","source":"{source}"}}"#),
+    );
+    assert_eq!(s, 200, "{v}");
+    (
+        v["key"].as_str().unwrap().to_string(),
+        v["n_trials"].as_u64().unwrap() as usize,
+    )
+}
+
+/// Regressions: a half-finished D participant is not exported (D sessions have no policy kind,
+/// so the old filter let any D participant with a trial through); C's source observers are the
+/// stored sources' indices among the exported A and B sessions (they were always (0, 0)); D's
+/// label → source mapping is the same for every exported D participant, and when two differ the
+/// export refuses (409) and writes nothing.
+#[test]
+fn export_takes_sources_from_the_rows_and_only_complete_d_participants() {
+    let dir = tempfile::tempdir().unwrap();
+    let protocol = short_protocol();
+    let n = protocol.n_trials();
+    let server = start(config(dir.path(), protocol));
+    let c = Client::new(&server);
+    for (id, exp) in [("a1", "A"), ("a2", "A"), ("b1", "B")] {
+        let k = c.create(id, exp);
+        complete(&c, id, &k, n);
+    }
+    // C-DMP from a2 (index 1 among A), C-VP from b1 (index 0 among B).
+    let (k, _) = create_from(&c, "c1", "C", "a2");
+    complete(&c, "c1", &k, n);
+    let (k, _) = create_from(&c, "c2", "C", "b1");
+    complete(&c, "c2", &k, n);
+    // D: d1 complete from a2 and b1; d2 from a1 and b1, half-finished.
+    let (k1, nd) = create_from(&c, "d1", "D", "a2,b1");
+    complete(&c, "d1", &k1, nd);
+    let (k2, _) = create_from(&c, "d2", "D", "a1,b1");
+    complete(&c, "d2", &k2, nd / 2);
+    let (s, v) = c.exp_post("/api/exp/export", r#"{"figures":false}"#);
+    assert_eq!(s, 200, "{v}");
+    let ids: Vec<&str> = v["participants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert_eq!(ids, ["a1", "a2", "b1", "c1", "c2", "d1"], "d2 is half-finished");
+    assert_eq!(
+        v["sources"],
+        serde_json::json!({"c1": "a2", "c2": "b1", "d1": "a2,b1"})
+    );
+    let out = dir.path().join("export");
+    let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+    let sessions: StudySessions = serde_json::from_str(&read("trials.json")).unwrap();
+    assert_eq!(sessions.d.len(), 1);
+    assert_eq!(sessions.d[0].trials.len(), nd);
+    let summary: serde_json::Value = serde_json::from_str(&read("summary.json")).unwrap();
+    assert_eq!(summary["C"]["dmp_source_observer"], 1, "a2 is A's second");
+    assert_eq!(summary["C"]["viapoint_source_observer"], 0);
+    assert_eq!(
+        summary["D"]["sources"],
+        serde_json::json!({"DMP_1": 1, "VP_1": 0})
+    );
+    // d2 finishes: its DMP_1 is a1 (index 0), d1's is a2 (index 1): refused, nothing written.
+    let before = (read("trials.json"), read("summary.json"), read("tables.txt"));
+    let h = [("x-participant-key", k2.as_str())];
+    for t in nd / 2..nd {
+        let (_, view) = c.get("/api/p/d2/trial", &h);
+        let button = common::answer(&view);
+        let (s, r) = c.post(
+            "/api/p/d2/press",
+            &h,
+            &format!(r#"{{"trial":{t},"pressed":{button},"t_subject":1.0}}"#),
+        );
+        assert_eq!(s, 200, "{r}");
+    }
+    let (s, v) = c.exp_post("/api/exp/export", r#"{"figures":false}"#);
+    assert_eq!(s, 409, "{v}");
+    let msg = v["error"].as_str().unwrap();
+    assert!(msg.contains("`d1`") && msg.contains("`d2`"), "{msg}");
+    assert_eq!(
+        (read("trials.json"), read("summary.json"), read("tables.txt")),
+        before
+    );
+    server.stop();
+}
