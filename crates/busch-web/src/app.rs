@@ -299,6 +299,9 @@ pub struct App {
     arm: ArmModel,
     scene_json: String,
     participants: Mutex<HashMap<String, Arc<Mutex<Live>>>>,
+    /// Held by [`App::create_participant`] from counting the experiment's participants (the
+    /// seed index) to inserting the new one, so two creations at once cannot get one seed.
+    creating: Mutex<()>,
 }
 
 impl App {
@@ -336,6 +339,7 @@ impl App {
             arm,
             scene_json,
             participants: Mutex::new(HashMap::new()),
+            creating: Mutex::new(()),
         })
     }
 
@@ -409,6 +413,9 @@ impl App {
         }
         let cfg = &self.cfg.study;
         let exp = req.experiment.as_str();
+        // Count and insert under one lock: the seed index is the number of participants the
+        // experiment had before this one (the store's lock alone is released in between).
+        let _creating = lock(&self.creating)?;
         let index = lock(&self.store)?.count_experiment(exp)?;
         let observer = ObserverParams::default();
         let (state, source) = match exp {

@@ -130,3 +130,42 @@ fn single_participant_round_trip() {
     );
     server.stop();
 }
+
+/// Regression (the seed race): participants created at the same moment each get their own seed
+/// index, 0, 1, 2, ... per experiment, as if created one after the other. Counting the
+/// experiment's participants and inserting the new one used to take two separate locks, so two
+/// creations could both count n and both get seed n.
+#[test]
+fn concurrent_creations_get_distinct_seeds() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(config(dir.path(), short_protocol()));
+    let n = 8;
+    let barrier = std::sync::Barrier::new(2 * n);
+    std::thread::scope(|s| {
+        for i in 0..2 * n {
+            let (server, barrier) = (&server, &barrier);
+            s.spawn(move || {
+                let c = Client::new(server);
+                let exp = if i % 2 == 0 { "A" } else { "B" };
+                barrier.wait();
+                let (st, v) = c.exp_post(
+                    "/api/exp/participants",
+                    &format!(r#"{{"id":"s{i:02}","experiment":"{exp}"}}"#),
+                );
+                assert_eq!(st, 200, "{v}");
+            });
+        }
+    });
+    let rows = server.app().with_store(|s| s.participants()).unwrap();
+    assert_eq!(rows.len(), 2 * n);
+    for exp in ["A", "B"] {
+        let mut seeds: Vec<u64> = rows
+            .iter()
+            .filter(|r| r.experiment == exp)
+            .map(|r| r.seed)
+            .collect();
+        seeds.sort_unstable();
+        assert_eq!(seeds, (0..n as u64).collect::<Vec<_>>(), "experiment {exp}");
+    }
+    server.stop();
+}
