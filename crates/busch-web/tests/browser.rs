@@ -33,7 +33,9 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
     // The consent text gives the session's own length: its trials and an estimate of the time
     // (fixation 0.8 s + motion + feedback 0.7 s + 1 s per trial, whole minutes).
     let text = b.eval("document.getElementById('consent').textContent")?;
-    let minutes = ((n as f64 * (0.8 + 0.7 + motion_s + 1.0)) / 60.0).round().max(1.0) as usize;
+    let minutes = ((n as f64 * (0.8 + 0.7 + motion_s + 1.0)) / 60.0)
+        .round()
+        .max(1.0) as usize;
     let want = format!(
         "There are {n} short trials (about {minutes} minute{})",
         if minutes == 1 { "" } else { "s" }
@@ -136,7 +138,11 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
                 "trial {t}: neutral feedback when the robot pressed none"
             );
         } else {
-            let want = if reply["record"]["error"] == true { "✗" } else { "✓" };
+            let want = if reply["record"]["error"] == true {
+                "✗"
+            } else {
+                "✓"
+            };
             assert_eq!(feedback.as_str(), Some(want), "trial {t}");
         }
         handling_ms.push(
@@ -162,7 +168,11 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
             .app()
             .with_store(|s| s.trial("p1", t))?
             .expect("stored");
-        assert_eq!(row.source, if by_click { "click" } else { "key" }, "trial {t}");
+        assert_eq!(
+            row.source,
+            if by_click { "click" } else { "key" },
+            "trial {t}"
+        );
         let err = row.t_subject * 1000.0 - delay_ms;
         errors_ms.push(err);
         stored_t.push(row.t_subject);

@@ -168,7 +168,11 @@ fn export_takes_sources_from_the_rows_and_only_complete_d_participants() {
         .iter()
         .map(|x| x.as_str().unwrap())
         .collect();
-    assert_eq!(ids, ["a1", "a2", "b1", "c1", "c2", "d1"], "d2 is half-finished");
+    assert_eq!(
+        ids,
+        ["a1", "a2", "b1", "c1", "c2", "d1"],
+        "d2 is half-finished"
+    );
     assert_eq!(
         v["sources"],
         serde_json::json!({"c1": "a2", "c2": "b1", "d1": "a2,b1"})
@@ -186,7 +190,11 @@ fn export_takes_sources_from_the_rows_and_only_complete_d_participants() {
         serde_json::json!({"DMP_1": 1, "VP_1": 0})
     );
     // d2 finishes: its DMP_1 is a1 (index 0), d1's is a2 (index 1): refused, nothing written.
-    let before = (read("trials.json"), read("summary.json"), read("tables.txt"));
+    let before = (
+        read("trials.json"),
+        read("summary.json"),
+        read("tables.txt"),
+    );
     let h = [("x-participant-key", k2.as_str())];
     for t in nd / 2..nd {
         let (_, view) = c.get("/api/p/d2/trial", &h);
@@ -203,7 +211,11 @@ fn export_takes_sources_from_the_rows_and_only_complete_d_participants() {
     let msg = v["error"].as_str().unwrap();
     assert!(msg.contains("`d1`") && msg.contains("`d2`"), "{msg}");
     assert_eq!(
-        (read("trials.json"), read("summary.json"), read("tables.txt")),
+        (
+            read("trials.json"),
+            read("summary.json"),
+            read("tables.txt")
+        ),
         before
     );
     server.stop();
