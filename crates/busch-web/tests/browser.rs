@@ -17,7 +17,12 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
     let k = protocol.pibb.n_samples;
     let hab = protocol.habituation_trials;
     let n = protocol.n_trials();
-    let server = start(config(dir.path(), protocol));
+    let mut cfg = config(dir.path(), protocol);
+    // θ units of half the buttons' separation: PI^BB's exploration makes the robot miss both
+    // buttons in some trials (trial 9 here), which the page must show as such.
+    cfg.study.policy.theta_unit_fraction = Some(0.5);
+    let motion_s = cfg.study.policy.duration + cfg.study.policy.hold;
+    let server = start(cfg);
     let c = Client::new(&server);
     let key = c.create("p1", "A");
     let mut b = Browser::launch(&format!("{}/p/p1?key={key}", c.base))?;
@@ -25,6 +30,20 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
         "!!(window.legible && legible.state === 'consent')",
         Duration::from_secs(30),
     )?;
+    // The consent text gives the session's own length: its trials and an estimate of the time
+    // (fixation 0.8 s + motion + feedback 0.7 s + 1 s per trial, whole minutes).
+    let text = b.eval("document.getElementById('consent').textContent")?;
+    let minutes = ((n as f64 * (0.8 + 0.7 + motion_s + 1.0)) / 60.0)
+        .round()
+        .max(1.0) as usize;
+    let want = format!(
+        "There are {n} short trials (about {minutes} minute{})",
+        if minutes == 1 { "" } else { "s" }
+    );
+    assert!(
+        text.as_str().unwrap_or("").contains(&want),
+        "consent text {text} lacks `{want}`"
+    );
     // Consent: tick the box and press Start with real mouse clicks.
     let pos = |b: &mut Browser, id: &str| -> anyhow::Result<(f64, f64)> {
         let r = b.eval(&format!(
@@ -41,6 +60,7 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
     let mut handling_ms: Vec<f64> = Vec::new();
     let mut stored_t = Vec::new();
     let mut samples = [0usize; 2];
+    let mut misses = 0;
     let t0 = Instant::now();
     for t in 0..n {
         let onset = b.eval("legible.waitOnset().then((o) => o.trial)")?;
@@ -60,8 +80,17 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
         // ms is performance.timeOrigin + the first frame's timestamp.
         let onset_epoch = b.eval("legible.onsetEpoch")?.as_f64().unwrap();
         let delay_ms = 450.0 + 61.0 * (t % 9) as f64;
-        let robot = b.eval("legible.robotButton")?.as_u64().unwrap_or(0) as usize;
-        b.key_at(if robot == 0 { 'j' } else { 'f' }, onset_epoch + delay_ms)?;
+        // The robot's button, or None when it presses none (then any answer is an error; press red).
+        let robot = b.eval("legible.robotButton")?.as_u64().map(|v| v as usize);
+        let answer = robot.unwrap_or(0);
+        let by_click = t == 3 || t == 11;
+        if by_click {
+            // A click on the coloured box instead of a key, at the scripted moment.
+            let (x, y) = pos(&mut b, &format!("key{answer}"))?;
+            b.click_at(x, y, onset_epoch + delay_ms)?;
+        } else {
+            b.key_at(if answer == 0 { 'j' } else { 'f' }, onset_epoch + delay_ms)?;
+        }
         if t == 2 {
             // Mid-motion (the motion lasts 3.4 s): the arm's pixels differ from the background.
             let with_arm = b.screenshot()?;
@@ -94,11 +123,28 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
             Duration::from_secs(20),
         )?;
         let reply = b.eval("legible.lastReply.json")?;
+        // Lit: the robot's button once it pressed it, nothing when it pressed none.
         assert_eq!(
             b.eval("legible.lit")?.as_u64(),
-            Some(robot as u64),
-            "trial {t}: the robot's button is lit after it pressed"
+            robot.map(|r| r as u64),
+            "trial {t}: lit == robot_pressed {robot:?}"
         );
+        let feedback = b.eval("legible.feedback")?;
+        if robot.is_none() {
+            misses += 1;
+            assert_eq!(
+                feedback.as_str(),
+                Some("The robot did not press a button"),
+                "trial {t}: neutral feedback when the robot pressed none"
+            );
+        } else {
+            let want = if reply["record"]["error"] == true {
+                "✗"
+            } else {
+                "✓"
+            };
+            assert_eq!(feedback.as_str(), Some(want), "trial {t}");
+        }
         handling_ms.push(
             b.eval("legible.press.handlingMs")?
                 .as_f64()
@@ -115,14 +161,18 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
         let rec = &reply["record"];
         assert_eq!(
             rec["pressed"].as_u64(),
-            Some(robot as u64),
-            "trial {t}: the key of the robot's button"
+            Some(answer as u64),
+            "trial {t}: the button answered"
         );
         let row = server
             .app()
             .with_store(|s| s.trial("p1", t))?
             .expect("stored");
-        assert_eq!(row.source, "key");
+        assert_eq!(
+            row.source,
+            if by_click { "click" } else { "key" },
+            "trial {t}"
+        );
         let err = row.t_subject * 1000.0 - delay_ms;
         errors_ms.push(err);
         stored_t.push(row.t_subject);
@@ -170,6 +220,9 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
         );
     }
     assert_eq!(samples, [k, k]);
+    // The neutral feedback was exercised (with these θ units trial 9's DMP misses both buttons).
+    assert!(misses >= 1, "no trial in which the robot pressed no button");
+    println!("trials in which the robot pressed no button: {misses}");
     b.wait_for("legible.state === 'done'", Duration::from_secs(20))?;
     let rows = server.app().with_store(|s| s.trials("p1"))?;
     assert_eq!(rows.len(), n);
@@ -365,7 +418,9 @@ fn simulated_observer_through_the_browser_equals_the_in_process_run() -> anyhow:
     Ok(())
 }
 
-/// The experimenter page behind the token: the participants' table and the live plot.
+/// The experimenter page behind the token: the participants' table, the live plot, and the
+/// completion and error rates per block (a table beside the plot) equal to the API's, updated
+/// live as presses arrive.
 #[test]
 fn experimenter_page_shows_progress() -> anyhow::Result<()> {
     let dir = tempfile::tempdir()?;
@@ -374,14 +429,21 @@ fn experimenter_page_shows_progress() -> anyhow::Result<()> {
     let key = c.create("e1", "B");
     let h = [("x-participant-key", key.as_str())];
     c.post("/api/p/e1/consent", &h, "");
-    for t in 0..12 {
+    let press = |t: usize| {
         let (_, view) = c.get("/api/p/e1/trial", &h);
-        let button = view["robot_pressed"].as_u64().unwrap_or(0);
+        // Trials 1 and 9 with the other button: errors in both blocks.
+        let mut button = common::answer(&view);
+        if t == 1 || t == 9 {
+            button = 1 - button;
+        }
         let body = format!(
             r#"{{"trial":{t},"pressed":{button},"t_subject":{}}}"#,
             1.5 - 0.05 * t as f64
         );
         assert_eq!(c.post("/api/p/e1/press", &h, &body).0, 200);
+    };
+    for t in 0..12 {
+        press(t);
     }
     let mut b = Browser::launch(&format!("{}/experimenter?token={}", c.base, common::TOKEN))?;
     b.wait_for(
@@ -392,6 +454,39 @@ fn experimenter_page_shows_progress() -> anyhow::Result<()> {
         "document.querySelectorAll('#plot polyline').length === 1",
         Duration::from_secs(10),
     )?;
+    // The per-block table shows the API's completion and error rates, one decimal.
+    let expect_blocks = |b: &mut Browser| -> anyhow::Result<()> {
+        let (_, list) = c.exp_get("/api/exp/participants");
+        let e1 = &list[0];
+        for (measure, field) in [
+            ("completion", "completion_percent"),
+            ("error", "error_percent"),
+        ] {
+            let want: Vec<String> = e1[field]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| format!("{:.1}", v.as_f64().unwrap()))
+                .collect();
+            assert!(!want.is_empty(), "{field}: {e1}");
+            let js = format!(
+                "JSON.stringify([...document.querySelectorAll('#blocks tr[data-id=\"e1\"][data-measure=\"{measure}\"] td.v')].map((td) => td.textContent).filter((t) => t !== '')) === {:?}",
+                serde_json::to_string(&want)?
+            );
+            b.wait_for(&js, Duration::from_secs(10))?;
+        }
+        Ok(())
+    };
+    expect_blocks(&mut b)?;
+    let (_, list) = c.exp_get("/api/exp/participants");
+    assert_eq!(
+        list[0]["error_percent"],
+        serde_json::json!([12.5, 25.0]),
+        "one error in each block"
+    );
+    // Live: one more press changes the second block's figures on the page.
+    press(12);
+    expect_blocks(&mut b)?;
     // Without the token the page shows the refusal and no participant.
     let mut b2 = Browser::launch(&format!("{}/experimenter", c.base))?;
     b2.wait_for(
