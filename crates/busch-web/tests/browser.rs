@@ -18,9 +18,10 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
     let hab = protocol.habituation_trials;
     let n = protocol.n_trials();
     let mut cfg = config(dir.path(), protocol);
-    // θ units of half the buttons' separation: PI^BB's exploration makes the robot miss both
-    // buttons in some trials (trial 9 here), which the page must show as such.
-    cfg.study.policy.theta_unit_fraction = Some(0.5);
+    // θ units 4 × the default's (one θ sample moves the hand by twice the buttons' separation):
+    // PI^BB's exploration then makes the robot miss both buttons in some trials, which the page
+    // must show as such (the default units make a miss rare: about 1 trial in 100).
+    cfg.study.policy.theta_unit_fraction = Some(2.0);
     let motion_s = cfg.study.policy.duration + cfg.study.policy.hold;
     let server = start(cfg);
     let c = Client::new(&server);
