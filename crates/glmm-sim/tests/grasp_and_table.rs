@@ -176,7 +176,8 @@ fn a_top_face_close_lifts_the_cube_only_under_the_proximity_rule() {
                 TwoBlockEnv::new(with_rule(robot.clone(), GraspRule::BetweenPads)).unwrap();
             for (seed, cube) in [(7, Cube::Red), (11, Cube::Green)] {
                 let (lifted, _) = run(&mut old, seed, cube, &phases);
-                // The old rule's flaw, kept as the default for now.
+                // The old rule's flaw (`Proximity`, kept only to reproduce old results;
+                // `BetweenPads` is the default).
                 assert_eq!(lifted, Some(cube), "{name}, {what}, proximity, seed {seed}");
                 let (lifted, last) = run(&mut new, seed, cube, &phases);
                 assert_eq!(lifted, None, "{name}, {what}, between pads, seed {seed}");

@@ -1,4 +1,4 @@
-//! The short fuzz pass (CI): a few hundred inputs per target, seeded, under the allocation cap.
+//! The short fuzz pass (CI): [`INPUTS`] (1000) inputs per target, seeded, under the allocation cap.
 //! Fails on any new panic, hang or over-cap allocation; findings already recorded in
 //! `findings/<target>/` (open issues in crates being changed elsewhere) are reported, not failed.
 
