@@ -130,7 +130,12 @@ fn a_cap_violation_runs_the_reporter_and_exits_with_status_3() {
             .output()
             .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(3), "{case}: {}\n{stderr}", out.status);
+        assert_eq!(
+            out.status.code(),
+            Some(3),
+            "{case}: {}\n{stderr}",
+            out.status
+        );
         assert!(
             stderr.contains(&format!("reporter called: {expected}")),
             "{case}: {stderr}"
