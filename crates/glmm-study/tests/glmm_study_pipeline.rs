@@ -12,7 +12,7 @@ use glmm_study::{self, Algorithm, Error, StudyConfig};
 
 #[test]
 fn tiny_study_end_to_end_is_structured_and_deterministic() {
-    common::single_thread();
+    common::require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     let sa = glmm_study::run(&tiny(&a)).unwrap();
@@ -116,7 +116,7 @@ fn tiny_study_end_to_end_is_structured_and_deterministic() {
 
 #[test]
 fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
-    common::single_thread();
+    common::require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();
     let four = |out: &Path| {
         let mut c = tiny(out);
@@ -177,7 +177,7 @@ fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
 
 #[test]
 fn the_classifier_is_measured_on_the_held_out_demos() {
-    common::single_thread();
+    common::require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("held_out");
     // 10 demos: the demonstrator's 10 % split holds one out.

@@ -7,7 +7,7 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use common::{single_thread, summary_json, tiny};
+use common::{require_one_compute_thread, summary_json, tiny};
 use glmm_study::RunOptions;
 
 /// Every file under `dir` but `timings.json` and `summary.json` (relative path → bytes).
@@ -19,7 +19,7 @@ fn files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 
 #[test]
 fn one_two_and_many_jobs_write_identical_files() {
-    single_thread();
+    require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();
     let run = |jobs: usize| {
         let out = tmp.path().join(format!("jobs{jobs}"));

@@ -1,18 +1,23 @@
-//! What the integration tests share: the tiny budget, reading a summary, the compute thread.
+//! What the integration tests share: the tiny budget, reading a summary, the compute-thread check.
 #![allow(dead_code)] // each test binary uses a part
 
 use std::path::Path;
-use std::sync::Once;
 
 use glmm_models::TrainConfig;
 use glmm_study::{ModelTraining, Profile, SelectionConfig, StudyConfig};
 
-/// One candle compute thread, set once before any test of the binary calls candle (every test
-/// calls this first, so no other test thread runs candle or reads the environment meanwhile).
-pub(crate) fn single_thread() {
-    static ONCE: Once = Once::new();
-    // SAFETY: see above; the `Once` blocks every other test until the variable is set.
-    ONCE.call_once(|| unsafe { glmm_models::set_single_compute_thread() });
+/// Fails with the reason unless candle runs one compute thread (`RAYON_NUM_THREADS=1`, as the
+/// README's test command and `.ci/run` set it). Without it the tiny studies are 3–4× slower on
+/// 2 cores. The tests do not set the variable themselves: `std::env::set_var` while the test
+/// harness runs other threads would be unsound (see `glmm_models::set_single_compute_thread`).
+pub(crate) fn require_one_compute_thread() {
+    let var = std::env::var("RAYON_NUM_THREADS");
+    assert!(
+        var.as_deref() == Ok("1"),
+        "RAYON_NUM_THREADS is {var:?}, not 1: run the glmm-study tests with RAYON_NUM_THREADS=1 \
+         (the README's test command: `RAYON_NUM_THREADS=1 cargo test --locked --workspace \
+         --release`); candle would run one thread per core and the tests 3-4x slower"
+    );
 }
 
 /// The default profile on a budget of seconds: 4 demos, 2 epochs × 5 steps per model, an
