@@ -11,8 +11,10 @@ use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use common::{files, single_thread, summary_json, tiny};
+use common::{files, require_one_compute_thread, summary_json, tiny};
+use demonstrator::SpeedProfile;
 use glmm_models::{FitObserver, Reconstruction};
+use glmm_sim::{GraspRule, TableContact};
 use glmm_study::{Error, Profile, StudyConfig, resume};
 use serde_json::json;
 
@@ -20,7 +22,7 @@ use serde_json::json;
 fn base() -> &'static Path {
     static BASE: OnceLock<PathBuf> = OnceLock::new();
     BASE.get_or_init(|| {
-        single_thread();
+        require_one_compute_thread();
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("glmm_resume_base");
         let _ = std::fs::remove_dir_all(&dir);
         glmm_study::run(&tiny(&dir)).unwrap();
@@ -145,6 +147,44 @@ fn changed_model_is_refused() {
 }
 
 #[test]
+fn changed_scene_is_refused() {
+    refused(&[
+        // The base study runs the default rule (between the pads).
+        ("scene.grasp.rule", |c| {
+            c.scene.grasp.rule = GraspRule::Proximity
+        }),
+        ("scene.table_contact.mode", |c| {
+            c.scene.table_contact.mode = TableContact::Report
+        }),
+        ("scene.placement_noise", |c| c.scene.placement_noise = 0.03),
+    ]);
+}
+
+#[test]
+fn changed_demonstrator_is_refused() {
+    // The base study generated its demos, which these would change (every config field is
+    // compared, so a study on a `--demos` file refuses them too).
+    refused(&[
+        ("demonstrator.speed_profile", |c| {
+            c.demonstrator.speed_profile = match c.demonstrator.speed_profile {
+                SpeedProfile::MinimumJerk => SpeedProfile::Constant,
+                SpeedProfile::Constant => SpeedProfile::MinimumJerk,
+            }
+        }),
+        ("demonstrator.hover_height", |c| {
+            c.demonstrator.hover_height += 0.01
+        }),
+    ]);
+}
+
+#[test]
+fn changed_classifier_holdout_is_refused() {
+    refused(&[("classifier_holdout", |c| {
+        c.classifier_holdout = !c.classifier_holdout
+    })]);
+}
+
+#[test]
 fn changed_seed_demos_or_profile_are_refused() {
     refused(&[
         ("seed", |c| c.seed = 1),
@@ -159,7 +199,7 @@ fn changed_seed_demos_or_profile_are_refused() {
 
 #[test]
 fn a_changed_demos_file_is_refused() {
-    single_thread();
+    require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();
     // Another set of demos (generated from seed 1, 4 demos).
     let other = tmp.path().join("other");
@@ -197,7 +237,7 @@ fn a_changed_demos_file_is_refused() {
 
 #[test]
 fn a_changed_classifier_parent_is_refused() {
-    single_thread();
+    require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     copy_dir(base(), &dir);
@@ -215,7 +255,7 @@ fn a_changed_classifier_parent_is_refused() {
 
 #[test]
 fn a_folder_without_a_fingerprint_is_refused() {
-    single_thread();
+    require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("old");
     copy_dir(base(), &dir);
@@ -240,7 +280,7 @@ fn a_folder_without_a_fingerprint_is_refused() {
 
 #[test]
 fn an_unchanged_configuration_resumes_to_the_same_result() {
-    single_thread();
+    require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     glmm_study::run(&tiny(&dir)).unwrap();
@@ -308,7 +348,7 @@ fn child_run_until_killed() {
     let Ok(spec) = std::env::var(KILL_ENV) else {
         return;
     };
-    single_thread();
+    require_one_compute_thread();
     let mut it = spec.splitn(4, ',');
     let model: usize = it.next().unwrap().parse().unwrap();
     let step: u64 = it.next().unwrap().parse().unwrap();
@@ -382,7 +422,7 @@ fn same_files_but_resume_epochs(full: &Path, cut: &Path) -> Vec<serde_json::Valu
 fn periods_full() -> &'static Path {
     static FULL: OnceLock<PathBuf> = OnceLock::new();
     FULL.get_or_init(|| {
-        single_thread();
+        require_one_compute_thread();
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("glmm_periods_full");
         let _ = std::fs::remove_dir_all(&dir);
         glmm_study::run(&periods(&dir)).unwrap();
