@@ -208,8 +208,9 @@ pub struct TwoBlockConfig {
     pub touch_tolerance: f64,
     /// The TCP goal is kept this far above the table top (m) (fingertips reach ~1 cm below the TCP).
     pub min_tcp_height: f64,
-    /// The robot (default: the bundled Panda). Like the two fields below, it is left out of the
-    /// JSON when at its default, so a default config serialises as it did before it existed.
+    /// The robot (default: the bundled Panda). It is left out of the JSON when at its default,
+    /// so a default config serialises as it did before it existed (the two fields below are
+    /// always written).
     #[serde(skip_serializing_if = "RobotConfig::is_default")]
     pub robot: RobotConfig,
     /// When a closing gripper grasps a cube (default: [`GraspRule::BetweenPads`]; a file
