@@ -180,7 +180,7 @@ pub(crate) fn log_softmax_rows(x: &mut [f32], n: usize) {
 #[derive(Default, Clone, Debug)]
 pub struct ClassifierScratch {
     tape: Tape,
-    grads: Vec<Vec<f32>>,
+    pub(crate) grads: Vec<Vec<f32>>,
 }
 
 /// Mean softmax cross-entropy of one batch (`obs` B × obs_dim normalised, `actions` B × window,
@@ -189,7 +189,7 @@ pub struct ClassifierScratch {
 /// count as 0 and logit gradient entries below it are zeroed (the loss changes by less than its
 /// last bit); without, plain IEEE.
 #[allow(clippy::too_many_arguments)]
-fn host_xent_and_grads(
+pub(crate) fn host_xent_and_grads(
     cfg: &ClassifierConfig,
     params: &ParamSet,
     obs: &[f32],

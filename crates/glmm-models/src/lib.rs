@@ -4,6 +4,7 @@
 pub mod adam;
 pub mod bf16;
 pub mod checkpoint;
+pub mod diffusion;
 pub mod error;
 pub mod gmm_prior;
 pub mod host;
@@ -20,6 +21,10 @@ pub mod windows;
 pub use adam::{Adam, AdamConfig};
 pub use bf16::{Bf16Backend, bf16_backend};
 pub use checkpoint::{load_trained, load_trained_expecting};
+pub use diffusion::{
+    DdimConfig, Denoiser, DenoiserConfig, DiffusionPlan, DiffusionPolicy, DiffusionPolicyConfig,
+    Guidance, NoiseAwareClassifier, NoiseAwareClassifierConfig, NoiseSchedule, NoiseScheduleConfig,
+};
 pub use error::{Error, Result};
 /// The old name of [`Error`], kept for one release.
 #[deprecated(note = "renamed to `Error`")]

@@ -1,0 +1,104 @@
+//! Diffusion actor benches (issue 15), paper-sized networks (hidden 300, 400), 29-d observation,
+//! 10 × 4 action window, K = 100:
+//!
+//! * `diffusion_train_step` — one Adam step of the denoiser, batch 100 (hand-written ε-MSE
+//!   gradient); `noise_aware_classifier_train_step` — the same for the guidance classifier;
+//! * `diffusion_act/*` — one planning step with DDIM 10 steps: `unguided_1` (N = 1),
+//!   `cfg_1` (classifier-free, two denoiser passes per step), `cg_1` (classifier guidance, the
+//!   classifier's forward and input gradient included), `best_of_64` (64 unguided samples scored
+//!   by the legibility classifier).
+//!
+//! Run: `RAYON_NUM_THREADS=1 cargo bench -p glmm-models --bench diffusion` (untrained weights:
+//! the cost does not depend on them).
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput};
+use glmm_models::{
+    ClassifierConfig, Demo, Denoiser, DenoiserConfig, DiffusionPolicy, DiffusionPolicyConfig,
+    Guidance, LegibilityClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig, ObsLayout,
+    TrainConfig, Trainer, TrainingSet, WindowConfig,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const OBS_DIM: usize = 29;
+
+/// 40 seeded random demos of 150 steps in a 29-d observation space (as the models bench).
+fn training_set() -> TrainingSet {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let demos: Vec<Demo> = (0..40)
+        .map(|i| Demo {
+            obs: (0..150 * OBS_DIM)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect(),
+            actions: (0..150 * 4).map(|_| rng.random_range(-1.0..1.0)).collect(),
+            target: i % 2,
+        })
+        .collect();
+    let layout = ObsLayout::new((0..OBS_DIM).map(|i| (format!("obs{i}"), 1))).expect("layout");
+    TrainingSet::from_demos(&demos, &layout, &WindowConfig::default()).expect("training set")
+}
+
+fn benches(c: &mut Criterion) {
+    let set = training_set();
+    let train = TrainConfig::default();
+    let mut den =
+        Trainer::<Denoiser>::new(DenoiserConfig::default(), train.clone(), &set).expect("denoiser");
+    let mut g = c.benchmark_group("diffusion");
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("diffusion_train_step", |b| {
+        b.iter(|| black_box(den.train_step(&set).expect("step")))
+    });
+    let mut guide = Trainer::<NoiseAwareClassifier>::new(
+        NoiseAwareClassifierConfig::default(),
+        train.clone(),
+        &set,
+    )
+    .expect("guide");
+    g.bench_function("noise_aware_classifier_train_step", |b| {
+        b.iter(|| black_box(guide.train_step(&set).expect("step")))
+    });
+    g.finish();
+
+    let clf = Trainer::<LegibilityClassifier>::new(ClassifierConfig::default(), train, &set)
+        .expect("clf");
+    let (d, gd, cl) = (
+        den.trained().expect("d"),
+        guide.trained().expect("g"),
+        clf.trained().expect("c"),
+    );
+    let obs: Vec<f64> = (0..OBS_DIM).map(|i| (i as f64 * 0.3).sin() * 0.5).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut g = c.benchmark_group("diffusion_act");
+    for (name, guidance, n) in [
+        ("unguided_1", Guidance::None, 1),
+        ("cfg_1", Guidance::ClassifierFree { scale: 2.0 }, 1),
+        ("cg_1", Guidance::Classifier { weight: 2.0 }, 1),
+        ("best_of_64", Guidance::None, 64),
+    ] {
+        let mut p = DiffusionPolicy::new(
+            &d,
+            Some(&gd),
+            Some(&cl),
+            DiffusionPolicyConfig {
+                guidance,
+                n_samples: n,
+                ..Default::default()
+            },
+        )
+        .expect("policy");
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(p.plan(&obs, 1, &mut rng).expect("plan")))
+        });
+    }
+    g.finish();
+}
+
+fn main() {
+    // SAFETY: first statement of main, no other thread exists yet.
+    unsafe { glmm_models::set_single_compute_thread() };
+    let mut c = Criterion::default().without_plots().configure_from_args();
+    benches(&mut c);
+    c.final_summary();
+}

@@ -1,0 +1,32 @@
+//! A denoising diffusion actor over the VAE's action window (beyond the paper: its §3.3 and §8
+//! name diffusion classifier guidance as the explicit form of GLMM's best-of-N selection).
+//!
+//! One paper concept per file:
+//! * [`noise_schedule`] — the cosine schedule (Nichol & Dhariwal 2021) and the DDPM / DDIM closed
+//!   forms;
+//! * [`denoiser`] — the ε-prediction MLP over `x_k ⊕ emb(k) ⊕ s_t ⊕ goal` (with a "no goal" token);
+//! * [`ddpm_training`] — ε-prediction MSE with classifier-free goal dropout, trained, checkpointed
+//!   and resumed by the crate's [`crate::Trainer`];
+//! * [`ddim_sampler`] — DDIM with S ≤ K steps and the classifier-free combination;
+//! * [`noise_aware_classifier`] — `P(g | s_t, x_k, k)` trained on noised windows, with its input
+//!   gradient;
+//! * [`classifier_guidance`] — the ε shift of Dhariwal & Nichol;
+//! * [`diffusion_policy`] — the [`crate::Policy`]: unguided, CG(w), CFG(γ), best-of-N.
+
+pub mod classifier_guidance;
+pub mod ddim_sampler;
+pub mod ddpm_training;
+pub mod denoiser;
+pub mod diffusion_policy;
+pub mod noise_aware_classifier;
+pub mod noise_schedule;
+
+pub use classifier_guidance::{ClassifierGuidance, guide_eps};
+pub use ddim_sampler::{DdimConfig, DdimSampler, cfg_combine, ddim_timesteps};
+pub use ddpm_training::DenoiserScratch;
+pub use denoiser::{Denoiser, DenoiserConfig, HostDenoiser};
+pub use diffusion_policy::{DiffusionPlan, DiffusionPolicy, DiffusionPolicyConfig, Guidance};
+pub use noise_aware_classifier::{
+    GuidanceWork, HostNoiseAwareClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig,
+};
+pub use noise_schedule::{NoiseSchedule, NoiseScheduleConfig, timestep_embedding};
