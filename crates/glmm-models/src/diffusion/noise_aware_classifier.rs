@@ -435,7 +435,7 @@ mod tests {
     /// 2e-3 · max(1, |∇|); ReLU kinks are rare at this h).
     #[test]
     fn guidance_gradient_matches_autograd_and_finite_differences() {
-        let (clf, cfg) = small();
+        let (clf, _) = small();
         let host = clf.host().unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let rows = 6;
