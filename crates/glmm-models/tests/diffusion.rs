@@ -109,10 +109,17 @@ fn models() -> &'static Models {
     M.get_or_init(|| {
         let s = set();
         let mut d = Trainer::<Denoiser>::new(denoiser_cfg(), train(1, 40), &s).unwrap();
-        let r = d.fit(&s, &FitOptions::default(), &mut (), |_| Ok::<_, Error>(None)).unwrap();
+        let r = d
+            .fit(&s, &FitOptions::default(), &mut (), |_| {
+                Ok::<_, Error>(None)
+            })
+            .unwrap();
         println!("denoiser eps_mse: {:?}", r.history.last().unwrap().losses);
         let mut g = Trainer::<NoiseAwareClassifier>::new(guide_cfg(), train(2, 20), &s).unwrap();
-        g.fit(&s, &FitOptions::default(), &mut (), |_| Ok::<_, Error>(None)).unwrap();
+        g.fit(&s, &FitOptions::default(), &mut (), |_| {
+            Ok::<_, Error>(None)
+        })
+        .unwrap();
         let clf_cfg = ClassifierConfig {
             obs_dim: 1,
             action_dim: 2,
@@ -121,8 +128,15 @@ fn models() -> &'static Models {
             hidden: vec![32, 32],
         };
         let mut c = Trainer::<LegibilityClassifier>::new(clf_cfg, train(3, 10), &s).unwrap();
-        c.fit(&s, &FitOptions::default(), &mut (), |_| Ok::<_, Error>(None)).unwrap();
-        (d.trained().unwrap(), g.trained().unwrap(), c.trained().unwrap())
+        c.fit(&s, &FitOptions::default(), &mut (), |_| {
+            Ok::<_, Error>(None)
+        })
+        .unwrap();
+        (
+            d.trained().unwrap(),
+            g.trained().unwrap(),
+            c.trained().unwrap(),
+        )
     })
 }
 
@@ -161,7 +175,10 @@ fn the_unguided_model_samples_both_modes() {
     let (share, in_blob) = class1_share(&mut p, 0, 400);
     println!("unguided: class-1 share {share:.3}, in a blob {in_blob:.3}");
     assert!((0.25..=0.75).contains(&share), "class-1 share {share}");
-    assert!(in_blob >= 0.8, "only {in_blob} of the samples lie in a blob");
+    assert!(
+        in_blob >= 0.8,
+        "only {in_blob} of the samples lie in a blob"
+    );
 }
 
 fn assert_monotone(name: &str, shares: &[(f64, f64)]) {
@@ -221,11 +238,18 @@ fn best_of_n_picks_the_legible_sample() {
         let plan = p.plan(&[0.2], goal, &mut rng).unwrap();
         assert_eq!(plan.samples.len(), 32);
         assert_eq!(plan.scores.len(), 16);
-        let best = plan.scores.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+        let best = plan
+            .scores
+            .iter()
+            .cloned()
+            .fold(f32::NEG_INFINITY, f32::max);
         assert_eq!(plan.scores[plan.chosen], best);
         hits += usize::from((plan.actions[0][0] > 0.0) == (goal == 1));
     }
-    assert!(hits >= 38, "best-of-16 reached the target in {hits} of 40 plans");
+    assert!(
+        hits >= 38,
+        "best-of-16 reached the target in {hits} of 40 plans"
+    );
 }
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -243,8 +267,12 @@ fn same_seed_gives_bit_identical_samples() {
         let mut q = p.clone();
         let mut actions = Vec::new();
         for seed in [3, 4] {
-            let a = p.plan(&[0.1], 1, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap();
-            let b = q.plan(&[0.1], 1, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap();
+            let a = p
+                .plan(&[0.1], 1, &mut ChaCha8Rng::seed_from_u64(seed))
+                .unwrap();
+            let b = q
+                .plan(&[0.1], 1, &mut ChaCha8Rng::seed_from_u64(seed))
+                .unwrap();
             assert_eq!(bits(&a.samples), bits(&b.samples), "{guidance:?}");
             assert_eq!(a.chosen, b.chosen);
             actions.push(a.samples);
@@ -272,8 +300,12 @@ fn same_seed_gives_bit_identical_samples() {
         ..Default::default()
     };
     let mut p = DiffusionPolicy::new(&m.0, None, None, cfg).unwrap();
-    let a = p.sample(&[0.0], 0, 8, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
-    let b = p.sample(&[0.0], 0, 8, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+    let a = p
+        .sample(&[0.0], 0, 8, &mut ChaCha8Rng::seed_from_u64(1))
+        .unwrap();
+    let b = p
+        .sample(&[0.0], 0, 8, &mut ChaCha8Rng::seed_from_u64(1))
+        .unwrap();
     assert_eq!(bits(&a), bits(&b));
 }
 
@@ -291,7 +323,10 @@ fn checkpoint_round_trip_and_resume_are_bit_identical() {
     };
     // Uninterrupted: 4 epochs.
     let mut full = Trainer::<Denoiser>::new(small.clone(), train(4, 4), &s).unwrap();
-    full.fit(&s, &FitOptions::default(), &mut (), |_| Ok::<_, Error>(None)).unwrap();
+    full.fit(&s, &FitOptions::default(), &mut (), |_| {
+        Ok::<_, Error>(None)
+    })
+    .unwrap();
     // Interrupted after 2, resumed from the checkpoint to 4.
     let path = dir.path().join("denoiser.safetensors");
     let mut half = Trainer::<Denoiser>::new(small.clone(), train(4, 2), &s).unwrap();
@@ -307,7 +342,11 @@ fn checkpoint_round_trip_and_resume_are_bit_identical() {
     .unwrap();
     let mut resumed = Trainer::<Denoiser>::resume(&path, small.clone(), train(4, 4), &s).unwrap();
     assert_eq!(resumed.epoch(), 2);
-    resumed.fit(&s, &FitOptions::default(), &mut (), |_| Ok::<_, Error>(None)).unwrap();
+    resumed
+        .fit(&s, &FitOptions::default(), &mut (), |_| {
+            Ok::<_, Error>(None)
+        })
+        .unwrap();
     assert_eq!(weights(resumed.model()), weights(full.model()));
     assert_eq!(resumed.history(), full.history());
     assert_eq!(resumed.optimizer(), full.optimizer());
@@ -321,7 +360,10 @@ fn checkpoint_round_trip_and_resume_are_bit_identical() {
             .sample(&[0.4], 1, 5, &mut ChaCha8Rng::seed_from_u64(2))
             .unwrap()
     };
-    assert_eq!(bits(&sample(&loaded)), bits(&sample(&full.trained().unwrap())));
+    assert_eq!(
+        bits(&sample(&loaded)),
+        bits(&sample(&full.trained().unwrap()))
+    );
     // A denoiser checkpoint is not a classifier's.
     assert!(matches!(
         load_trained::<NoiseAwareClassifier>(&path),
@@ -333,13 +375,25 @@ fn checkpoint_round_trip_and_resume_are_bit_identical() {
         ..guide_cfg()
     };
     let mut gfull = Trainer::<NoiseAwareClassifier>::new(gsmall.clone(), train(5, 3), &s).unwrap();
-    gfull.fit(&s, &FitOptions::default(), &mut (), |_| Ok::<_, Error>(None)).unwrap();
+    gfull
+        .fit(&s, &FitOptions::default(), &mut (), |_| {
+            Ok::<_, Error>(None)
+        })
+        .unwrap();
     let gpath = dir.path().join("guide.safetensors");
     let mut ghalf = Trainer::<NoiseAwareClassifier>::new(gsmall.clone(), train(5, 1), &s).unwrap();
-    ghalf.fit(&s, &FitOptions::default(), &mut (), |_| Ok::<_, Error>(None)).unwrap();
+    ghalf
+        .fit(&s, &FitOptions::default(), &mut (), |_| {
+            Ok::<_, Error>(None)
+        })
+        .unwrap();
     ghalf.save_checkpoint(&gpath).unwrap();
-    let mut gres = Trainer::<NoiseAwareClassifier>::resume(&gpath, gsmall, train(5, 3), &s).unwrap();
-    gres.fit(&s, &FitOptions::default(), &mut (), |_| Ok::<_, Error>(None)).unwrap();
+    let mut gres =
+        Trainer::<NoiseAwareClassifier>::resume(&gpath, gsmall, train(5, 3), &s).unwrap();
+    gres.fit(&s, &FitOptions::default(), &mut (), |_| {
+        Ok::<_, Error>(None)
+    })
+    .unwrap();
     assert_eq!(weights(gres.model()), weights(gfull.model()));
     assert_eq!(gres.history(), gfull.history());
     // Resuming with another p_uncond (part of the model config) is refused.
@@ -379,7 +433,11 @@ fn bad_configs_wrong_dimensions_and_nan_inputs_are_typed_errors() {
     };
     assert!(matches!(
         Trainer::<Denoiser>::new(wide, train(0, 1), &s),
-        Err(Error::DimensionMismatch { expected: 3, found: 1, .. })
+        Err(Error::DimensionMismatch {
+            expected: 3,
+            found: 1,
+            ..
+        })
     ));
     let m = models();
     let mk = |guidance, n_samples, guide: bool, sel: bool| {
@@ -444,7 +502,11 @@ fn bad_configs_wrong_dimensions_and_nan_inputs_are_typed_errors() {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     assert!(matches!(
         p.act(&[0.0, 1.0], 0, &mut rng),
-        Err(Error::DimensionMismatch { expected: 1, found: 2, .. })
+        Err(Error::DimensionMismatch {
+            expected: 1,
+            found: 2,
+            ..
+        })
     ));
     assert!(matches!(
         p.act(&[f64::NAN], 0, &mut rng),

@@ -63,9 +63,15 @@ impl ClassifierGuidance {
         goal: usize,
         eps: &mut [f32],
     ) -> Result<Vec<f32>> {
-        let logp = self
-            .classifier
-            .log_prob_and_grad(obs, x, rows, k, goal, &mut self.work, &mut self.grad)?;
+        let logp = self.classifier.log_prob_and_grad(
+            obs,
+            x,
+            rows,
+            k,
+            goal,
+            &mut self.work,
+            &mut self.grad,
+        )?;
         guide_eps(schedule, k, self.weight, &self.grad, eps);
         Ok(logp)
     }
@@ -89,6 +95,10 @@ mod tests {
         approx::assert_relative_eq!(score(eps[0]), score(eps0) + w * g as f64, epsilon = 1e-5);
         let mut same = [eps0];
         guide_eps(&s, k, 0.0, &[g], &mut same);
-        assert_eq!(same[0].to_bits(), eps0.to_bits(), "w = 0 leaves ε unchanged");
+        assert_eq!(
+            same[0].to_bits(),
+            eps0.to_bits(),
+            "w = 0 leaves ε unchanged"
+        );
     }
 }

@@ -50,7 +50,10 @@ impl DdimConfig {
         if self.steps == 0 || self.steps > k_train {
             return Err(invalid_config(
                 "sampler.steps",
-                format!("must be in 1..={k_train} (the training steps), got {}", self.steps),
+                format!(
+                    "must be in 1..={k_train} (the training steps), got {}",
+                    self.steps
+                ),
             ));
         }
         if !(self.eta.is_finite() && self.eta >= 0.0) {
@@ -112,7 +115,14 @@ impl DdimSampler {
 
     /// One step from `k` to `prev` of every element of `x` given ε̂ `eps`, adding `σ z` with
     /// `noise` = z when σ > 0.
-    pub fn step(&self, k: usize, prev: Option<usize>, x: &mut [f32], eps: &[f32], noise: Option<&[f32]>) {
+    pub fn step(
+        &self,
+        k: usize,
+        prev: Option<usize>,
+        x: &mut [f32],
+        eps: &[f32],
+        noise: Option<&[f32]>,
+    ) {
         let s = &self.schedule;
         let a = s.alpha_bar(Some(k));
         let (sa, s1a) = (a.sqrt(), (1.0 - a).sqrt());
@@ -186,7 +196,10 @@ mod tests {
 
     #[test]
     fn timesteps_are_diffusers_leading_spacing() {
-        assert_eq!(ddim_timesteps(100, 10), vec![90, 80, 70, 60, 50, 40, 30, 20, 10, 0]);
+        assert_eq!(
+            ddim_timesteps(100, 10),
+            vec![90, 80, 70, 60, 50, 40, 30, 20, 10, 0]
+        );
         assert_eq!(ddim_timesteps(100, 8), vec![84, 72, 60, 48, 36, 24, 12, 0]);
         assert_eq!(ddim_timesteps(5, 5), vec![4, 3, 2, 1, 0]);
         assert_eq!(ddim_timesteps(7, 1), vec![0]);
@@ -220,7 +233,11 @@ mod tests {
             for j in 0..6 {
                 let x0 = s.predict_x0(k, x[j] as f64, eps[j] as f64);
                 let want = c0 * x0 + ck * x[j] as f64;
-                approx::assert_abs_diff_eq!(got[j] as f64, want, epsilon = 2e-6 * want.abs().max(1.0));
+                approx::assert_abs_diff_eq!(
+                    got[j] as f64,
+                    want,
+                    epsilon = 2e-6 * want.abs().max(1.0)
+                );
             }
             let sig = s.ddim_sigma(k, prev, 1.0);
             approx::assert_relative_eq!(sig * sig, var, epsilon = 1e-12, max_relative = 1e-9);
@@ -232,7 +249,14 @@ mod tests {
     #[test]
     fn ddim_recovers_x0_with_the_true_noise() {
         let s = schedule(100);
-        let sampler = DdimSampler::new(&s, DdimConfig { clip_sample: false, ..Default::default() }).unwrap();
+        let sampler = DdimSampler::new(
+            &s,
+            DdimConfig {
+                clip_sample: false,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let (x0, eps) = (0.42f64, -0.7f64);
         for k in [0, 10, 90] {
             let (m, v) = s.q_sample_coefficients(k);
@@ -258,9 +282,27 @@ mod tests {
     fn bad_sampler_configs_are_typed_errors() {
         let s = schedule(20);
         for (cfg, field) in [
-            (DdimConfig { steps: 0, ..Default::default() }, "sampler.steps"),
-            (DdimConfig { steps: 21, ..Default::default() }, "sampler.steps"),
-            (DdimConfig { eta: -1.0, ..Default::default() }, "sampler.eta"),
+            (
+                DdimConfig {
+                    steps: 0,
+                    ..Default::default()
+                },
+                "sampler.steps",
+            ),
+            (
+                DdimConfig {
+                    steps: 21,
+                    ..Default::default()
+                },
+                "sampler.steps",
+            ),
+            (
+                DdimConfig {
+                    eta: -1.0,
+                    ..Default::default()
+                },
+                "sampler.eta",
+            ),
         ] {
             match DdimSampler::new(&s, cfg) {
                 Err(crate::Error::InvalidConfig { field: f, .. }) => assert_eq!(f, field),

@@ -199,7 +199,11 @@ impl TrainableModel for Denoiser {
         Denoiser::params(self)
     }
     fn check_set(cfg: &DenoiserConfig, set: &TrainingSet) -> Result<()> {
-        dim_check("denoiser.obs_dim vs training set", cfg.obs_dim, set.obs_dim())?;
+        dim_check(
+            "denoiser.obs_dim vs training set",
+            cfg.obs_dim,
+            set.obs_dim(),
+        )?;
         dim_check(
             "denoiser.action_dim vs training set",
             cfg.action_dim,
@@ -243,9 +247,8 @@ impl TrainableModel for Denoiser {
     ) -> Option<Result<HostStep<'s>>> {
         let (o, a, t) = set.gather(idx);
         let cfg = self.config();
-        let step = batch_inputs(cfg, self.schedule(), &o, &a, &t, rng).and_then(|(x, eps)| {
-            host_mse_and_grads(cfg, self.params(), x, &eps, t.len(), scratch)
-        });
+        let step = batch_inputs(cfg, self.schedule(), &o, &a, &t, rng)
+            .and_then(|(x, eps)| host_mse_and_grads(cfg, self.params(), x, &eps, t.len(), scratch));
         Some(step.map(|loss| (vec![loss], scratch.grads.as_slice())))
     }
 }

@@ -102,7 +102,12 @@ impl DenoiserConfig {
 
     /// Parameter specs (prefix `denoiser`).
     pub fn specs(&self) -> Vec<ParamSpec> {
-        mlp_specs("denoiser", self.input_dim(), &self.hidden, self.window_dim())
+        mlp_specs(
+            "denoiser",
+            self.input_dim(),
+            &self.hidden,
+            self.window_dim(),
+        )
     }
 }
 
@@ -348,7 +353,15 @@ mod tests {
             let want = want.to_vec1::<f32>().unwrap();
             let mut out = Vec::new();
             let h = d.host().unwrap();
-            h.eps_into(&x, rows, 17, &obs, goal, &mut DenoiserWork::default(), &mut out);
+            h.eps_into(
+                &x,
+                rows,
+                17,
+                &obs,
+                goal,
+                &mut DenoiserWork::default(),
+                &mut out,
+            );
             for (a, b) in out.iter().zip(&want) {
                 approx::assert_abs_diff_eq!(a, b, epsilon = 1e-5);
             }

@@ -160,11 +160,18 @@ impl DiffusionPolicy {
                 if gc.schedule != dc.schedule {
                     return Err(invalid_config(
                         "noise_aware_classifier.schedule",
-                        format!("{:?} differs from the denoiser's {:?}", gc.schedule, dc.schedule),
+                        format!(
+                            "{:?} differs from the denoiser's {:?}",
+                            gc.schedule, dc.schedule
+                        ),
                     ));
                 }
                 dims("noise-aware classifier obs_dim", dc.obs_dim, gc.obs_dim)?;
-                dims("noise-aware classifier window", dc.window_dim(), gc.window_dim())?;
+                dims(
+                    "noise-aware classifier window",
+                    dc.window_dim(),
+                    gc.window_dim(),
+                )?;
                 dims("noise-aware classifier n_goals", dc.n_goals, gc.n_goals)?;
                 Some((
                     ClassifierGuidance::new(g.model.host()?, *weight),

@@ -79,7 +79,10 @@ impl NoiseAwareClassifierConfig {
             }
         }
         if self.n_goals < 2 {
-            return Err(invalid_config("noise_aware_classifier.n_goals", "must be ≥ 2"));
+            return Err(invalid_config(
+                "noise_aware_classifier.n_goals",
+                "must be ≥ 2",
+            ));
         }
         if self.hidden.contains(&0) {
             return Err(invalid_config(
@@ -215,7 +218,11 @@ impl TrainableModel for NoiseAwareClassifier {
     fn check_set(cfg: &NoiseAwareClassifierConfig, set: &TrainingSet) -> Result<()> {
         let what = |f: &str| format!("noise_aware_classifier.{f} vs training set");
         dim_check(&what("obs_dim"), cfg.obs_dim, set.obs_dim())?;
-        dim_check(&what("action_dim"), cfg.action_dim, set.windows().action_dim)?;
+        dim_check(
+            &what("action_dim"),
+            cfg.action_dim,
+            set.windows().action_dim,
+        )?;
         dim_check(&what("horizon"), cfg.horizon, set.windows().horizon)?;
         dim_check(&what("n_goals"), cfg.n_goals, set.windows().n_goals)
     }
@@ -229,7 +236,11 @@ impl TrainableModel for NoiseAwareClassifier {
         let rows = batch.targets.dim(0)?;
         let (oe, xk) = self.noised_batch(&obs, &actions, rows, rng)?;
         let dev = candle_core::Device::Cpu;
-        let oe = Tensor::from_vec(oe, (rows, self.cfg.obs_dim + self.cfg.time_embedding_dim), &dev)?;
+        let oe = Tensor::from_vec(
+            oe,
+            (rows, self.cfg.obs_dim + self.cfg.time_embedding_dim),
+            &dev,
+        )?;
         let xk = Tensor::from_vec(xk, (rows, self.cfg.window_dim()), &dev)?;
         Ok(vec![self.inner.loss(&oe, &xk, &batch.targets)?])
     }
@@ -322,7 +333,10 @@ impl HostNoiseAwareClassifier {
         if goal >= n || k >= self.schedule.steps() {
             return Err(invalid_input(
                 "guidance",
-                format!("goal {goal} (n_goals {n}) or step {k} (K {}) out of range", self.schedule.steps()),
+                format!(
+                    "goal {goal} (n_goals {n}) or step {k} (K {}) out of range",
+                    self.schedule.steps()
+                ),
             ));
         }
         let layers = &self.mlp.layers;
@@ -387,12 +401,16 @@ impl HostNoiseAwareClassifier {
                 let wt = &ly.w_t[(od + e) * ly.n_out..];
                 grad.clear();
                 grad.resize(rows * w, 0.0);
-                gemm_strided(grad, dy, ly.n_out, 1, wt, 1, ly.n_out, rows, ly.n_out, w, false);
+                gemm_strided(
+                    grad, dy, ly.n_out, 1, wt, 1, ly.n_out, rows, ly.n_out, w, false,
+                );
                 break;
             }
             dx.clear();
             dx.resize(rows * ly.n_in, 0.0);
-            gemm_strided(dx, dy, ly.n_out, 1, &ly.w_t, 1, ly.n_out, rows, ly.n_out, ly.n_in, false);
+            gemm_strided(
+                dx, dy, ly.n_out, 1, &ly.w_t, 1, ly.n_out, rows, ly.n_out, ly.n_in, false,
+            );
             // Through the ReLU that produced this layer's input.
             dx.iter_mut()
                 .zip(&acts[l - 1])

@@ -279,7 +279,11 @@ mod tests {
         .unwrap();
         for k in 0..10 {
             assert_relative_eq!(s.beta(k), BETAS[k], max_relative = 1e-12);
-            assert_relative_eq!(s.alpha_bar(Some(k)), ALPHAS_CUMPROD[k], max_relative = 1e-12);
+            assert_relative_eq!(
+                s.alpha_bar(Some(k)),
+                ALPHAS_CUMPROD[k],
+                max_relative = 1e-12
+            );
             let (c0, ck, var) = s.posterior_coefficients(k);
             assert_relative_eq!(c0, C0[k], max_relative = 1e-12);
             assert_relative_eq!(ck, CK[k], epsilon = 1e-15, max_relative = 1e-12);
