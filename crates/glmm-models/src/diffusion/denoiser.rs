@@ -112,7 +112,7 @@ impl DenoiserConfig {
 }
 
 pub(crate) fn check_embedding_dim(field: &str, d: usize) -> Result<()> {
-    if d < 4 || d % 2 != 0 {
+    if d < 4 || !d.is_multiple_of(2) {
         return Err(invalid_config(
             field,
             format!("must be even and ≥ 4, got {d}"),
@@ -231,6 +231,7 @@ impl HostDenoiser {
     /// ε̂ for `rows` noisy windows `x` (rows × window) at step `k`, all with the same
     /// normalised observation `obs` and goal token `goal` (`n_goals` = "no goal"), into `out`.
     /// The first layer's shared part (`emb(k) ⊕ obs ⊕ goal`) is computed once.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn eps_into(
         &self,
         x: &[f32],
