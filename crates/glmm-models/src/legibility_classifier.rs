@@ -398,29 +398,12 @@ mod tests {
                 loss.to_scalar::<f32>().unwrap() as f64,
                 max_relative = 1e-5
             );
-            for ((name, var), g) in clf
-                .params()
-                .names()
-                .iter()
-                .zip(clf.params().vars())
-                .zip(&scratch.grads)
-            {
-                let w = want_grads
-                    .get(var.as_tensor())
-                    .unwrap()
-                    .flatten_all()
-                    .unwrap()
-                    .to_vec1::<f32>()
-                    .unwrap();
-                assert_eq!(w.len(), g.len(), "{name}");
-                let scale = w.iter().fold(0f32, |m, x| m.max(x.abs())).max(1e-3);
-                for (i, (a, e)) in g.iter().zip(&w).enumerate() {
-                    assert!(
-                        (a - e).abs() <= 1e-5 * scale,
-                        "{name}[{i}]: hand {a} vs autograd {e} (scale {scale})"
-                    );
-                }
-            }
+            crate::mlp::assert_grads_match_autograd(
+                clf.params(),
+                &want_grads,
+                &scratch.grads,
+                1e-5,
+            );
         }
         // Targets outside the goals are an error, not a panic.
         assert!(

@@ -387,6 +387,40 @@ impl HostMlp {
     }
 }
 
+/// Test support: asserts that hand-written gradients `grads` (one flat vector per parameter of
+/// `params`, in order) match candle's autograd `want` within `tol` × the largest |entry| of each
+/// parameter's autograd gradient (at least 1e-3). The one grad check of the crate's backward passes.
+#[cfg(test)]
+pub(crate) fn assert_grads_match_autograd(
+    params: &ParamSet,
+    want: &candle_core::backprop::GradStore,
+    grads: &[Vec<f32>],
+    tol: f32,
+) {
+    assert_eq!(
+        params.vars().len(),
+        grads.len(),
+        "one gradient per parameter"
+    );
+    for ((name, var), g) in params.names().iter().zip(params.vars()).zip(grads) {
+        let w = want
+            .get(var.as_tensor())
+            .unwrap_or_else(|| panic!("{name}: no autograd gradient"))
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
+        assert_eq!(w.len(), g.len(), "{name}");
+        let scale = w.iter().fold(0f32, |m, x| m.max(x.abs())).max(1e-3);
+        for (i, (a, e)) in g.iter().zip(&w).enumerate() {
+            assert!(
+                (a - e).abs() <= tol * scale,
+                "{name}[{i}]: hand {a} vs autograd {e} (scale {scale})"
+            );
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -309,29 +309,7 @@ mod tests {
         for (g, w) in got.iter().zip(&want) {
             approx::assert_relative_eq!(g, w, epsilon = 1e-4, max_relative = 1e-4);
         }
-        for ((name, var), g) in vae
-            .params()
-            .names()
-            .iter()
-            .zip(vae.params().vars())
-            .zip(&scratch.grads)
-        {
-            let w = want_grads
-                .get(var.as_tensor())
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1::<f32>()
-                .unwrap();
-            assert_eq!(w.len(), g.len(), "{name}");
-            let scale = w.iter().fold(0f32, |m, x| m.max(x.abs())).max(1e-3);
-            for (i, (a, e)) in g.iter().zip(&w).enumerate() {
-                assert!(
-                    (a - e).abs() <= 2e-4 * scale,
-                    "{name}[{i}]: hand {a} vs autograd {e} (scale {scale})"
-                );
-            }
-        }
+        crate::mlp::assert_grads_match_autograd(vae.params(), &want_grads, &scratch.grads, 2e-4);
     }
 
     /// Mixture components far from the sampled z (the prior head scaled up): with the flush no
