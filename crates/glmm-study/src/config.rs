@@ -150,6 +150,11 @@ fn nested(prefix: &str, e: glmm_models::Error) -> Error {
     }
 }
 
+/// The largest proposal count a study config accepts (`n_proposals`, `other_proposal_counts`):
+/// each control step holds N proposals of T_p × 4 actions and their classifier inputs, so an
+/// unbounded N would be an unbounded allocation.
+pub const MAX_PROPOSALS: usize = 4096;
+
 /// Everything the GLMM two-block study needs.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -193,6 +198,12 @@ pub struct StudyConfig {
     pub horizon: usize,
     /// GLMM proposals per step N.
     pub n_proposals: usize,
+    /// GLMM also runs with each of these proposal counts, as the algorithm `GLMM (N=n)`, with
+    /// the same trained models (issue 14, question 4; empty = none, the paper's study). Each must
+    /// be in 1..=[`MAX_PROPOSALS`], differ from `n_proposals` and appear once. Omitted from the
+    /// JSON when empty, so folders written before it existed keep their fingerprint.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub other_proposal_counts: Vec<usize>,
     /// The n-th-best GLMM variant (§7's outlier protection), 1-based (2 = the second best);
     /// 0 or 1 disables the variant.
     pub nth_best: usize,
@@ -225,6 +236,7 @@ impl Default for StudyConfig {
             n_rollouts: 100,
             horizon: 400,
             n_proposals: 64,
+            other_proposal_counts: Vec::new(),
             nth_best: 2,
             ood_drop_fraction: 0.5,
             out_dir: PathBuf::from("results/glmm_two_blocks"),
@@ -333,6 +345,24 @@ impl StudyConfig {
         if self.n_proposals == 0 {
             return bad("n_proposals", "must be ≥ 1".into());
         }
+        if self.n_proposals > MAX_PROPOSALS {
+            return bad(
+                "n_proposals",
+                format!("{} > {MAX_PROPOSALS}", self.n_proposals),
+            );
+        }
+        for (i, &n) in self.other_proposal_counts.iter().enumerate() {
+            let reason = if !(1..=MAX_PROPOSALS).contains(&n) {
+                format!("{n} not in 1..={MAX_PROPOSALS}")
+            } else if n == self.n_proposals {
+                format!("{n} is n_proposals already")
+            } else if self.other_proposal_counts[..i].contains(&n) {
+                format!("{n} appears twice")
+            } else {
+                continue;
+            };
+            return bad("other_proposal_counts", reason);
+        }
         if self.nth_best > self.n_proposals {
             return bad(
                 "nth_best",
@@ -403,8 +433,25 @@ mod tests {
     #[test]
     fn bad_fields_are_named() {
         type Edit = fn(&mut StudyConfig);
-        let cases: [(Edit, &str); 12] = [
+        let cases: [(Edit, &str); 17] = [
             (|c| c.n_proposals = 0, "n_proposals"),
+            (|c| c.n_proposals = MAX_PROPOSALS + 1, "n_proposals"),
+            (
+                |c| c.other_proposal_counts = vec![8, 0],
+                "other_proposal_counts",
+            ),
+            (
+                |c| c.other_proposal_counts = vec![MAX_PROPOSALS + 1],
+                "other_proposal_counts",
+            ),
+            (
+                |c| c.other_proposal_counts = vec![8, 64],
+                "other_proposal_counts",
+            ),
+            (
+                |c| c.other_proposal_counts = vec![8, 16, 8],
+                "other_proposal_counts",
+            ),
             (|c| c.gvae.train.n_epochs = 0, "gvae.train.n_epochs"),
             // The library's own checks, named from the study config's root.
             (

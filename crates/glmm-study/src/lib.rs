@@ -299,7 +299,11 @@ fn test_rollouts(
     jobs: usize,
     bars: &study_kit::progress::Bars,
 ) -> Result<RolloutPhase> {
-    let list = Algorithm::study_list(cfg.nth_best, cfg.ood_drop_fraction)?;
+    let list = Algorithm::study_list(
+        cfg.nth_best,
+        cfg.ood_drop_fraction,
+        &cfg.other_proposal_counts,
+    )?;
     let mut todo: Vec<RolloutJob> = list
         .iter()
         .enumerate()

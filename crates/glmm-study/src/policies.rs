@@ -142,6 +142,9 @@ pub enum GlmmVariant {
     Paper,
     /// The n-th best proposal (1-based: 2 = the second best), against outliers.
     NthBest(usize),
+    /// The paper's GLMM with this many proposals per step instead of the study's `n_proposals`
+    /// (issue 14, question 4: the models are trained once, and only the test rollouts differ).
+    Proposals(usize),
     /// The best proposal after dropping this fraction of the proposals whose latent the prior
     /// finds least likely.
     OodLatent(Quantile),
@@ -151,7 +154,7 @@ pub enum GlmmVariant {
 }
 
 /// An algorithm of the study. The derived order is the display order of the tables (VAE, G-VAE,
-/// GLMM, n-th best, OOD latent, OOD re-encoded), so a [`crate::Runs`] map iterates in it. It
+/// GLMM, n-th best, GLMM at other proposal counts by N, OOD latent, OOD re-encoded), so a [`crate::Runs`] map iterates in it. It
 /// serialises as its [`Algorithm::name`] (and parses back from it), so the JSON outputs are keyed
 /// by the display names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -171,25 +174,27 @@ impl Algorithm {
 
     /// Rank of the cost of its test rollouts (0 = costliest: the re-encoding OOD filter, which
     /// decodes and re-encodes every proposal; 1 = the latent OOD filter; 2 = GLMM and its n-th
-    /// best; 4 = the VAEs, one sample a step; measured in `timings.json`), for scheduling the
+    /// best (and GLMM with more than 64 proposals: 1); 4 = the VAEs, one sample a step; measured in `timings.json`), for scheduling the
     /// costliest jobs first. Never changes a result.
     pub fn cost_rank(&self) -> usize {
         match self {
             Algorithm::Glmm(GlmmVariant::OodReencoded(_)) => 0,
             Algorithm::Glmm(GlmmVariant::OodLatent(_)) => 1,
+            Algorithm::Glmm(GlmmVariant::Proposals(n)) if *n > 64 => 1,
             Algorithm::Glmm(_) => 2,
             Algorithm::Vae | Algorithm::GVae => 4,
         }
     }
 
-    /// Display name: "VAE", "G-VAE", "GLMM", "GLMM n-th best (n=2)", "GLMM OOD latent (q=0.5)",
-    /// "GLMM OOD re-encoded (q=0.5)".
+    /// Display name: "VAE", "G-VAE", "GLMM", "GLMM n-th best (n=2)", "GLMM (N=8)",
+    /// "GLMM OOD latent (q=0.5)", "GLMM OOD re-encoded (q=0.5)".
     pub fn name(&self) -> String {
         match self {
             Algorithm::Vae => "VAE".into(),
             Algorithm::GVae => "G-VAE".into(),
             Algorithm::Glmm(GlmmVariant::Paper) => "GLMM".into(),
             Algorithm::Glmm(GlmmVariant::NthBest(n)) => format!("GLMM n-th best (n={n})"),
+            Algorithm::Glmm(GlmmVariant::Proposals(n)) => format!("GLMM (N={n})"),
             Algorithm::Glmm(GlmmVariant::OodLatent(q)) => format!("GLMM OOD latent (q={q})"),
             Algorithm::Glmm(GlmmVariant::OodReencoded(q)) => {
                 format!("GLMM OOD re-encoded (q={q})")
@@ -202,12 +207,19 @@ impl Algorithm {
         matches!(self, Algorithm::Glmm(_))
     }
 
-    /// The study's algorithm list, in display order: the paper's three, then the n-th-best
-    /// variant (`nth_best` ≥ 2) and the two OOD-filter variants (`ood_drop_fraction` > 0).
+    /// The study's algorithm list: the paper's three, then the n-th-best variant (`nth_best` ≥
+    /// 2), the two OOD-filter variants (`ood_drop_fraction` > 0), and GLMM at each of
+    /// `other_proposal_counts`, in that order. The order fixes each algorithm's policy stream
+    /// (its index), so adding proposal counts leaves the other algorithms' rollouts unchanged;
+    /// the tables show them in the display order ([`Algorithm`]).
     ///
     /// # Errors
     /// `ood_drop_fraction` outside [0, 1) ([`Quantile::new`]).
-    pub fn study_list(nth_best: usize, ood_drop_fraction: f64) -> Result<Vec<Algorithm>> {
+    pub fn study_list(
+        nth_best: usize,
+        ood_drop_fraction: f64,
+        other_proposal_counts: &[usize],
+    ) -> Result<Vec<Algorithm>> {
         let q = Quantile::new(ood_drop_fraction)?;
         let mut v = vec![Algorithm::Vae, Algorithm::GVae, Algorithm::GLMM];
         if nth_best >= 2 {
@@ -217,6 +229,11 @@ impl Algorithm {
             v.push(Algorithm::Glmm(GlmmVariant::OodLatent(q)));
             v.push(Algorithm::Glmm(GlmmVariant::OodReencoded(q)));
         }
+        v.extend(
+            other_proposal_counts
+                .iter()
+                .map(|&n| Algorithm::Glmm(GlmmVariant::Proposals(n))),
+        );
         Ok(v)
     }
 
@@ -226,8 +243,13 @@ impl Algorithm {
         let Algorithm::Glmm(variant) = self else {
             return None;
         };
+        let mut n_proposals = base.n_proposals;
         let (pick_rank, ood_filter) = match *variant {
             GlmmVariant::Paper => (0, OodFilter::None),
+            GlmmVariant::Proposals(n) => {
+                n_proposals = n;
+                (0, OodFilter::None)
+            }
             GlmmVariant::NthBest(n) => (n.saturating_sub(1), OodFilter::None),
             GlmmVariant::OodLatent(q) => (
                 0,
@@ -243,6 +265,7 @@ impl Algorithm {
             ),
         };
         Some(GlmmConfig {
+            n_proposals,
             pick_rank,
             ood_filter,
             ..base.clone()
@@ -303,6 +326,8 @@ impl FromStr for Algorithm {
             _ => {
                 if let Some(n) = arg("GLMM n-th best (", "n=") {
                     Algorithm::Glmm(GlmmVariant::NthBest(n.parse().map_err(|_| unknown())?))
+                } else if let Some(n) = arg("GLMM (", "N=") {
+                    Algorithm::Glmm(GlmmVariant::Proposals(n.parse().map_err(|_| unknown())?))
                 } else if let Some(q) = arg("GLMM OOD latent (", "q=") {
                     Algorithm::Glmm(GlmmVariant::OodLatent(quantile(q)?))
                 } else if let Some(q) = arg("GLMM OOD re-encoded (", "q=") {
@@ -329,7 +354,7 @@ mod tests {
 
     #[test]
     fn names_are_the_display_strings_and_parse_back() {
-        let list = Algorithm::study_list(2, 0.5).unwrap();
+        let list = Algorithm::study_list(2, 0.5, &[]).unwrap();
         let names: Vec<String> = list.iter().map(Algorithm::name).collect();
         assert_eq!(
             names,
@@ -342,10 +367,24 @@ mod tests {
                 "GLMM OOD re-encoded (q=0.5)"
             ]
         );
-        // The derived order is the display order.
+        // Without other proposal counts, the derived order is the list's order.
         let mut sorted = list.clone();
         sorted.sort();
         assert_eq!(sorted, list);
+        // Other proposal counts come last in the list (the earlier ones keep their index and so
+        // their policy stream) and sort by N between the n-th best and the OOD filters.
+        let with_n = Algorithm::study_list(2, 0.5, &[256, 8]).unwrap();
+        assert_eq!(with_n[..6], list[..]);
+        assert_eq!(with_n[6].name(), "GLMM (N=256)");
+        assert_eq!(with_n[7].name(), "GLMM (N=8)");
+        let mut by_order = with_n.clone();
+        by_order.sort();
+        let sorted: Vec<String> = by_order.iter().map(Algorithm::name).collect();
+        assert_eq!(
+            sorted[3..6],
+            ["GLMM n-th best (n=2)", "GLMM (N=8)", "GLMM (N=256)"]
+        );
+        let list = with_n;
         for a in &list {
             assert_eq!(a.name().parse::<Algorithm>().unwrap(), *a);
             let json = serde_json::to_string(a).unwrap();
@@ -353,15 +392,17 @@ mod tests {
             assert_eq!(serde_json::from_str::<Algorithm>(&json).unwrap(), *a);
         }
         assert_eq!(format!("{:<6}|", Algorithm::Vae), "VAE   |");
-        let q = Algorithm::study_list(0, 0.25).unwrap();
+        let q = Algorithm::study_list(0, 0.25, &[]).unwrap();
         assert_eq!(q.len(), 5);
         assert_eq!(q[3].name(), "GLMM OOD latent (q=0.25)");
-        assert_eq!(Algorithm::study_list(1, 0.0).unwrap().len(), 3);
-        assert!(Algorithm::study_list(2, 1.0).is_err());
+        assert_eq!(Algorithm::study_list(1, 0.0, &[]).unwrap().len(), 3);
+        assert!(Algorithm::study_list(2, 1.0, &[]).is_err());
         for bad in [
             "vae",
             "GLMM n-th best (n=x)",
             "GLMM OOD latent (q=2)",
+            "GLMM (N=)",
+            "GLMM (n=8)",
             "GLMM ",
         ] {
             assert!(bad.parse::<Algorithm>().is_err(), "{bad}");
@@ -392,5 +433,13 @@ mod tests {
                 .ood_filter,
             OodFilter::ReencodedDensityQuantile { quantile: 0.25 }
         );
+        let more = Algorithm::Glmm(GlmmVariant::Proposals(256))
+            .glmm_config(&base)
+            .unwrap();
+        assert_eq!(
+            (more.pick_rank, more.n_proposals, more.action_horizon),
+            (0, 256, 2)
+        );
+        assert_eq!(more.ood_filter, OodFilter::None);
     }
 }

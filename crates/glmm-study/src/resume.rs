@@ -417,6 +417,25 @@ mod tests {
     }
 
     #[test]
+    fn other_proposal_counts_are_fingerprinted_only_when_given() {
+        // Folders written before the field existed have no such key: an empty list must match
+        // them, and a non-empty one must not.
+        let a = StudyConfig::for_profile(Profile::Default);
+        let v = config_value(&a).unwrap();
+        assert!(v.get("other_proposal_counts").is_none());
+        let b = StudyConfig {
+            other_proposal_counts: vec![8, 256],
+            ..a.clone()
+        };
+        assert_eq!(differences(&a, &b), ["other_proposal_counts"]);
+        let d = config_differences(&v, &b).unwrap();
+        assert_eq!(
+            (d[0].stored.as_str(), d[0].found.as_str()),
+            ("(absent)", "[8,256]")
+        );
+    }
+
+    #[test]
     fn a_field_absent_on_one_side_is_named() {
         let a = StudyConfig::for_profile(Profile::Default);
         let mut v = config_value(&a).unwrap();

@@ -115,6 +115,74 @@ fn tiny_study_end_to_end_is_structured_and_deterministic() {
 }
 
 #[test]
+fn other_proposal_counts_add_glmm_runs_and_change_no_other_result() {
+    // Issue 14, question 4: GLMM at other N on the same trained models. The models, the paper's
+    // six algorithms and their rollouts must be those of the run without the extra counts.
+    common::require_one_compute_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    glmm_study::run(&tiny(&a)).unwrap();
+    let cb = StudyConfig {
+        other_proposal_counts: vec![16, 2],
+        ..tiny(&b)
+    };
+    glmm_study::run(&cb).unwrap();
+    let (va, vb) = (summary_json(&a), summary_json(&b));
+    assert_eq!(va["training"], vb["training"]);
+    let (ra, rb) = (
+        va["algorithms"].as_object().unwrap(),
+        vb["algorithms"].as_object().unwrap(),
+    );
+    assert_eq!(ra.len(), 6);
+    assert_eq!(rb.len(), 8);
+    for (name, row) in ra {
+        assert_eq!(&rb[name], row, "{name}");
+    }
+    for name in ["GLMM (N=2)", "GLMM (N=16)"] {
+        assert_eq!(rb[name]["n_rollouts"], 4, "{name}");
+    }
+    // The Welch tests of the paper's algorithms are unchanged (the new rows get theirs when
+    // they have two successes; `tables` tests the pairing of every GLMM variant).
+    let original: Vec<&serde_json::Value> = vb["comparisons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| ra.contains_key(c["a"].as_str().unwrap()))
+        .collect();
+    let before: Vec<&serde_json::Value> = va["comparisons"].as_array().unwrap().iter().collect();
+    assert_eq!(original, before);
+    // displayed by N between the n-th best and the OOD filters
+    let order: Vec<&str> = vb["order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        order[3..6],
+        ["GLMM n-th best (n=2)", "GLMM (N=2)", "GLMM (N=16)"]
+    );
+    for f in ["fig3_glmm_n_2.svg", "fig3_glmm_n_16.png"] {
+        assert!(b.join(f).is_file(), "{f} not written");
+    }
+    let tables = std::fs::read_to_string(b.join("tables.txt")).unwrap();
+    assert!(tables.contains("GLMM (N=16)"), "{tables}");
+    // Two proposal counts give different rollouts: the policy really uses its N.
+    let rollouts: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.join("rollouts.json")).unwrap()).unwrap();
+    let actions_of = |name: &str| {
+        rollouts
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == name)
+            .unwrap()["rollouts"]
+            .clone()
+    };
+    assert_ne!(actions_of("GLMM (N=2)"), actions_of("GLMM (N=16)"));
+}
+
+#[test]
 fn an_interrupted_study_resumes_to_the_uninterrupted_result() {
     common::require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();

@@ -9,9 +9,11 @@
 //! (GLMM `config`, `paper`, `seed`; Busch `seed`, `wall_time_s`).
 //!
 //! Tests across seeds:
-//! * GLMM: GLMM vs VAE and GLMM vs G-VAE on `legibility_mean`: the per-seed differences (mean ±
-//!   CI), the Wilcoxon signed-rank test over seeds (paired by seed; exact p for small n), and the
-//!   pooled Welch test over every successful rollout's normalised legibility of all seeds.
+//! * GLMM: GLMM vs VAE and GLMM vs G-VAE on `legibility_mean` and `posterior_legibility_mean`:
+//!   the per-seed differences (mean ± CI), the Wilcoxon signed-rank test over seeds (paired by
+//!   seed; exact p for small n), and the pooled Welch test over every successful rollout's value
+//!   of all seeds. GLMM at other proposal counts (`GLMM (N=8)`, the study's
+//!   `other_proposal_counts`) is tested the same way, in the order the runs list it.
 //! * Busch: Experiment A (DMP) vs B (viapoint) on `optimisation_change_percent` (the change of
 //!   normalised T_subject from habituation end to optimisation end) per seed, Wilcoxon over seeds,
 //!   and the pooled Welch test over every observer's `observer_drop_percent`.
@@ -245,7 +247,7 @@ fn number(v: &Value, path: &[&str]) -> Option<f64> {
 
 /// The pairs (a, b) compared per study, the per-seed metric, and the pooled items.
 struct Comparison {
-    a: &'static str,
+    a: String,
     b: &'static str,
     /// path of the per-seed number under the side's object
     metric: &'static str,
@@ -255,26 +257,55 @@ struct Comparison {
     prefix: Option<&'static str>,
 }
 
-fn comparisons(study: StudyKind) -> Vec<Comparison> {
+/// The GLMM algorithms compared with the baselines: "GLMM", then every "GLMM (N=…)" of the
+/// configuration's runs (by N).
+fn glmm_sides(summaries: &[Value]) -> Vec<String> {
+    let mut at_n: BTreeMap<u64, String> = BTreeMap::new();
+    for s in summaries {
+        let Some(algs) = s.get("algorithms").and_then(Value::as_object) else {
+            continue;
+        };
+        for name in algs.keys() {
+            let n = name
+                .strip_prefix("GLMM (N=")
+                .and_then(|r| r.strip_suffix(')'))
+                .and_then(|n| n.parse::<u64>().ok());
+            if let Some(n) = n {
+                at_n.insert(n, name.clone());
+            }
+        }
+    }
+    std::iter::once("GLMM".to_string())
+        .chain(at_n.into_values())
+        .collect()
+}
+
+fn comparisons(study: StudyKind, summaries: &[Value]) -> Vec<Comparison> {
     match study {
         // both legibility measures: Eq. 8 (the paper's) and the Dragan posterior one
-        StudyKind::Glmm => [
-            ("legibility_mean", "legibility"),
-            ("posterior_legibility_mean", "posterior_legibility"),
-        ]
-        .into_iter()
-        .flat_map(|(metric, pooled)| {
-            ["VAE", "G-VAE"].into_iter().map(move |b| Comparison {
-                a: "GLMM",
-                b,
-                metric,
-                pooled,
-                prefix: Some("algorithms"),
-            })
-        })
-        .collect(),
+        StudyKind::Glmm => {
+            let sides = glmm_sides(summaries);
+            let mut v = Vec::new();
+            for a in &sides {
+                for (metric, pooled) in [
+                    ("legibility_mean", "legibility"),
+                    ("posterior_legibility_mean", "posterior_legibility"),
+                ] {
+                    for b in ["VAE", "G-VAE"] {
+                        v.push(Comparison {
+                            a: a.clone(),
+                            b,
+                            metric,
+                            pooled,
+                            prefix: Some("algorithms"),
+                        });
+                    }
+                }
+            }
+            v
+        }
         StudyKind::Busch => vec![Comparison {
-            a: "A",
+            a: "A".into(),
             b: "B",
             metric: "optimisation_change_percent",
             pooled: "observer_drop_percent",
@@ -296,7 +327,7 @@ fn seed_test(
     summaries: &[Value],
     c: &Comparison,
 ) -> Option<SeedTest> {
-    let (pa, pb) = (side(c, c.a), side(c, c.b));
+    let (pa, pb) = (side(c, &c.a), side(c, c.b));
     let with = |p: &[&str], m: &str| {
         let mut q = p.to_vec();
         q.push(m);
@@ -343,7 +374,7 @@ fn seed_test(
     };
     Some(SeedTest {
         config_id: config_id.to_string(),
-        a: c.a.to_string(),
+        a: c.a.clone(),
         b: c.b.to_string(),
         metric: c.metric.to_string(),
         seeds: used,
@@ -413,7 +444,7 @@ pub fn summarise(plan: &Plan) -> Result<SweepSummary> {
             })
             .collect();
         let seeds: Vec<u64> = runs.iter().map(|r| r.seed).collect();
-        for c in comparisons(study) {
+        for c in comparisons(study, &summaries) {
             tests.extend(seed_test(id, &seeds, &summaries, &c));
         }
         configurations.push(ConfigSummary {

@@ -203,3 +203,63 @@ fn means_cis_and_tests_match_scipy() {
             .any(|f| f.ends_with("sweep_success_rate.png"))
     );
 }
+
+#[test]
+fn glmm_at_other_proposal_counts_is_tested_against_both_baselines() {
+    // Issue 14, question 4: a run with `other_proposal_counts` has rows "GLMM (N=…)"; each gets
+    // GLMM's four tests, after GLMM's and ordered by N (not by the names' text order). The §7
+    // variants (n-th best, OOD) stay untested across seeds, as before.
+    let tmp = tempfile::tempdir().unwrap();
+    let file = common::tiny_sweep(tmp.path(), "t", &[0, 1, 2]);
+    let plan =
+        sweep::Plan::create(&sweep::Sweep::load(&file).unwrap(), &tmp.path().join("out")).unwrap();
+    let g = [0.40, 0.45, 0.38];
+    let v = [0.20, 0.30, 0.25];
+    for (k, run) in plan.runs().iter().enumerate() {
+        let i = k % 3;
+        let summary = json!({
+            "algorithms": {
+                "GLMM": with_posterior(algo(Some(0.3), &[0.3, 0.3]), 0.7, &[0.7, 0.7]),
+                "GLMM (N=16)": with_posterior(algo(Some(0.3), &[0.3, 0.3]), 0.7, &[0.7, 0.7]),
+                "GLMM (N=8)": with_posterior(algo(Some(g[i]), &[0.3, 0.5]), 0.7, &[0.7, 0.7]),
+                "GLMM n-th best (n=2)": algo(Some(0.5), &[0.5, 0.5]),
+                "VAE": with_posterior(algo(Some(v[i]), &[0.2, 0.2]), 0.6, &[0.6, 0.6]),
+                "G-VAE": with_posterior(algo(Some(0.2), &[0.2, 0.1]), 0.6, &[0.6, 0.5]),
+            },
+            "seed": run.seed,
+        });
+        std::fs::write(plan.run_dir(run).join("summary.json"), summary.to_string()).unwrap();
+        std::fs::write(plan.marker(run), "{}").unwrap();
+    }
+    let s = sweep::aggregate::summarise(&plan).unwrap();
+    // 2 configurations × 3 GLMM sides × 2 measures × 2 baselines
+    assert_eq!(s.tests.len(), 24);
+    let sides: Vec<&str> = s.tests[..12].iter().map(|t| t.a.as_str()).collect();
+    assert_eq!(
+        sides,
+        [
+            ["GLMM"; 4].as_slice(),
+            &["GLMM (N=8)"; 4],
+            &["GLMM (N=16)"; 4]
+        ]
+        .concat()
+    );
+    assert!(!s.tests.iter().any(|t| t.a.contains("n-th best")));
+    // GLMM (N=8) − VAE on Eq. 8: the same numbers as `means_cis_and_tests_match_scipy`'s GLMM
+    // (d = [0.2, 0.15, 0.13]; stats.wilcoxon -> p 0.25; mean 0.16)
+    let t = &s.tests[4];
+    assert_eq!(
+        (t.metric.as_str(), t.b.as_str()),
+        ("legibility_mean", "VAE")
+    );
+    assert_relative_eq!(
+        t.mean_difference.ci.unwrap().mean,
+        0.16,
+        max_relative = 1e-12
+    );
+    assert_relative_eq!(
+        t.wilcoxon.as_ref().unwrap().p_value,
+        0.25,
+        max_relative = 1e-12
+    );
+}

@@ -1,0 +1,173 @@
+#!/usr/bin/env python3
+"""Issue 14, question 6: Eq. 8 beside its confounds, over seeds.
+
+For one configuration of a finished sweep (or its exported records), reads every seed's
+`summary.json` and reports, per comparison (GLMM − VAE, GLMM − G-VAE):
+  * Eq. 8 as the paper computes it: difference of the algorithms' mean normalised legibility;
+  * the paired comparison (same start state, same cube): mean paired difference and its pairs;
+  * the same pairs regressed on their difference in episode length: the difference at equal length
+    (the intercept) and the legibility each extra step adds (the slope);
+  * Dragan's P(g* | xi) integral (`posterior_legibility_mean`), the second legibility measure.
+Each as mean ± half width of the 95 % t interval over seeds, with the Wilcoxon signed-rank p over
+seeds (exact, two-sided) of the per-seed values against 0. A second table gives, per algorithm, what
+Eq. 8 grows with: the correlation of episode length with Eq. 8, the successful episodes' length, the
+share that went for the nearer cube and Eq. 8's start and path terms (`diagnostics.target_choice`).
+
+usage: python3 docs/scripts/glmm_q6_confounds.py SWEEP_DIR CONFIG_ID [FIGURE_STEM]
+  SWEEP_DIR holds runs/<CONFIG_ID>,seed=<s>/summary.json (a sweep folder) or
+  <CONFIG_ID>,seed=<s>/summary.json (`sweep export` records); FIGURE_STEM default
+  SWEEP_DIR/q6_confounds (.svg and .png)
+"""
+import json
+import math
+import os
+import sys
+
+from scipy import stats
+
+ALGS = ["VAE", "G-VAE", "GLMM"]
+
+
+def ci(xs):
+    xs = [x for x in xs if x is not None and not (isinstance(x, float) and math.isnan(x))]
+    n = len(xs)
+    if n == 0:
+        return None, None, 0
+    m = sum(xs) / n
+    if n < 2:
+        return m, None, n
+    sd = math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1))
+    return m, stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n), n
+
+
+def cell(xs, digits=3):
+    m, h, n = ci(xs)
+    if m is None:
+        return "n/a"
+    return f"{m:.{digits}f}" if h is None else f"{m:.{digits}f} ± {h:.{digits}f}"
+
+
+def wilcoxon_p(xs):
+    xs = [x for x in xs if x is not None]
+    if len(xs) < 2 or all(x == 0 for x in xs):
+        return "n/a"
+    return f"{stats.wilcoxon(xs, method='exact').pvalue:.3g}"
+
+
+def load(sweep_dir, config_id):
+    """[(seed, summary)] of CONFIG_ID's runs, by seed (ids hold glob characters: no glob)."""
+    prefix = f"{config_id},seed="
+    for root in [os.path.join(sweep_dir, "runs"), sweep_dir]:
+        if not os.path.isdir(root):
+            continue
+        seeded = []
+        for name in os.listdir(root):
+            f = os.path.join(root, name, "summary.json")
+            if name.startswith(prefix) and name[len(prefix):].isdigit() and os.path.isfile(f):
+                seeded.append((int(name[len(prefix):]), json.load(open(f))))
+        if seeded:
+            return sorted(seeded, key=lambda x: x[0])
+    sys.exit(f"no runs of {config_id} under {sweep_dir}")
+
+
+def row_of(rows, name, baseline=None):
+    for r in rows:
+        if r.get("name") == name and (baseline is None or r.get("baseline") == baseline):
+            return r
+    return None
+
+
+def main():
+    sweep_dir, config_id = sys.argv[1], sys.argv[2]
+    stem = sys.argv[3] if len(sys.argv) > 3 else f"{sweep_dir}/q6_confounds"
+    runs = load(sweep_dir, config_id)
+    seeds = [s for s, _ in runs]
+    print(f"configuration {config_id}, seeds {seeds}")
+    print()
+    print(
+        "| comparison | Eq. 8 (difference of means) | paired: pairs per seed | paired difference | "
+        "at equal length (intercept) | per extra step (slope) | Dragan P(g*|ξ) difference |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    fig_data = {}
+    for base in ["VAE", "G-VAE"]:
+        eq8, pairs, paired, inter, slope, post = [], [], [], [], [], []
+        for _, s in runs:
+            a, b = s["algorithms"]["GLMM"], s["algorithms"][base]
+            la, lb = a.get("legibility_mean"), b.get("legibility_mean")
+            eq8.append(None if la is None or lb is None else la - lb)
+            pa, pb = a.get("posterior_legibility_mean"), b.get("posterior_legibility_mean")
+            post.append(None if pa is None or pb is None else pa - pb)
+            p = row_of(s["diagnostics"]["paired"], "GLMM", base)
+            pairs.append(p["n_pairs"] if p else None)
+            paired.append(p.get("mean_difference") if p else None)
+            la_ = (p or {}).get("length_adjusted") or {}
+            inter.append(la_.get("intercept"))
+            slope.append(la_.get("slope"))
+        cols = [eq8, paired, inter, slope, post]
+        fig_data[base] = {"Eq. 8": eq8, "paired": paired, "equal length": inter, "Dragan": post}
+        cells = [f"{cell(x, 4 if x is slope else 3)} (p {wilcoxon_p(x)})" for x in cols]
+        print(
+            f"| GLMM − {base} | {cells[0]} | {cell(pairs, 1)} | {cells[1]} | {cells[2]} | {cells[3]} | "
+            f"{cells[4]} |"
+        )
+    print()
+    print("mean ± half width of the 95 % t interval over seeds; p: Wilcoxon signed-rank over seeds "
+          "(exact, two-sided) against 0.")
+    print()
+    print(
+        "| algorithm | Eq. 8 | Dragan P(g*|ξ) | r(length, Eq. 8) | steps of a success | went for the nearer cube | "
+        "Eq. 8 start term | Eq. 8 path term |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for alg in ALGS:
+        cols = {k: [] for k in ["eq8", "post", "r", "steps", "near", "start", "path"]}
+        for _, s in runs:
+            a = s["algorithms"][alg]
+            d = s["diagnostics"]
+            cols["eq8"].append(a.get("legibility_mean"))
+            cols["post"].append(a.get("posterior_legibility_mean"))
+            cols["steps"].append(a.get("mean_steps_success"))
+            lc = row_of(d["length_confound"], alg) or {}
+            cols["r"].append(lc.get("r_steps_legibility"))
+            tc = row_of(d["target_choice"], alg) or {}
+            cols["near"].append(tc.get("nearer_cube_fraction"))
+            cols["start"].append(tc.get("start_term_normalised"))
+            cols["path"].append(tc.get("path_term_normalised"))
+        print(
+            f"| {alg} | {cell(cols['eq8'])} | {cell(cols['post'])} | {cell(cols['r'])} | "
+            f"{cell(cols['steps'], 1)} | {cell(cols['near'])} | {cell(cols['start'])} | {cell(cols['path'])} |"
+        )
+
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("(matplotlib not installed: no figure)", file=sys.stderr)
+        return
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    for ax, base in zip(axes, ["VAE", "G-VAE"]):
+        for k, (label, xs) in enumerate(fig_data[base].items()):
+            vals = [x for x in xs if x is not None]
+            ax.scatter([k] * len(vals), vals, color="grey", s=14, zorder=2, label="per seed" if k == 0 else None)
+            m, h, _ = ci(vals)
+            if m is not None:
+                ax.errorbar([k + 0.15], [m], yerr=[h or 0], fmt="o", color="tab:blue", capsize=4, zorder=3,
+                            label="mean ± 95 % CI" if k == 0 else None)
+        ax.axhline(0, color="black", lw=0.8)
+        ax.set_xticks(range(4))
+        ax.set_xticklabels(list(fig_data[base].keys()))
+        ax.set_title(f"GLMM − {base} ({len(runs)} seeds)")
+    axes[0].set_ylabel("legibility difference")
+    axes[0].legend(loc="best", fontsize=8)
+    fig.suptitle(f"Eq. 8 beside its confounds: {config_id}")
+    fig.tight_layout()
+    for ext in ["svg", "png"]:
+        fig.savefig(f"{stem}.{ext}", dpi=110)
+    print(f"\nwrote {stem}.svg and {stem}.png")
+
+
+if __name__ == "__main__":
+    main()
