@@ -30,6 +30,7 @@ use glmm_models::{AdamConfig, Reconstruction, TrainConfig, VaeConfig};
 use glmm_sim::TwoBlockConfig;
 use serde::{Deserialize, Serialize};
 
+use crate::diffusion_actor::DiffusionStudyConfig;
 use crate::error::{Error, Result};
 
 /// Which budget to run.
@@ -97,7 +98,7 @@ impl ModelTraining {
         self.train.n_epochs * self.train.steps_per_epoch
     }
 
-    fn validate(&self, name: &str) -> Result<()> {
+    pub(crate) fn validate(&self, name: &str) -> Result<()> {
         let bad = |f: &str, reason: String| {
             Err(Error::InvalidConfig {
                 field: format!("{name}.{f}"),
@@ -133,7 +134,7 @@ impl ModelTraining {
 /// A validation error of a library configuration, its field named from the study config's root:
 /// `prefix` + the library's dotted name (the library's leading `train.` is the `prefix`'s last
 /// part, so it is not repeated).
-fn nested(prefix: &str, e: glmm_models::Error) -> Error {
+pub(crate) fn nested(prefix: &str, e: glmm_models::Error) -> Error {
     match e {
         glmm_models::Error::InvalidConfig { field, reason } => {
             let last = prefix.rsplit('.').next().unwrap_or(prefix);
@@ -211,6 +212,12 @@ pub struct StudyConfig {
     /// likely (by the prior density of the latent, and by the prior density of the re-encoded
     /// proposal) before the classifier chooses; 0 disables both variants.
     pub ood_drop_fraction: f64,
+    /// Beyond the paper (issue 15): the diffusion actor, its guidance weights and best-of-N,
+    /// trained and rolled out beside the paper's algorithms ([`crate::diffusion_actor`]; None =
+    /// not run, the paper's study). Omitted from the JSON when None, so folders written before
+    /// it existed keep their fingerprint.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diffusion: Option<DiffusionStudyConfig>,
     /// Output directory.
     pub out_dir: PathBuf,
     /// No progress bars or printed tables.
@@ -237,6 +244,7 @@ impl Default for StudyConfig {
             horizon: 400,
             n_proposals: 64,
             other_proposal_counts: Vec::new(),
+            diffusion: None,
             nth_best: 2,
             ood_drop_fraction: 0.5,
             out_dir: PathBuf::from("results/glmm_two_blocks"),
@@ -382,6 +390,9 @@ impl StudyConfig {
                 }
                 other => Err(other.into()),
             };
+        }
+        if let Some(d) = &self.diffusion {
+            d.validate(self)?;
         }
         if let Err(e) = self.demonstrator.validate() {
             return match e {

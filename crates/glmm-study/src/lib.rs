@@ -5,6 +5,7 @@ pub mod classifier_holdout;
 pub mod config;
 pub mod demos;
 pub mod diagnostics;
+pub mod diffusion_actor;
 pub mod error;
 pub mod figures;
 pub mod policies;
@@ -299,11 +300,14 @@ fn test_rollouts(
     jobs: usize,
     bars: &study_kit::progress::Bars,
 ) -> Result<RolloutPhase> {
-    let list = Algorithm::study_list(
+    let mut list = Algorithm::study_list(
         cfg.nth_best,
         cfg.ood_drop_fraction,
         &cfg.other_proposal_counts,
     )?;
+    if let Some(d) = &cfg.diffusion {
+        list.extend(Algorithm::diffusion_list(d)?);
+    }
     let mut todo: Vec<RolloutJob> = list
         .iter()
         .enumerate()
@@ -324,8 +328,7 @@ fn test_rollouts(
             let t = Instant::now();
             match todo[i] {
                 RolloutJob::Test(k, alg) => {
-                    let mut policy =
-                        alg.policy(&models.vae, &models.gvae, &models.classifier, glmm)?;
+                    let mut policy = alg.policy(models, glmm, cfg.diffusion.as_ref())?;
                     let name = alg.name();
                     let pb = bars.bar(cfg.n_rollouts as u64, &name);
                     let rs = rollouts::run_rollouts(

@@ -4,8 +4,8 @@
 //! unlikely first (§7). Each episode reseeds the policy's own ChaCha8 stream.
 
 use glmm_models::{
-    GlmmConfig, GlmmPolicy, LegibilityClassifier, OodFilter, Policy, Trained, Vae, VaePolicy,
-    VaePolicyConfig,
+    DiffusionPolicyConfig, GlmmConfig, GlmmPolicy, Guidance, LegibilityClassifier, OodFilter,
+    Policy, Trained, Vae, VaePolicy, VaePolicyConfig,
 };
 use std::cmp::Ordering;
 use std::fmt;
@@ -15,7 +15,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::diffusion_actor::{DiffusionStudyConfig, MAX_WEIGHT, diffusion_rollout};
 use crate::error::{Error, Result};
+use crate::training::TrainedModels;
 
 /// A policy that can run an episode of the two-block task.
 pub trait RolloutPolicy {
@@ -102,37 +104,85 @@ impl Quantile {
     }
 }
 
-impl PartialEq for Quantile {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
+/// The total order, equality, hash and display of a newtype over an `f64` that is never NaN and
+/// never −0 (its constructor's job): one implementation for [`Quantile`] and [`GuidanceWeight`].
+macro_rules! totally_ordered_f64 {
+    ($t:ident) => {
+        impl PartialEq for $t {
+            fn eq(&self, other: &Self) -> bool {
+                self.cmp(other) == Ordering::Equal
+            }
+        }
+
+        impl Eq for $t {}
+
+        impl PartialOrd for $t {
+            fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+                Some(self.cmp(other))
+            }
+        }
+
+        impl Ord for $t {
+            fn cmp(&self, other: &Self) -> Ordering {
+                self.0.total_cmp(&other.0)
+            }
+        }
+
+        impl std::hash::Hash for $t {
+            fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+                // Equal under `total_cmp` means equal bits.
+                self.0.to_bits().hash(state);
+            }
+        }
+
+        impl fmt::Display for $t {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                fmt::Display::fmt(&self.0, f)
+            }
+        }
+    };
+}
+
+totally_ordered_f64!(Quantile);
+totally_ordered_f64!(GuidanceWeight);
+
+/// A guidance weight w or scale γ in [0, [`MAX_WEIGHT`]] (−0 becomes 0). Totally ordered, like
+/// [`Quantile`].
+#[derive(Clone, Copy, Debug)]
+pub struct GuidanceWeight(f64);
+
+impl GuidanceWeight {
+    /// `w` in [0, [`MAX_WEIGHT`]].
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] naming `field` for a non-finite `w` or one out of range.
+    pub fn new(w: f64, field: &str) -> Result<Self> {
+        if !(w.is_finite() && (0.0..=MAX_WEIGHT).contains(&w)) {
+            return Err(Error::InvalidConfig {
+                field: field.into(),
+                reason: format!("{w} not in [0, {MAX_WEIGHT}]"),
+            });
+        }
+        Ok(Self(if w == 0.0 { 0.0 } else { w }))
+    }
+
+    /// The weight.
+    pub fn value(self) -> f64 {
+        self.0
     }
 }
 
-impl Eq for Quantile {}
-
-impl PartialOrd for Quantile {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for Quantile {
-    fn cmp(&self, other: &Self) -> Ordering {
-        self.0.total_cmp(&other.0)
-    }
-}
-
-impl std::hash::Hash for Quantile {
-    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
-        // Equal under `total_cmp` means equal bits.
-        self.0.to_bits().hash(state);
-    }
-}
-
-impl fmt::Display for Quantile {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fmt::Display::fmt(&self.0, f)
-    }
+/// The diffusion actor's algorithms ([`crate::diffusion_actor`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum DiffusionVariant {
+    /// Unconditional samples ("no goal" token), one per step: the VAE's counterpart.
+    Unguided,
+    /// Classifier guidance with weight w on the unconditional model.
+    Classifier(GuidanceWeight),
+    /// Classifier-free guidance with scale γ (0 = unconditional, 1 = goal-conditioned).
+    ClassifierFree(GuidanceWeight),
+    /// The best of N unconditional samples by the legibility classifier: GLMM's selection.
+    BestOfN(usize),
 }
 
 /// GLMM and its §7 variants.
@@ -154,7 +204,8 @@ pub enum GlmmVariant {
 }
 
 /// An algorithm of the study. The derived order is the display order of the tables (VAE, G-VAE,
-/// GLMM, n-th best, GLMM at other proposal counts by N, OOD latent, OOD re-encoded), so a [`crate::Runs`] map iterates in it. It
+/// GLMM, n-th best, GLMM at other proposal counts by N, OOD latent, OOD re-encoded, then the
+/// diffusion actor: unguided, CG by w, CFG by γ, best-of-N), so a [`crate::Runs`] map iterates in it. It
 /// serialises as its [`Algorithm::name`] (and parses back from it), so the JSON outputs are keyed
 /// by the display names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -166,6 +217,8 @@ pub enum Algorithm {
     GVae,
     /// GLMM (the unconditioned VAE's proposals ranked by the legibility classifier) or a variant.
     Glmm(GlmmVariant),
+    /// The diffusion actor (beyond the paper; [`crate::diffusion_actor`]).
+    Diffusion(DiffusionVariant),
 }
 
 impl Algorithm {
@@ -174,7 +227,8 @@ impl Algorithm {
 
     /// Rank of the cost of its test rollouts (0 = costliest: the re-encoding OOD filter, which
     /// decodes and re-encodes every proposal; 1 = the latent OOD filter; 2 = GLMM and its n-th
-    /// best (and GLMM with more than 64 proposals: 1); 4 = the VAEs, one sample a step; measured in `timings.json`), for scheduling the
+    /// best (and GLMM with more than 64 proposals: 1; the diffusion actor: 2, best-of-N: 0);
+    /// 4 = the VAEs, one sample a step; measured in `timings.json`), for scheduling the
     /// costliest jobs first. Never changes a result.
     pub fn cost_rank(&self) -> usize {
         match self {
@@ -182,6 +236,8 @@ impl Algorithm {
             Algorithm::Glmm(GlmmVariant::OodLatent(_)) => 1,
             Algorithm::Glmm(GlmmVariant::Proposals(n)) if *n > 64 => 1,
             Algorithm::Glmm(_) => 2,
+            Algorithm::Diffusion(DiffusionVariant::BestOfN(_)) => 0,
+            Algorithm::Diffusion(_) => 2,
             Algorithm::Vae | Algorithm::GVae => 4,
         }
     }
@@ -199,12 +255,71 @@ impl Algorithm {
             Algorithm::Glmm(GlmmVariant::OodReencoded(q)) => {
                 format!("GLMM OOD re-encoded (q={q})")
             }
+            Algorithm::Diffusion(DiffusionVariant::Unguided) => "Diffusion".into(),
+            Algorithm::Diffusion(DiffusionVariant::Classifier(w)) => {
+                format!("Diffusion CG (w={w})")
+            }
+            Algorithm::Diffusion(DiffusionVariant::ClassifierFree(g)) => {
+                format!("Diffusion CFG (scale={g})")
+            }
+            Algorithm::Diffusion(DiffusionVariant::BestOfN(n)) => {
+                format!("Diffusion best-of-N (N={n})")
+            }
         }
     }
 
     /// GLMM or one of its variants.
     pub fn is_glmm(&self) -> bool {
         matches!(self, Algorithm::Glmm(_))
+    }
+
+    /// One of the diffusion actor's algorithms.
+    pub fn is_diffusion(&self) -> bool {
+        matches!(self, Algorithm::Diffusion(_))
+    }
+
+    /// The diffusion algorithms of `d`, in the study list's order: unguided, CG at each weight,
+    /// CFG at each scale, best-of-N (when `best_of_n` ≥ 2).
+    ///
+    /// # Errors
+    /// A weight or scale out of range, named `diffusion.classifier_weights` or
+    /// `diffusion.free_scales`.
+    pub fn diffusion_list(d: &DiffusionStudyConfig) -> Result<Vec<Algorithm>> {
+        let mut v = vec![Algorithm::Diffusion(DiffusionVariant::Unguided)];
+        for &w in &d.classifier_weights {
+            v.push(Algorithm::Diffusion(DiffusionVariant::Classifier(
+                GuidanceWeight::new(w, "diffusion.classifier_weights")?,
+            )));
+        }
+        for &g in &d.free_scales {
+            v.push(Algorithm::Diffusion(DiffusionVariant::ClassifierFree(
+                GuidanceWeight::new(g, "diffusion.free_scales")?,
+            )));
+        }
+        if d.best_of_n >= 2 {
+            v.push(Algorithm::Diffusion(DiffusionVariant::BestOfN(d.best_of_n)));
+        }
+        Ok(v)
+    }
+
+    /// The diffusion policy configuration of a diffusion algorithm (`None` for the others).
+    pub fn diffusion_config(
+        &self,
+        d: &DiffusionStudyConfig,
+        action_horizon: usize,
+    ) -> Option<DiffusionPolicyConfig> {
+        let Algorithm::Diffusion(variant) = self else {
+            return None;
+        };
+        let (guidance, n) = match *variant {
+            DiffusionVariant::Unguided => (Guidance::None, 1),
+            DiffusionVariant::Classifier(w) => (Guidance::Classifier { weight: w.value() }, 1),
+            DiffusionVariant::ClassifierFree(g) => {
+                (Guidance::ClassifierFree { scale: g.value() }, 1)
+            }
+            DiffusionVariant::BestOfN(n) => (Guidance::None, n),
+        };
+        Some(d.policy_config(guidance, n, action_horizon))
     }
 
     /// The study's algorithm list: the paper's three, then the n-th-best variant (`nth_best` ≥
@@ -273,18 +388,36 @@ impl Algorithm {
     }
 
     /// Build the rollout policy from the trained models; `glmm` gives the proposal count and
-    /// the action horizon (also the VAEs').
+    /// the action horizon (also the VAEs' and the diffusion actor's), `diffusion` the diffusion
+    /// actor's configuration.
+    ///
+    /// # Errors
+    /// A diffusion algorithm without trained diffusion models or configuration
+    /// ([`Error::InvalidConfig`] naming `diffusion`); the policies' own errors.
     pub fn policy(
         &self,
-        vae: &Trained<Vae>,
-        gvae: &Trained<Vae>,
-        classifier: &Trained<LegibilityClassifier>,
+        models: &TrainedModels,
         glmm: &GlmmConfig,
+        diffusion: Option<&DiffusionStudyConfig>,
     ) -> Result<Box<dyn RolloutPolicy>> {
+        if self.is_diffusion() {
+            let (Some(d), Some(m)) = (diffusion, models.diffusion.as_ref()) else {
+                return Err(Error::InvalidConfig {
+                    field: "diffusion".into(),
+                    reason: format!("{self} needs the diffusion actor's config and models"),
+                });
+            };
+            let cfg = self
+                .diffusion_config(d, glmm.action_horizon)
+                .expect("a diffusion algorithm");
+            return Ok(Box::new(diffusion_rollout(m, &models.classifier, cfg)?));
+        }
         Ok(match self.glmm_config(glmm) {
-            Some(cfg) => Box::new(glmm_rollout(vae, classifier, cfg)?),
-            None if *self == Algorithm::GVae => Box::new(vae_rollout(gvae, glmm.action_horizon)?),
-            None => Box::new(vae_rollout(vae, glmm.action_horizon)?),
+            Some(cfg) => Box::new(glmm_rollout(&models.vae, &models.classifier, cfg)?),
+            None if *self == Algorithm::GVae => {
+                Box::new(vae_rollout(&models.gvae, glmm.action_horizon)?)
+            }
+            None => Box::new(vae_rollout(&models.vae, glmm.action_horizon)?),
         })
     }
 }
@@ -319,10 +452,14 @@ impl FromStr for Algorithm {
         let quantile = |q: String| -> Result<Quantile> {
             Quantile::new(q.parse::<f64>().map_err(|_| unknown())?).map_err(|_| unknown())
         };
+        let weight = |w: String| -> Result<GuidanceWeight> {
+            GuidanceWeight::new(w.parse::<f64>().map_err(|_| unknown())?, "").map_err(|_| unknown())
+        };
         Ok(match s {
             "VAE" => Algorithm::Vae,
             "G-VAE" => Algorithm::GVae,
             "GLMM" => Algorithm::GLMM,
+            "Diffusion" => Algorithm::Diffusion(DiffusionVariant::Unguided),
             _ => {
                 if let Some(n) = arg("GLMM n-th best (", "n=") {
                     Algorithm::Glmm(GlmmVariant::NthBest(n.parse().map_err(|_| unknown())?))
@@ -332,6 +469,14 @@ impl FromStr for Algorithm {
                     Algorithm::Glmm(GlmmVariant::OodLatent(quantile(q)?))
                 } else if let Some(q) = arg("GLMM OOD re-encoded (", "q=") {
                     Algorithm::Glmm(GlmmVariant::OodReencoded(quantile(q)?))
+                } else if let Some(w) = arg("Diffusion CG (", "w=") {
+                    Algorithm::Diffusion(DiffusionVariant::Classifier(weight(w)?))
+                } else if let Some(g) = arg("Diffusion CFG (", "scale=") {
+                    Algorithm::Diffusion(DiffusionVariant::ClassifierFree(weight(g)?))
+                } else if let Some(n) = arg("Diffusion best-of-N (", "N=") {
+                    Algorithm::Diffusion(DiffusionVariant::BestOfN(
+                        n.parse().map_err(|_| unknown())?,
+                    ))
                 } else {
                     return Err(unknown());
                 }
@@ -404,6 +549,67 @@ mod tests {
             "GLMM (N=)",
             "GLMM (n=8)",
             "GLMM ",
+        ] {
+            assert!(bad.parse::<Algorithm>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn diffusion_algorithms_are_named_ordered_and_configured() {
+        let d = DiffusionStudyConfig {
+            classifier_weights: vec![2.0, 0.5],
+            free_scales: vec![0.0, 8.0],
+            best_of_n: 64,
+            ..DiffusionStudyConfig::default()
+        };
+        let list = Algorithm::diffusion_list(&d).unwrap();
+        let names: Vec<String> = list.iter().map(Algorithm::name).collect();
+        assert_eq!(
+            names,
+            [
+                "Diffusion",
+                "Diffusion CG (w=2)",
+                "Diffusion CG (w=0.5)",
+                "Diffusion CFG (scale=0)",
+                "Diffusion CFG (scale=8)",
+                "Diffusion best-of-N (N=64)"
+            ]
+        );
+        for a in &list {
+            assert!(a.is_diffusion() && !a.is_glmm());
+            assert_eq!(a.name().parse::<Algorithm>().unwrap(), *a);
+            // after every GLMM variant in the display order
+            assert!(*a > Algorithm::Glmm(GlmmVariant::OodReencoded(Quantile::new(0.9).unwrap())));
+        }
+        let mut sorted = list.clone();
+        sorted.sort();
+        assert_eq!(sorted[1].name(), "Diffusion CG (w=0.5)");
+        let cfg = list[1].diffusion_config(&d, 2).unwrap();
+        assert_eq!(cfg.guidance, Guidance::Classifier { weight: 2.0 });
+        assert_eq!((cfg.n_samples, cfg.action_horizon), (1, 2));
+        let cfg = list[4].diffusion_config(&d, 1).unwrap();
+        assert_eq!(cfg.guidance, Guidance::ClassifierFree { scale: 8.0 });
+        let cfg = list[5].diffusion_config(&d, 1).unwrap();
+        assert_eq!((cfg.guidance, cfg.n_samples), (Guidance::None, 64));
+        assert_eq!(Algorithm::GLMM.diffusion_config(&d, 1), None);
+        // best-of-1 is no selection: not listed
+        let one = DiffusionStudyConfig {
+            best_of_n: 1,
+            ..d.clone()
+        };
+        assert_eq!(Algorithm::diffusion_list(&one).unwrap().len(), 5);
+        // −0 is 0 (one algorithm, one name)
+        assert_eq!(
+            GuidanceWeight::new(-0.0, "w").unwrap(),
+            GuidanceWeight::new(0.0, "w").unwrap()
+        );
+        for bad in [-1.0, f64::INFINITY, f64::NAN, MAX_WEIGHT * 2.0] {
+            assert!(GuidanceWeight::new(bad, "w").is_err(), "{bad}");
+        }
+        for bad in [
+            "Diffusion CG (w=-1)",
+            "Diffusion CFG (γ=1)",
+            "Diffusion best-of-N (N=x)",
         ] {
             assert!(bad.parse::<Algorithm>().is_err(), "{bad}");
         }

@@ -54,8 +54,16 @@ pub const FILE_NAME: &str = "fingerprint.json";
 /// Version of the fingerprint layout; another version is refused like any other difference.
 pub const FORMAT_VERSION: u32 = 1;
 
-/// The checkpoint stems of the study's models (`checkpoints/<stem>.{last,best}.safetensors`).
-pub const CHECKPOINT_STEMS: [&str; 3] = ["vae", "gvae", "classifier"];
+/// The checkpoint stems of the study's models (`checkpoints/<stem>.{last,best}.safetensors`):
+/// VAE, G-VAE, legibility classifier, and the diffusion actor's denoiser and noise-aware
+/// classifier ([`crate::diffusion_actor`]).
+pub const CHECKPOINT_STEMS: [&str; 5] = [
+    "vae",
+    "gvae",
+    "classifier",
+    "denoiser",
+    "noise_aware_classifier",
+];
 
 /// The config fields that are not part of the fingerprint.
 pub const UNFINGERPRINTED: [&str; 2] = ["out_dir", "quiet"];

@@ -68,9 +68,9 @@ pub struct AlgorithmResult {
 /// Welch's t-test of `a` against `b` on the normalised legibility.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Comparison {
-    /// First algorithm (GLMM or a variant).
+    /// First algorithm (GLMM or a variant, or a diffusion algorithm).
     pub a: Algorithm,
-    /// Second algorithm (a baseline).
+    /// Second algorithm (a baseline, or GLMM for a diffusion algorithm).
     pub b: Algorithm,
     /// Mean legibility of a minus that of b.
     pub mean_difference: f64,
@@ -85,7 +85,8 @@ pub struct Comparison {
 pub struct Tables {
     /// One entry per algorithm, in display order.
     pub algorithms: Vec<AlgorithmResult>,
-    /// GLMM and its variants against each baseline (None where a side has < 2 successes).
+    /// GLMM and its variants against each baseline, and the diffusion actor's algorithms
+    /// against each baseline and GLMM (none where a side has < 2 successes).
     pub comparisons: Vec<Comparison>,
 }
 
@@ -177,15 +178,22 @@ pub fn algorithm_result(
     })
 }
 
-/// Score every algorithm and compare GLMM and its variants against the baselines.
+/// Score every algorithm and compare GLMM and its variants against the baselines, and the
+/// diffusion actor's algorithms against the baselines and GLMM.
 pub fn build(runs: &Runs, normaliser: &Eq8Normaliser) -> Result<Tables> {
     let algorithms = runs
         .iter()
         .map(|(&alg, r)| algorithm_result(alg, r, normaliser))
         .collect::<Result<Vec<_>>>()?;
     let mut comparisons = Vec::new();
-    for a in algorithms.iter().filter(|a| a.name.is_glmm()) {
-        for b in algorithms.iter().filter(|b| BASELINES.contains(&b.name)) {
+    for a in algorithms
+        .iter()
+        .filter(|a| a.name.is_glmm() || a.name.is_diffusion())
+    {
+        let against = |b: &&AlgorithmResult| {
+            BASELINES.contains(&b.name) || (a.name.is_diffusion() && b.name == Algorithm::GLMM)
+        };
+        for b in algorithms.iter().filter(against) {
             if a.legibility.len() < 2 || b.legibility.len() < 2 {
                 continue;
             }

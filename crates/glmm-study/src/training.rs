@@ -41,6 +41,7 @@ use study_kit::progress::Bars;
 
 use super::classifier_holdout::{self, ClassifierData};
 use super::config::{ModelTraining, StudyConfig};
+use super::diffusion_actor::{DiffusionModels, train_diffusion};
 use super::policies::{Algorithm, RolloutPolicy, glmm_rollout, vae_rollout};
 use super::progress::Tee;
 use super::resume::Resume;
@@ -114,25 +115,27 @@ pub struct TrainedModels {
     pub gvae: Trained<Vae>,
     /// The legibility classifier.
     pub classifier: Trained<LegibilityClassifier>,
+    /// The diffusion actor's networks, when [`StudyConfig::diffusion`] is set.
+    pub diffusion: Option<DiffusionModels>,
 }
 
 /// The trainer configuration of model `model` (0 = VAE, 1 = G-VAE, 2 = classifier): the
 /// configured one with the seed derived from the study's master seed.
-fn train_config(cfg: &StudyConfig, training: &ModelTraining, model: u64) -> TrainConfig {
+pub(crate) fn train_config(cfg: &StudyConfig, training: &ModelTraining, model: u64) -> TrainConfig {
     TrainConfig {
         seed: seeds::derive(cfg.seed, Stream::Training, model, 0),
         ..training.train.clone()
     }
 }
 
-fn due(training: &ModelTraining, epoch: usize) -> bool {
+pub(crate) fn due(training: &ModelTraining, epoch: usize) -> bool {
     let every = training.selection.eval_every_epochs;
     every > 0 && (epoch.is_multiple_of(every) || epoch == training.train.n_epochs)
 }
 
 /// Evaluation every epoch (the hook decides which epochs are due), the latest state every
 /// evaluation period, the best state on improvement.
-fn fit_options(files: &CheckpointFiles, training: &ModelTraining) -> FitOptions {
+pub(crate) fn fit_options(files: &CheckpointFiles, training: &ModelTraining) -> FitOptions {
     let every = training.selection.eval_every_epochs;
     files.fit_options(
         if every > 0 { 1 } else { 0 },
@@ -146,7 +149,7 @@ fn fit_options(files: &CheckpointFiles, training: &ModelTraining) -> FitOptions 
 
 /// A fresh trainer, or the one the checkpoints of an interrupted (or finished) run describe
 /// ([`Trainer::resume_last_or_best`]; module docs: Resuming).
-fn start_or_resume<M: glmm_models::TrainableModel>(
+pub(crate) fn start_or_resume<M: glmm_models::TrainableModel>(
     name: &str,
     files: &CheckpointFiles,
     model_cfg: M::Config,
@@ -167,7 +170,7 @@ fn start_or_resume<M: glmm_models::TrainableModel>(
 
 /// Success rate of `training.selection.eval_rollouts` checkpoint-selection rollouts of `policy` (model
 /// `model_idx`'s evaluation seeds, the same at every evaluation).
-fn eval_success_rate(
+pub(crate) fn eval_success_rate(
     env: &mut TwoBlockEnv,
     policy: &mut dyn RolloutPolicy,
     cfg: &StudyConfig,
@@ -185,7 +188,7 @@ fn eval_success_rate(
     Ok(rollouts::success_rate(&rs))
 }
 
-fn summarise<M: glmm_models::TrainableModel>(
+pub(crate) fn summarise<M: glmm_models::TrainableModel>(
     name: &str,
     trainer: &Trainer<M>,
     resumed_from_epoch: Option<usize>,
@@ -380,7 +383,7 @@ pub type ObserverFactory<'a> = dyn Fn(&str) -> Box<dyn FitObserver + Send + 'a> 
 /// # Errors
 /// `vae_model.obs_dim` or `action_dim` other than the widths of `set`;
 /// [`Error::ResumeMismatch`] for a changed classifier parent; any training, checkpoint or
-/// evaluation error (with `jobs ≥ 2` the G-VAE's training finishes before an error of the VAE or
+/// evaluation error (with `jobs ≥ 2` the G-VAE's (and the diffusion actor's) training finishes before an error of the VAE or
 /// the classifier is returned; the VAE's error wins when both fail).
 pub fn train_all(
     cfg: &StudyConfig,
@@ -408,30 +411,42 @@ pub fn train_all(
         Ok::<_, Error>((vae, s_vae, clf, s_clf))
     };
     let gvae = || train_vae(cfg, set, true, &ckpt_dir, bars, observers);
-    let ((vae, s_vae, classifier, s_clf), (gvae, s_gvae, _)) = if jobs >= 2 {
-        std::thread::scope(|s| {
-            let g = s.spawn(gvae);
-            let first = vae_then_classifier(resume);
-            let second = g.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
-            Ok::<_, Error>((first?, second?))
-        })?
-    } else {
-        // The order of the sequential study: VAE, G-VAE, classifier.
-        let (vae, s_vae, vae_file) = train_vae(cfg, set, false, &ckpt_dir, bars, observers)?;
-        if cfg.classifier.selection.eval_every_epochs > 0 {
-            resume.check_classifier_parent(&vae_file)?;
-        }
-        let g = gvae()?;
-        let (clf, s_clf) =
-            train_classifier(cfg, classifier_data, &vae, &ckpt_dir, bars, observers)?;
-        ((vae, s_vae, clf, s_clf), g)
+    let diffusion = || match &cfg.diffusion {
+        Some(d) => train_diffusion(cfg, d, set, classifier_data, &ckpt_dir, bars, observers)
+            .map(|(m, s)| (Some(m), s)),
+        None => Ok((None, Vec::new())),
     };
+    let ((vae, s_vae, classifier, s_clf), (gvae, s_gvae, _), (diffusion, s_diffusion)) =
+        if jobs >= 2 {
+            // The diffusion actor trains after the G-VAE on its thread (it needs neither VAE).
+            std::thread::scope(|s| {
+                let g = s.spawn(|| Ok::<_, Error>((gvae()?, diffusion()?)));
+                let first = vae_then_classifier(resume);
+                let second = g.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+                let first = first?;
+                let (g, d) = second?;
+                Ok::<_, Error>((first, g, d))
+            })?
+        } else {
+            // The order of the sequential study: VAE, G-VAE, classifier, diffusion actor.
+            let (vae, s_vae, vae_file) = train_vae(cfg, set, false, &ckpt_dir, bars, observers)?;
+            if cfg.classifier.selection.eval_every_epochs > 0 {
+                resume.check_classifier_parent(&vae_file)?;
+            }
+            let g = gvae()?;
+            let (clf, s_clf) =
+                train_classifier(cfg, classifier_data, &vae, &ckpt_dir, bars, observers)?;
+            ((vae, s_vae, clf, s_clf), g, diffusion()?)
+        };
+    let mut summaries = vec![s_vae, s_gvae, s_clf];
+    summaries.extend(s_diffusion);
     Ok((
         TrainedModels {
             vae,
             gvae,
             classifier,
+            diffusion,
         },
-        vec![s_vae, s_gvae, s_clf],
+        summaries,
     ))
 }

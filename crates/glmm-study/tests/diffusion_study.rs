@@ -1,0 +1,200 @@
+//! The diffusion actor in the study (issue 15), on the tiny budget: its algorithms run beside the
+//! paper's on the same start states without changing any of them; the denoiser and the
+//! noise-aware classifier train, checkpoint and resume like the other models; bad settings are
+//! typed errors naming the field before anything runs.
+
+mod common;
+
+use common::{summary_json, tiny};
+use glmm_study::diffusion_actor::DiffusionStudyConfig;
+use glmm_study::{ModelTraining, StudyConfig};
+use serde_json::{Value, json};
+
+/// The diffusion actor on a budget of seconds: 2 epochs × 5 steps for each network (the
+/// denoiser evaluated after each epoch on 2 rollouts), w ∈ {0, 2}, γ = 1, best-of-4.
+fn tiny_diffusion() -> DiffusionStudyConfig {
+    let d = DiffusionStudyConfig::default();
+    let budget = |m: &ModelTraining, eval_every_epochs| {
+        let mut m = m.clone();
+        m.train.n_epochs = 2;
+        m.train.steps_per_epoch = 5;
+        m.train.batch_size = 32;
+        m.selection.eval_every_epochs = eval_every_epochs;
+        m.selection.eval_rollouts = 2;
+        m
+    };
+    DiffusionStudyConfig {
+        denoiser_training: budget(&d.denoiser_training, 1),
+        noise_aware_classifier_training: budget(&d.noise_aware_classifier_training, 0),
+        classifier_weights: vec![0.0, 2.0],
+        free_scales: vec![1.0],
+        best_of_n: 4,
+        ..d
+    }
+}
+
+const DIFFUSION_ROWS: [&str; 5] = [
+    "Diffusion",
+    "Diffusion CG (w=0)",
+    "Diffusion CG (w=2)",
+    "Diffusion CFG (scale=1)",
+    "Diffusion best-of-N (N=4)",
+];
+
+#[test]
+fn the_diffusion_actor_runs_beside_the_papers_algorithms_and_changes_none_of_them() {
+    common::require_one_compute_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    glmm_study::run(&tiny(&a)).unwrap();
+    let cb = StudyConfig {
+        diffusion: Some(tiny_diffusion()),
+        ..tiny(&b)
+    };
+    glmm_study::run(&cb).unwrap();
+    let (va, vb) = (summary_json(&a), summary_json(&b));
+
+    // The paper's models and algorithms are untouched (own seeds, appended to the list).
+    let (ra, rb) = (
+        va["algorithms"].as_object().unwrap(),
+        vb["algorithms"].as_object().unwrap(),
+    );
+    for (name, row) in ra {
+        assert_eq!(&rb[name], row, "{name}");
+    }
+    assert_eq!(rb.len(), ra.len() + DIFFUSION_ROWS.len());
+    let ta = va["training"].as_array().unwrap();
+    let tb = vb["training"].as_array().unwrap();
+    assert_eq!(tb[..3], ta[..]);
+    assert_eq!(tb[3]["model"], "denoiser");
+    assert_eq!(tb[4]["model"], "noise-aware classifier");
+    assert_eq!(tb[3]["epochs"], 2);
+    assert_eq!(
+        tb[3]["evaluations"].as_array().unwrap().len(),
+        2,
+        "{}",
+        tb[3]
+    );
+    for t in &tb[3..] {
+        assert!(t["final_losses"][0][1].as_f64().unwrap().is_finite(), "{t}");
+    }
+
+    // Every diffusion algorithm ran its rollouts, in display order after GLMM's.
+    let order: Vec<&str> = vb["order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert_eq!(order[order.len() - 5..], DIFFUSION_ROWS);
+    for name in DIFFUSION_ROWS {
+        assert_eq!(rb[name]["n_rollouts"], 4, "{name}");
+        let sr = rb[name]["success_rate"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&sr), "{name}");
+        assert!(
+            b.join(format!("fig3_{}.svg", glmm_study::slug(name)))
+                .is_file(),
+            "{name}"
+        );
+    }
+    // The second legibility measure covers them too.
+    let post = vb["diagnostics"]["posterior_legibility"]["algorithms"]
+        .as_array()
+        .unwrap();
+    assert_eq!(post.len(), rb.len());
+    // Comparisons: each diffusion algorithm only against the baselines and GLMM.
+    for c in vb["comparisons"].as_array().unwrap() {
+        if c["a"].as_str().unwrap().starts_with("Diffusion") {
+            assert!(
+                ["VAE", "G-VAE", "GLMM"].contains(&c["b"].as_str().unwrap()),
+                "{c}"
+            );
+        }
+    }
+    // Guidance changes the samples: w = 2 and best-of-4 do not roll out what w = 0 does.
+    let rollouts: Value =
+        serde_json::from_slice(&std::fs::read(b.join("rollouts.json")).unwrap()).unwrap();
+    let of = |name: &str| {
+        rollouts
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == name)
+            .unwrap_or_else(|| panic!("{name} missing from rollouts.json"))["rollouts"]
+            .clone()
+    };
+    assert_ne!(of("Diffusion CG (w=0)"), of("Diffusion CG (w=2)"));
+    assert_ne!(of("Diffusion"), of("Diffusion best-of-N (N=4)"));
+
+    // Checkpoints like the other models'; a second run into the folder resumes every network
+    // and gives the same summary.
+    for f in [
+        "denoiser.last.safetensors",
+        "denoiser.best.safetensors",
+        "noise_aware_classifier.last.safetensors",
+    ] {
+        assert!(b.join("checkpoints").join(f).is_file(), "{f}");
+    }
+    glmm_study::run(&cb).unwrap();
+    let mut again = summary_json(&b);
+    for k in 0..5 {
+        assert_eq!(
+            again["training"][k]["resumed_from_epoch"].take(),
+            json!(2),
+            "model {k}"
+        );
+    }
+    assert_eq!(again["algorithms"], vb["algorithms"]);
+}
+
+#[test]
+fn bad_diffusion_settings_are_named_before_anything_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    type Edit = fn(&mut DiffusionStudyConfig);
+    let cases: [(Edit, &str); 8] = [
+        (
+            |d| d.classifier_weights = vec![-1.0],
+            "diffusion.classifier_weights",
+        ),
+        (
+            |d| d.free_scales = vec![1.0, f64::NAN],
+            "diffusion.free_scales",
+        ),
+        (
+            |d| d.classifier_weights = vec![2.0, 2.0],
+            "diffusion.classifier_weights",
+        ),
+        (|d| d.denoiser.p_uncond = 0.0, "diffusion.denoiser.p_uncond"),
+        (|d| d.denoiser.horizon = 5, "diffusion.denoiser.horizon"),
+        (
+            |d| d.noise_aware_classifier.schedule.steps = 50,
+            "diffusion.noise_aware_classifier.schedule",
+        ),
+        (|d| d.sampler.steps = 0, "diffusion.sampler.steps"),
+        (
+            |d| {
+                d.noise_aware_classifier_training
+                    .selection
+                    .eval_every_epochs = 5
+            },
+            "diffusion.noise_aware_classifier_training.selection.eval_every_epochs",
+        ),
+    ];
+    for (k, (edit, field)) in cases.into_iter().enumerate() {
+        let out = tmp.path().join(k.to_string());
+        let mut d = tiny_diffusion();
+        edit(&mut d);
+        let cfg = StudyConfig {
+            diffusion: Some(d),
+            ..tiny(&out)
+        };
+        match glmm_study::run(&cfg) {
+            Err(glmm_study::Error::InvalidConfig { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{field}: {other:?}"),
+        }
+        assert!(!out.exists(), "{field}: nothing may be written");
+    }
+    // Without the diffusion actor the config JSON has no such key (old folders' fingerprints).
+    let v = serde_json::to_value(tiny(tmp.path())).unwrap();
+    assert!(v.get("diffusion").is_none());
+}
