@@ -6,10 +6,14 @@ mod error;
 mod fonts;
 pub mod line_chart;
 pub mod pictures;
+pub mod scatter_chart;
 mod svg_png;
 
 pub use box_plot::{BoxPlotStyle, LabelPlacement, box_plot};
 pub use error::{Error, Result};
 pub use fonts::{DEJAVU_SANS, register_fonts};
 pub use line_chart::{Line, LineChart, LineChartStyle, LinePoint, line_chart, write_line_chart};
+pub use scatter_chart::{
+    ScatterChart, ScatterGroup, ScatterPoint, scatter_chart, write_scatter_chart,
+};
 pub use svg_png::{Draw, write_svg_png};

@@ -23,7 +23,10 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use glmm_metrics::stats::{MeanCi, TestResult, mean_ci, welch_t_test, wilcoxon_signed_rank};
-use legible_figures::{Line, LineChart, LineChartStyle, LinePoint, write_line_chart};
+use legible_figures::{
+    Line, LineChart, LineChartStyle, LinePoint, ScatterChart, ScatterGroup, ScatterPoint,
+    write_line_chart, write_scatter_chart,
+};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -604,6 +607,130 @@ fn figures(summary: &SweepSummary, dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// The algorithms of a GLMM configuration (the `algorithms.<name>.success_rate` metrics).
+fn algorithm_names(c: &ConfigSummary) -> Vec<String> {
+    c.metrics
+        .keys()
+        .filter_map(|k| k.strip_prefix("algorithms.")?.strip_suffix(".success_rate"))
+        .map(str::to_string)
+        .collect()
+}
+
+/// The frontier figures of a GLMM configuration with the diffusion actor (issue 15; the
+/// paper's §7 trade-off): legibility (Eq. 8, and the Dragan posterior measure) against success,
+/// every algorithm and every guidance weight a point with its 95 % CI over seeds on both axes.
+/// Classifier guidance and classifier-free guidance are each joined in the order of their
+/// weight. Written as `sweep_frontier_{eq8,posterior}[_<k>].{svg,png}` (`_<k>`, the
+/// configuration's index, when the sweep has several); configurations without a diffusion
+/// algorithm get none.
+fn frontier_figures(summary: &SweepSummary, dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    if summary.study != StudyKind::Glmm {
+        return Ok(files);
+    }
+    let several = summary.configurations.len() > 1;
+    for (k, c) in summary.configurations.iter().enumerate() {
+        let names = algorithm_names(c);
+        if !names.iter().any(|n| n.starts_with("Diffusion")) {
+            continue;
+        }
+        for (measure, file, y_desc) in [
+            ("legibility_mean", "eq8", "Eq. 8 legibility (normalised)"),
+            (
+                "posterior_legibility_mean",
+                "posterior",
+                "Dragan legibility, integral of P(g* | ξ)",
+            ),
+        ] {
+            let point = |name: &str, label: String| -> Option<ScatterPoint> {
+                let sx = c.metrics.get(&format!("algorithms.{name}.success_rate"))?;
+                let ly = c.metrics.get(&format!("algorithms.{name}.{measure}"))?;
+                let bar = |m: &Metric| m.ci.map(|ci| (ci.low, ci.high));
+                Some(ScatterPoint {
+                    label,
+                    x: sx.mean?,
+                    y: ly.mean?,
+                    x_bar: bar(sx),
+                    y_bar: bar(ly),
+                })
+            };
+            // the points of one guidance method, by weight, labelled `<label_key>=<w>`
+            let weighted = |prefix: &str, key: &str, label_key: &str| -> Vec<ScatterPoint> {
+                let mut v: Vec<(f64, ScatterPoint)> = names
+                    .iter()
+                    .filter_map(|n| {
+                        let w: f64 = n
+                            .strip_prefix(prefix)?
+                            .strip_prefix(key)?
+                            .strip_suffix(')')?
+                            .parse()
+                            .ok()?;
+                        point(n, format!("{label_key}={w}")).map(|p| (w, p))
+                    })
+                    .collect();
+                v.sort_by(|a, b| a.0.total_cmp(&b.0));
+                v.into_iter().map(|(_, p)| p).collect()
+            };
+            let others = |diffusion: bool| -> Vec<ScatterPoint> {
+                names
+                    .iter()
+                    .filter(|n| {
+                        n.starts_with("Diffusion") == diffusion
+                            && !n.starts_with("Diffusion CG (")
+                            && !n.starts_with("Diffusion CFG (")
+                    })
+                    .filter_map(|n| point(n, n.clone()))
+                    .collect()
+            };
+            let groups: Vec<ScatterGroup> = [
+                ("VAE, G-VAE, GLMM and its variants", others(false), false),
+                ("diffusion: unguided, best-of-N", others(true), false),
+                (
+                    "diffusion + classifier guidance (w)",
+                    weighted("Diffusion CG (", "w=", "w"),
+                    true,
+                ),
+                (
+                    "diffusion + classifier-free guidance (γ)",
+                    weighted("Diffusion CFG (", "scale=", "γ"),
+                    true,
+                ),
+            ]
+            .into_iter()
+            .filter(|(_, points, _)| !points.is_empty())
+            .map(|(label, points, joined)| ScatterGroup {
+                label: label.into(),
+                points,
+                joined,
+            })
+            .collect();
+            if groups.is_empty() {
+                continue;
+            }
+            let stem = if several {
+                format!("sweep_frontier_{file}_{k}")
+            } else {
+                format!("sweep_frontier_{file}")
+            };
+            let chart = ScatterChart {
+                groups,
+                title: format!(
+                    "{}: legibility against success, mean and {:.0} % CI over {} seeds",
+                    c.id,
+                    100.0 * LEVEL,
+                    c.seeds.len()
+                ),
+                x_desc: "success rate".into(),
+                y_desc: y_desc.into(),
+            };
+            let (svg, png) = write_scatter_chart(dir.join(stem), (1000, 700), &chart)?;
+            files.push(svg);
+            files.push(png);
+        }
+    }
+    Ok(files)
+}
+
 fn p_cell(t: &Option<TestResult>, note: &Option<String>) -> String {
     match (t, note) {
         (Some(t), _) => format!("{:.3e}", t.p_value),
@@ -755,6 +882,7 @@ pub fn aggregate(plan: &Plan) -> Result<Written> {
     study_kit::fs::write_atomic(&files[1], tables_txt(&summary).as_bytes())?;
     study_kit::fs::write_atomic(&files[2], tables_md(&summary).as_bytes())?;
     files.extend(figures(&summary, &plan.dir)?);
+    files.extend(frontier_figures(&summary, &plan.dir)?);
     if summary.study == StudyKind::Busch {
         let file = plan.dir.join("robustness.md");
         study_kit::fs::write_atomic(&file, robustness_md(plan)?.as_bytes())?;

@@ -192,6 +192,12 @@ fn means_cis_and_tests_match_scipy() {
     );
     let txt = std::fs::read_to_string(plan.dir.join("tables.txt")).unwrap();
     assert!(txt.contains("Wilcoxon p = 2.500e-1"), "{txt}");
+    // no diffusion algorithm, no frontier figure
+    assert!(
+        !w.files
+            .iter()
+            .any(|f| f.to_string_lossy().contains("frontier"))
+    );
     let svg = std::fs::read_to_string(plan.dir.join("sweep_legibility_mean.svg")).unwrap();
     assert!(
         svg.contains("GLMM") && svg.contains("G-VAE") && svg.contains("n_proposals"),
@@ -262,4 +268,53 @@ fn glmm_at_other_proposal_counts_is_tested_against_both_baselines() {
         0.25,
         max_relative = 1e-12
     );
+}
+
+#[test]
+fn a_sweep_with_the_diffusion_actor_draws_the_frontier() {
+    // Issue 15: legibility against success, every algorithm and weight a point with CI bars,
+    // per configuration (the tiny sweep has two: files `_0` and `_1`), for both measures.
+    let tmp = tempfile::tempdir().unwrap();
+    let file = common::tiny_sweep(tmp.path(), "t", &[0, 1, 2]);
+    let plan =
+        sweep::Plan::create(&sweep::Sweep::load(&file).unwrap(), &tmp.path().join("out")).unwrap();
+    for (k, run) in plan.runs().iter().enumerate() {
+        let x = 0.01 * (k % 3) as f64;
+        let row = |sr: f64, leg: f64| {
+            let mut v = with_posterior(algo(Some(leg + x), &[leg]), 0.7 + x, &[0.7]);
+            v["success_rate"] = json!(sr - x);
+            v
+        };
+        let summary = json!({
+            "algorithms": {
+                "VAE": row(0.95, 0.5),
+                "GLMM": row(0.9, 0.55),
+                "Diffusion": row(0.93, 0.45),
+                "Diffusion CG (w=2)": row(0.8, 0.7),
+                "Diffusion CG (w=0.5)": row(0.9, 0.6),
+                "Diffusion CFG (scale=1)": row(0.91, 0.58),
+                "Diffusion best-of-N (N=64)": row(0.9, 0.62),
+            },
+            "seed": run.seed,
+        });
+        std::fs::write(plan.run_dir(run).join("summary.json"), summary.to_string()).unwrap();
+        std::fs::write(plan.marker(run), "{}").unwrap();
+    }
+    let w = sweep::aggregate(&plan).unwrap();
+    for stem in ["sweep_frontier_eq8_0", "sweep_frontier_posterior_1"] {
+        let svg = plan.dir.join(format!("{stem}.svg"));
+        assert!(w.files.contains(&svg), "{stem} not listed");
+        let text = std::fs::read_to_string(&svg).unwrap();
+        for label in [
+            "w=0.5",
+            "w=2",
+            "γ=1",
+            "GLMM",
+            "VAE",
+            "Diffusion best-of-N (N=64)",
+        ] {
+            assert!(text.contains(label), "{label} missing from {stem}");
+        }
+        assert!(plan.dir.join(format!("{stem}.png")).is_file());
+    }
 }
