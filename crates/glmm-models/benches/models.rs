@@ -79,8 +79,11 @@ fn two_block_set() -> TrainingSet {
     TrainingSet::from_demos(&demos, &layout, &WindowConfig::default()).expect("training set")
 }
 
-/// The GLMM study's default-profile VAE and training config (lr 1e-3, kl_weight 1e-3, summed
-/// reconstruction, batch 100).
+/// The GLMM study's default-profile VAE and training config as it was when these figures were
+/// first recorded (lr 1e-3, kl_weight 1e-3, summed reconstruction, batch 100). The default's KL
+/// weight is 1e-2 since 2026-12-20 (issue 14's rule); the bench keeps 1e-3 so that its figures
+/// stay comparable: the weight changes no arithmetic per step, only how often subnormals occur,
+/// and 1e-3 provokes more of them.
 fn study_vae(set: &TrainingSet, flush_denormals: bool) -> (VaeConfig, TrainConfig) {
     let vae = VaeConfig {
         obs_dim: set.obs_dim(),

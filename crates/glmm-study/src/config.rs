@@ -17,11 +17,13 @@
 //! The default profile departs from the paper in three documented ways (docs/GLMM_STUDY.md):
 //! * Adam lr 1e-3 instead of 1e-4, and 200 epochs per VAE instead of 2000 (the time budget);
 //! * checkpoint selection every 25 epochs on 20 evaluation rollouts;
-//! * KL weight 0.001 with the reconstruction error summed over the window's 40 elements, instead
+//! * KL weight 0.01 with the reconstruction error summed over the window's 40 elements, instead
 //!   of robomimic's KL weight 1 with the mean. With robomimic's setting the VAE here ignores its
-//!   latent (KL ≈ 0.001 nats, proposals 2–3 mm apart), so GLMM has nothing to choose between and
-//!   success falls to 6–46 %; the paper's premise is a VAE that proposes diverse sub-trajectories.
-//!   `--profile paper` keeps robomimic's setting.
+//!   latent (KL ≈ 0.1 nats, proposals 1–2 mm apart), so GLMM has nothing to choose between; the
+//!   paper's premise is a VAE that proposes diverse sub-trajectories. The weight 0.01 is the one
+//!   the rule of issue 14's question 2 picked (fixed before its sweep ran, reading success and
+//!   proposal diversity only, never legibility: docs/GLMM_STUDY.md); it was 0.001 before
+//!   2026-12-20. `--profile paper` keeps robomimic's setting.
 
 use std::path::PathBuf;
 
@@ -156,6 +158,25 @@ pub(crate) fn nested(prefix: &str, e: glmm_models::Error) -> Error {
 /// unbounded N would be an unbounded allocation.
 pub const MAX_PROPOSALS: usize = 4096;
 
+/// The fields omitted from a [`StudyConfig`]'s JSON while they hold their default (so that
+/// output folders written before they existed keep their fingerprint), each with the JSON an
+/// override of it or of a field inside it starts from: `other_proposal_counts` (empty) and
+/// `diffusion` ([`DiffusionStudyConfig::default`], so that e.g. `diffusion.best_of_n` can be
+/// set on its own). The sweep runner uses it to resolve such paths.
+pub fn omitted_when_default() -> Vec<(&'static str, serde_json::Value)> {
+    vec![
+        (
+            "other_proposal_counts",
+            serde_json::Value::Array(Vec::new()),
+        ),
+        (
+            "diffusion",
+            serde_json::to_value(DiffusionStudyConfig::default())
+                .expect("a config of numbers and lists serialises"),
+        ),
+    ]
+}
+
 /// Everything the GLMM two-block study needs.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -276,7 +297,8 @@ impl StudyConfig {
                 Self {
                     profile: Profile::Default,
                     vae_model: VaeConfig {
-                        kl_weight: 1e-3,
+                        // issue 14, question 2's rule (module docs)
+                        kl_weight: 1e-2,
                         reconstruction: Reconstruction::SumOverElements,
                         ..VaeConfig::default()
                     },
@@ -434,7 +456,7 @@ mod tests {
         let q = StudyConfig::for_profile(Profile::Default);
         q.validate().unwrap();
         assert_eq!(q.vae.total_steps(), 20_000);
-        assert_eq!(q.vae_model.kl_weight, 1e-3);
+        assert_eq!(q.vae_model.kl_weight, 1e-2);
         assert_eq!(q.vae_model.reconstruction, Reconstruction::SumOverElements);
         assert_eq!(q.classifier.train.n_epochs, 40);
         assert_eq!(q.classifier.train.adam.lr, 1e-3);
@@ -511,6 +533,19 @@ mod tests {
             },
             out_dir: c.out_dir.clone(),
             ..d
+        };
+        assert_eq!(c, expected);
+    }
+
+    #[test]
+    fn the_shipped_diffusion_config_is_the_default_profile_with_the_diffusion_actor() {
+        let c: StudyConfig =
+            serde_json::from_str(include_str!("../../../configs/glmm_diffusion.json")).unwrap();
+        c.validate().unwrap();
+        let expected = StudyConfig {
+            diffusion: Some(DiffusionStudyConfig::default()),
+            out_dir: c.out_dir.clone(),
+            ..StudyConfig::for_profile(Profile::Default)
         };
         assert_eq!(c, expected);
     }

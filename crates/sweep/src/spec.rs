@@ -262,7 +262,8 @@ impl Sweep {
                 });
             }
             let mut probe = sweep.base.clone();
-            set_path(&mut probe, path, Value::Null).map_err(|(missing, parent)| {
+            let omitted = omitted_fields(sweep.spec.study);
+            set_path(&mut probe, path, Value::Null, &omitted).map_err(|(missing, parent)| {
                 Error::UnknownPath {
                     file: file.to_path_buf(),
                     entry: entry.to_string(),
@@ -361,17 +362,18 @@ impl Sweep {
                 let id = run_id(&overrides, seed);
                 let out = sweep_dir.join("runs").join(&id);
                 let mut v = self.base.clone();
+                let omitted = omitted_fields(self.spec.study);
                 for (path, value) in &overrides {
                     // checked in `from_spec`
-                    set_path(&mut v, path, value.clone()).map_err(|(missing, parent)| {
-                        Error::UnknownPath {
+                    set_path(&mut v, path, value.clone(), &omitted).map_err(
+                        |(missing, parent)| Error::UnknownPath {
                             file: self.file.clone(),
                             entry: entry.clone(),
                             study: self.spec.study.name(),
                             missing,
                             parent,
-                        }
-                    })?;
+                        },
+                    )?;
                 }
                 let bad = |reason: String| Error::BadValue {
                     file: self.file.clone(),
@@ -415,16 +417,34 @@ impl Sweep {
     }
 }
 
-/// Replace the value at a dotted `path` of `root`. An error gives the first missing segment and
-/// the part of the path before it.
+/// The top-level fields a study omits from its config's JSON at their default, with the value a
+/// path into them starts from (GLMM: [`glmm_study::config::omitted_when_default`]).
+fn omitted_fields(study: StudyKind) -> Vec<(&'static str, Value)> {
+    match study {
+        StudyKind::Glmm => glmm_study::config::omitted_when_default(),
+        StudyKind::Busch => Vec::new(),
+    }
+}
+
+/// Replace the value at a dotted `path` of `root`; a top-level field of `omitted` that `root`
+/// lacks is first inserted with its default. An error gives the first missing segment and the
+/// part of the path before it.
 fn set_path(
     root: &mut Value,
     path: &str,
     value: Value,
+    omitted: &[(&str, Value)],
 ) -> std::result::Result<(), (String, String)> {
     let mut cur = root;
     let mut done: Vec<&str> = Vec::new();
     for seg in path.split('.') {
+        if done.is_empty()
+            && let Value::Object(m) = &mut *cur
+            && !m.contains_key(seg)
+            && let Some((_, default)) = omitted.iter().find(|(k, _)| *k == seg)
+        {
+            m.insert(seg.to_string(), default.clone());
+        }
         let next = match cur {
             Value::Object(m) => m.get_mut(seg),
             Value::Array(a) => seg.parse::<usize>().ok().and_then(|i| a.get_mut(i)),
@@ -573,6 +593,53 @@ mod tests {
         for id in ids {
             assert!(ids2.iter().any(|i| i == id), "{id}");
         }
+    }
+
+    #[test]
+    fn fields_omitted_at_their_default_can_be_swept() {
+        // `other_proposal_counts` and `diffusion` are absent from the default profile's JSON
+        // (old folders keep their fingerprint); a path into them starts from their default.
+        let s = sweep(
+            r#"
+            study = "glmm"
+            seeds = [0]
+            list = [
+              { other_proposal_counts = [8, 256] },
+              { "diffusion.best_of_n" = 16 },
+            ]
+            "#,
+        )
+        .unwrap();
+        let runs = s.expand(Path::new("/s")).unwrap();
+        let StudyConfig::Glmm(a) = &runs[0].1 else {
+            panic!()
+        };
+        assert_eq!(a.other_proposal_counts, [8, 256]);
+        assert!(a.diffusion.is_none());
+        let StudyConfig::Glmm(b) = &runs[1].1 else {
+            panic!()
+        };
+        let d = b.diffusion.as_ref().unwrap();
+        assert_eq!(d.best_of_n, 16);
+        assert_eq!(
+            d.classifier_weights,
+            glmm_study::diffusion_actor::DiffusionStudyConfig::default().classifier_weights
+        );
+        // a typo inside one is still named
+        let e = sweep(
+            r#"
+            study = "glmm"
+            seeds = [0]
+            [grid]
+            "diffusion.best_of_nn" = [16]
+            "#,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&e, Error::UnknownPath { missing, parent, .. }
+                if missing == "best_of_nn" && parent == "diffusion"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -43,13 +43,13 @@ fn a_run_with_the_same_config_is_copied_from_the_other_sweep() {
         "the records aggregate to the sweep's own summary"
     );
     assert_eq!(tiny_glmm().n_proposals, 8);
-    assert_eq!(tiny_glmm().vae_model.kl_weight, 1e-3);
-    // sweep B: KL weight ∈ {1e-3, 0.5} over the same base: its first run computes what A's
+    assert_eq!(tiny_glmm().vae_model.kl_weight, 1e-2);
+    // sweep B: KL weight ∈ {1e-2, 0.5} over the same base: its first run computes what A's
     // n_proposals = 8 run computed
     let b_file = tmp.path().join("b.toml");
     std::fs::write(
         &b_file,
-        "study = \"glmm\"\nbase = \"base.json\"\nseeds = [0]\n\n[grid]\n\"vae_model.kl_weight\" = [0.001, 0.5]\n",
+        "study = \"glmm\"\nbase = \"base.json\"\nseeds = [0]\n\n[grid]\n\"vae_model.kl_weight\" = [0.01, 0.5]\n",
     )
     .unwrap();
     let b = tmp.path().join("b_out");
@@ -84,7 +84,7 @@ fn a_run_with_the_same_config_is_copied_from_the_other_sweep() {
     let copied = b_plan
         .runs()
         .iter()
-        .find(|r| r.config_id == "vae_model.kl_weight=0.001")
+        .find(|r| r.config_id == "vae_model.kl_weight=0.01")
         .unwrap();
     for f in sweep::plan::RECORD_FILES {
         assert!(
