@@ -194,12 +194,28 @@ fn assert_monotone(name: &str, shares: &[(f64, f64)]) {
     }
     let (first, last) = (shares[0].1, shares[shares.len() - 1].1);
     assert!(last >= 0.9 && last >= first + 0.3, "{name}: {shares:?}");
+    // Graded, not a switch: until the target share saturates, every larger weight moves it
+    // further (strictly), over at least four weights. (Measured 2026-12-20: CG goal 0 .395,
+    // .418, .448, .498, .590, then 1.0 from w = 1; CFG goal 1 .605, .670, .775, .940, then 1.0.)
+    let unsaturated: Vec<&(f64, f64)> = shares.iter().filter(|s| s.1 < 0.99).collect();
+    assert!(
+        unsaturated.len() >= 4,
+        "{name}: the share saturates too early for the grid to show a trend: {shares:?}"
+    );
+    for w in unsaturated.windows(2) {
+        assert!(
+            w[1].1 > w[0].1,
+            "{name}: the target share did not rise from weight {} to {}: {shares:?}",
+            w[0].0,
+            w[1].0
+        );
+    }
 }
 
 #[test]
 fn classifier_guidance_moves_samples_to_the_target_monotonically() {
     for goal in [0, 1] {
-        let shares: Vec<(f64, f64)> = [0.0, 1.0, 4.0, 16.0]
+        let shares: Vec<(f64, f64)> = [0.0, 0.05, 0.1, 0.2, 0.4, 1.0, 4.0, 16.0]
             .iter()
             .map(|&w| {
                 let mut p = policy(Guidance::Classifier { weight: w }, 1);
@@ -215,7 +231,7 @@ fn classifier_guidance_moves_samples_to_the_target_monotonically() {
 #[test]
 fn classifier_free_guidance_moves_samples_to_the_target_monotonically() {
     for goal in [0, 1] {
-        let shares: Vec<(f64, f64)> = [0.0, 0.5, 1.0, 4.0]
+        let shares: Vec<(f64, f64)> = [0.0, 0.1, 0.25, 0.5, 1.0, 4.0]
             .iter()
             .map(|&g| {
                 let mut p = policy(Guidance::ClassifierFree { scale: g }, 1);
