@@ -99,6 +99,7 @@ pub struct DiffusionPolicy {
     obs_d: Vec<f32>,
     obs_g: Vec<f32>,
     eps_c: Vec<f32>,
+    eps_u: Vec<f32>,
 }
 
 fn dims(what: &str, expected: usize, found: usize) -> Result<()> {
@@ -229,6 +230,7 @@ impl DiffusionPolicy {
             obs_d: Vec::new(),
             obs_g: Vec::new(),
             eps_c: Vec::new(),
+            eps_u: Vec::new(),
         })
     }
 
@@ -266,6 +268,7 @@ impl DiffusionPolicy {
             obs_d,
             obs_g,
             eps_c,
+            eps_u,
             ..
         } = self;
         norm.normalise_into(obs, obs_d)?;
@@ -273,21 +276,23 @@ impl DiffusionPolicy {
             gn.normalise_into(obs, obs_g)?;
         }
         let w = denoiser.cfg.window_dim();
-        let schedule = sampler.schedule().clone();
+        let sampler: &DdimSampler = sampler;
         sampler.sample(n, w, rng, |k, x, out| {
             match &cfg.guidance {
                 Guidance::None => denoiser.eps_into(x, n, k, obs_d, n_goals, work, out),
                 Guidance::ClassifierFree { scale } => {
+                    // both predictions into the policy's own buffers (no allocation per step
+                    // once they have grown), combined into `out`
                     denoiser.eps_into(x, n, k, obs_d, goal, work, eps_c);
-                    denoiser.eps_into(x, n, k, obs_d, n_goals, work, out);
-                    let eps_u = std::mem::take(out);
+                    denoiser.eps_into(x, n, k, obs_d, n_goals, work, eps_u);
+                    out.clear();
                     out.resize(eps_u.len(), 0.0);
-                    cfg_combine(&eps_u, eps_c, *scale, out);
+                    cfg_combine(eps_u, eps_c, *scale, out);
                 }
                 Guidance::Classifier { .. } => {
                     denoiser.eps_into(x, n, k, obs_d, n_goals, work, out);
                     let (g, _) = guide.as_mut().expect("checked in new");
-                    g.apply(&schedule, obs_g, x, n, k, goal, out)?;
+                    g.apply(sampler.schedule(), obs_g, x, n, k, goal, out)?;
                 }
             }
             Ok(())
