@@ -18,9 +18,8 @@
 use std::path::Path;
 
 use glmm_models::{
-    CheckpointFiles, DdimConfig, Denoiser, DenoiserConfig, DiffusionPolicy, DiffusionPolicyConfig,
-    Guidance, LegibilityClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig, Trained,
-    TrainingSet,
+    DdimConfig, Denoiser, DenoiserConfig, DiffusionPolicy, DiffusionPolicyConfig, Guidance,
+    LegibilityClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig, Trained, TrainingSet,
 };
 use serde::{Deserialize, Serialize};
 use study_kit::progress::Bars;
@@ -28,12 +27,10 @@ use study_kit::progress::Bars;
 use super::classifier_holdout::ClassifierData;
 use super::config::{ModelTraining, SelectionConfig, StudyConfig, nested};
 use super::policies::Seeded;
-use super::progress::Tee;
 use super::resume::CHECKPOINT_STEMS;
 use super::rollouts;
 use super::training::{
-    ObserverFactory, TrainingSummary, due, eval_success_rate, fit_options, start_or_resume,
-    summarise, train_config,
+    ModelRun, ObserverFactory, TrainingSummary, due, eval_success_rate, train_model,
 };
 use crate::error::{Error, Result};
 
@@ -299,32 +296,28 @@ pub(crate) fn train_diffusion(
     // The denoiser, selected by the unguided policy's success (model 3).
     let mut env = rollouts::study_env(cfg)?;
     let training = &dcfg.denoiser_training;
-    let files = CheckpointFiles::in_dir(ckpt_dir, CHECKPOINT_STEMS[3]);
-    let mut trainer = start_or_resume::<Denoiser>(
-        DENOISER,
-        &files,
-        dcfg.denoiser.clone(),
-        train_config(cfg, training, 3),
-        set,
-        cfg.quiet,
-    )?;
-    let opts = fit_options(&files, training);
-    let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
     let unguided = dcfg.policy_config(Guidance::None, 1, cfg.action_horizon);
-    {
-        let mut bar = crate::progress::TrainingBar::new(bars.clone(), DENOISER);
-        let mut caller = observers(DENOISER);
-        let mut obs = Tee(&mut bar, caller.as_mut());
-        trainer.fit(set, &opts, &mut obs, |ctx| -> Result<Option<f64>> {
+    let run = ModelRun {
+        name: DENOISER,
+        stem: CHECKPOINT_STEMS[3],
+        model_idx: 3,
+        training,
+    };
+    let (denoiser, s_denoiser, _) = train_model::<Denoiser>(
+        cfg,
+        run,
+        dcfg.denoiser.clone(),
+        set,
+        ckpt_dir,
+        bars,
+        observers,
+        |ctx| {
             if !due(training, ctx.record.epoch) {
                 return Ok(None);
             }
-            let mut policy = Seeded::new(DiffusionPolicy::new(
-                &ctx.trained()?,
-                None,
-                None,
-                unguided.clone(),
-            )?);
+            let model = ctx.trained()?;
+            let mut policy =
+                Seeded::new(DiffusionPolicy::new(&model, None, None, unguided.clone())?);
             Ok(Some(eval_success_rate(
                 &mut env,
                 &mut policy,
@@ -332,35 +325,26 @@ pub(crate) fn train_diffusion(
                 training,
                 3,
             )?))
-        })?;
-    }
-    let s_denoiser = summarise(DENOISER, &trainer, resumed);
-    let denoiser = trainer.selected(&files.best)?;
+        },
+    )?;
 
     // The noise-aware classifier on the legibility classifier's windows, last epoch (model 4).
-    let cset = &classifier_data.train;
-    let training = &dcfg.noise_aware_classifier_training;
-    let files = CheckpointFiles::in_dir(ckpt_dir, CHECKPOINT_STEMS[4]);
-    let mut trainer = start_or_resume::<NoiseAwareClassifier>(
-        NOISE_AWARE_CLASSIFIER,
-        &files,
+    let run = ModelRun {
+        name: NOISE_AWARE_CLASSIFIER,
+        stem: CHECKPOINT_STEMS[4],
+        model_idx: 4,
+        training: &dcfg.noise_aware_classifier_training,
+    };
+    let (noise_aware_classifier, s_guide, _) = train_model::<NoiseAwareClassifier>(
+        cfg,
+        run,
         dcfg.noise_aware_classifier.clone(),
-        train_config(cfg, training, 4),
-        cset,
-        cfg.quiet,
+        &classifier_data.train,
+        ckpt_dir,
+        bars,
+        observers,
+        |_| Ok(None),
     )?;
-    let opts = fit_options(&files, training);
-    let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
-    {
-        let mut bar = crate::progress::TrainingBar::new(bars.clone(), NOISE_AWARE_CLASSIFIER);
-        let mut caller = observers(NOISE_AWARE_CLASSIFIER);
-        let mut obs = Tee(&mut bar, caller.as_mut());
-        trainer.fit(cset, &opts, &mut obs, |_| -> Result<Option<f64>> {
-            Ok(None)
-        })?;
-    }
-    let s_guide = summarise(NOISE_AWARE_CLASSIFIER, &trainer, resumed);
-    let noise_aware_classifier = trainer.selected(&files.best)?;
     Ok((
         DiffusionModels {
             denoiser,

@@ -32,8 +32,8 @@
 use std::path::{Path, PathBuf};
 
 use glmm_models::{
-    CheckpointFiles, ClassifierConfig, FitObserver, FitOptions, GlmmConfig, LegibilityClassifier,
-    TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
+    CheckpointFiles, ClassifierConfig, EvalContext, FitObserver, FitOptions, GlmmConfig,
+    LegibilityClassifier, TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
 };
 use glmm_sim::TwoBlockEnv;
 use serde::{Deserialize, Serialize};
@@ -121,7 +121,7 @@ pub struct TrainedModels {
 
 /// The trainer configuration of model `model` (0 = VAE, 1 = G-VAE, 2 = classifier): the
 /// configured one with the seed derived from the study's master seed.
-pub(crate) fn train_config(cfg: &StudyConfig, training: &ModelTraining, model: u64) -> TrainConfig {
+fn train_config(cfg: &StudyConfig, training: &ModelTraining, model: u64) -> TrainConfig {
     TrainConfig {
         seed: seeds::derive(cfg.seed, Stream::Training, model, 0),
         ..training.train.clone()
@@ -135,7 +135,7 @@ pub(crate) fn due(training: &ModelTraining, epoch: usize) -> bool {
 
 /// Evaluation every epoch (the hook decides which epochs are due), the latest state every
 /// evaluation period, the best state on improvement.
-pub(crate) fn fit_options(files: &CheckpointFiles, training: &ModelTraining) -> FitOptions {
+fn fit_options(files: &CheckpointFiles, training: &ModelTraining) -> FitOptions {
     let every = training.selection.eval_every_epochs;
     files.fit_options(
         if every > 0 { 1 } else { 0 },
@@ -149,7 +149,7 @@ pub(crate) fn fit_options(files: &CheckpointFiles, training: &ModelTraining) -> 
 
 /// A fresh trainer, or the one the checkpoints of an interrupted (or finished) run describe
 /// ([`Trainer::resume_last_or_best`]; module docs: Resuming).
-pub(crate) fn start_or_resume<M: glmm_models::TrainableModel>(
+fn start_or_resume<M: glmm_models::TrainableModel>(
     name: &str,
     files: &CheckpointFiles,
     model_cfg: M::Config,
@@ -188,7 +188,7 @@ pub(crate) fn eval_success_rate(
     Ok(rollouts::success_rate(&rs))
 }
 
-pub(crate) fn summarise<M: glmm_models::TrainableModel>(
+fn summarise<M: glmm_models::TrainableModel>(
     name: &str,
     trainer: &Trainer<M>,
     resumed_from_epoch: Option<usize>,
@@ -222,6 +222,56 @@ pub(crate) fn summarise<M: glmm_models::TrainableModel>(
     }
 }
 
+/// Which model a [`train_model`] call trains: its display name, checkpoint stem, index among
+/// the study's training seeds ([`train_config`]; 0 VAE, 1 G-VAE, 2 classifier, 3 denoiser,
+/// 4 noise-aware classifier) and its training settings.
+pub(crate) struct ModelRun<'a> {
+    pub name: &'a str,
+    pub stem: &'a str,
+    pub model_idx: u64,
+    pub training: &'a ModelTraining,
+}
+
+/// The one training loop of the study's models: start or resume `run` in `ckpt_dir`
+/// ([`start_or_resume`]), train it to its budget on `set` with `eval` as the checkpoint-selection
+/// hook (it decides itself which epochs are due: [`due`]), drawing a progress bar and calling the
+/// caller's observer. Returns the selected model, its summary and the file holding the selected
+/// weights (the best one, or the last without evaluation).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn train_model<M: glmm_models::TrainableModel>(
+    cfg: &StudyConfig,
+    run: ModelRun<'_>,
+    model_cfg: M::Config,
+    set: &TrainingSet,
+    ckpt_dir: &Path,
+    bars: &Bars,
+    observers: &ObserverFactory<'_>,
+    eval: impl FnMut(&EvalContext<'_, M>) -> Result<Option<f64>>,
+) -> Result<(Trained<M>, TrainingSummary, PathBuf)> {
+    let files = CheckpointFiles::in_dir(ckpt_dir, run.stem);
+    let mut trainer = start_or_resume::<M>(
+        run.name,
+        &files,
+        model_cfg,
+        train_config(cfg, run.training, run.model_idx),
+        set,
+        cfg.quiet,
+    )?;
+    let opts = fit_options(&files, run.training);
+    let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
+    let mut bar = crate::progress::TrainingBar::new(bars.clone(), run.name);
+    let mut caller = observers(run.name);
+    let mut observers = Tee(&mut bar, caller.as_mut());
+    trainer.fit(set, &opts, &mut observers, eval)?;
+    let summary = summarise(run.name, &trainer, resumed);
+    let selected_file = if trainer.state().best.is_some() {
+        files.best.clone()
+    } else {
+        files.last.clone()
+    };
+    Ok((trainer.selected(&files.best)?, summary, selected_file))
+}
+
 /// Train one (G-)VAE with rollout-based checkpoint selection.
 fn train_vae(
     cfg: &StudyConfig,
@@ -247,37 +297,20 @@ fn train_vae(
         },
         ..cfg.vae_model.clone()
     };
-    let files = CheckpointFiles::in_dir(ckpt_dir, if goal_conditioned { "gvae" } else { "vae" });
-    let mut trainer = start_or_resume::<Vae>(
+    let run = ModelRun {
         name,
-        &files,
-        vae_cfg,
-        train_config(cfg, training, model_idx),
-        set,
-        cfg.quiet,
-    )?;
-    let opts = fit_options(&files, training);
-    let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
-    let mut bar = crate::progress::TrainingBar::new(bars.clone(), name);
-    let mut caller = observers(name);
-    let mut observers = Tee(&mut bar, caller.as_mut());
-    trainer.fit(set, &opts, &mut observers, |ctx| -> Result<Option<f64>> {
-        let epoch = ctx.record.epoch;
-        if !due(training, epoch) {
+        stem: if goal_conditioned { "gvae" } else { "vae" },
+        model_idx,
+        training,
+    };
+    train_model::<Vae>(cfg, run, vae_cfg, set, ckpt_dir, bars, observers, |ctx| {
+        if !due(training, ctx.record.epoch) {
             return Ok(None);
         }
         let mut policy = vae_rollout(&ctx.trained()?, cfg.action_horizon)?;
         let sr = eval_success_rate(&mut env, &mut policy, cfg, training, model_idx)?;
         Ok(Some(sr))
-    })?;
-    let summary = summarise(name, &trainer, resumed);
-    // The file holding the selected weights: the best one, or the last without evaluation.
-    let selected_file = if trainer.state().best.is_some() {
-        files.best.clone()
-    } else {
-        files.last.clone()
-    };
-    Ok((trainer.selected(&files.best)?, summary, selected_file))
+    })
 }
 
 /// Train the classifier, selecting the checkpoint by GLMM rollouts with `vae` as the actor.
@@ -299,36 +332,34 @@ fn train_classifier(
         n_goals: set.windows().n_goals,
         ..ClassifierConfig::default()
     };
-    let files = CheckpointFiles::in_dir(ckpt_dir, "classifier");
-    let mut trainer = start_or_resume::<LegibilityClassifier>(
-        CLASSIFIER,
-        &files,
-        clf_cfg,
-        train_config(cfg, training, 2),
-        set,
-        cfg.quiet,
-    )?;
-    let opts = fit_options(&files, training);
-    let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
     let glmm_cfg = GlmmConfig {
         n_proposals: cfg.n_proposals,
         action_horizon: cfg.action_horizon,
         ..GlmmConfig::default()
     };
-    let mut bar = crate::progress::TrainingBar::new(bars.clone(), CLASSIFIER);
-    let mut caller = observers(CLASSIFIER);
-    let mut observers = Tee(&mut bar, caller.as_mut());
-    trainer.fit(set, &opts, &mut observers, |ctx| -> Result<Option<f64>> {
-        let epoch = ctx.record.epoch;
-        if !due(training, epoch) {
-            return Ok(None);
-        }
-        let mut policy = glmm_rollout(vae, &ctx.trained()?, glmm_cfg.clone())?;
-        let sr = eval_success_rate(&mut env, &mut policy, cfg, training, 2)?;
-        Ok(Some(sr))
-    })?;
-    let mut summary = summarise(CLASSIFIER, &trainer, resumed);
-    let model = trainer.selected(&files.best)?;
+    let run = ModelRun {
+        name: CLASSIFIER,
+        stem: "classifier",
+        model_idx: 2,
+        training,
+    };
+    let (model, mut summary, _) = train_model::<LegibilityClassifier>(
+        cfg,
+        run,
+        clf_cfg,
+        set,
+        ckpt_dir,
+        bars,
+        observers,
+        |ctx| {
+            if !due(training, ctx.record.epoch) {
+                return Ok(None);
+            }
+            let mut policy = glmm_rollout(vae, &ctx.trained()?, glmm_cfg.clone())?;
+            let sr = eval_success_rate(&mut env, &mut policy, cfg, training, 2)?;
+            Ok(Some(sr))
+        },
+    )?;
     summary.classifier_accuracy = Some(
         classifier_holdout::measure(&model, set, &data.train_lengths, &data.train_modes)?
             .as_classifier_accuracy(),

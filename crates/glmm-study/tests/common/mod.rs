@@ -52,6 +52,28 @@ pub(crate) fn tiny(out: &Path) -> StudyConfig {
     }
 }
 
+/// Runs [`tiny`] into `dir/a` and `tiny` changed by `extend` into `dir/b`, and checks what adding
+/// algorithms or models must not change: every training record and algorithm row of the first
+/// run is in the second, unchanged. Returns both summaries ([`summary_json`]) and `dir/b`.
+pub(crate) fn tiny_and_extended(
+    dir: &Path,
+    extend: impl FnOnce(&mut StudyConfig),
+) -> (serde_json::Value, serde_json::Value, std::path::PathBuf) {
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    glmm_study::run(&tiny(&a)).unwrap();
+    let mut cb = tiny(&b);
+    extend(&mut cb);
+    glmm_study::run(&cb).unwrap();
+    let (va, vb) = (summary_json(&a), summary_json(&b));
+    let ta = va["training"].as_array().unwrap();
+    assert_eq!(vb["training"].as_array().unwrap()[..ta.len()], ta[..]);
+    let rb = vb["algorithms"].as_object().unwrap();
+    for (name, row) in va["algorithms"].as_object().unwrap() {
+        assert_eq!(&rb[name], row, "{name}");
+    }
+    (va, vb, b)
+}
+
 /// `dir/summary.json` with the output folder (the only config field allowed to differ between
 /// two runs) nulled.
 pub(crate) fn summary_json(dir: &Path) -> serde_json::Value {
