@@ -9,8 +9,8 @@ For one configuration of a finished sweep (or its exported records), reads every
     (the intercept) and the legibility each extra step adds (the slope);
   * Dragan's P(g* | xi) integral (`posterior_legibility_mean`), the second legibility measure.
 Each as mean ± half width of the 95 % t interval over seeds, with the Wilcoxon signed-rank p over
-seeds (exact, two-sided) of the per-seed values against 0. A second table gives, per algorithm, what
-Eq. 8 grows with: the correlation of episode length with Eq. 8, the successful episodes' length, the
+seeds (exact, two-sided) of the per-seed values against 0. A second table gives, per algorithm, its
+success rate and what Eq. 8 grows with: the correlation of episode length with Eq. 8, the successful episodes' length, the
 share that went for the nearer cube and Eq. 8's start and path terms (`diagnostics.target_choice`).
 
 usage: python3 docs/scripts/glmm_q6_confounds.py SWEEP_DIR CONFIG_ID [FIGURE_STEM]
@@ -116,15 +116,16 @@ def main():
           "(exact, two-sided) against 0.")
     print()
     print(
-        "| algorithm | Eq. 8 | Dragan P(g*|ξ) | r(length, Eq. 8) | steps of a success | went for the nearer cube | "
-        "Eq. 8 start term | Eq. 8 path term |"
+        "| algorithm | success | Eq. 8 | Dragan P(g*|ξ) | r(length, Eq. 8) | steps of a success | "
+        "went for the nearer cube | Eq. 8 start term | Eq. 8 path term |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for alg in ALGS:
-        cols = {k: [] for k in ["eq8", "post", "r", "steps", "near", "start", "path"]}
+        cols = {k: [] for k in ["success", "eq8", "post", "r", "steps", "near", "start", "path"]}
         for _, s in runs:
             a = s["algorithms"][alg]
             d = s["diagnostics"]
+            cols["success"].append(a.get("success_rate"))
             cols["eq8"].append(a.get("legibility_mean"))
             cols["post"].append(a.get("posterior_legibility_mean"))
             cols["steps"].append(a.get("mean_steps_success"))
@@ -135,7 +136,7 @@ def main():
             cols["start"].append(tc.get("start_term_normalised"))
             cols["path"].append(tc.get("path_term_normalised"))
         print(
-            f"| {alg} | {cell(cols['eq8'])} | {cell(cols['post'])} | {cell(cols['r'])} | "
+            f"| {alg} | {cell(cols['success'])} | {cell(cols['eq8'])} | {cell(cols['post'])} | {cell(cols['r'])} | "
             f"{cell(cols['steps'], 1)} | {cell(cols['near'])} | {cell(cols['start'])} | {cell(cols['path'])} |"
         )
 
