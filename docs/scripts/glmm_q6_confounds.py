@@ -14,8 +14,9 @@ success rate and what Eq. 8 grows with: the correlation of episode length with E
 share that went for the nearer cube and Eq. 8's start and path terms (`diagnostics.target_choice`).
 
 usage: python3 docs/scripts/glmm_q6_confounds.py SWEEP_DIR CONFIG_ID [FIGURE_STEM]
-  SWEEP_DIR holds runs/<CONFIG_ID>,seed=<s>/summary.json (a sweep folder) or
-  <CONFIG_ID>,seed=<s>/summary.json (`sweep export` records); FIGURE_STEM default
+  SWEEP_DIR holds runs/<CONFIG_ID>,seed=<s>[-<hash>]/summary.json (a sweep folder or its `sweep
+  export` records; CONFIG_ID as in the folder names, e.g. "scene.cube_xy=__0.0,0.18_,_0.0,-0.18__");
+  FIGURE_STEM default
   SWEEP_DIR/q6_confounds (.svg and .png)
 """
 import json
@@ -63,8 +64,10 @@ def load(sweep_dir, config_id):
         seeded = []
         for name in os.listdir(root):
             f = os.path.join(root, name, "summary.json")
-            if name.startswith(prefix) and name[len(prefix):].isdigit() and os.path.isfile(f):
-                seeded.append((int(name[len(prefix):]), json.load(open(f))))
+            # run folders are `<id>,seed=<s>`, with `-<hash>` appended when the id was slugged
+            seed = name[len(prefix):].split("-")[0]
+            if name.startswith(prefix) and seed.isdigit() and os.path.isfile(f):
+                seeded.append((int(seed), json.load(open(f))))
         if seeded:
             return sorted(seeded, key=lambda x: x[0])
     sys.exit(f"no runs of {config_id} under {sweep_dir}")
