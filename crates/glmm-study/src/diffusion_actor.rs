@@ -29,9 +29,7 @@ use super::config::{ModelTraining, SelectionConfig, StudyConfig, nested};
 use super::policies::Seeded;
 use super::resume::CHECKPOINT_STEMS;
 use super::rollouts;
-use super::training::{
-    ModelRun, ObserverFactory, TrainingSummary, due, eval_success_rate, train_model,
-};
+use super::training::{ModelRun, ObserverFactory, TrainingSummary, eval_success_rate, train_model};
 use crate::error::{Error, Result};
 
 /// The name the denoiser's training reports under.
@@ -312,9 +310,6 @@ pub(crate) fn train_diffusion(
         bars,
         observers,
         |ctx| {
-            if !due(training, ctx.record.epoch) {
-                return Ok(None);
-            }
             let model = ctx.trained()?;
             let mut policy =
                 Seeded::new(DiffusionPolicy::new(&model, None, None, unguided.clone())?);

@@ -128,7 +128,7 @@ fn train_config(cfg: &StudyConfig, training: &ModelTraining, model: u64) -> Trai
     }
 }
 
-pub(crate) fn due(training: &ModelTraining, epoch: usize) -> bool {
+fn due(training: &ModelTraining, epoch: usize) -> bool {
     let every = training.selection.eval_every_epochs;
     every > 0 && (epoch.is_multiple_of(every) || epoch == training.train.n_epochs)
 }
@@ -234,7 +234,7 @@ pub(crate) struct ModelRun<'a> {
 
 /// The one training loop of the study's models: start or resume `run` in `ckpt_dir`
 /// ([`start_or_resume`]), train it to its budget on `set` with `eval` as the checkpoint-selection
-/// hook (it decides itself which epochs are due: [`due`]), drawing a progress bar and calling the
+/// hook, called on the epochs [`due`] for evaluation only, drawing a progress bar and calling the
 /// caller's observer. Returns the selected model, its summary and the file holding the selected
 /// weights (the best one, or the last without evaluation).
 #[allow(clippy::too_many_arguments)]
@@ -246,7 +246,7 @@ pub(crate) fn train_model<M: glmm_models::TrainableModel>(
     ckpt_dir: &Path,
     bars: &Bars,
     observers: &ObserverFactory<'_>,
-    eval: impl FnMut(&EvalContext<'_, M>) -> Result<Option<f64>>,
+    mut eval: impl FnMut(&EvalContext<'_, M>) -> Result<Option<f64>>,
 ) -> Result<(Trained<M>, TrainingSummary, PathBuf)> {
     let files = CheckpointFiles::in_dir(ckpt_dir, run.stem);
     let mut trainer = start_or_resume::<M>(
@@ -262,7 +262,13 @@ pub(crate) fn train_model<M: glmm_models::TrainableModel>(
     let mut bar = crate::progress::TrainingBar::new(bars.clone(), run.name);
     let mut caller = observers(run.name);
     let mut observers = Tee(&mut bar, caller.as_mut());
-    trainer.fit(set, &opts, &mut observers, eval)?;
+    trainer.fit(set, &opts, &mut observers, |ctx| {
+        if due(run.training, ctx.record.epoch) {
+            eval(ctx)
+        } else {
+            Ok(None)
+        }
+    })?;
     let summary = summarise(run.name, &trainer, resumed);
     let selected_file = if trainer.state().best.is_some() {
         files.best.clone()
@@ -304,9 +310,6 @@ fn train_vae(
         training,
     };
     train_model::<Vae>(cfg, run, vae_cfg, set, ckpt_dir, bars, observers, |ctx| {
-        if !due(training, ctx.record.epoch) {
-            return Ok(None);
-        }
         let mut policy = vae_rollout(&ctx.trained()?, cfg.action_horizon)?;
         let sr = eval_success_rate(&mut env, &mut policy, cfg, training, model_idx)?;
         Ok(Some(sr))
@@ -352,9 +355,6 @@ fn train_classifier(
         bars,
         observers,
         |ctx| {
-            if !due(training, ctx.record.epoch) {
-                return Ok(None);
-            }
             let mut policy = glmm_rollout(vae, &ctx.trained()?, glmm_cfg.clone())?;
             let sr = eval_success_rate(&mut env, &mut policy, cfg, training, 2)?;
             Ok(Some(sr))

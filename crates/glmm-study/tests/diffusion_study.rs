@@ -8,7 +8,7 @@ mod common;
 use common::{summary_json, tiny};
 use glmm_study::diffusion_actor::DiffusionStudyConfig;
 use glmm_study::{ModelTraining, StudyConfig};
-use serde_json::{Value, json};
+use serde_json::json;
 
 /// The diffusion actor on a budget of seconds: 2 epochs × 5 steps for each network (the
 /// denoiser evaluated after each epoch on 2 rollouts), w ∈ {0, 2}, γ = 1, best-of-4.
@@ -105,17 +105,7 @@ fn the_diffusion_actor_runs_beside_the_papers_algorithms_and_changes_none_of_the
         }
     }
     // Guidance changes the samples: w = 2 and best-of-4 do not roll out what w = 0 does.
-    let rollouts: Value =
-        serde_json::from_slice(&std::fs::read(b.join("rollouts.json")).unwrap()).unwrap();
-    let of = |name: &str| {
-        rollouts
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["name"] == name)
-            .unwrap_or_else(|| panic!("{name} missing from rollouts.json"))["rollouts"]
-            .clone()
-    };
+    let of = |name: &str| common::rollouts_of(&b, name);
     assert_ne!(of("Diffusion CG (w=0)"), of("Diffusion CG (w=2)"));
     assert_ne!(of("Diffusion"), of("Diffusion best-of-N (N=4)"));
 

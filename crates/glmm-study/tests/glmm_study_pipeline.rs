@@ -159,17 +159,7 @@ fn other_proposal_counts_add_glmm_runs_and_change_no_other_result() {
     let tables = std::fs::read_to_string(b.join("tables.txt")).unwrap();
     assert!(tables.contains("GLMM (N=16)"), "{tables}");
     // Two proposal counts give different rollouts: the policy really uses its N.
-    let rollouts: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(b.join("rollouts.json")).unwrap()).unwrap();
-    let actions_of = |name: &str| {
-        rollouts
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["name"] == name)
-            .unwrap()["rollouts"]
-            .clone()
-    };
+    let actions_of = |name: &str| common::rollouts_of(&b, name);
     assert_ne!(actions_of("GLMM (N=2)"), actions_of("GLMM (N=16)"));
 }
 

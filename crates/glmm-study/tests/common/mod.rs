@@ -74,6 +74,18 @@ pub(crate) fn tiny_and_extended(
     (va, vb, b)
 }
 
+/// The rollouts of algorithm `name` in `dir/rollouts.json`.
+pub(crate) fn rollouts_of(dir: &Path, name: &str) -> serde_json::Value {
+    let all: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("rollouts.json")).unwrap()).unwrap();
+    all.as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == name)
+        .unwrap_or_else(|| panic!("{name} missing from rollouts.json"))["rollouts"]
+        .clone()
+}
+
 /// `dir/summary.json` with the output folder (the only config field allowed to differ between
 /// two runs) nulled.
 pub(crate) fn summary_json(dir: &Path) -> serde_json::Value {
