@@ -4,6 +4,8 @@
 //! * tensors `param/<name>` — the model weights (f32, PyTorch layout, names from the config's
 //!   [`crate::mlp::ParamSpec`]s);
 //! * tensors `adam_m/<name>`, `adam_v/<name>` — Adam moments;
+//! * tensors `ema/<name>` — the weights' average, present exactly when the training config's
+//!   `ema` is set ([`crate::training::ema`]); [`load_trained`] then returns the averaged model;
 //! * metadata key `legible` — JSON with `format_version`, `kind` (`"vae"` /
 //!   `"legibility_classifier"`), `model` (the model config), `train` (the training config),
 //!   `normaliser` (observation layout, mean, std), `windows`, `adam_step` and `state` (epoch,
@@ -80,6 +82,11 @@ pub(crate) fn save_trainer<M: TrainableModel>(t: &Trainer<M>, path: &Path) -> Re
             shape.clone(),
             f32_bytes(&t.adam.second_moments()[i]),
         ));
+    }
+    if let Some(avg) = &t.ema {
+        for (name, shape, data) in avg.params().to_host()? {
+            owned.push((format!("ema/{name}"), shape, f32_bytes(&data)));
+        }
     }
     let meta = Meta {
         format_version: FORMAT_VERSION,
@@ -228,7 +235,13 @@ fn split(tensors: Tensors, prefix: &str) -> Tensors {
         .collect()
 }
 
-fn model_from<M: TrainableModel>(path: &Path, meta: &Meta, tensors: &Tensors) -> Result<M> {
+/// The model of the tensors `<prefix><name>` (`param/` for the weights, `ema/` for their average).
+fn model_from<M: TrainableModel>(
+    path: &Path,
+    meta: &Meta,
+    tensors: &Tensors,
+    prefix: &str,
+) -> Result<M> {
     if meta.kind != M::KIND {
         return Err(Error::CheckpointMismatch {
             path: path.to_path_buf(),
@@ -245,14 +258,24 @@ fn model_from<M: TrainableModel>(path: &Path, meta: &Meta, tensors: &Tensors) ->
             reason: format!("model config does not parse as {}: {e}", M::KIND),
         })?;
     M::validate(&cfg)?;
-    let params = ParamSet::from_named(&M::specs(&cfg), split(tensors.clone(), "param/"), path)?;
+    let params = ParamSet::from_named(&M::specs(&cfg), split(tensors.clone(), prefix), path)?;
     M::bind(&cfg, params)
 }
 
-/// Loads a model (any checkpoint written by the trainer) for inference.
+/// The tensor prefix of the weights a checkpoint deploys: their average when it has one.
+fn deployed_prefix(meta: &Meta) -> &'static str {
+    if meta.train.ema.is_some() {
+        "ema/"
+    } else {
+        "param/"
+    }
+}
+
+/// Loads a model (any checkpoint written by the trainer) for inference: the weights' average
+/// when the run kept one (`train.ema`), the weights otherwise.
 pub fn load_trained<M: TrainableModel>(path: &Path) -> Result<Trained<M>> {
     let (meta, tensors) = read(path)?;
-    let model = model_from::<M>(path, &meta, &tensors)?;
+    let model = model_from::<M>(path, &meta, &tensors, deployed_prefix(&meta))?;
     Ok(Trained {
         model,
         normaliser: meta.normaliser,
@@ -281,7 +304,11 @@ pub fn load_trained_expecting<M: TrainableModel>(
 
 pub(crate) fn load_trainer<M: TrainableModel>(path: &Path) -> Result<Trainer<M>> {
     let (meta, tensors) = read(path)?;
-    let model = model_from::<M>(path, &meta, &tensors)?;
+    let model = model_from::<M>(path, &meta, &tensors, "param/")?;
+    let ema = match &meta.train.ema {
+        Some(_) => Some(model_from::<M>(path, &meta, &tensors, "ema/")?),
+        None => None,
+    };
     let specs = M::specs(model.config());
     let m = ParamSet::from_named(&specs, split(tensors.clone(), "adam_m/"), path)?;
     let v = ParamSet::from_named(&specs, split(tensors, "adam_v/"), path)?;
@@ -303,5 +330,6 @@ pub(crate) fn load_trainer<M: TrainableModel>(path: &Path) -> Result<Trainer<M>>
         normaliser: meta.normaliser,
         windows: meta.windows,
         scratch: Default::default(),
+        ema,
     })
 }

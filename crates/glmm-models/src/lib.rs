@@ -36,8 +36,8 @@ pub use policy::{
     VaePolicyConfig,
 };
 pub use training::{
-    CheckpointFiles, EpochRecord, EvalContext, FitObserver, FitOptions, FitReport, TrainConfig,
-    TrainableModel, Trained, Trainer,
+    CheckpointFiles, EmaConfig, EpochRecord, EvalContext, FitObserver, FitOptions, FitReport,
+    TrainConfig, TrainableModel, Trained, Trainer,
 };
 pub use vae::{Reconstruction, Vae, VaeConfig};
 pub use windows::{Demo, ObsLayout, ObsNormaliser, TrainingSet, WindowConfig};

@@ -251,3 +251,85 @@ fn same_seed_gives_same_losses_and_policy_outputs() {
     assert_ne!(h1, h3);
     assert_ne!(a1, a3);
 }
+
+/// The EMA of the weights (`TrainConfig::ema`): it follows the documented recurrence step by
+/// step, it is what evaluation, `trained()` and `load_trained` return, and a resumed run continues
+/// it bit-identically.
+#[test]
+fn ema_follows_its_recurrence_is_deployed_and_resumes_bit_identically() {
+    let s = set();
+    let ema = EmaConfig {
+        max_decay: 0.9,
+        ..EmaConfig::default()
+    };
+    let train = |n| TrainConfig {
+        ema: Some(ema.clone()),
+        ..quick_train(5, n)
+    };
+    // Step by step: the average against the recurrence computed here from the weights.
+    let mut t = Trainer::<Vae>::new(small_vae(0), train(3), &s).unwrap();
+    let mut expected = weights(t.model());
+    for n in 0..12u64 {
+        t.train_step(&s).unwrap();
+        let d = ema.decay(n);
+        for (e, (_, _, p)) in expected.iter_mut().zip(weights(t.model())) {
+            for (ev, pv) in e.2.iter_mut().zip(&p) {
+                *ev = (d * *ev as f64 + (1.0 - d) * *pv as f64) as f32;
+            }
+        }
+        assert_eq!(weights(t.ema_model().unwrap()), expected, "step {n}");
+    }
+    // The average moved away from the weights (decay > 0 after step 1) and is what is deployed.
+    assert_ne!(weights(t.ema_model().unwrap()), weights(t.model()));
+    assert_eq!(weights(&t.trained().unwrap().model), expected);
+
+    // Evaluation sees the average; checkpoints carry it; load_trained returns it; resume continues it.
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("ema.safetensors");
+    let mut full = Trainer::<Vae>::new(small_vae(0), train(4), &s).unwrap();
+    let mut seen = Vec::new();
+    let opts = FitOptions {
+        eval_every: 1,
+        ..Default::default()
+    };
+    full.fit(&s, &opts, &mut (), |ctx| {
+        seen.push(weights(&ctx.trained()?.model));
+        Ok::<_, Error>(None)
+    })
+    .unwrap();
+    assert_eq!(seen.last().unwrap(), &weights(full.ema_model().unwrap()));
+    let mut first = Trainer::<Vae>::new(small_vae(0), train(2), &s).unwrap();
+    let opts = FitOptions {
+        checkpoint_path: Some(ck.clone()),
+        ..Default::default()
+    };
+    first.fit(&s, &opts, &mut (), no_eval).unwrap();
+    let loaded = load_trained::<Vae>(&ck).unwrap();
+    assert_eq!(weights(&loaded.model), weights(first.ema_model().unwrap()));
+    assert_ne!(weights(&loaded.model), weights(first.model()));
+    assert_eq!(
+        seen[1],
+        weights(&loaded.model),
+        "epoch 2's evaluation saw the average"
+    );
+    let mut resumed = Trainer::<Vae>::resume(&ck, small_vae(0), train(4), &s).unwrap();
+    resumed
+        .fit(&s, &FitOptions::default(), &mut (), no_eval)
+        .unwrap();
+    assert_eq!(weights(resumed.model()), weights(full.model()));
+    assert_eq!(
+        weights(resumed.ema_model().unwrap()),
+        weights(full.ema_model().unwrap())
+    );
+    // The EMA setting is part of the resume key, and its absence keeps the JSON as it was.
+    let plain = quick_train(5, 4);
+    let err = Trainer::<Vae>::resume(&ck, small_vae(0), plain.clone(), &s).unwrap_err();
+    assert!(err.to_string().contains("training config differs"), "{err}");
+    assert!(!serde_json::to_string(&plain).unwrap().contains("ema"));
+    assert!(
+        Trainer::<Vae>::new(small_vae(0), plain, &s)
+            .unwrap()
+            .ema_model()
+            .is_none()
+    );
+}

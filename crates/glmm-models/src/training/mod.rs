@@ -19,6 +19,7 @@
 //! file), [`sampler`] ([`BatchSampler`]), [`records`] (epoch records, resumable state,
 //! [`Trained`]) and this module ([`TrainConfig`], [`Trainer`]).
 
+pub mod ema;
 pub mod records;
 pub mod sampler;
 pub mod trainable;
@@ -35,6 +36,7 @@ use crate::error::{Error, Result, invalid_config};
 use crate::mlp::ParamSet;
 use crate::windows::{ObsNormaliser, TrainingSet, WindowConfig};
 
+pub use ema::EmaConfig;
 pub use records::{BestRecord, EpochRecord, Trained, TrainerState};
 pub use sampler::BatchSampler;
 pub(crate) use trainable::dim_check;
@@ -67,6 +69,12 @@ pub struct TrainConfig {
     /// earlier versions, whose `true` meant the x86 MXCSR FTZ + DAZ mode during the whole step,
     /// resume with the software flush.
     pub flush_denormals: bool,
+    /// An exponential moving average of the weights ([`ema`]; diffusion_policy's `EMAModel`):
+    /// when set, evaluation, [`Trainer::trained`] and [`crate::load_trained`] use the averaged
+    /// weights. `None` (the default, omitted from the JSON) trains and returns the weights
+    /// themselves. Part of the resume key.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ema: Option<EmaConfig>,
 }
 
 impl Default for TrainConfig {
@@ -78,6 +86,7 @@ impl Default for TrainConfig {
             n_epochs: 2000,
             seed: 0,
             flush_denormals: true,
+            ema: None,
         }
     }
 }
@@ -91,6 +100,9 @@ impl TrainConfig {
         }
         if self.steps_per_epoch == 0 {
             return Err(invalid_config("train.steps_per_epoch", "must be ≥ 1"));
+        }
+        if let Some(e) = &self.ema {
+            e.validate()?;
         }
         Ok(())
     }
@@ -166,7 +178,7 @@ pub struct FitOptions {
 /// What the evaluation hook sees.
 #[derive(Debug)]
 pub struct EvalContext<'a, M> {
-    /// The model as trained so far.
+    /// The model as trained so far (its weights' average when [`TrainConfig::ema`] is set).
     pub model: &'a M,
     /// Observation statistics of the training set.
     pub normaliser: &'a ObsNormaliser,
@@ -214,6 +226,8 @@ pub struct Trainer<M: TrainableModel> {
     pub(crate) normaliser: ObsNormaliser,
     pub(crate) windows: WindowConfig,
     pub(crate) scratch: M::Scratch,
+    /// The weights' average, bound as a model (`Some` exactly when `train.ema` is).
+    pub(crate) ema: Option<M>,
 }
 
 impl<M: TrainableModel> std::fmt::Debug for Trainer<M> {
@@ -240,6 +254,10 @@ impl<M: TrainableModel> Trainer<M> {
         let params = ParamSet::init(&specs, &mut rng)?;
         let sizes: Vec<usize> = params.vars().iter().map(|v| v.elem_count()).collect();
         let model = M::bind(&model_cfg, params)?;
+        let ema = match &train.ema {
+            Some(_) => Some(M::bind(&model_cfg, model.params().deep_clone()?)?),
+            None => None,
+        };
         let mut adam = Adam::new(train.adam.clone(), &sizes)?;
         adam.set_flush_subnormals(train.flush_denormals);
         Ok(Self {
@@ -257,6 +275,7 @@ impl<M: TrainableModel> Trainer<M> {
             normaliser: set.normaliser().clone(),
             windows: set.windows().clone(),
             scratch: M::Scratch::default(),
+            ema,
         })
     }
 
@@ -369,9 +388,20 @@ impl<M: TrainableModel> Trainer<M> {
         &self.normaliser
     }
 
-    /// A deep copy of the current model with its normaliser.
+    /// A deep copy of the current model with its normaliser: the weights' average when
+    /// [`TrainConfig::ema`] is set, the weights otherwise.
     pub fn trained(&self) -> Result<Trained<M>> {
-        snapshot(&self.model, &self.normaliser, &self.windows)
+        snapshot(self.deployed(), &self.normaliser, &self.windows)
+    }
+
+    /// The model that is evaluated and returned: the average, or the trained weights.
+    fn deployed(&self) -> &M {
+        self.ema.as_ref().unwrap_or(&self.model)
+    }
+
+    /// The weights' average (`None` without [`TrainConfig::ema`]).
+    pub fn ema_model(&self) -> Option<&M> {
+        self.ema.as_ref()
     }
 
     fn check_same_set(&self, set: &TrainingSet) -> Result<()> {
@@ -444,6 +474,13 @@ impl<M: TrainableModel> Trainer<M> {
             Grads::Host(g) => self.adam.update_host(vars, g)?,
             Grads::Autograd(g) => self.adam.update(vars, &g)?,
         }
+        if let (Some(cfg), Some(avg)) = (&self.train.ema, &self.ema) {
+            ema::update(
+                avg.params(),
+                self.model.params(),
+                cfg.decay(self.state.step),
+            )?;
+        }
         self.state.step += 1;
         Ok(values)
     }
@@ -504,7 +541,7 @@ impl<M: TrainableModel> Trainer<M> {
             let mut rec = self.run_epoch_inner(set, observer)?;
             if opts.eval_every > 0 && rec.epoch % opts.eval_every == 0 {
                 let ctx = EvalContext {
-                    model: &self.model,
+                    model: self.ema.as_ref().unwrap_or(&self.model),
                     normaliser: &self.normaliser,
                     windows: &self.windows,
                     record: &rec,
