@@ -541,7 +541,7 @@ impl<M: TrainableModel> Trainer<M> {
             let mut rec = self.run_epoch_inner(set, observer)?;
             if opts.eval_every > 0 && rec.epoch % opts.eval_every == 0 {
                 let ctx = EvalContext {
-                    model: self.ema.as_ref().unwrap_or(&self.model),
+                    model: self.deployed(),
                     normaliser: &self.normaliser,
                     windows: &self.windows,
                     record: &rec,
