@@ -22,8 +22,9 @@ pub use adam::{Adam, AdamConfig};
 pub use bf16::{Bf16Backend, bf16_backend};
 pub use checkpoint::{load_trained, load_trained_expecting};
 pub use diffusion::{
-    DdimConfig, Denoiser, DenoiserConfig, DiffusionPlan, DiffusionPolicy, DiffusionPolicyConfig,
-    Guidance, NoiseAwareClassifier, NoiseAwareClassifierConfig, NoiseSchedule, NoiseScheduleConfig,
+    ActionScaling, DdimConfig, Denoiser, DenoiserConfig, DiffusionPlan, DiffusionPolicy,
+    DiffusionPolicyConfig, Guidance, NoiseAwareClassifier, NoiseAwareClassifierConfig,
+    NoiseSchedule, NoiseScheduleConfig,
 };
 pub use error::{Error, Result};
 /// The old name of [`Error`], kept for one release.

@@ -68,6 +68,7 @@ fn denoiser_cfg() -> DenoiserConfig {
         time_embedding_dim: 16,
         schedule: schedule(),
         p_uncond: 0.3,
+        action_scaling: None,
     }
 }
 
@@ -80,6 +81,7 @@ fn guide_cfg() -> NoiseAwareClassifierConfig {
         hidden: vec![64, 64],
         time_embedding_dim: 16,
         schedule: schedule(),
+        action_scaling: None,
     }
 }
 
@@ -265,6 +267,114 @@ fn best_of_n_picks_the_legible_sample() {
     assert!(
         hits >= 38,
         "best-of-16 reached the target in {hits} of 40 plans"
+    );
+}
+
+/// The toy shrunk to the arm's scale: every action × 0.05 (blobs at (±0.025, 0), std 0.005, so
+/// the motion is far smaller than the unit noise of the forward process, as the demos' .04–.08).
+/// With min–max scaling fitted on the set, the denoiser and the noise-aware classifier train on
+/// [−1, 1] windows; samples come back in the demos' units, sit in the blobs, and classifier
+/// guidance (acting in the scaled space) still steers them; a guide with another scaling is a
+/// typed error.
+#[test]
+fn action_scaling_trains_in_the_scaled_space_and_samples_in_demo_units() {
+    const SHRINK: f64 = 0.05;
+    let small: Vec<Demo> = demos(20, 50, 7)
+        .into_iter()
+        .map(|mut d| {
+            d.actions.iter_mut().for_each(|a| *a *= SHRINK);
+            d
+        })
+        .collect();
+    let s = TrainingSet::from_demos(&small, &layout(), &windows()).unwrap();
+    let scaling = ActionScaling::fit(&s).unwrap();
+    assert!(
+        scaling.max[0] > 0.025 && scaling.min[0] < -0.025,
+        "{scaling:?}"
+    );
+    let dcfg = DenoiserConfig {
+        action_scaling: Some(scaling.clone()),
+        ..denoiser_cfg()
+    };
+    let gcfg = NoiseAwareClassifierConfig {
+        action_scaling: Some(scaling.clone()),
+        ..guide_cfg()
+    };
+    let json = serde_json::to_value(&dcfg).unwrap();
+    assert!(json.get("action_scaling").is_some());
+    let back: DenoiserConfig = serde_json::from_value(json).unwrap();
+    assert_eq!(back, dcfg);
+    let mut d = Trainer::<Denoiser>::new(dcfg, train(1, 40), &s).unwrap();
+    d.fit(&s, &FitOptions::default(), &mut (), |_| {
+        Ok::<_, Error>(None)
+    })
+    .unwrap();
+    let mut g = Trainer::<NoiseAwareClassifier>::new(gcfg, train(2, 20), &s).unwrap();
+    g.fit(&s, &FitOptions::default(), &mut (), |_| {
+        Ok::<_, Error>(None)
+    })
+    .unwrap();
+    let (d, g) = (d.trained().unwrap(), g.trained().unwrap());
+    let share = |guidance| {
+        let mut p = DiffusionPolicy::new(
+            &d,
+            Some(&g),
+            None,
+            DiffusionPolicyConfig {
+                guidance,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let x = p
+            .sample(&[0.0], 1, 400, &mut ChaCha8Rng::seed_from_u64(99))
+            .unwrap();
+        let r = SHRINK as f32;
+        let ones = x.chunks_exact(2).filter(|w| w[0] > 0.0).count() as f64 / 400.0;
+        let in_blob = x
+            .chunks_exact(2)
+            .filter(|w| ((w[0].abs() - 0.5 * r).powi(2) + w[1].powi(2)).sqrt() < 0.35 * r)
+            .count() as f64
+            / 400.0;
+        (ones, in_blob)
+    };
+    let (unguided, in_blob) = share(Guidance::None);
+    let (guided, _) = share(Guidance::Classifier { weight: 4.0 });
+    println!(
+        "scaled toy: unguided class-1 {unguided:.3} (in a blob {in_blob:.3}), CG w=4 {guided:.3}"
+    );
+    assert!(
+        (0.25..=0.75).contains(&unguided),
+        "class-1 share {unguided}"
+    );
+    assert!(
+        in_blob >= 0.8,
+        "only {in_blob} of the samples lie in a blob"
+    );
+    assert!(guided >= 0.9, "CG w = 4 reached goal 1 in {guided}");
+    // A guide fitted with another scaling (here: none) is refused by name.
+    let mut unscaled = g.clone();
+    unscaled.model =
+        NoiseAwareClassifier::from_params(guide_cfg(), g.model.params().clone()).unwrap();
+    let cg = DiffusionPolicyConfig {
+        guidance: Guidance::Classifier { weight: 1.0 },
+        ..Default::default()
+    };
+    assert_eq!(
+        field_of(DiffusionPolicy::new(&d, Some(&unscaled), None, cg).unwrap_err()),
+        "noise_aware_classifier.action_scaling"
+    );
+    // Scaling with the wrong width is refused when the trainer is built.
+    let narrow = DenoiserConfig {
+        action_scaling: Some(ActionScaling {
+            min: vec![0.0],
+            max: vec![1.0],
+        }),
+        ..denoiser_cfg()
+    };
+    assert_eq!(
+        field_of(Trainer::<Denoiser>::new(narrow, train(0, 1), &s).unwrap_err()),
+        "denoiser.action_scaling.min"
     );
 }
 

@@ -11,6 +11,10 @@
 //! * the noise-aware goal classifier ([`glmm_models::NoiseAwareClassifier`]) on the legibility
 //!   classifier's windows (the held-out split, when `classifier_holdout` is on), its last epoch.
 //!
+//! With [`DiffusionStudyConfig::fit_action_scaling`], both train on actions scaled to [−1, 1]
+//! by the range of the denoiser's windows (every demo), fitted once and stored in both configs,
+//! so in both checkpoints.
+//!
 //! Their trainer seeds are models 3 and 4 of the study's training stream, so adding the diffusion
 //! actor changes no other model, and its algorithms come after the others in the study list, so
 //! no other algorithm's rollouts change either (`tests/diffusion_study.rs`).
@@ -18,8 +22,9 @@
 use std::path::Path;
 
 use glmm_models::{
-    DdimConfig, Denoiser, DenoiserConfig, DiffusionPolicy, DiffusionPolicyConfig, Guidance,
-    LegibilityClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig, Trained, TrainingSet,
+    ActionScaling, DdimConfig, Denoiser, DenoiserConfig, DiffusionPolicy, DiffusionPolicyConfig,
+    Guidance, LegibilityClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig, Trained,
+    TrainingSet,
 };
 use serde::{Deserialize, Serialize};
 use study_kit::progress::Bars;
@@ -42,11 +47,12 @@ pub const MAX_WEIGHTS: usize = 32;
 /// Largest guidance weight or scale accepted (beyond it the guided ε dwarfs the model's).
 pub const MAX_WEIGHT: f64 = 1e3;
 
-/// The diffusion actor of the study (module docs). `Default` is the sweep at the
-/// default profile's budget: w and γ ∈ {0, 0.5, 1, 2, 4, 8}, best-of-64, DDIM with 10 steps, the
-/// denoiser trained like the default profile's VAE (200 × 100 steps, lr 1e-3, selection every 25
-/// epochs on 20 rollouts) and the noise-aware classifier like its legibility classifier (40 ×
-/// 100 steps, last epoch).
+/// The diffusion actor of the study (module docs). `Default` is the sweep: w and γ ∈
+/// {0, 0.5, 1, 2, 4, 8}, best-of-64, DDIM with 10 steps, min–max action scaling, the denoiser
+/// trained with the settings docs/GLMM_STUDY.md's rule kept on unguided success (1500 × 100
+/// steps, batch 100, lr 1e-3, EMA of the weights, selection every 250 epochs on 40 rollouts) and
+/// the noise-aware classifier like the default profile's legibility classifier (40 × 100 steps,
+/// last epoch).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct DiffusionStudyConfig {
@@ -69,6 +75,10 @@ pub struct DiffusionStudyConfig {
     /// Best-of-N over unguided samples with the legibility classifier (GLMM's selection):
     /// `Diffusion best-of-N (N=…)`; 0 or 1 = not run.
     pub best_of_n: usize,
+    /// Fit min–max action scaling ([`glmm_models::ActionScaling`]) on the denoiser's training
+    /// windows and give it to both the denoiser and the noise-aware classifier (on, the rule's
+    /// choice). With it on, neither may carry a scaling of its own.
+    pub fit_action_scaling: bool,
 }
 
 impl Default for DiffusionStudyConfig {
@@ -88,15 +98,22 @@ impl Default for DiffusionStudyConfig {
             },
         };
         let weights = vec![0.0, 0.5, 1.0, 2.0, 4.0, 8.0];
+        // The denoiser's budget and averaging are the ones the rule of docs/GLMM_STUDY.md
+        // ("The rule that fixes the actor's configuration") kept, on unguided success only:
+        // 1500 epochs with an EMA of the weights, evaluated every 250 epochs on 40 rollouts.
+        let mut denoiser_training = quick(1500, 250);
+        denoiser_training.train.ema = Some(glmm_models::EmaConfig::default());
+        denoiser_training.selection.eval_rollouts = 40;
         Self {
             denoiser: DenoiserConfig::default(),
-            denoiser_training: quick(200, 25),
+            denoiser_training,
             noise_aware_classifier: NoiseAwareClassifierConfig::default(),
             noise_aware_classifier_training: quick(40, 0),
             sampler: DdimConfig::default(),
             classifier_weights: weights.clone(),
             free_scales: weights,
             best_of_n: 64,
+            fit_action_scaling: true,
         }
     }
 }
@@ -161,6 +178,24 @@ impl DiffusionStudyConfig {
                     format!("{found}, but the study's window needs {expected}"),
                 );
             }
+        }
+        if self.fit_action_scaling {
+            for (f, given) in [
+                ("denoiser.action_scaling", &d.action_scaling),
+                ("noise_aware_classifier.action_scaling", &g.action_scaling),
+            ] {
+                if given.is_some() {
+                    return bad(
+                        f,
+                        "given, and fit_action_scaling is on: set one or the other".into(),
+                    );
+                }
+            }
+        } else if g.action_scaling != d.action_scaling {
+            return bad(
+                "noise_aware_classifier.action_scaling",
+                "must be the denoiser's (guidance gradients are taken in its space)".into(),
+            );
         }
         if g.schedule != d.schedule {
             return bad(
@@ -291,6 +326,13 @@ pub(crate) fn train_diffusion(
     ] {
         width(f, configured, data)?;
     }
+    let (mut denoiser_cfg, mut guide_cfg) =
+        (dcfg.denoiser.clone(), dcfg.noise_aware_classifier.clone());
+    if dcfg.fit_action_scaling {
+        let scaling = ActionScaling::fit(set)?;
+        denoiser_cfg.action_scaling = Some(scaling.clone());
+        guide_cfg.action_scaling = Some(scaling);
+    }
     // The denoiser, selected by the unguided policy's success (model 3).
     let mut env = rollouts::study_env(cfg)?;
     let training = &dcfg.denoiser_training;
@@ -304,7 +346,7 @@ pub(crate) fn train_diffusion(
     let (denoiser, s_denoiser, _) = train_model::<Denoiser>(
         cfg,
         run,
-        dcfg.denoiser.clone(),
+        denoiser_cfg,
         set,
         ckpt_dir,
         bars,
@@ -333,7 +375,7 @@ pub(crate) fn train_diffusion(
     let (noise_aware_classifier, s_guide, _) = train_model::<NoiseAwareClassifier>(
         cfg,
         run,
-        dcfg.noise_aware_classifier.clone(),
+        guide_cfg,
         &classifier_data.train,
         ckpt_dir,
         bars,

@@ -118,6 +118,23 @@ fn the_diffusion_actor_runs_beside_the_papers_algorithms_and_changes_none_of_the
     ] {
         assert!(b.join("checkpoints").join(f).is_file(), "{f}");
     }
+    // Both networks carry the one scaling fitted on the demos (the default
+    // `fit_action_scaling`), in their checkpoints; the denoiser's averaged weights are kept.
+    let den = glmm_models::load_trained::<glmm_models::Denoiser>(
+        &b.join("checkpoints/denoiser.last.safetensors"),
+    )
+    .unwrap();
+    let nac = glmm_models::load_trained::<glmm_models::NoiseAwareClassifier>(
+        &b.join("checkpoints/noise_aware_classifier.last.safetensors"),
+    )
+    .unwrap();
+    let scaling = den.model.config().action_scaling.clone().expect("fitted");
+    assert_eq!(nac.model.config().action_scaling.as_ref(), Some(&scaling));
+    assert_eq!(scaling.min.len(), 4);
+    assert!(
+        (0..4).all(|j| scaling.min[j] < scaling.max[j]),
+        "{scaling:?}"
+    );
     glmm_study::run(&cb).unwrap();
     let mut again = summary_json(&b);
     for k in 0..5 {
@@ -134,7 +151,26 @@ fn the_diffusion_actor_runs_beside_the_papers_algorithms_and_changes_none_of_the
 fn bad_diffusion_settings_are_named_before_anything_runs() {
     let tmp = tempfile::tempdir().unwrap();
     type Edit = fn(&mut DiffusionStudyConfig);
-    let cases: [(Edit, &str); 8] = [
+    let cases: [(Edit, &str); 10] = [
+        (
+            |d| {
+                d.denoiser.action_scaling = Some(glmm_models::ActionScaling {
+                    min: vec![-1.0; 4],
+                    max: vec![1.0; 4],
+                })
+            },
+            "diffusion.denoiser.action_scaling",
+        ),
+        (
+            |d| {
+                d.fit_action_scaling = false;
+                d.noise_aware_classifier.action_scaling = Some(glmm_models::ActionScaling {
+                    min: vec![-1.0; 4],
+                    max: vec![1.0; 4],
+                })
+            },
+            "diffusion.noise_aware_classifier.action_scaling",
+        ),
         (
             |d| d.classifier_weights = vec![-1.0],
             "diffusion.classifier_weights",

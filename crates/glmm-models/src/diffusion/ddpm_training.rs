@@ -2,7 +2,8 @@
 //! dropout of the goal, Ho & Salimans 2022, Algorithm 1).
 //!
 //! For every window `x_0` of a minibatch (the VAE's windows: [`crate::TrainingSet`], observations
-//! normalised with its [`crate::ObsNormaliser`], actions as recorded), the trainer's RNG draws,
+//! normalised with its [`crate::ObsNormaliser`], actions as recorded and then, when the config
+//! has one, scaled by its [`super::ActionScaling`]), the trainer's RNG draws,
 //! in this order, a step `k ~ U{0, …, K−1}` per row, the noise `ε ~ N(0, I)` (rows × window,
 //! f32), and a uniform `u` per row; the goal is replaced by the "no goal" token when
 //! `u < p_uncond`. The loss is the mean over batch and window elements of
@@ -20,6 +21,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
+use super::action_scaling::scaled;
 use super::denoiser::{Denoiser, DenoiserConfig, push_input_row};
 use super::noise_schedule::NoiseSchedule;
 use crate::error::{Result, invalid_input};
@@ -98,7 +100,8 @@ fn batch_inputs(
         ));
     }
     let d = NoiseDraws::draw(rng, rows, schedule.steps(), w, Some(cfg.p_uncond));
-    let xk = d.noised(schedule, actions);
+    let x0 = scaled(cfg.action_scaling.as_ref(), actions)?;
+    let xk = d.noised(schedule, &x0);
     let mut inputs = Vec::with_capacity(rows * cfg.input_dim());
     for r in 0..rows {
         let goal = if d.drop[r] {

@@ -11,6 +11,7 @@ use candle_core::Tensor;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::action_scaling::ActionScaling;
 use super::noise_schedule::{NoiseSchedule, NoiseScheduleConfig, timestep_embedding};
 use crate::error::{Result, invalid_config};
 use crate::host::{Work, split_first_layer};
@@ -40,6 +41,10 @@ pub struct DenoiserConfig {
     /// Probability of replacing the goal by the "no goal" token in training (0.2). 1 trains
     /// an unconditional model only, 0 a conditional one only.
     pub p_uncond: f64,
+    /// Min–max scaling of the actions to [−1, 1] ([`ActionScaling`]; none: raw actions, and
+    /// omitted from the JSON). The study fits it on its demos when asked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub action_scaling: Option<ActionScaling>,
 }
 
 impl Default for DenoiserConfig {
@@ -53,6 +58,7 @@ impl Default for DenoiserConfig {
             time_embedding_dim: 32,
             schedule: NoiseScheduleConfig::default(),
             p_uncond: 0.2,
+            action_scaling: None,
         }
     }
 }
@@ -81,6 +87,9 @@ impl DenoiserConfig {
                 "denoiser.p_uncond",
                 format!("must be in [0, 1], got {}", self.p_uncond),
             ));
+        }
+        if let Some(a) = &self.action_scaling {
+            a.validate_as("denoiser.action_scaling", self.action_dim)?;
         }
         self.schedule.validate_as("denoiser.schedule.")
     }
@@ -274,6 +283,14 @@ mod tests {
         assert_eq!(c.hidden, vec![300, 400]);
         assert_eq!(c.window_dim(), 40);
         assert_eq!(c.input_dim(), 40 + 32 + 29 + 3);
+        // no scaling by default, and then no key: configs and fingerprints from before it
+        // existed are unchanged
+        assert_eq!(c.action_scaling, None);
+        assert!(
+            !serde_json::to_string(&c)
+                .unwrap()
+                .contains("action_scaling")
+        );
         let parsed: DenoiserConfig = serde_json::from_str(r#"{"p_uncond": 0.1}"#).unwrap();
         assert_eq!(parsed.p_uncond, 0.1);
         assert!(serde_json::from_str::<DenoiserConfig>(r#"{"p_uncnd": 0.1}"#).is_err());

@@ -174,6 +174,16 @@ impl DiffusionPolicy {
                     gc.window_dim(),
                 )?;
                 dims("noise-aware classifier n_goals", dc.n_goals, gc.n_goals)?;
+                if gc.action_scaling != dc.action_scaling {
+                    return Err(invalid_config(
+                        "noise_aware_classifier.action_scaling",
+                        format!(
+                            "{:?} differs from the denoiser's {:?} (the guidance gradient would \
+                             be taken in another space)",
+                            gc.action_scaling, dc.action_scaling
+                        ),
+                    ));
+                }
                 Some((
                     ClassifierGuidance::new(g.model.host()?, *weight),
                     g.normaliser.clone(),
@@ -244,7 +254,8 @@ impl DiffusionPolicy {
         self.denoiser.cfg.n_goals
     }
 
-    /// `n` guided samples (n × window, f32) for raw observation `obs` and goal `goal`, without
+    /// `n` guided samples (n × window, f32, in the demos' units: unscaled when the denoiser has
+    /// an [`super::ActionScaling`]) for raw observation `obs` and goal `goal`, without
     /// selection.
     pub fn sample<R: Rng + ?Sized>(
         &mut self,
@@ -277,7 +288,7 @@ impl DiffusionPolicy {
         }
         let w = denoiser.cfg.window_dim();
         let sampler: &DdimSampler = sampler;
-        sampler.sample(n, w, rng, |k, x, out| {
+        let mut samples = sampler.sample(n, w, rng, |k, x, out| {
             match &cfg.guidance {
                 Guidance::None => denoiser.eps_into(x, n, k, obs_d, n_goals, work, out),
                 Guidance::ClassifierFree { scale } => {
@@ -296,7 +307,11 @@ impl DiffusionPolicy {
                 }
             }
             Ok(())
-        })
+        })?;
+        if let Some(a) = &denoiser.cfg.action_scaling {
+            a.unscale(&mut samples)?;
+        }
+        Ok(samples)
     }
 
     /// One planning step: N samples, the best by the legibility classifier when N > 1.

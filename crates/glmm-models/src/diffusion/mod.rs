@@ -2,6 +2,8 @@
 //! name diffusion classifier guidance as the explicit form of GLMM's best-of-N selection).
 //!
 //! One paper concept per file:
+//! * [`action_scaling`] — min–max scaling of the actions to [−1, 1] (diffusion_policy's
+//!   `LinearNormalizer`), shared by the denoiser and the noise-aware classifier;
 //! * [`noise_schedule`] — the cosine schedule (Nichol & Dhariwal 2021) and the DDPM / DDIM closed
 //!   forms;
 //! * [`denoiser`] — the ε-prediction MLP over `x_k ⊕ emb(k) ⊕ s_t ⊕ goal` (with a "no goal" token);
@@ -13,6 +15,7 @@
 //! * [`classifier_guidance`] — the ε shift of Dhariwal & Nichol;
 //! * [`diffusion_policy`] — the [`crate::Policy`]: unguided, CG(w), CFG(γ), best-of-N.
 
+pub mod action_scaling;
 pub mod classifier_guidance;
 pub mod ddim_sampler;
 pub mod ddpm_training;
@@ -21,6 +24,7 @@ pub mod diffusion_policy;
 pub mod noise_aware_classifier;
 pub mod noise_schedule;
 
+pub use action_scaling::ActionScaling;
 pub use classifier_guidance::{ClassifierGuidance, guide_eps};
 pub use ddim_sampler::{DdimConfig, DdimSampler, cfg_combine, ddim_timesteps};
 pub use ddpm_training::DenoiserScratch;

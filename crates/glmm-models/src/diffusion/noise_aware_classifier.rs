@@ -15,6 +15,7 @@ use candle_core::Tensor;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::action_scaling::{ActionScaling, scaled};
 use super::ddpm_training::NoiseDraws;
 use super::denoiser::check_embedding_dim;
 use super::noise_schedule::{NoiseSchedule, NoiseScheduleConfig, timestep_embedding};
@@ -49,6 +50,10 @@ pub struct NoiseAwareClassifierConfig {
     pub time_embedding_dim: usize,
     /// The noise schedule (must be the denoiser's when used for guidance).
     pub schedule: NoiseScheduleConfig,
+    /// Min–max action scaling ([`ActionScaling`]; must be the denoiser's when used for
+    /// guidance; none: raw actions, omitted from the JSON).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub action_scaling: Option<ActionScaling>,
 }
 
 impl Default for NoiseAwareClassifierConfig {
@@ -62,6 +67,7 @@ impl Default for NoiseAwareClassifierConfig {
             hidden: c.hidden,
             time_embedding_dim: 32,
             schedule: NoiseScheduleConfig::default(),
+            action_scaling: None,
         }
     }
 }
@@ -94,6 +100,9 @@ impl NoiseAwareClassifierConfig {
             "noise_aware_classifier.time_embedding_dim",
             self.time_embedding_dim,
         )?;
+        if let Some(a) = &self.action_scaling {
+            a.validate_as("noise_aware_classifier.action_scaling", self.action_dim)?;
+        }
         self.schedule
             .validate_as("noise_aware_classifier.schedule.")
     }
@@ -184,7 +193,8 @@ impl NoiseAwareClassifier {
             ));
         }
         let d = NoiseDraws::draw(rng, rows, self.schedule.steps(), w, None);
-        let xk = d.noised(&self.schedule, actions);
+        let x0 = scaled(self.cfg.action_scaling.as_ref(), actions)?;
+        let xk = d.noised(&self.schedule, &x0);
         let mut oe = Vec::with_capacity(rows * (od + e));
         for r in 0..rows {
             oe.extend_from_slice(&obs[r * od..(r + 1) * od]);
@@ -439,6 +449,7 @@ mod tests {
                 steps: 20,
                 ..Default::default()
             },
+            action_scaling: None,
         };
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let params = ParamSet::init(&cfg.specs(), &mut rng).unwrap();

@@ -7,6 +7,9 @@
 //! * `train EPOCHS EVAL_EVERY ACTION_SCALING T_A STEPS LR EMA N` — train a denoiser (scaling 0 =
 //!   none, 1 = min–max to [−1, 1], 2 = z-score; EMA 0/1 with diffusion_policy's decay) and report
 //!   the unguided success on N evaluation rollouts every EVAL_EVERY epochs.
+//! * `libtrain EPOCHS EVAL_EVERY N_EVAL K LR BATCH T_A` — the same with the library's EMA and
+//!   min–max action scaling, K noise-schedule steps, learning rate and batch size.
+//! `PROBE_CONFIG=configs/glmm_diffusion.json` instead of `PROBE_RUN` generates the config's demos.
 //! Only success and action errors are read here, never legibility. The EMA here is hand-rolled (the
 //! runs predate `TrainConfig::ema`): its decay is `1 − (1 + n)^−0.75` from the first step, n = steps
 //! done, i.e. without the library's two warm-up steps of decay 0.
@@ -28,6 +31,13 @@ fn run_dir() -> PathBuf {
 }
 
 fn config() -> StudyConfig {
+    if let Ok(p) = std::env::var("PROBE_CONFIG") {
+        // a study config file (e.g. configs/glmm_diffusion.json): its demos are generated afresh
+        let mut cfg: StudyConfig = serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap();
+        cfg.out_dir = std::env::temp_dir().join(format!("probe-out-{}", std::process::id()));
+        cfg.quiet = true;
+        return cfg;
+    }
     let run: serde_json::Value =
         serde_json::from_slice(&std::fs::read(run_dir().join("sweep_run.json")).unwrap()).unwrap();
     let mut cfg: StudyConfig = serde_json::from_value(run["config"].clone()).unwrap();
@@ -210,6 +220,55 @@ fn main() {
             }
             trainer.save_checkpoint(&PathBuf::from(&out)).unwrap();
             println!("saved {out}");
+        }
+        "libtrain" => {
+            // libtrain EPOCHS EVAL_EVERY N_EVAL K LR BATCH TA: the library's own EMA
+            // (`TrainConfig::ema`) and min–max scaling (`DenoiserConfig::action_scaling`, fitted on
+            // the denoiser's windows as the study's `fit_action_scaling` does); K = training steps
+            // of the noise schedule; unguided success on N_EVAL evaluation rollouts every
+            // EVAL_EVERY epochs (the rule's reading), then the checkpoint is saved.
+            let a: Vec<f64> = args[2..9].iter().map(|s| s.parse().unwrap()).collect();
+            let (epochs, every, n_eval, k) = (a[0] as usize, a[1] as usize, a[2] as usize, a[3] as usize);
+            let (lr, batch, ta) = (a[4], a[5] as usize, a[6] as usize);
+            let wc = WindowConfig { horizon: cfg.vae_model.horizon, action_dim: 4, n_goals: 2 };
+            let set = TrainingSet::from_demos(&demos.model_demos, &demos.layout, &wc).unwrap();
+            let dcfg = cfg.diffusion.clone().unwrap();
+            let mut den = dcfg.denoiser.clone();
+            den.action_scaling = Some(glmm_models::ActionScaling::fit(&set).unwrap());
+            den.schedule.steps = k;
+            println!("scaling {:?}", den.action_scaling);
+            let mut tc = dcfg.denoiser_training.train.clone();
+            tc.adam.lr = lr;
+            tc.batch_size = batch;
+            tc.n_epochs = epochs;
+            tc.seed = 12345;
+            tc.ema = Some(glmm_models::EmaConfig::default());
+            let mut trainer = glmm_models::Trainer::<Denoiser>::new(den, tc, &set).unwrap();
+            let mut env = rollouts::study_env(&cfg).unwrap();
+            let t0 = std::time::Instant::now();
+            let pc = DiffusionPolicyConfig {
+                sampler: DdimConfig { steps: 10.min(k), eta: 0.0, clip_sample: true },
+                guidance: Guidance::None,
+                n_samples: 1,
+                action_horizon: ta,
+            };
+            let opts = glmm_models::FitOptions { eval_every: every, ..Default::default() };
+            trainer
+                .fit(&set, &opts, &mut (), |ctx| {
+                    let model = ctx.trained()?;
+                    let mut pol = Seeded::new(DiffusionPolicy::new(&model, None, None, pc.clone())?);
+                    let rs = rollouts::run_rollouts(&mut env, &mut pol, n_eval, cfg.horizon, RolloutSeeds::eval(cfg.seed, 3), None)
+                        .map_err(|e| glmm_models::Error::InvalidInput { what: "rollouts".into(), reason: e.to_string() })?;
+                    let sr = rollouts::success_rate(&rs);
+                    let goal = rs.iter().filter(|r| r.goal_correct()).count() as f64 / n_eval as f64;
+                    println!("epoch {} loss {:.4} eval success {sr:.3} (goal-correct {goal:.3}) ({:.0}s)",
+                        ctx.record.epoch, ctx.record.losses[0].1, t0.elapsed().as_secs_f64());
+                    Ok::<_, glmm_models::Error>(Some(sr))
+                })
+                .unwrap();
+            let out = format!("lib-{epochs}-k{k}-lr{lr}-b{batch}.safetensors");
+            trainer.save_checkpoint(&PathBuf::from(&out)).unwrap();
+            println!("saved {out} (EMA weights deployed by load_trained)");
         }
         _ => panic!("mode"),
     }
