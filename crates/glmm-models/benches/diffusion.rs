@@ -2,7 +2,9 @@
 //! 10 × 4 action window, K = 100:
 //!
 //! * `diffusion_train_step` — one Adam step of the denoiser, batch 100 (hand-written ε-MSE
-//!   gradient); `noise_aware_classifier_train_step` — the same for the guidance classifier;
+//!   gradient); `diffusion_train_step_ema_scaled` — the same as the study trains it, with the
+//!   EMA update of the weights and min–max action scaling; `noise_aware_classifier_train_step` —
+//!   the same for the guidance classifier;
 //! * `diffusion_act/*` — one planning step with DDIM 10 steps: `unguided_1` (N = 1),
 //!   `cfg_1` (classifier-free, two denoiser passes per step), `cg_1` (classifier guidance, the
 //!   classifier's forward and input gradient included), `best_of_64` (64 unguided samples scored
@@ -15,8 +17,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, Throughput};
 use glmm_models::{
-    ClassifierConfig, Demo, Denoiser, DenoiserConfig, DiffusionPolicy, DiffusionPolicyConfig,
-    Guidance, LegibilityClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig, ObsLayout,
+    ActionScaling, ClassifierConfig, Demo, Denoiser, DenoiserConfig, DiffusionPolicy, DiffusionPolicyConfig,
+    EmaConfig, Guidance, LegibilityClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig, ObsLayout,
     TrainConfig, Trainer, TrainingSet, WindowConfig,
 };
 use rand::{Rng, SeedableRng};
@@ -49,6 +51,18 @@ fn benches(c: &mut Criterion) {
     g.throughput(Throughput::Elements(1));
     g.bench_function("diffusion_train_step", |b| {
         b.iter(|| black_box(den.train_step(&set).expect("step")))
+    });
+    let deployed = DenoiserConfig {
+        action_scaling: Some(ActionScaling::fit(&set).expect("scaling")),
+        ..DenoiserConfig::default()
+    };
+    let with_ema = TrainConfig {
+        ema: Some(EmaConfig::default()),
+        ..train.clone()
+    };
+    let mut den_ema = Trainer::<Denoiser>::new(deployed, with_ema, &set).expect("denoiser");
+    g.bench_function("diffusion_train_step_ema_scaled", |b| {
+        b.iter(|| black_box(den_ema.train_step(&set).expect("step")))
     });
     let mut guide = Trainer::<NoiseAwareClassifier>::new(
         NoiseAwareClassifierConfig::default(),
