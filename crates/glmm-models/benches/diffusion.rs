@@ -17,9 +17,9 @@ use std::hint::black_box;
 
 use criterion::{Criterion, Throughput};
 use glmm_models::{
-    ActionScaling, ClassifierConfig, Demo, Denoiser, DenoiserConfig, DiffusionPolicy, DiffusionPolicyConfig,
-    EmaConfig, Guidance, LegibilityClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig, ObsLayout,
-    TrainConfig, Trainer, TrainingSet, WindowConfig,
+    ActionScaling, ClassifierConfig, Demo, Denoiser, DenoiserConfig, DiffusionPolicy,
+    DiffusionPolicyConfig, EmaConfig, Guidance, LegibilityClassifier, NoiseAwareClassifier,
+    NoiseAwareClassifierConfig, ObsLayout, TrainConfig, Trainer, TrainingSet, WindowConfig,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
