@@ -49,8 +49,9 @@ pub const MAX_WEIGHT: f64 = 1e3;
 
 /// The diffusion actor of the study (module docs). `Default` is the sweep: w and γ ∈
 /// {0, 0.5, 1, 2, 4, 8}, best-of-64, DDIM with 10 steps, min–max action scaling, the denoiser
-/// trained with the settings docs/GLMM_STUDY.md's rule kept on unguided success (1500 × 100
-/// steps, batch 100, lr 1e-3, EMA of the weights, selection every 250 epochs on 40 rollouts) and
+/// trained with the settings docs/GLMM_STUDY.md's rule kept on unguided success (K = 20 noise
+/// levels, for the noise-aware classifier too; 1500 × 100 steps, batch 100, lr 1e-3, EMA of the
+/// weights, selection every 250 epochs on 40 rollouts) and
 /// the noise-aware classifier like the default profile's legibility classifier (40 × 100 steps,
 /// last epoch).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -98,16 +99,27 @@ impl Default for DiffusionStudyConfig {
             },
         };
         let weights = vec![0.0, 0.5, 1.0, 2.0, 4.0, 8.0];
-        // The denoiser's budget and averaging are the ones the rule of docs/GLMM_STUDY.md
-        // ("The rule that fixes the actor's configuration") kept, on unguided success only:
-        // 1500 epochs with an EMA of the weights, evaluated every 250 epochs on 40 rollouts.
+        // The denoiser's budget, averaging and noise levels are the ones the rule of
+        // docs/GLMM_STUDY.md ("The rule that fixes the actor's configuration" and its second and
+        // third rounds) kept, on unguided success only: K = 20 noise levels, 1500 epochs with an
+        // EMA of the weights, evaluated every 250 epochs on 40 rollouts.
         let mut denoiser_training = quick(1500, 250);
         denoiser_training.train.ema = Some(glmm_models::EmaConfig::default());
         denoiser_training.selection.eval_rollouts = 40;
+        let schedule = glmm_models::NoiseScheduleConfig {
+            steps: 20,
+            ..Default::default()
+        };
         Self {
-            denoiser: DenoiserConfig::default(),
+            denoiser: DenoiserConfig {
+                schedule: schedule.clone(),
+                ..DenoiserConfig::default()
+            },
             denoiser_training,
-            noise_aware_classifier: NoiseAwareClassifierConfig::default(),
+            noise_aware_classifier: NoiseAwareClassifierConfig {
+                schedule,
+                ..NoiseAwareClassifierConfig::default()
+            },
             noise_aware_classifier_training: quick(40, 0),
             sampler: DdimConfig::default(),
             classifier_weights: weights.clone(),
