@@ -7,9 +7,9 @@
 //! * `train EPOCHS EVAL_EVERY ACTION_SCALING T_A STEPS LR EMA N` — train a denoiser (scaling 0 =
 //!   none, 1 = min–max to [−1, 1], 2 = z-score; EMA 0/1 with diffusion_policy's decay) and report
 //!   the unguided success on N evaluation rollouts every EVAL_EVERY epochs.
-//! * `libtrain EPOCHS EVAL_EVERY N_EVAL K LR BATCH T_A [P_UNCOND]` — the same with the library's
+//! * `libtrain EPOCHS EVAL_EVERY N_EVAL K LR BATCH T_A [P_UNCOND [SEED]]` — the same with the library's
 //!   EMA and min–max action scaling, K noise-schedule steps, learning rate, batch size and the
-//!   probability of the "no goal" token in training.
+//!   probability of the "no goal" token in training (trainer seed 12345 unless given).
 //! `PROBE_CONFIG=configs/glmm_diffusion.json` instead of `PROBE_RUN` generates the config's demos.
 //! Only success and action errors are read here, never legibility. The EMA here is hand-rolled (the
 //! runs predate `TrainConfig::ema`): its decay is `1 − (1 + n)^−0.75` from the first step, n = steps
@@ -223,7 +223,7 @@ fn main() {
             println!("saved {out}");
         }
         "libtrain" => {
-            // libtrain EPOCHS EVAL_EVERY N_EVAL K LR BATCH TA [P_UNCOND]: the library's own EMA
+            // libtrain EPOCHS EVAL_EVERY N_EVAL K LR BATCH TA [P_UNCOND [SEED]]: the library's own EMA
             // (`TrainConfig::ema`) and min–max scaling (`DenoiserConfig::action_scaling`, fitted on
             // the denoiser's windows as the study's `fit_action_scaling` does); K = training steps
             // of the noise schedule; unguided success on N_EVAL evaluation rollouts every
@@ -245,7 +245,7 @@ fn main() {
             tc.adam.lr = lr;
             tc.batch_size = batch;
             tc.n_epochs = epochs;
-            tc.seed = 12345;
+            tc.seed = args.get(10).map(|s| s.parse().unwrap()).unwrap_or(12345);
             tc.ema = Some(glmm_models::EmaConfig::default());
             let mut trainer = glmm_models::Trainer::<Denoiser>::new(den, tc, &set).unwrap();
             let mut env = rollouts::study_env(&cfg).unwrap();
