@@ -108,9 +108,12 @@ impl ActionScaling {
                 format!("{} values is not a multiple of action_dim {a}", x.len()),
             ));
         }
-        let coef: Vec<(f64, f64)> = (0..a).map(|j| self.affine(j)).collect();
-        for (i, v) in x.iter_mut().enumerate() {
-            *v = f(*v as f64, coef[i % a]) as f32;
+        // one time step (a values) at a time: no buffer for the coefficients, which matters on
+        // `DiffusionPolicy::sample`'s per-control-step path
+        for step in x.chunks_exact_mut(a) {
+            for (j, v) in step.iter_mut().enumerate() {
+                *v = f(*v as f64, self.affine(j)) as f32;
+            }
         }
         Ok(())
     }
