@@ -17,6 +17,9 @@
 //! * Busch: Experiment A (DMP) vs B (viapoint) on `optimisation_change_percent` (the change of
 //!   normalised T_subject from habituation end to optimisation end) per seed, Wilcoxon over seeds,
 //!   and the pooled Welch test over every observer's `observer_drop_percent`.
+//!
+//! A GLMM sweep with the diffusion actor also gets the trade-off goal of issue 15 per diffusion
+//! setting ([`crate::goal`]) and the legibility-against-success frontier figures.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -31,6 +34,7 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::error::{Error, Result, io};
+use crate::goal::{GoalRow, goal_md, goal_rows};
 use crate::plan::Plan;
 use crate::spec::StudyKind;
 
@@ -51,7 +55,7 @@ pub struct Metric {
 }
 
 impl Metric {
-    fn new(values: Vec<Option<f64>>) -> Self {
+    pub(crate) fn new(values: Vec<Option<f64>>) -> Self {
         let x: Vec<f64> = values.iter().flatten().copied().collect();
         let mean = (!x.is_empty()).then(|| x.iter().sum::<f64>() / x.len() as f64);
         let ci = mean_ci(&x, LEVEL).ok();
@@ -63,7 +67,7 @@ impl Metric {
         }
     }
 
-    fn cell(&self) -> String {
+    pub(crate) fn cell(&self) -> String {
         match (self.mean, &self.ci) {
             (_, Some(c)) => format!("{:.4} ± {:.4}", c.mean, c.half_width),
             (Some(m), None) => format!("{m:.4}"),
@@ -128,6 +132,10 @@ pub struct SweepSummary {
     pub configurations: Vec<ConfigSummary>,
     /// Tests across seeds.
     pub tests: Vec<SeedTest>,
+    /// The trade-off goal of issue 15, per diffusion setting ([`crate::goal`]); absent when no
+    /// configuration has the diffusion actor.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub goal: Vec<GoalRow>,
     /// What was not aggregated: path → why.
     pub skipped: BTreeMap<String, String>,
 }
@@ -457,11 +465,16 @@ pub fn summarise(plan: &Plan) -> Result<SweepSummary> {
             metrics,
         });
     }
+    let goal = match study {
+        StudyKind::Glmm => configurations.iter().flat_map(goal_rows).collect(),
+        StudyKind::Busch => Vec::new(),
+    };
     Ok(SweepSummary {
         study,
         level: LEVEL,
         configurations,
         tests,
+        goal,
         skipped,
     })
 }
@@ -780,6 +793,10 @@ pub fn tables_txt(s: &SweepSummary) -> String {
             );
         }
     }
+    if !s.goal.is_empty() {
+        let _ = writeln!(t, "\n== the goal of issue 15 (per diffusion setting)");
+        t.push_str(&goal_md(&s.goal));
+    }
     if !s.skipped.is_empty() {
         let _ = writeln!(t, "\n== not aggregated");
         for (p, why) in &s.skipped {
@@ -861,6 +878,7 @@ pub fn tables_md(s: &SweepSummary) -> String {
             );
         }
     }
+    t.push_str(&goal_md(&s.goal));
     let _ = writeln!(
         t,
         "\nmean ± half width of the {:.0} % Student-t interval over seeds; written by `sweep aggregate`.",

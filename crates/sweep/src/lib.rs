@@ -5,6 +5,7 @@ pub mod aggregate;
 pub mod cli;
 mod error;
 pub mod exec;
+pub mod goal;
 pub mod local;
 pub mod plan;
 pub mod slurm;

@@ -318,3 +318,82 @@ fn a_sweep_with_the_diffusion_actor_draws_the_frontier() {
         assert!(plan.dir.join(format!("{stem}.png")).is_file());
     }
 }
+
+#[test]
+fn the_goal_of_issue_15_is_read_per_diffusion_setting_on_means_and_on_paired_intervals() {
+    // VAE success .95 − x and GLMM Eq. 8 legibility .55 + x per seed (x = 0, .01, .02), so a
+    // setting built with the same x has constant paired differences (zero-width intervals).
+    let tmp = tempfile::tempdir().unwrap();
+    let file = common::tiny_sweep(tmp.path(), "t", &[0, 1, 2]);
+    let plan =
+        sweep::Plan::create(&sweep::Sweep::load(&file).unwrap(), &tmp.path().join("out")).unwrap();
+    for (k, run) in plan.runs().iter().enumerate() {
+        let i = k % 3;
+        let x = 0.01 * i as f64;
+        let row = |sr: f64, leg: f64| {
+            let mut v = with_posterior(algo(Some(leg + x), &[leg]), 0.7 + x, &[0.7]);
+            v["success_rate"] = json!(sr - x);
+            v
+        };
+        // success .95 / .94 / .84 against the VAE's .95 / .94 / .93: mean difference exactly
+        // −.03 (meets on the means), interval well below −.03 (not shown)
+        let mut noisy = row(0.95, 0.60);
+        noisy["success_rate"] = json!([0.95, 0.94, 0.84][i]);
+        let summary = json!({
+            "algorithms": {
+                "VAE": row(0.95, 0.5),
+                "GLMM": row(0.9, 0.55),
+                "Diffusion": row(0.93, 0.45),           // close in success, less legible
+                "Diffusion CG (w=1)": row(0.93, 0.6),   // no trade-off, on every seed
+                "Diffusion CFG (scale=1)": row(0.91, 0.58), // legible, .04 less success
+                "Diffusion best-of-N (N=64)": noisy,
+            },
+            "seed": run.seed,
+        });
+        std::fs::write(plan.run_dir(run).join("summary.json"), summary.to_string()).unwrap();
+        std::fs::write(plan.marker(run), "{}").unwrap();
+    }
+    let w = sweep::aggregate(&plan).unwrap();
+    let goal = &w.summary.goal;
+    // 2 configurations × 2 measures × 4 settings
+    assert_eq!(goal.len(), 16);
+    let eq8 = |setting: &str| {
+        goal.iter()
+            .find(|r| {
+                r.config_id == w.summary.configurations[0].id
+                    && r.setting == setting
+                    && r.measure == "legibility_mean"
+            })
+            .unwrap_or_else(|| panic!("no row for {setting}"))
+    };
+    let d = eq8("Diffusion");
+    assert_relative_eq!(d.success_vs_vae.mean.unwrap(), -0.02, epsilon = 1e-12);
+    assert_relative_eq!(d.legibility_vs_glmm.mean.unwrap(), -0.10, epsilon = 1e-12);
+    assert_eq!((d.meets_on_means, d.shown), (Some(false), Some(false)));
+    let cg = eq8("Diffusion CG (w=1)");
+    assert_eq!((cg.meets_on_means, cg.shown), (Some(true), Some(true)));
+    let cfg = eq8("Diffusion CFG (scale=1)");
+    assert_relative_eq!(cfg.success_vs_vae.mean.unwrap(), -0.04, epsilon = 1e-12);
+    assert_eq!((cfg.meets_on_means, cfg.shown), (Some(false), Some(false)));
+    let bon = eq8("Diffusion best-of-N (N=64)");
+    assert_relative_eq!(bon.success_vs_vae.mean.unwrap(), -0.03, epsilon = 1e-12);
+    // the differences 0, 0, −.09: t_{.975,2} · sd / √3 = 4.3027 · .05196 / 1.7321 = .1291
+    // (scipy.stats.t.ppf(0.975, 2) = 4.302652729911275)
+    assert_relative_eq!(
+        bon.success_vs_vae.ci.unwrap().half_width,
+        4.302652729911275 * 0.09 / 3.0,
+        max_relative = 1e-9
+    );
+    assert_eq!((bon.meets_on_means, bon.shown), (Some(true), Some(false)));
+    // the posterior measure: GLMM .7 + x, every setting the same → legibility ties meet
+    let post = goal
+        .iter()
+        .find(|r| r.setting == "Diffusion CG (w=1)" && r.measure == "posterior_legibility_mean")
+        .unwrap();
+    assert_eq!(post.meets_on_means, Some(true));
+    let md = std::fs::read_to_string(plan.dir.join("tables.md")).unwrap();
+    assert!(md.contains("| Eq. 8 | Diffusion CG (w=1) |"), "{md}");
+    assert!(md.contains("| yes | no |"), "the best-of-N row: {md}");
+    let json = std::fs::read_to_string(plan.dir.join("sweep_summary.json")).unwrap();
+    assert!(json.contains("\"meets_on_means\""));
+}
