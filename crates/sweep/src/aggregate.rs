@@ -621,7 +621,7 @@ fn figures(summary: &SweepSummary, dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// The algorithms of a GLMM configuration (the `algorithms.<name>.success_rate` metrics).
-fn algorithm_names(c: &ConfigSummary) -> Vec<String> {
+pub(crate) fn algorithm_names(c: &ConfigSummary) -> Vec<String> {
     c.metrics
         .keys()
         .filter_map(|k| k.strip_prefix("algorithms.")?.strip_suffix(".success_rate"))

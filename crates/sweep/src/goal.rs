@@ -17,7 +17,7 @@
 
 use serde::Serialize;
 
-use crate::aggregate::{ConfigSummary, Metric};
+use crate::aggregate::{ConfigSummary, Metric, algorithm_names};
 
 /// How far below the VAE's success a setting may be and still count as "no trade-off" (the
 /// issue's .03).
@@ -74,12 +74,9 @@ pub fn goal_rows(c: &ConfigSummary) -> Vec<GoalRow> {
     let Some(vae_success) = get("VAE", "success_rate") else {
         return Vec::new();
     };
-    let settings: Vec<String> = c
-        .metrics
-        .keys()
-        .filter_map(|k| k.strip_prefix("algorithms.")?.strip_suffix(".success_rate"))
+    let settings: Vec<String> = algorithm_names(c)
+        .into_iter()
         .filter(|n| n.starts_with("Diffusion"))
-        .map(str::to_string)
         .collect();
     let mut rows = Vec::new();
     for (measure, _) in MEASURES {
