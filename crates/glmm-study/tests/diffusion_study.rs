@@ -217,3 +217,27 @@ fn bad_diffusion_settings_are_named_before_anything_runs() {
     let v = serde_json::to_value(tiny(tmp.path())).unwrap();
     assert!(v.get("diffusion").is_none());
 }
+
+#[test]
+fn the_diffusion_actor_writes_the_same_results_for_one_and_two_jobs() {
+    // The guidance sweep's seed 4 ran with `--jobs 1` beside seeds run with `--jobs 2`.
+    common::require_one_compute_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |jobs: usize| {
+        let out = tmp.path().join(format!("jobs{jobs}"));
+        let cfg = StudyConfig {
+            diffusion: Some(tiny_diffusion()),
+            ..tiny(&out)
+        };
+        glmm_study::run_with(&cfg, &glmm_study::RunOptions { jobs }, &|_| Box::new(())).unwrap();
+        out
+    };
+    let (one, two) = (run(1), run(2));
+    let (s1, s2) = (summary_json(&one), summary_json(&two));
+    assert!(s1["algorithms"].get("Diffusion CG (w=2)").is_some());
+    assert_eq!(s1, s2);
+    assert_eq!(
+        std::fs::read(one.join("rollouts.json")).unwrap(),
+        std::fs::read(two.join("rollouts.json")).unwrap()
+    );
+}

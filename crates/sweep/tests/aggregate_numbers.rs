@@ -175,6 +175,9 @@ fn means_cis_and_tests_match_scipy() {
     let bytes = std::fs::read(plan.dir.join("sweep_summary.json")).unwrap();
     sweep::aggregate(&plan).unwrap();
     assert!(bytes == std::fs::read(plan.dir.join("sweep_summary.json")).unwrap());
+    // no diffusion actor, no goal: the key is left out, so such summaries keep their bytes
+    assert!(w.summary.goal.is_empty());
+    assert!(!String::from_utf8_lossy(&bytes).contains("\"goal\""));
     assert!(
         !String::from_utf8_lossy(&bytes).contains(tmp.path().to_str().unwrap()),
         "no paths in the summary"
