@@ -124,6 +124,17 @@ impl Default for StudyConfig {
 }
 
 impl StudyConfig {
+    /// `threads`, with 0 resolved to the number of available cores.
+    pub fn resolved_threads(&self) -> usize {
+        if self.threads == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            self.threads
+        }
+    }
+
     /// Checks every field, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         if self.experiments.is_empty() {

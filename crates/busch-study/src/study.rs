@@ -42,13 +42,7 @@ pub fn run_study(cfg: &StudyConfig) -> Result<StudySummary> {
 pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<StudySummary> {
     cfg.validate()?;
     let start = Instant::now();
-    let threads = if cfg.threads == 0 {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    } else {
-        cfg.threads
-    };
+    let threads = cfg.resolved_threads();
     let total_jobs = if cfg.runs(Experiment::A) {
         cfg.observers_ab
     } else {

@@ -150,11 +150,13 @@ fn adam_avx512(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], h: Hyper)
 }
 
 /// The fused update; the same IEEE operations in the same order on every path (no FMA
-/// contraction: Rust never fuses `a * b + c`), so results do not depend on the CPU.
+/// contraction: Rust never fuses `a * b + c`; every element is updated on its own), so results
+/// do not depend on the CPU. The AVX-512 copy runs when [`kernels::isa::active`] says so (the
+/// `LEGIBLE_ISA` switch lowers it like every other kernel).
 fn adam_kernel(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], h: Hyper) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the feature was detected at run time.
+    if kernels::isa::active() == kernels::Isa::Avx512 {
+        // SAFETY: `active` returns Avx512 only when the CPU has AVX-512F (`Isa::is_available`).
         unsafe { adam_avx512(p, g, m, v, h) };
         return;
     }

@@ -227,18 +227,18 @@ pub(crate) struct HostLinear {
     pub(crate) n_out: usize,
 }
 
-/// A snapshot of an MLP's weights for fast single-threaded f32 inference (direct `gemm` calls,
+/// A snapshot of an MLP's weights for fast single-threaded f32 inference ([`kernels::matmul`],
 /// fused bias + ReLU, reusable scratch buffers). Numerically equivalent to [`Mlp::forward`] up to
-/// float summation order.
+/// float summation order, and the same bits on every CPU.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HostMlp {
     pub(crate) layers: Vec<HostLinear>,
 }
 
 /// `dst[rows × n] (+)= lhs[rows × k] · rhs[k × n]` (all row-major; `lhs` rows are `lhs_stride`
-/// apart). Single-threaded gemm.
+/// apart), by [`kernels::matmul`]: the same bits on every CPU.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn gemm_acc(
+pub(crate) fn matmul_rows(
     dst: &mut [f32],
     lhs: &[f32],
     lhs_stride: usize,
@@ -248,35 +248,16 @@ pub(crate) fn gemm_acc(
     n: usize,
     accumulate: bool,
 ) {
-    assert!(dst.len() >= rows * n && rhs.len() >= k * n);
-    assert!(rows == 0 || lhs.len() >= (rows - 1) * lhs_stride + k);
-    if rows == 0 || n == 0 {
-        return;
-    }
-    // SAFETY: the asserts above bound every access gemm makes through these strides.
-    unsafe {
-        gemm::gemm(
-            rows,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            accumulate,
-            lhs.as_ptr(),
-            1,
-            lhs_stride as isize,
-            rhs.as_ptr(),
-            1,
-            n as isize,
-            if accumulate { 1.0 } else { 0.0 },
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
-    }
+    kernels::matmul(
+        dst,
+        n,
+        kernels::MatRef::row_major(lhs, lhs_stride),
+        kernels::MatRef::row_major(rhs, n),
+        rows,
+        k,
+        n,
+        accumulate,
+    );
 }
 
 impl HostMlp {
@@ -346,7 +327,7 @@ impl HostMlp {
                     for _ in 0..rows {
                         dst.extend_from_slice(&l.b);
                     }
-                    gemm_acc(dst, src, l.n_in, &l.w_t, rows, l.n_in, l.n_out, true);
+                    matmul_rows(dst, src, l.n_in, &l.w_t, rows, l.n_in, l.n_out, true);
                 }
             }
             if !last {
@@ -378,7 +359,7 @@ impl HostMlp {
         let l = &self.layers[0];
         let k = cols.len();
         let rhs = &l.w_t[cols.start * l.n_out..cols.end * l.n_out];
-        gemm_acc(dst, x, k, rhs, rows, k, l.n_out, true);
+        matmul_rows(dst, x, k, rhs, rows, k, l.n_out, true);
     }
 
     /// First layer's bias.

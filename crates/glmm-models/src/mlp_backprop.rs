@@ -1,5 +1,5 @@
 //! Hand-written forward and backward passes of the crate's MLPs on host buffers: direct
-//! single-threaded gemm calls on the weights held in the candle `Var`s (no copies), fused bias /
+//! single-threaded [`kernels::matmul`] calls on the weights held in the candle `Var`s (no copies), fused bias /
 //! ReLU loops and reusable tapes. Shared by the VAE step ([`crate::vae_backprop`]) and the
 //! classifier step ([`crate::legibility_classifier`]); each is checked against candle's
 //! autograd in its own tests.
@@ -8,10 +8,11 @@ use candle_core::{CpuStorage, Storage, Var};
 
 use crate::error::{Result, invalid_input};
 
-/// General-stride gemm: `dst (m×n, row-major) (+)= A · B` where `A[i][p] = a[i*a_rs + p*a_cs]`
-/// and `B[p][j] = b[p*b_rs + j*b_cs]`.
+/// General-stride product: `dst (m×n, row-major) (+)= A · B` where `A[i][p] = a[i*a_rs + p*a_cs]`
+/// and `B[p][j] = b[p*b_rs + j*b_cs]`, by [`kernels::matmul`] (fixed order: the same bits on
+/// every CPU).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn gemm_strided(
+pub(crate) fn matmul_strided(
     dst: &mut [f32],
     a: &[f32],
     a_rs: usize,
@@ -24,39 +25,17 @@ pub(crate) fn gemm_strided(
     n: usize,
     accumulate: bool,
 ) {
-    assert!(dst.len() >= m * n);
-    if m == 0 || n == 0 || k == 0 {
-        if !accumulate {
-            dst[..m * n].fill(0.0);
-        }
-        return;
-    }
-    assert!(a.len() > (m - 1) * a_rs + (k - 1) * a_cs);
-    assert!(b.len() > (k - 1) * b_rs + (n - 1) * b_cs);
-    // SAFETY: the asserts bound every element gemm reads or writes through these strides.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            accumulate,
-            a.as_ptr(),
-            a_cs as isize,
-            a_rs as isize,
-            b.as_ptr(),
-            b_cs as isize,
-            b_rs as isize,
-            if accumulate { 1.0 } else { 0.0 },
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
-    }
+    let view = |data, rs, cs| kernels::MatRef { data, rs, cs };
+    kernels::matmul(
+        dst,
+        n,
+        view(a, a_rs, a_cs),
+        view(b, b_rs, b_cs),
+        m,
+        k,
+        n,
+        accumulate,
+    );
 }
 
 /// One linear layer viewed in place: weight (out × in, row-major), bias (out).
@@ -92,7 +71,7 @@ pub(crate) fn mlp_forward(layers: &[LayerView<'_>], rows: usize, tape: &mut Tape
         for _ in 0..rows {
             dst.extend_from_slice(ly.b);
         }
-        gemm_strided(
+        matmul_strided(
             dst, x, ly.n_in, 1, ly.w, 1, ly.n_in, rows, ly.n_in, ly.n_out, true,
         );
         if l + 1 < n {
@@ -117,7 +96,7 @@ pub(crate) fn mlp_backward(
         let x = &tape.inputs[l];
         // dW (out × in) = dYᵀ · X
         gw[l].resize(ly.n_out * ly.n_in, 0.0);
-        gemm_strided(
+        matmul_strided(
             gw[l], &dy, 1, ly.n_out, x, ly.n_in, 1, ly.n_out, rows, ly.n_in, false,
         );
         gb[l].clear();
@@ -130,7 +109,7 @@ pub(crate) fn mlp_backward(
         }
         // dX (rows × in) = dY · W
         let mut dx = vec![0f32; rows * ly.n_in];
-        gemm_strided(
+        matmul_strided(
             &mut dx, &dy, ly.n_out, 1, ly.w, ly.n_in, 1, rows, ly.n_out, ly.n_in, false,
         );
         if l == 0 {

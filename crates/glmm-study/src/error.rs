@@ -111,6 +111,10 @@ pub enum Error {
     /// An atomic write failed.
     #[error(transparent)]
     Write(#[from] study_kit::Error),
+
+    /// The instruction-set switch (`LEGIBLE_ISA`) names no level, or one this CPU lacks.
+    #[error(transparent)]
+    Isa(#[from] kernels::Error),
 }
 
 /// What a shrinking (or oddly grown) `train.n_epochs` may do instead.

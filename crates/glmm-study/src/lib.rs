@@ -63,7 +63,7 @@ pub fn slug(name: &str) -> String {
 }
 
 /// How a run uses the machine. No field changes a result: the output files are bit-identical
-/// for any `jobs` (only `timings.json` differs).
+/// for any `jobs` (only `timings.json` and `provenance.json` differ).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RunOptions {
     /// Jobs that run at the same time (each on one core, candle on one compute thread): the
@@ -106,6 +106,8 @@ pub fn run_with(
     observers: &training::ObserverFactory<'_>,
 ) -> Result<Summary> {
     cfg.validate()?;
+    // A bad `LEGIBLE_ISA` stops the run here, before any work (the kernels would ignore it).
+    kernels::isa::from_env()?;
     let jobs = opts.resolved_jobs();
     // Before anything is written: the folder's fingerprint against this configuration.
     let mut resume = Resume::open(cfg)?;
@@ -259,6 +261,9 @@ pub fn run_with(
     summary.write(&cfg.out_dir.join("summary.json"))?;
     timings.total_s = t_start.elapsed().as_secs_f64();
     study_kit::fs::write_json_atomic(&cfg.out_dir.join("timings.json"), &timings)?;
+    // What made the record (commit, build, CPU, instruction set, jobs, wall time): beside
+    // summary.json, which stays the same bits on any machine.
+    study_kit::Provenance::collect(jobs, timings.total_s).write(&cfg.out_dir)?;
     if !cfg.quiet {
         for (p, s) in &timings.phases {
             println!("{p:<40} {s:8.1} s");

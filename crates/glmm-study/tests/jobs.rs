@@ -1,6 +1,6 @@
 //! Concurrency does not change results (issue 18): the tiny study run with one job, two jobs and
-//! more jobs than it has work for writes the same files, byte for byte (only `timings.json` and
-//! the output folder recorded in `summary.json` differ).
+//! more jobs than it has work for writes the same files, byte for byte (only `timings.json`,
+//! `provenance.json` and the output folder recorded in `summary.json` differ).
 
 mod common;
 
@@ -10,10 +10,15 @@ use std::path::{Path, PathBuf};
 use common::{require_one_compute_thread, summary_json, tiny};
 use glmm_study::RunOptions;
 
-/// Every file under `dir` but `timings.json` and `summary.json` (relative path → bytes).
+/// Every file under `dir` but `timings.json`, `provenance.json` (it records the jobs) and
+/// `summary.json` (relative path → bytes).
 fn files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     let mut all = common::files(dir);
-    all.retain(|rel, _| rel != Path::new("timings.json") && rel != Path::new("summary.json"));
+    all.retain(|rel, _| {
+        !["timings.json", "provenance.json", "summary.json"]
+            .iter()
+            .any(|f| rel == Path::new(f))
+    });
     all
 }
 

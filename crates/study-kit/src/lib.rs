@@ -6,6 +6,8 @@ pub mod fs;
 pub mod pool;
 #[cfg(feature = "progress")]
 pub mod progress;
+pub mod provenance;
 pub mod seeds;
 
 pub use error::{Error, Result};
+pub use provenance::Provenance;

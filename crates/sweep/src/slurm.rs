@@ -69,17 +69,52 @@ pub fn submissions(plan: &Plan) -> Result<Vec<Submission>> {
     serde_json::from_slice(&bytes).map_err(|source| Error::Json { file: p, source })
 }
 
+/// `s` as one word of the shell (bash): in single quotes, each `'` written `'\''`, so spaces,
+/// `$`, `"`, `\\`, `#` and the like reach the command as they are.
 fn quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', r"'\''"))
 }
 
-/// Write `slurm/sweep.sbatch`: resources from `cfg`, one task per array index, each running
-/// `exe exec <dir> --index $SLURM_ARRAY_TASK_ID --jobs <cpus_per_task>` with
-/// `RAYON_NUM_THREADS=1` (one candle thread per job, as many jobs as the task has cores).
-pub fn write_script(plan: &Plan, cfg: &SlurmConfig, exe: &Path) -> Result<PathBuf> {
-    let dir = slurm_dir(plan);
-    let logs = dir.join("logs");
-    std::fs::create_dir_all(&logs).map_err(io(&logs, "create folder"))?;
+/// `s` as one value of an `#SBATCH` line, or `None` for a line break (which no directive can
+/// hold). sbatch reads a directive line as a command line of its own (`_get_argument` in
+/// Slurm's `src/sbatch/opt.c`): whitespace separates arguments, `"…"` or `'…'` group characters,
+/// a backslash makes the next character literal (inside quotes too) and an unquoted `#` ends the
+/// line. So the value goes in double quotes with `\\` and `"` escaped by a backslash.
+fn directive_value(s: &str) -> Option<String> {
+    if s.contains(['\n', '\r']) {
+        return None;
+    }
+    Some(format!(
+        "\"{}\"",
+        s.replace('\\', r"\\").replace('"', "\\\"")
+    ))
+}
+
+/// The `--output` value for the task logs in `logs`: `<logs>/%A_%a.out`, as a directive value.
+/// A `%` of the folder is written `%%` (Slurm's filename pattern); a backslash would switch the
+/// pattern's `%A_%a` off and a line break cannot be written, so both are an error.
+fn output_directive(logs: &Path) -> Result<String> {
+    let dir = logs.to_string_lossy();
+    let bad = |what: &str| Error::Io {
+        file: logs.to_path_buf(),
+        action: "write the #SBATCH --output line for",
+        source: std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "the path contains {what}, which Slurm's --output pattern cannot hold; use a sweep folder without it"
+            ),
+        ),
+    };
+    if dir.contains('\\') {
+        return Err(bad("a backslash"));
+    }
+    let pattern = format!("{}/%A_%a.out", dir.replace('%', "%%"));
+    directive_value(&pattern).ok_or_else(|| bad("a line break"))
+}
+
+/// The text of `slurm/sweep.sbatch` (see [`write_script`]); `script` names the file in errors.
+fn script_text(plan: &Plan, cfg: &SlurmConfig, exe: &Path, script: &Path) -> Result<String> {
+    let logs = slurm_dir(plan).join("logs");
     let name: String = plan
         .dir
         .file_name()
@@ -94,24 +129,45 @@ pub fn write_script(plan: &Plan, cfg: &SlurmConfig, exe: &Path) -> Result<PathBu
             }
         })
         .collect();
+    // the sweep file's strings, each one quoted value (an unquoted `#` or space would cut it)
+    let value = |entry: &str, v: &str| {
+        directive_value(v).ok_or_else(|| Error::InvalidEntry {
+            file: script.to_path_buf(),
+            entry: format!("slurm.{entry}"),
+            reason: "contains a line break, which an #SBATCH line cannot hold".into(),
+        })
+    };
     let mut s = String::from("#!/bin/bash\n");
     s += &format!("#SBATCH --job-name=sweep-{name}\n");
     s += &format!("#SBATCH --cpus-per-task={}\n", cfg.cpus_per_task);
-    s += &format!("#SBATCH --mem={}\n", cfg.mem);
-    s += &format!("#SBATCH --time={}\n", cfg.time);
+    s += &format!("#SBATCH --mem={}\n", value("mem", &cfg.mem)?);
+    s += &format!("#SBATCH --time={}\n", value("time", &cfg.time)?);
     if let Some(p) = &cfg.partition {
-        s += &format!("#SBATCH --partition={p}\n");
+        s += &format!("#SBATCH --partition={}\n", value("partition", p)?);
     }
-    s += &format!("#SBATCH --output={}/%A_%a.out\n", logs.display());
+    // the one path among the directives, quoted: a sweep folder may contain spaces
+    s += &format!("#SBATCH --output={}\n", output_directive(&logs)?);
     s += "# Array index -> run id through runs.json; written by `sweep run --backend slurm`.\n";
     s += "set -eu\nexport RAYON_NUM_THREADS=1\n";
+    // the body's paths as single-quoted shell words
     s += &format!(
         "exec {} exec {} --index \"$SLURM_ARRAY_TASK_ID\" --jobs {}\n",
         quote(&exe.to_string_lossy()),
         quote(&plan.dir.to_string_lossy()),
         cfg.cpus_per_task.max(1)
     );
+    Ok(s)
+}
+
+/// Write `slurm/sweep.sbatch`: resources from `cfg`, one task per array index, each running
+/// `exe exec <dir> --index $SLURM_ARRAY_TASK_ID --jobs <cpus_per_task>` with
+/// `RAYON_NUM_THREADS=1` (one candle thread per job, as many jobs as the task has cores).
+pub fn write_script(plan: &Plan, cfg: &SlurmConfig, exe: &Path) -> Result<PathBuf> {
+    let dir = slurm_dir(plan);
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).map_err(io(&logs, "create folder"))?;
     let path = dir.join("sweep.sbatch");
+    let s = script_text(plan, cfg, exe, &path)?;
     study_kit::fs::write_atomic(&path, s.as_bytes())?;
     Ok(path)
 }
@@ -360,5 +416,118 @@ mod tests {
         assert_eq!(array_spec(&[3, 1, 0, 7, 9, 10]), "0-1,3,7,9-10");
         assert_eq!(array_spec(&[5]), "5");
         assert_eq!(quote("a'b"), r"'a'\''b'");
+    }
+
+    /// sbatch's reading of one `#SBATCH` line's arguments, after `_get_argument` in Slurm's
+    /// `src/sbatch/opt.c` (22.05, Debian's): quotes group, a backslash escapes the next
+    /// character, an unquoted `#` ends the line.
+    fn sbatch_arguments(line: &str) -> Vec<String> {
+        let mut args = Vec::new();
+        let mut chars = line.chars().peekable();
+        loop {
+            while chars.next_if(|c| c.is_whitespace()).is_some() {}
+            if chars.peek().is_none_or(|&c| c == '#') {
+                return args;
+            }
+            let (mut arg, mut quote, mut escape) = (String::new(), None, false);
+            while let Some(&c) = chars.peek() {
+                if quote.is_none() && !escape && (c.is_whitespace() || c == '#') {
+                    break;
+                }
+                chars.next();
+                if escape {
+                    escape = false;
+                    arg.push(c);
+                } else if c == '\\' {
+                    escape = true;
+                } else if Some(c) == quote {
+                    quote = None;
+                } else if quote.is_none() && (c == '"' || c == '\'') {
+                    quote = Some(c);
+                } else {
+                    arg.push(c);
+                }
+            }
+            args.push(arg);
+        }
+    }
+
+    fn plan_in(dir: &str) -> Plan {
+        Plan {
+            dir: PathBuf::from(dir),
+            manifest: crate::plan::Manifest {
+                study: crate::spec::StudyKind::Glmm,
+                runs: Vec::new(),
+            },
+        }
+    }
+
+    /// Regression: `--output=<dir>/…` unquoted split at the space of a sweep folder and sbatch
+    /// refused the script ("Invalid directive found in batch script").
+    #[test]
+    fn script_quotes_every_path_for_sbatch_and_bash() {
+        let dir = r#"/tmp/my sweeps/it's "100%" $HOME #1"#;
+        let exe = Path::new("/opt/sweep bin/sweep's");
+        let cfg = SlurmConfig {
+            partition: Some("debug".into()),
+            ..SlurmConfig::default()
+        };
+        let script = Path::new("sweep.sbatch");
+        let text = script_text(&plan_in(dir), &cfg, exe, script).unwrap();
+        let directives: Vec<Vec<String>> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("#SBATCH"))
+            .map(sbatch_arguments)
+            .collect();
+        let want = [
+            "--job-name=sweep-it_s__100____HOME__1",
+            "--cpus-per-task=1",
+            "--mem=4G",
+            "--time=01:00:00",
+            "--partition=debug",
+            r#"--output=/tmp/my sweeps/it's "100%%" $HOME #1/slurm/logs/%A_%a.out"#,
+        ];
+        assert_eq!(
+            directives,
+            want.map(|w| vec![w.to_string()]).to_vec(),
+            "{text}"
+        );
+        assert!(
+            text.contains(
+                r#"--output="/tmp/my sweeps/it's \"100%%\" $HOME #1/slurm/logs/%A_%a.out""#
+            ),
+            "{text}"
+        );
+        // the exec line, as bash splits it: each path one word, as it is
+        let exec = text.lines().find(|l| l.starts_with("exec ")).unwrap();
+        let echo = exec.replacen("exec ", "printf '%s\\n' ", 1);
+        let out = std::process::Command::new("bash")
+            .args(["-c", &echo])
+            .env("SLURM_ARRAY_TASK_ID", "3")
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{out:?}");
+        assert_eq!(
+            String::from_utf8(out.stdout).unwrap(),
+            format!("{}\nexec\n{dir}\n--index\n3\n--jobs\n1\n", exe.display()),
+            "{exec}"
+        );
+    }
+
+    #[test]
+    fn script_refuses_what_an_sbatch_line_cannot_hold() {
+        let cfg = SlurmConfig::default();
+        let script = Path::new("sweep.sbatch");
+        let exe = Path::new("/bin/sweep");
+        for dir in [r"/tmp/a\b", "/tmp/a\nb"] {
+            let e = script_text(&plan_in(dir), &cfg, exe, script).unwrap_err();
+            assert!(e.to_string().contains("--output"), "{e}");
+        }
+        let cfg = SlurmConfig {
+            partition: Some("debug\n#SBATCH --mem=1T".into()),
+            ..SlurmConfig::default()
+        };
+        let e = script_text(&plan_in("/tmp/a"), &cfg, exe, script).unwrap_err();
+        assert!(e.to_string().contains("slurm.partition"), "{e}");
     }
 }

@@ -1,8 +1,9 @@
-//! Against a real Slurm (start it with `.ci/slurm-up`; `.ci/run` does): a tiny GLMM sweep (2
-//! values × 2 seeds) is submitted as one job array, one array task is cancelled, `wait` lists it
-//! failed, `resubmit` submits it alone, and the aggregate equals the local backend's
-//! sweep_summary.json byte for byte. Without a cluster this test FAILS with the reason and the
-//! daemons' log tails.
+//! Against a real Slurm (start it with `.ci/slurm-up`; `bash scripts/test` does): a tiny GLMM
+//! sweep (2 values × 2 seeds) is submitted as one job array, one array task is cancelled, `wait`
+//! lists it failed, `resubmit` submits it alone, and the aggregate equals the local backend's
+//! sweep_summary.json (its provenance aside: the job counts differ). Every path of the sweep
+//! contains a space. Without a cluster this test FAILS with the reason and the daemons' log tails
+//! (at once when Slurm is not installed).
 
 mod common;
 
@@ -26,8 +27,16 @@ fn log_tails() -> String {
     s
 }
 
-/// The node answers `sinfo` as usable within 30 s, or the test fails saying why.
+/// The node answers `sinfo` as usable within 30 s, or the test fails saying why; at once when
+/// Slurm is not installed (no `sinfo` to ask).
 fn require_cluster() {
+    let start_up = "Start one with `.ci/slurm-up` (as root), or run `bash scripts/test` (as root: \
+                    installs slurm-wlm and munge and starts the cluster)";
+    if let Err(e) = Command::new("sinfo").arg("--version").output() {
+        panic!(
+            "no usable Slurm cluster on this machine: cannot run sinfo ({e}): Slurm is not installed. {start_up}."
+        );
+    }
     let start = std::time::Instant::now();
     let mut last;
     loop {
@@ -52,7 +61,7 @@ fn require_cluster() {
                     String::from_utf8_lossy(&o.stderr).trim()
                 )
             }
-            Err(e) => last = format!("cannot run sinfo ({e}): Slurm is not installed"),
+            Err(e) => last = format!("cannot run `timeout 5 sinfo` ({e})"),
         }
         if start.elapsed() > Duration::from_secs(30) {
             break;
@@ -60,7 +69,7 @@ fn require_cluster() {
         std::thread::sleep(Duration::from_secs(1));
     }
     panic!(
-        "no usable Slurm cluster on this machine: {last}. Start one with `.ci/slurm-up` (as root).\n{}",
+        "no usable Slurm cluster on this machine: {last} (waited 30 s). {start_up}.\n{}",
         log_tails()
     );
 }
@@ -68,10 +77,15 @@ fn require_cluster() {
 #[test]
 fn slurm_array_cancel_resubmit_aggregate_equals_local() {
     require_cluster();
-    let tmp = tempfile::tempdir().unwrap();
+    // Spaces in every path (regression: an unquoted `#SBATCH --output=` split at the space and
+    // sbatch refused the script, "Invalid directive found in batch script").
+    let tmp = tempfile::Builder::new()
+        .prefix("sweep slurm ")
+        .tempdir()
+        .unwrap();
     let file = tiny_sweep(tmp.path(), "tiny", &[0, 1]);
     let file_s = file.to_str().unwrap();
-    let dir = tmp.path().join("slurm");
+    let dir = tmp.path().join("slurm sweep");
     let dir_s = dir.to_str().unwrap();
 
     let o = sweep(&["run", file_s, "--out", dir_s, "--backend", "slurm"], true);
@@ -84,10 +98,13 @@ fn slurm_array_cancel_resubmit_aggregate_equals_local() {
         .to_string();
     assert!(text.contains("array 0-3"), "{text}");
     let script = std::fs::read_to_string(dir.join("slurm/sweep.sbatch")).unwrap();
+    let logs = std::fs::canonicalize(&dir).unwrap().join("slurm/logs");
+    let output = format!("--output=\"{}/%A_%a.out\"", logs.display());
     for want in [
         "--cpus-per-task=1",
-        "--mem=1000M",
-        "--time=00:10:00",
+        "--mem=\"1000M\"",
+        "--time=\"00:10:00\"",
+        output.as_str(),
         "RAYON_NUM_THREADS=1",
         "--index \"$SLURM_ARRAY_TASK_ID\"",
     ] {
@@ -124,6 +141,11 @@ fn slurm_array_cancel_resubmit_aggregate_equals_local() {
         "{st}"
     );
     assert!(st.contains("1 of 4 runs not done"), "{st}");
+    // sbatch read the quoted --output: each task's log in the spaced folder, %A_%a expanded
+    for i in 0..3 {
+        let log = logs.join(format!("{job}_{i}.out"));
+        assert!(log.exists(), "no log {}", log.display());
+    }
 
     let o = sweep(&["resubmit", dir_s], true);
     assert!(stdout(&o).contains(", array 3"), "{}", stdout(&o));
@@ -151,7 +173,16 @@ fn slurm_array_cancel_resubmit_aggregate_equals_local() {
         ],
         true,
     );
-    let a = std::fs::read(dir.join("sweep_summary.json")).unwrap();
-    let b = std::fs::read(local.join("sweep_summary.json")).unwrap();
-    assert!(a == b, "Slurm and local sweep_summary.json differ");
+    // The results equal, bit for bit; how they were made (`provenance`: the job count, one per
+    // Slurm task against `--jobs 2`) may differ.
+    let results = |d: &std::path::Path| {
+        let mut v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join("sweep_summary.json")).unwrap()).unwrap();
+        v.as_object_mut().unwrap().remove("provenance");
+        v
+    };
+    assert!(
+        results(&dir) == results(&local),
+        "Slurm and local sweep_summary.json differ (provenance aside)"
+    );
 }

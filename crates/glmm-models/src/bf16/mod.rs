@@ -34,7 +34,7 @@
 
 use std::sync::OnceLock;
 
-use crate::mlp::gemm_acc;
+use crate::mlp::matmul_rows;
 
 mod aligned;
 #[cfg(all(feature = "amx", target_arch = "x86_64", target_os = "linux"))]
@@ -291,7 +291,7 @@ impl PackedBf16 {
                     c.extend_from_slice(bias);
                 }
                 assert_eq!(scratch.a32.len(), rows * k, "input not loaded");
-                gemm_acc(c, &scratch.a32, k, w, rows, k, n, true);
+                matmul_rows(c, &scratch.a32, k, w, rows, k, n, true);
             }
             Repr::Vnni(w) => {
                 let (k_pad, n_pad) = (self.k_pad, self.n_pad);

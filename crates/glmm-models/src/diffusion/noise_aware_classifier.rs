@@ -24,8 +24,8 @@ use crate::host::split_first_layer;
 use crate::legibility_classifier::{
     ClassifierConfig, ClassifierScratch, LegibilityClassifier, host_xent_and_grads,
 };
-use crate::mlp::{HostMlp, ParamSet, ParamSpec, gemm_acc};
-use crate::mlp_backprop::gemm_strided;
+use crate::mlp::{HostMlp, ParamSet, ParamSpec, matmul_rows};
+use crate::mlp_backprop::matmul_strided;
 use crate::subnormal::{TINY, flush_below};
 use crate::training::trainable::HostStep;
 use crate::training::{Batch, TrainableModel, dim_check};
@@ -383,7 +383,7 @@ impl HostNoiseAwareClassifier {
                 for _ in 0..rows {
                     dst.extend_from_slice(&ly.b);
                 }
-                gemm_acc(dst, src, ly.n_in, &ly.w_t, rows, ly.n_in, ly.n_out, true);
+                matmul_rows(dst, src, ly.n_in, &ly.w_t, rows, ly.n_in, ly.n_out, true);
             }
             if l + 1 < nl {
                 acts[l].iter_mut().for_each(|v| *v = v.max(0.0));
@@ -411,14 +411,14 @@ impl HostNoiseAwareClassifier {
                 let wt = &ly.w_t[(od + e) * ly.n_out..];
                 grad.clear();
                 grad.resize(rows * w, 0.0);
-                gemm_strided(
+                matmul_strided(
                     grad, dy, ly.n_out, 1, wt, 1, ly.n_out, rows, ly.n_out, w, false,
                 );
                 break;
             }
             dx.clear();
             dx.resize(rows * ly.n_in, 0.0);
-            gemm_strided(
+            matmul_strided(
                 dx, dy, ly.n_out, 1, &ly.w_t, 1, ly.n_out, rows, ly.n_out, ly.n_in, false,
             );
             // Through the ReLU that produced this layer's input.

@@ -116,3 +116,26 @@ pub(crate) fn files(dir: &Path) -> std::collections::BTreeMap<std::path::PathBuf
     walk(dir, dir, &mut out);
     out
 }
+
+/// The diffusion actor on a budget of seconds: 2 epochs × 5 steps for each network (the
+/// denoiser evaluated after each epoch on 2 rollouts), w ∈ {0, 2}, γ = 1, best-of-4.
+pub(crate) fn tiny_diffusion() -> glmm_study::diffusion_actor::DiffusionStudyConfig {
+    let d = glmm_study::diffusion_actor::DiffusionStudyConfig::default();
+    let budget = |m: &ModelTraining, eval_every_epochs| {
+        let mut m = m.clone();
+        m.train.n_epochs = 2;
+        m.train.steps_per_epoch = 5;
+        m.train.batch_size = 32;
+        m.selection.eval_every_epochs = eval_every_epochs;
+        m.selection.eval_rollouts = 2;
+        m
+    };
+    glmm_study::diffusion_actor::DiffusionStudyConfig {
+        denoiser_training: budget(&d.denoiser_training, 1),
+        noise_aware_classifier_training: budget(&d.noise_aware_classifier_training, 0),
+        classifier_weights: vec![0.0, 2.0],
+        free_scales: vec![1.0],
+        best_of_n: 4,
+        ..d
+    }
+}

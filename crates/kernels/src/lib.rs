@@ -1,0 +1,10 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+mod error;
+pub mod isa;
+pub mod matmul;
+
+pub use error::{Error, Result};
+pub use isa::Isa;
+pub use matmul::{MatRef, matmul, matmul_with};
