@@ -21,5 +21,5 @@ pub use goal_posterior::{
 };
 pub use stats::{
     BoxStats, HistogramBin, MeanStd, PMethod, TestResult, box_stats, histogram, histogram_in,
-    mann_whitney_u, mean_std, pearson, welch_t_test, wilcoxon_signed_rank,
+    holm_adjust, mann_whitney_u, mean_std, pearson, welch_t_test, wilcoxon_signed_rank,
 };

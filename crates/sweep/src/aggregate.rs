@@ -8,41 +8,54 @@
 //! per-rollout arrays they need), booleans, strings and nulls, and the inputs and timings
 //! (GLMM `config`, `paper`, `seed`; Busch `seed`, `wall_time_s`).
 //!
-//! Tests across seeds:
-//! * GLMM: GLMM vs VAE and GLMM vs G-VAE on `legibility_mean` and `posterior_legibility_mean`:
-//!   the per-seed differences (mean ± CI), the Wilcoxon signed-rank test over seeds (paired by
-//!   seed; exact p for small n), and the pooled Welch test over every successful rollout's value
-//!   of all seeds. GLMM at other proposal counts (`GLMM (N=8)`, the study's
-//!   `other_proposal_counts`) is tested the same way, in the order the runs list it.
+//! Tests across seeds (the seed is the unit):
+//! * GLMM: GLMM vs VAE and GLMM vs G-VAE on `legibility_mean`, `posterior_legibility_mean` and
+//!   `success_rate`: the per-seed paired differences (mean ± 95 % t interval, and on how many
+//!   seeds the difference is positive) with the Wilcoxon signed-rank test over seeds (paired by
+//!   seed; exact p for small n) — the headline test — and, labelled as the paper's test, Welch's
+//!   test pooled over every rollout of all seeds (successful rollouts' legibility; success as 1/0
+//!   per rollout), which treats the rollouts as independent. GLMM at other proposal counts
+//!   (`GLMM (N=8)`, the study's `other_proposal_counts`) is tested the same way, in the order the
+//!   runs list it.
+//! * Every configuration's tests are one family: beside each raw p (Wilcoxon and pooled Welch,
+//!   each its own family) is its Holm-adjusted p over the tests of that configuration
+//!   ([`glmm_metrics::stats::holm_adjust`]).
 //! * Busch: Experiment A (DMP) vs B (viapoint) on `optimisation_change_percent` (the change of
 //!   normalised T_subject from habituation end to optimisation end) per seed, Wilcoxon over seeds,
 //!   and the pooled Welch test over every observer's `observer_drop_percent`.
 //!
 //! A GLMM sweep with the diffusion actor also gets the trade-off goal of issue 15 per diffusion
 //! setting ([`crate::goal`]) and the legibility-against-success frontier figures.
+//!
+//! Each run's `provenance.json` (commit, build, CPU, instruction set, jobs) is read and compared
+//! ([`crate::provenance`]): `sweep_summary.json` lists the values, and the tables say in their first
+//! line whether the runs differ and how many have no record.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use glmm_metrics::stats::{MeanCi, TestResult, mean_ci, welch_t_test, wilcoxon_signed_rank};
+use glmm_metrics::stats::{
+    MeanCi, PMethod, TestResult, holm_adjust, mean_ci, welch_t_test, wilcoxon_signed_rank,
+};
 use legible_figures::{
     Line, LineChart, LineChartStyle, LinePoint, ScatterChart, ScatterGroup, ScatterPoint,
     write_line_chart, write_scatter_chart,
 };
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::error::{Error, Result, io};
 use crate::goal::{GoalRow, goal_md, goal_rows};
 use crate::plan::Plan;
+use crate::provenance::ProvenanceSummary;
 use crate::spec::StudyKind;
 
 /// The confidence level of every interval.
 pub const LEVEL: f64 = 0.95;
 
 /// One number over seeds.
-#[derive(Serialize, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Metric {
     /// Per seed (the configuration's seed order); None where the run has no number there.
     pub values: Vec<Option<f64>>,
@@ -77,7 +90,7 @@ impl Metric {
 }
 
 /// One configuration over its seeds.
-#[derive(Serialize, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct ConfigSummary {
     /// Its id (the overrides).
     pub id: String,
@@ -90,7 +103,7 @@ pub struct ConfigSummary {
 }
 
 /// A comparison across seeds.
-#[derive(Serialize, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct SeedTest {
     /// The configuration.
     pub config_id: String,
@@ -106,10 +119,19 @@ pub struct SeedTest {
     pub differences: Vec<f64>,
     /// Mean ± CI of the differences.
     pub mean_difference: Metric,
+    /// Seeds whose difference is positive (a above b).
+    #[serde(default)]
+    pub n_positive: usize,
     /// Wilcoxon signed-rank over seeds (paired by seed).
     pub wilcoxon: Option<TestResult>,
     /// Why there is no Wilcoxon result.
     pub wilcoxon_note: Option<String>,
+    /// The Wilcoxon p Holm-adjusted over the configuration's tests that have one.
+    #[serde(default)]
+    pub wilcoxon_holm: Option<f64>,
+    /// How many tests that family has.
+    #[serde(default)]
+    pub wilcoxon_family: usize,
     /// The pooled per-item values the Welch test compares (GLMM: rollout legibility; Busch:
     /// observer drop %).
     pub pooled_metric: String,
@@ -119,22 +141,32 @@ pub struct SeedTest {
     pub pooled_welch: Option<TestResult>,
     /// Why there is no Welch result.
     pub pooled_note: Option<String>,
+    /// The pooled Welch p Holm-adjusted over the configuration's tests that have one.
+    #[serde(default)]
+    pub pooled_welch_holm: Option<f64>,
+    /// How many tests that family has.
+    #[serde(default)]
+    pub pooled_family: usize,
 }
 
 /// `sweep_summary.json`.
-#[derive(Serialize, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct SweepSummary {
     /// The study.
     pub study: StudyKind,
     /// Confidence level of the intervals.
     pub level: f64,
+    /// What made the runs ([`crate::provenance`]); `None` only in a summary read back from a
+    /// sweep aggregated before provenance was compared.
+    #[serde(default)]
+    pub provenance: Option<ProvenanceSummary>,
     /// Every configuration.
     pub configurations: Vec<ConfigSummary>,
     /// Tests across seeds.
     pub tests: Vec<SeedTest>,
     /// The trade-off goal of issue 15, per diffusion setting ([`crate::goal`]); absent when no
     /// configuration has the diffusion actor.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub goal: Vec<GoalRow>,
     /// What was not aggregated: path → why.
     pub skipped: BTreeMap<String, String>,
@@ -256,14 +288,57 @@ fn number(v: &Value, path: &[&str]) -> Option<f64> {
     cur.as_f64()
 }
 
+/// What the pooled Welch test compares.
+#[derive(Clone, Copy)]
+enum Pooled {
+    /// The array at this path under the side's object (per-rollout legibility, per-observer drop).
+    Array(&'static str),
+    /// Every rollout as 1 (success) or 0, from the side's `n_successes` of `n_rollouts`.
+    Successes,
+}
+
+impl Pooled {
+    fn name(self) -> &'static str {
+        match self {
+            Pooled::Array(p) => p,
+            Pooled::Successes => "success (1/0 per rollout)",
+        }
+    }
+
+    fn items(self, summary: &Value, side: &[&str]) -> Vec<f64> {
+        let at = |m: &'static str| -> Vec<&str> {
+            let mut q = side.to_vec();
+            q.push(m);
+            q
+        };
+        match self {
+            Pooled::Array(p) => number_array(summary, &at(p)).unwrap_or_default(),
+            Pooled::Successes => {
+                match (
+                    number(summary, &at("n_successes")),
+                    number(summary, &at("n_rollouts")),
+                ) {
+                    (Some(k), Some(n)) if k >= 0.0 && n >= k => {
+                        let (k, n) = (k as usize, n as usize);
+                        let mut v = vec![1.0; k];
+                        v.resize(n, 0.0);
+                        v
+                    }
+                    _ => Vec::new(),
+                }
+            }
+        }
+    }
+}
+
 /// The pairs (a, b) compared per study, the per-seed metric, and the pooled items.
 struct Comparison {
     a: String,
     b: &'static str,
     /// path of the per-seed number under the side's object
     metric: &'static str,
-    /// path of the pooled array under the side's object
-    pooled: &'static str,
+    /// what the pooled test compares
+    pooled: Pooled,
     /// the side's object: `algorithms.<side>` (GLMM) or `<side>` (Busch)
     prefix: Option<&'static str>,
 }
@@ -293,14 +368,18 @@ fn glmm_sides(summaries: &[Value]) -> Vec<String> {
 
 fn comparisons(study: StudyKind, summaries: &[Value]) -> Vec<Comparison> {
     match study {
-        // both legibility measures: Eq. 8 (the paper's) and the Dragan posterior one
+        // both legibility measures, Eq. 8 (the paper's) and the Dragan posterior one, and success
         StudyKind::Glmm => {
             let sides = glmm_sides(summaries);
             let mut v = Vec::new();
             for a in &sides {
                 for (metric, pooled) in [
-                    ("legibility_mean", "legibility"),
-                    ("posterior_legibility_mean", "posterior_legibility"),
+                    ("legibility_mean", Pooled::Array("legibility")),
+                    (
+                        "posterior_legibility_mean",
+                        Pooled::Array("posterior_legibility"),
+                    ),
+                    ("success_rate", Pooled::Successes),
                 ] {
                     for b in ["VAE", "G-VAE"] {
                         v.push(Comparison {
@@ -319,7 +398,7 @@ fn comparisons(study: StudyKind, summaries: &[Value]) -> Vec<Comparison> {
             a: "A".into(),
             b: "B",
             metric: "optimisation_change_percent",
-            pooled: "observer_drop_percent",
+            pooled: Pooled::Array("observer_drop_percent"),
             prefix: None,
         }],
     }
@@ -372,12 +451,9 @@ fn seed_test(
         Err(e) => (None, Some(e.to_string())),
     };
     let (mut pa_items, mut pb_items) = (Vec::new(), Vec::new());
-    let (qa, qb) = (with(&pa, c.pooled), with(&pb, c.pooled));
     for s in summaries {
-        let ra: Vec<&str> = qa.iter().map(String::as_str).collect();
-        let rb: Vec<&str> = qb.iter().map(String::as_str).collect();
-        pa_items.extend(number_array(s, &ra).unwrap_or_default());
-        pb_items.extend(number_array(s, &rb).unwrap_or_default());
+        pa_items.extend(c.pooled.items(s, &pa));
+        pb_items.extend(c.pooled.items(s, &pb));
     }
     let (pooled_welch, pooled_note) = match welch_t_test(&pa_items, &pb_items) {
         Ok(t) => (Some(t), None),
@@ -390,14 +466,87 @@ fn seed_test(
         metric: c.metric.to_string(),
         seeds: used,
         mean_difference: Metric::new(differences.iter().map(|d| Some(*d)).collect()),
+        n_positive: differences.iter().filter(|d| **d > 0.0).count(),
         differences,
         wilcoxon,
         wilcoxon_note,
-        pooled_metric: c.pooled.to_string(),
+        wilcoxon_holm: None,
+        wilcoxon_family: 0,
+        pooled_metric: c.pooled.name().to_string(),
         pooled_n: [pa_items.len(), pb_items.len()],
         pooled_welch,
         pooled_note,
+        pooled_welch_holm: None,
+        pooled_family: 0,
     })
+}
+
+/// Holm-adjust the tests of one configuration: the Wilcoxon p's as one family and the pooled
+/// Welch p's as another, each over the tests that have that p.
+fn adjust_family(tests: &mut [SeedTest]) {
+    type Get = fn(&SeedTest) -> Option<f64>;
+    type Set = fn(&mut SeedTest, Option<f64>, usize);
+    let families: [(Get, Set); 2] = [
+        (
+            |t| t.wilcoxon.as_ref().map(|w| w.p_value),
+            |t, p, k| {
+                t.wilcoxon_holm = p;
+                t.wilcoxon_family = k;
+            },
+        ),
+        (
+            |t| t.pooled_welch.as_ref().map(|w| w.p_value),
+            |t, p, k| {
+                t.pooled_welch_holm = p;
+                t.pooled_family = k;
+            },
+        ),
+    ];
+    for (get, set) in families {
+        let idx: Vec<usize> = (0..tests.len())
+            .filter(|&i| get(&tests[i]).is_some())
+            .collect();
+        let p: Vec<f64> = idx.iter().filter_map(|&i| get(&tests[i])).collect();
+        let adjusted = holm_adjust(&p).unwrap_or_default();
+        for t in tests.iter_mut() {
+            set(t, None, idx.len());
+        }
+        for (&i, a) in idx.iter().zip(adjusted) {
+            set(&mut tests[i], Some(a), idx.len());
+        }
+    }
+}
+
+/// Fill in what is derived from the tests (seeds positive, the Holm-adjusted p's per
+/// configuration): [`summarise`] does it, and so does [`read_summary_file`] for a
+/// `sweep_summary.json` written before these fields existed.
+pub fn derive_test_fields(tests: &mut [SeedTest]) {
+    for t in tests.iter_mut() {
+        t.n_positive = t.differences.iter().filter(|d| **d > 0.0).count();
+    }
+    let mut start = 0;
+    while start < tests.len() {
+        let id = tests[start].config_id.clone();
+        let end = start
+            + tests[start..]
+                .iter()
+                .take_while(|t| t.config_id == id)
+                .count();
+        adjust_family(&mut tests[start..end]);
+        start = end;
+    }
+}
+
+/// Read a sweep's `sweep_summary.json` back (also one written by an older `aggregate`: its
+/// missing fields are derived again, its provenance is `None`).
+pub fn read_summary_file(file: &Path) -> Result<SweepSummary> {
+    let bytes = std::fs::read(file).map_err(io(file, "read"))?;
+    let mut s: SweepSummary = serde_json::from_slice(&bytes).map_err(|source| Error::Json {
+        file: file.to_path_buf(),
+        source,
+    })?;
+    derive_test_fields(&mut s.tests);
+    Ok(s)
 }
 
 /// Aggregate the finished runs of `plan` (every run must have its completion marker).
@@ -465,13 +614,20 @@ pub fn summarise(plan: &Plan) -> Result<SweepSummary> {
             metrics,
         });
     }
+    derive_test_fields(&mut tests);
     let goal = match study {
         StudyKind::Glmm => configurations.iter().flat_map(goal_rows).collect(),
         StudyKind::Busch => Vec::new(),
     };
+    let records = plan
+        .runs()
+        .iter()
+        .map(|r| Ok((r.id.clone(), study_kit::Provenance::read(&plan.run_dir(r))?)))
+        .collect::<Result<Vec<_>>>()?;
     Ok(SweepSummary {
         study,
         level: LEVEL,
+        provenance: Some(ProvenanceSummary::new(&records)),
         configurations,
         tests,
         goal,
@@ -746,15 +902,60 @@ fn frontier_figures(summary: &SweepSummary, dir: &Path) -> Result<Vec<PathBuf>> 
 
 fn p_cell(t: &Option<TestResult>, note: &Option<String>) -> String {
     match (t, note) {
+        (Some(t), _) if t.method == PMethod::Normal => {
+            format!("{:.3e} (normal approx.)", t.p_value)
+        }
         (Some(t), _) => format!("{:.3e}", t.p_value),
         (None, Some(n)) => format!("n/a ({n})"),
         _ => "n/a".into(),
     }
 }
 
-/// `tables.txt`: every metric of every configuration, then the tests.
+fn holm_cell(p: Option<f64>) -> String {
+    p.map_or("n/a".into(), |p| format!("{p:.3e}"))
+}
+
+/// The provenance lines of the summary (a summary read back from a sweep aggregated before
+/// provenance was compared says so).
+pub fn provenance_lines(s: &SweepSummary) -> Vec<String> {
+    match &s.provenance {
+        Some(p) => p.lines(),
+        None => vec![
+            "provenance: not compared (this summary was aggregated before sweeps read the runs' provenance.json)"
+                .to_string(),
+        ],
+    }
+}
+
+/// "6 tests per configuration", or each configuration's count when they differ.
+fn family_sizes(s: &SweepSummary) -> String {
+    let mut sizes: Vec<(String, usize)> = Vec::new();
+    for t in &s.tests {
+        match sizes.iter_mut().find(|(id, _)| *id == t.config_id) {
+            Some((_, n)) => *n += 1,
+            None => sizes.push((t.config_id.clone(), 1)),
+        }
+    }
+    let word = |n: usize| if n == 1 { "test" } else { "tests" };
+    match sizes.first() {
+        Some((_, n)) if sizes.iter().all(|(_, m)| m == n) => {
+            format!("{n} {} per configuration", word(*n))
+        }
+        _ => sizes
+            .iter()
+            .map(|(id, n)| format!("{n} {} in {id}", word(*n)))
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
+}
+
+/// `tables.txt`: the provenance, every metric of every configuration, then the tests.
 pub fn tables_txt(s: &SweepSummary) -> String {
     let mut t = String::new();
+    for line in provenance_lines(s) {
+        let _ = writeln!(t, "{line}");
+    }
+    t.push('\n');
     for c in &s.configurations {
         let seeds: Vec<String> = c.seeds.iter().map(u64::to_string).collect();
         let _ = writeln!(
@@ -774,22 +975,31 @@ pub fn tables_txt(s: &SweepSummary) -> String {
         t.push('\n');
     }
     if !s.tests.is_empty() {
-        let _ = writeln!(t, "== tests across seeds");
+        let _ = writeln!(
+            t,
+            "== tests across seeds (the seed is the unit; Holm-adjusted over the {})",
+            family_sizes(s)
+        );
         for x in &s.tests {
             let _ = writeln!(
                 t,
-                "{}: {} vs {} on {}: difference {} over {} seeds; Wilcoxon p = {}; pooled Welch on {} (n = {} vs {}) p = {}",
+                "{}: {} vs {} on {}: difference {} over {} seeds, positive on {} of {}; Wilcoxon p = {} (Holm {}); \
+                 the paper's test (pooled rollouts; treats rollouts as independent): Welch on {} (n = {} vs {}) p = {} (Holm {})",
                 x.config_id,
                 x.a,
                 x.b,
                 x.metric,
                 x.mean_difference.cell(),
                 x.seeds.len(),
+                x.n_positive,
+                x.seeds.len(),
                 p_cell(&x.wilcoxon, &x.wilcoxon_note),
+                holm_cell(x.wilcoxon_holm),
                 x.pooled_metric,
                 x.pooled_n[0],
                 x.pooled_n[1],
                 p_cell(&x.pooled_welch, &x.pooled_note),
+                holm_cell(x.pooled_welch_holm),
             );
         }
     }
@@ -806,11 +1016,28 @@ pub fn tables_txt(s: &SweepSummary) -> String {
     t
 }
 
-/// `tables.md`: the headline numbers per configuration (GLMM: per algorithm success rate,
-/// legibility, goal accuracy; Busch: per experiment the T_subject changes), then the tests.
+/// The caption of the tests table in `tables.md`.
+fn tests_caption(s: &SweepSummary) -> String {
+    format!(
+        "Tests across seeds (the seed is the unit; {}): the per-seed paired difference (mean ± half \
+         width of the {:.0} % t interval over seeds), the seeds on which it is positive, the Wilcoxon \
+         signed-rank p over seeds (exact, unless marked) and its Holm-adjusted p over the \
+         configuration's tests. Beside them, the paper's test (pooled rollouts; treats rollouts as \
+         independent): Welch's p over every rollout of every seed, Holm-adjusted over the same tests.",
+        family_sizes(s),
+        100.0 * s.level
+    )
+}
+
+/// `tables.md`: the provenance line(s), the headline numbers per configuration (GLMM: per
+/// algorithm success rate, legibility, goal accuracy; Busch: per experiment the T_subject
+/// changes), then the tests.
 pub fn tables_md(s: &SweepSummary) -> String {
     let mut t = String::new();
-    let (prefix, cols): (&str, &[&str]) = match s.study {
+    for line in provenance_lines(s) {
+        let _ = writeln!(t, "{line}\n");
+    }
+    let (prefix, all_cols): (&str, &[&str]) = match s.study {
         StudyKind::Glmm => (
             "algorithms.",
             &[
@@ -825,6 +1052,21 @@ pub fn tables_md(s: &SweepSummary) -> String {
             &["optimisation_change_percent", "habituation_change_percent"],
         ),
     };
+    // a column no run has (a summary from before the posterior measure existed) is left out
+    let cols: Vec<&str> = all_cols
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|(i, m)| {
+            *i == 0
+                || s.configurations.iter().any(|c| {
+                    c.metrics
+                        .keys()
+                        .any(|k| k.starts_with(prefix) && k.ends_with(&format!(".{m}")))
+                })
+        })
+        .map(|(_, m)| m)
+        .collect();
     let head = if s.study == StudyKind::Glmm {
         "algorithm"
     } else {
@@ -856,25 +1098,30 @@ pub fn tables_md(s: &SweepSummary) -> String {
         }
     }
     if !s.tests.is_empty() {
+        let _ = writeln!(t, "\n{}\n", tests_caption(s));
         let _ = writeln!(
             t,
-            "\n| configuration | comparison | per-seed difference | Wilcoxon p (seeds) | pooled Welch p (n) |"
+            "| configuration | comparison | per-seed difference | seeds positive | Wilcoxon p (seeds) | Holm | the paper's test: pooled Welch p (n) | Holm |"
         );
-        let _ = writeln!(t, "|---|---|---|---|---|");
+        let _ = writeln!(t, "|---|---|---|---|---|---|---|---|");
         for x in &s.tests {
             let _ = writeln!(
                 t,
-                "| {} | {} − {} ({}) | {} | {} ({}) | {} ({} vs {}) |",
+                "| {} | {} − {} ({}) | {} | {}/{} | {} ({}) | {} | {} ({} vs {}) | {} |",
                 x.config_id,
                 x.a,
                 x.b,
                 x.metric,
                 x.mean_difference.cell(),
+                x.n_positive,
+                x.seeds.len(),
                 p_cell(&x.wilcoxon, &x.wilcoxon_note),
                 x.seeds.len(),
+                holm_cell(x.wilcoxon_holm),
                 p_cell(&x.pooled_welch, &x.pooled_note),
                 x.pooled_n[0],
-                x.pooled_n[1]
+                x.pooled_n[1],
+                holm_cell(x.pooled_welch_holm),
             );
         }
     }

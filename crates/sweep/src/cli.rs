@@ -114,6 +114,17 @@ pub enum Cmd {
         /// Where the records go (created; a folder exported from another sweep is refused).
         dest: PathBuf,
     },
+    /// Regenerate every generated block (`<!-- generated: NAME ARGS -->` … `<!-- /generated -->`)
+    /// of README.md and docs/*.md from the committed records; with --check write nothing and
+    /// fail, naming the file and block, when a doc differs from what the records give.
+    Docs {
+        /// Compare only; exit 1 when a block differs.
+        #[arg(long)]
+        check: bool,
+        /// The folder that holds README.md and docs/ (the paths in the blocks are relative to it).
+        #[arg(long, default_value = ".")]
+        root: PathBuf,
+    },
 }
 
 fn default_out(file: &Path) -> PathBuf {
@@ -281,6 +292,40 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             let w = crate::aggregate::aggregate(&plan)?;
             for f in &w.files {
                 println!("wrote {}", f.display());
+            }
+        }
+        Cmd::Docs { check, root } => {
+            let outcomes = crate::docs::run_docs(&root, check)?;
+            let differ: Vec<_> = outcomes.iter().filter(|o| o.differs).collect();
+            for o in &differ {
+                let verb = if check {
+                    "differs from what the records give"
+                } else {
+                    "regenerated"
+                };
+                println!("{}:{}: block `{}` {verb}", o.file.display(), o.line, o.spec);
+                if check && let Some((old, new)) = &o.first_difference {
+                    println!("    committed: {old}");
+                    println!("    records:   {new}");
+                }
+            }
+            println!(
+                "{} generated blocks in {} docs, {} {}",
+                outcomes.len(),
+                outcomes
+                    .iter()
+                    .map(|o| &o.file)
+                    .collect::<std::collections::BTreeSet<_>>()
+                    .len(),
+                differ.len(),
+                match (check, differ.is_empty()) {
+                    (true, true) => "differ: the docs are what the records give",
+                    (true, false) => "differ (regenerate them with `sweep docs`)",
+                    (false, _) => "rewritten",
+                }
+            );
+            if check && !differ.is_empty() {
+                return Ok(ExitCode::FAILURE);
             }
         }
         Cmd::Export { dir, dest } => {

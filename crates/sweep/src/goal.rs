@@ -15,7 +15,7 @@
 //! A seed where either side has no legibility (no successful rollout) is left out of that
 //! measure's pairs, and the row says how many seeds are paired.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::aggregate::{ConfigSummary, Metric, algorithm_names};
 
@@ -34,7 +34,7 @@ pub const MEASURES: [(&str, &str); 2] = [
 ];
 
 /// One diffusion setting against the VAE's success and GLMM's legibility.
-#[derive(Serialize, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct GoalRow {
     /// The configuration.
     pub config_id: String,

@@ -3,11 +3,14 @@
 
 pub mod aggregate;
 pub mod cli;
+pub mod docs;
 mod error;
 pub mod exec;
 pub mod goal;
+pub mod headline;
 pub mod local;
 pub mod plan;
+pub mod provenance;
 pub mod slurm;
 pub mod spec;
 

@@ -74,8 +74,15 @@ const SWEEP_FILES: [&str; 4] = [
 ];
 
 /// The study files of a finished run that [`Plan::export_records`] keeps: what `aggregate`
-/// reads and the run's own tables and phase timings.
-pub const RECORD_FILES: [&str; 3] = ["summary.json", "tables.txt", "timings.json"];
+/// reads (`summary.json`, and `provenance.json`: commit, build, CPU, instruction set, jobs), and
+/// the run's own tables and phase timings. Each is copied when the run has it (runs made before
+/// provenance was written have none).
+pub const RECORD_FILES: [&str; 4] = [
+    "summary.json",
+    "provenance.json",
+    "tables.txt",
+    "timings.json",
+];
 
 fn what_it_computes(config: &Value) -> Value {
     let mut v = config.clone();

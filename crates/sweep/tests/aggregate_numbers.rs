@@ -108,8 +108,8 @@ fn means_cis_and_tests_match_scipy() {
     assert_eq!(m.n, 2);
 
     // per configuration: Eq. 8 vs VAE, vs G-VAE, then the posterior measure vs VAE (the
-    // G-VAE has no posterior measure in these summaries)
-    assert_eq!(s.tests.len(), 6);
+    // G-VAE has no posterior measure in these summaries), then success vs VAE and vs G-VAE
+    assert_eq!(s.tests.len(), 10);
     let t = &s.tests[0];
     assert_eq!(
         (t.config_id.as_str(), t.a.as_str(), t.b.as_str()),
@@ -118,6 +118,7 @@ fn means_cis_and_tests_match_scipy() {
     // d = g - v = [0.2, 0.15, 0.13]; stats.wilcoxon(g, v) -> statistic 0.0, pvalue 0.25 (exact);
     // stats.t.interval(0.95, 2, loc=d.mean(), scale=stats.sem(d)) -> (0.07043314104970401, 0.249566858950296)
     assert_eq!(t.seeds, [0, 1, 2]);
+    assert_eq!(t.n_positive, 3);
     assert_relative_eq!(
         t.wilcoxon.as_ref().unwrap().p_value,
         0.25,
@@ -162,8 +163,46 @@ fn means_cis_and_tests_match_scipy() {
             .iter()
             .any(|t| t.metric == "posterior_legibility_mean" && t.b == "G-VAE")
     );
+    // success: every algorithm .5 on every seed, so no seed is positive and the Wilcoxon test of
+    // all-zero differences gives p = 1 (stats.wilcoxon([.5]*3, [.5]*3) -> pvalue 1.0); no run has
+    // n_successes, so there is no pooled test
+    let t = &s.tests[3];
+    assert_eq!((t.metric.as_str(), t.b.as_str()), ("success_rate", "VAE"));
+    assert_eq!(t.n_positive, 0);
+    assert_eq!(t.wilcoxon.as_ref().unwrap().p_value, 1.0);
+    assert_eq!(t.pooled_n, [0, 0]);
+    assert!(t.pooled_welch.is_none() && t.pooled_note.is_some());
+    // Holm over the configuration's tests: the Wilcoxon p's [.25, .25, .25, 1, 1] (family of 5)
+    // and the pooled Welch p's of the three tests that have one. The Eq. 8 GLMM vs G-VAE pooled
+    // p: stats.ttest_ind([0.3,0.5,0.4,0.5,0.38], [0.22,0.23,0.41,0.42,0.30,0.31],
+    // equal_var=False).pvalue -> 0.0838637547232946; then
+    // multipletests([0.004445946785046956, 0.0838637547232946, 0.00788373488487628],
+    // method='holm')[1] -> [0.013337840355140868, 0.0838637547232946, 0.01576746976975256]
+    // (statsmodels 0.15.0, scipy 1.17.1)
+    for t in &s.tests[..5] {
+        assert_eq!(t.wilcoxon_family, 5);
+        assert_eq!(t.wilcoxon_holm, Some(1.0));
+        assert_eq!(t.pooled_family, 3);
+    }
+    for (i, want) in [
+        (0, Some(0.013337840355140868)),
+        (1, Some(0.0838637547232946)),
+        (2, Some(0.01576746976975256)),
+        (3, None),
+        (4, None),
+    ] {
+        match (s.tests[i].pooled_welch_holm, want) {
+            (Some(got), Some(want)) => assert_relative_eq!(got, want, max_relative = 1e-8),
+            (got, want) => assert_eq!(got, want, "test {i}"),
+        }
+    }
+    assert_relative_eq!(
+        s.tests[1].pooled_welch.as_ref().unwrap().p_value,
+        0.0838637547232946,
+        max_relative = 1e-8
+    );
     // the second configuration's GLMM vs G-VAE pairs only seeds 0 and 2
-    let t = &s.tests[3 + 1];
+    let t = &s.tests[5 + 1];
     assert_eq!(
         (t.config_id.as_str(), t.b.as_str()),
         ("n_proposals=8", "G-VAE")
@@ -193,8 +232,31 @@ fn means_cis_and_tests_match_scipy() {
         ),
         "{md}"
     );
+    assert!(
+        md.contains("| n_proposals=4 | GLMM − VAE (legibility_mean) | 0.1600 ± 0.0896 | 3/3 | 2.500e-1 (3) | 1.000e0 | 4.446e-3 (5 vs 6) | 1.334e-2 |"),
+        "{md}"
+    );
+    assert!(
+        md.contains("Tests across seeds (the seed is the unit; 5 tests per configuration)")
+            && md.contains("the paper's test (pooled rollouts; treats rollouts as independent)"),
+        "{md}"
+    );
+    // no run has a provenance.json: said in the first line, and in the summary
+    assert!(
+        md.starts_with("provenance: no run has a provenance record (6 runs"),
+        "{md}"
+    );
+    let p = s.provenance.as_ref().unwrap();
+    assert_eq!((p.runs, p.without_record), (6, 6));
     let txt = std::fs::read_to_string(plan.dir.join("tables.txt")).unwrap();
-    assert!(txt.contains("Wilcoxon p = 2.500e-1"), "{txt}");
+    assert!(
+        txt.contains("Wilcoxon p = 2.500e-1 (Holm 1.000e0)"),
+        "{txt}"
+    );
+    assert!(
+        txt.starts_with("provenance: no run has a provenance record"),
+        "{txt}"
+    );
     // no diffusion algorithm, no frontier figure
     assert!(
         !w.files
@@ -241,22 +303,24 @@ fn glmm_at_other_proposal_counts_is_tested_against_both_baselines() {
         std::fs::write(plan.marker(run), "{}").unwrap();
     }
     let s = sweep::aggregate::summarise(&plan).unwrap();
-    // 2 configurations × 3 GLMM sides × 2 measures × 2 baselines
-    assert_eq!(s.tests.len(), 24);
-    let sides: Vec<&str> = s.tests[..12].iter().map(|t| t.a.as_str()).collect();
+    // 2 configurations × 3 GLMM sides × (2 measures + success) × 2 baselines
+    assert_eq!(s.tests.len(), 36);
+    let sides: Vec<&str> = s.tests[..18].iter().map(|t| t.a.as_str()).collect();
     assert_eq!(
         sides,
         [
-            ["GLMM"; 4].as_slice(),
-            &["GLMM (N=8)"; 4],
-            &["GLMM (N=16)"; 4]
+            ["GLMM"; 6].as_slice(),
+            &["GLMM (N=8)"; 6],
+            &["GLMM (N=16)"; 6]
         ]
         .concat()
     );
+    // one family per configuration: its 18 tests
+    assert!(s.tests.iter().all(|t| t.wilcoxon_family == 18));
     assert!(!s.tests.iter().any(|t| t.a.contains("n-th best")));
     // GLMM (N=8) − VAE on Eq. 8: the same numbers as `means_cis_and_tests_match_scipy`'s GLMM
     // (d = [0.2, 0.15, 0.13]; stats.wilcoxon -> p 0.25; mean 0.16)
-    let t = &s.tests[4];
+    let t = &s.tests[6];
     assert_eq!(
         (t.metric.as_str(), t.b.as_str()),
         ("legibility_mean", "VAE")

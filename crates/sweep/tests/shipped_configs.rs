@@ -11,7 +11,8 @@ fn shipped_sweep_files_expand() {
             let runs = s
                 .expand(std::path::Path::new("/tmp/x"))
                 .unwrap_or_else(|e| panic!("{e}"));
-            assert!(runs.len() >= 5, "{}: {} runs", p.display(), runs.len());
+            // at least one run (configs/sweeps/glmm_paper.toml is the paper profile on seed 0 alone)
+            assert!(!runs.is_empty(), "{}: no runs", p.display());
             n += 1;
         }
     }

@@ -1,13 +1,15 @@
 //! The statistics both papers report: mean ± std, box-plot statistics and the two-sided Wilcoxon
 //! signed-rank, Mann–Whitney U and Welch t tests, each following scipy's default behaviour (scipy 1.17);
 //! plus the studies' diagnostics: Pearson's r, a least-squares line with the test of its intercept,
-//! and equal-width histograms; and the Student-t quantile with the t confidence interval of a mean
-//! (the sweeps' mean ± 95 % CI over seeds).
+//! and equal-width histograms; the Student-t quantile with the t confidence interval of a mean
+//! (the sweeps' mean ± 95 % CI over seeds); and the Holm–Bonferroni adjustment of a family of
+//! p-values (statsmodels' `multipletests(method='holm')`).
 
 mod confidence;
 mod correlation;
 mod descriptive;
 mod histogram;
+mod holm;
 mod mann_whitney;
 mod rank;
 mod regression;
@@ -21,6 +23,7 @@ pub use confidence::{MeanCi, mean_ci, student_t_ppf};
 pub use correlation::pearson;
 pub use descriptive::{BoxStats, MeanStd, box_stats, mean_std};
 pub use histogram::{HistogramBin, histogram, histogram_in};
+pub use holm::holm_adjust;
 pub use mann_whitney::mann_whitney_u;
 pub use regression::{LinearFit, linear_fit};
 pub use welch::welch_t_test;
