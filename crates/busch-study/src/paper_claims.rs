@@ -11,7 +11,7 @@
 //! | A3 | errors do not rise (DMP) | errors per block at habituation end − at optimisation end | Wilcoxon |
 //! | B1–B3 | the same for the viapoint policy | | |
 //! | C1 | optimised DMP motions are less legible to new observers | C-DMP − A mean T_subject in block 1 (s) | Mann–Whitney |
-//! | C2 | the same for viapoint motions | C-VP − B mean T_subject in block 1 (s) | Mann–Whitney |
+//! | C2 | optimised viapoint motions are *not* less legible to new observers (the paper: no significant difference, p = .23) | B − C-VP mean T_subject in block 1 (s) | Mann–Whitney |
 //! | D1 | viapoint motions give fewer errors than straight ones | S − VP error rate | Welch |
 //! | D2 | viapoint motions give fewer errors than DMP ones | DMP − VP error rate | Welch |
 //!
@@ -57,7 +57,7 @@ pub const CLAIMS: [(&str, &str); 10] = [
     ),
     (
         "C2",
-        "C: optimised VP less legible to new observers (C − B T_subject, block 1, s; Mann–Whitney)",
+        "C: optimised VP not less legible to new observers (B − C T_subject, block 1, s; Mann–Whitney; paper: no difference, p = .23)",
     ),
     ("D1", "D: VP fewer errors than S (S − VP error rate; Welch)"),
     (
@@ -66,8 +66,9 @@ pub const CLAIMS: [(&str, &str); 10] = [
     ),
 ];
 
-/// Claims that hold unless a seed is significant *against* them ("errors do not rise").
-const NON_INFERIORITY: [&str; 2] = ["A3", "B3"];
+/// Claims that hold unless a seed is significant *against* them ("errors do not rise"; C2: the
+/// paper found no difference between optimised viapoint motions and straight ones, p = .23).
+const NON_INFERIORITY: [&str; 3] = ["A3", "B3", "C2"];
 
 fn p(t: Option<&Option<Test>>) -> Option<f64> {
     t.and_then(|t| t.as_ref()).map(|t| t.p_value)
@@ -123,15 +124,17 @@ pub fn claim_figures(s: &StudySummary) -> BTreeMap<String, ClaimFigure> {
     }
     if let Some(c) = &s.c {
         let first = |x: &LearningAnalysis| x.blocks.t_subject.first().copied();
-        for (id, arm, base, tests) in [
-            ("C1", &c.dmp, s.a.as_ref(), &c.dmp_vs_a),
-            ("C2", &c.viapoint, s.b.as_ref(), &c.viapoint_vs_b),
+        // C1: C − A (the paper: the optimised DMP motions are slower to read, p < .03);
+        // C2: B − C (the paper: no difference for the viapoint motions, p = .23).
+        for (id, arm, base, tests, sign) in [
+            ("C1", &c.dmp, s.a.as_ref(), &c.dmp_vs_a, 1.0),
+            ("C2", &c.viapoint, s.b.as_ref(), &c.viapoint_vs_b, -1.0),
         ] {
             if let (Some(x), Some(y)) = (first(arm), base.and_then(first)) {
                 out.insert(
                     id.to_string(),
                     ClaimFigure {
-                        size: x - y,
+                        size: sign * (x - y),
                         p: p(tests.get("mann_whitney_t_subject_first_block")),
                     },
                 );
@@ -265,10 +268,10 @@ pub fn robustness_table(runs: &[ClaimRun<'_>], source: &str) -> String {
         md,
         "Generated from {source} over seeds {:?}. Each cell: mean size over seeds (positive = the \
          paper's direction) · seeds with the paper's sign / seeds · seeds with p < 0.05 in the \
-         paper's direction / against it (median p). For {} (errors do not rise) the claim fails \
-         only where a seed is significant against it.\n",
+         paper's direction / against it (median p). For {} (errors do not rise; no difference \
+         for C2) the claim fails only where a seed is significant against it.\n",
         seeds,
-        NON_INFERIORITY.join(" and ")
+        NON_INFERIORITY.join(", ")
     );
     let models = unique(runs.iter().map(|r| r.model));
     let select = |model: &str, variant: &str| -> Vec<&ClaimRun<'_>> {

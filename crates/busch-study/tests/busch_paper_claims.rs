@@ -64,6 +64,12 @@ fn a_runs_summary_is_the_summary_of_its_own_sessions() {
         assert!(s.claims.contains_key(id), "{id} missing: {:?}", s.claims);
     }
     let c = s.c.as_ref().unwrap();
+    // C1 in the paper's direction "less legible": C − A; C2 in its direction "no slower than
+    // the straight lines" (the paper: no difference, p = .23): B − C. First blocks' T_subject.
+    let first = |a: &busch_study::LearningAnalysis| a.blocks.t_subject[0];
+    let (a, b) = (s.a.as_ref().unwrap(), s.b.as_ref().unwrap());
+    assert_eq!(s.claims["C1"].size, first(&c.dmp) - first(a));
+    assert_eq!(s.claims["C2"].size, first(b) - first(&c.viapoint));
     let mut robot = Robot::new(cfg.policy.clone(), cfg.world.build().unwrap()).unwrap();
     let again = summarise_sessions(
         &cfg,
