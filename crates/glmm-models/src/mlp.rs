@@ -227,7 +227,7 @@ pub(crate) struct HostLinear {
     pub(crate) n_out: usize,
 }
 
-/// A snapshot of an MLP's weights for fast single-threaded f32 inference ([`kernels::matmul`],
+/// A snapshot of an MLP's weights for fast single-threaded f32 inference ([`kernels::matmul()`],
 /// fused bias + ReLU, reusable scratch buffers). Numerically equivalent to [`Mlp::forward`] up to
 /// float summation order, and the same bits on every CPU.
 #[derive(Clone, Debug, PartialEq)]
@@ -236,7 +236,7 @@ pub struct HostMlp {
 }
 
 /// `dst[rows × n] (+)= lhs[rows × k] · rhs[k × n]` (all row-major; `lhs` rows are `lhs_stride`
-/// apart), by [`kernels::matmul`]: the same bits on every CPU.
+/// apart), by [`kernels::matmul()`]: the same bits on every CPU.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn matmul_rows(
     dst: &mut [f32],

@@ -1,5 +1,5 @@
 //! Hand-written forward and backward passes of the crate's MLPs on host buffers: direct
-//! single-threaded [`kernels::matmul`] calls on the weights held in the candle `Var`s (no copies), fused bias /
+//! single-threaded [`kernels::matmul()`] calls on the weights held in the candle `Var`s (no copies), fused bias /
 //! ReLU loops and reusable tapes. Shared by the VAE step ([`crate::vae_backprop`]) and the
 //! classifier step ([`crate::legibility_classifier`]); each is checked against candle's
 //! autograd in its own tests.
@@ -9,7 +9,7 @@ use candle_core::{CpuStorage, Storage, Var};
 use crate::error::{Result, invalid_input};
 
 /// General-stride product: `dst (m×n, row-major) (+)= A · B` where `A[i][p] = a[i*a_rs + p*a_cs]`
-/// and `B[p][j] = b[p*b_rs + j*b_cs]`, by [`kernels::matmul`] (fixed order: the same bits on
+/// and `B[p][j] = b[p*b_rs + j*b_cs]`, by [`kernels::matmul()`] (fixed order: the same bits on
 /// every CPU).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn matmul_strided(
