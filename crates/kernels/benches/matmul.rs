@@ -75,6 +75,30 @@ fn bench(c: &mut Criterion) {
             });
         }
     }
+    // The forward pass of a training step: B = Wᵀ of a row-major weight (packed first).
+    for &(m, k, n) in &[(100, 300, 400), (100, 43, 300), (1, 300, 400)] {
+        let a = data(m * k, 1);
+        let w = data(n * k, 2);
+        let mut out = data(m * n, 3);
+        let id = format!("{m}x{k}x{n}_bt");
+        for isa in Isa::available().into_iter().rev().take(1) {
+            g.bench_function(BenchmarkId::new(isa.name(), &id), |bch| {
+                bch.iter(|| {
+                    matmul_with(
+                        isa,
+                        &mut out,
+                        n,
+                        MatRef::row_major(&a, k),
+                        MatRef::transposed(&w, k),
+                        m,
+                        k,
+                        n,
+                        true,
+                    )
+                })
+            });
+        }
+    }
     g.finish();
 }
 

@@ -139,14 +139,37 @@ pub fn matmul_with(
     } else {
         PACKED_B.with(|cell| {
             let mut packed = cell.borrow_mut();
-            packed.clear();
-            packed.reserve(k * n);
-            for p in 0..k {
-                let row = p * b.rs;
-                packed.extend((0..n).map(|j| b.data[row + j * b.cs]));
-            }
+            pack_rows(&mut packed, b, k, n);
             run(isa, c, ldc, a, &packed, n, m, k, n, accumulate);
         });
+    }
+}
+
+/// Copies the `k × n` view `b` into `out`, row-major (`out[p * n + j] = b(p, j)`). The copy runs
+/// over tiles of 16 columns so the source lines of a tile stay in L1 while `p` sweeps: for
+/// `B = Wᵀ` of a row-major weight (the forward pass of every training step) it reads 16 weight
+/// rows side by side instead of striding through all of them for every `p`.
+fn pack_rows(out: &mut Vec<f32>, b: MatRef<'_>, k: usize, n: usize) {
+    const TILE: usize = 16;
+    out.clear();
+    out.resize(k * n, 0.0);
+    #[cfg(target_arch = "x86_64")]
+    if b.rs == 1 && Isa::Avx2.is_available() {
+        // SAFETY: AVX2 is available; `matmul_with` checked that `b` covers k × n, i.e.
+        // `(n - 1) · cs + (k - 1) < b.data.len()` (k, n > 0 here); `out` holds k · n.
+        unsafe { x86::pack_transposed_avx2(out, b.data, b.cs, k, n) };
+        return;
+    }
+    let mut j0 = 0;
+    while j0 < n {
+        let w = TILE.min(n - j0);
+        for (p, dst) in out.chunks_exact_mut(n).enumerate() {
+            let src = &b.data[p * b.rs + j0 * b.cs..];
+            for (jj, d) in dst[j0..j0 + w].iter_mut().enumerate() {
+                *d = src[jj * b.cs];
+            }
+        }
+        j0 += w;
     }
 }
 
@@ -334,6 +357,38 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn packing_a_transpose_is_a_plain_copy() {
+        for &(k, n, cs_pad) in &[
+            (1, 1, 0),
+            (8, 8, 0),
+            (17, 9, 3),
+            (300, 43, 0),
+            (7, 33, 5),
+            (40, 400, 1),
+        ] {
+            let cs = k + cs_pad;
+            let w = lcg((k * 31 + n) as u64, n * cs);
+            let mut got = Vec::new();
+            pack_rows(&mut got, MatRef::transposed(&w, cs), k, n);
+            let want: Vec<f32> = (0..k * n).map(|x| w[(x % n) * cs + x / n]).collect();
+            assert_eq!(got, want, "k {k}, n {n}, cs {cs}");
+            // A general view (neither stride 1) takes the plain path.
+            let mut got = Vec::new();
+            pack_rows(
+                &mut got,
+                MatRef {
+                    data: &w,
+                    rs: 1,
+                    cs,
+                },
+                k,
+                n,
+            );
+            assert_eq!(got, want);
         }
     }
 

@@ -19,6 +19,11 @@
 
 use super::MatRef;
 
+/// Terms of the sum per pass over C (see `matmul`): a 16- or 32-column panel of B is then 4 or
+/// 8 KiB, which with a block of A stays in a 32 KiB L1. Measured on the GLMM shapes (AMD EPYC,
+/// AVX2; `cargo bench -p kernels`): 64 beat 32, 128, 256 and no blocking (by 3–10 %).
+const KC: usize = 64;
+
 /// The shared body: expects `LANES`, `MR`, `V`, `Mask`, `zero`, `load`, `store`, `splat`, `fma`,
 /// `mask`, `load_masked`, `store_masked` and `FEATURES` in scope (as `#[target_feature]` string).
 macro_rules! body {
@@ -183,6 +188,39 @@ macro_rules! body {
             n: usize,
             accumulate: bool,
         ) {
+            // Blocks of KC terms of the sum: each term still enters its element's chain in order
+            // (the f32 accumulator is stored to C and loaded back between blocks, which rounds
+            // nothing), and a block's panel of B stays in L1 while the rows of A pass over it.
+            let mut p0 = 0;
+            loop {
+                let kc = KC.min(k - p0);
+                let a_blk = MatRef {
+                    data: a.data.get(p0 * a.cs..).unwrap_or(&[]),
+                    ..a
+                };
+                let b_blk = b.get(p0 * ldb..).unwrap_or(&[]);
+                unsafe { matmul_block(c, ldc, a_blk, b_blk, ldb, m, kc, n, accumulate || p0 > 0) };
+                p0 += kc;
+                if p0 >= k {
+                    break;
+                }
+            }
+        }
+
+        /// [`matmul`] for `k ≤ KC` terms.
+        #[target_feature(enable = $features)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn matmul_block(
+            c: &mut [f32],
+            ldc: usize,
+            a: MatRef<'_>,
+            b: &[f32],
+            ldb: usize,
+            m: usize,
+            k: usize,
+            n: usize,
+            accumulate: bool,
+        ) {
             unsafe {
                 let cp = c.as_mut_ptr();
                 let bp = b.as_ptr();
@@ -219,7 +257,7 @@ macro_rules! body {
 }
 
 pub(super) mod avx2 {
-    use super::MatRef;
+    use super::{KC, MatRef};
     use std::arch::x86_64::*;
 
     const LANES: usize = 8;
@@ -278,7 +316,7 @@ pub(super) mod avx2 {
 }
 
 pub(super) mod avx512 {
-    use super::MatRef;
+    use super::{KC, MatRef};
     use std::arch::x86_64::*;
 
     const LANES: usize = 16;
@@ -331,4 +369,76 @@ pub(super) mod avx512 {
     }
 
     body!("avx512f");
+}
+
+/// The transpose of a row-major matrix, copied row-major: `out[p * n + j] = b[j * cs + p]` for
+/// `p < k`, `j < n` (the packing of `B = Wᵀ` before a product). It only moves numbers, so it
+/// cannot change a result; it is here because the plain copy costs a forward pass ~30 %.
+///
+/// # Safety
+/// The CPU has AVX2; `b.len() ≥ (n - 1) · cs + k` (when `n, k > 0`) and `out.len() ≥ k · n`.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn pack_transposed_avx2(
+    out: &mut [f32],
+    b: &[f32],
+    cs: usize,
+    k: usize,
+    n: usize,
+) {
+    use std::arch::x86_64::*;
+    let (bp, op) = (b.as_ptr(), out.as_mut_ptr());
+    let (k8, n8) = (k / 8 * 8, n / 8 * 8);
+    unsafe {
+        let mut j0 = 0;
+        while j0 < n8 {
+            let mut p0 = 0;
+            while p0 < k8 {
+                // Rows j0..j0+8 of the source, columns p0..p0+8 (in bounds: j0 + 7 < n, p0 + 7 < k).
+                let r = |jj: usize| _mm256_loadu_ps(bp.wrapping_add((j0 + jj) * cs + p0));
+                let (r0, r1, r2, r3, r4, r5, r6, r7) =
+                    (r(0), r(1), r(2), r(3), r(4), r(5), r(6), r(7));
+                let t0 = _mm256_unpacklo_ps(r0, r1);
+                let t1 = _mm256_unpackhi_ps(r0, r1);
+                let t2 = _mm256_unpacklo_ps(r2, r3);
+                let t3 = _mm256_unpackhi_ps(r2, r3);
+                let t4 = _mm256_unpacklo_ps(r4, r5);
+                let t5 = _mm256_unpackhi_ps(r4, r5);
+                let t6 = _mm256_unpacklo_ps(r6, r7);
+                let t7 = _mm256_unpackhi_ps(r6, r7);
+                let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+                let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+                let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+                let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+                let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+                let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+                let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+                let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+                let cols = [
+                    _mm256_permute2f128_ps::<0x20>(u0, u4),
+                    _mm256_permute2f128_ps::<0x20>(u1, u5),
+                    _mm256_permute2f128_ps::<0x20>(u2, u6),
+                    _mm256_permute2f128_ps::<0x20>(u3, u7),
+                    _mm256_permute2f128_ps::<0x31>(u0, u4),
+                    _mm256_permute2f128_ps::<0x31>(u1, u5),
+                    _mm256_permute2f128_ps::<0x31>(u2, u6),
+                    _mm256_permute2f128_ps::<0x31>(u3, u7),
+                ];
+                for (pp, v) in cols.iter().enumerate() {
+                    _mm256_storeu_ps(op.wrapping_add((p0 + pp) * n + j0), *v);
+                }
+                p0 += 8;
+            }
+            for p in k8..k {
+                for jj in 0..8 {
+                    *op.wrapping_add(p * n + j0 + jj) = *bp.wrapping_add((j0 + jj) * cs + p);
+                }
+            }
+            j0 += 8;
+        }
+        for j in n8..n {
+            for p in 0..k {
+                *op.wrapping_add(p * n + j) = *bp.wrapping_add(j * cs + p);
+            }
+        }
+    }
 }
