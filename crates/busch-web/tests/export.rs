@@ -86,6 +86,12 @@ fn export_writes_the_study_outputs_and_c_d_replay_stored_policies() {
     for f in ["trials.json", "summary.json", "config.json", "tables.txt"] {
         assert!(out.join(f).is_file(), "{f}");
     }
+    // What made the export (issue 27): the commit, the build, the CPU.
+    let p = study_kit::Provenance::read(&out)
+        .unwrap()
+        .expect("provenance.json");
+    assert_eq!(p.cargo_lock_sha256.len(), 64);
+    assert!(p.rustc.starts_with("rustc "), "{}", p.rustc);
     let svgs = std::fs::read_dir(&out)
         .unwrap()
         .filter(|e| {
