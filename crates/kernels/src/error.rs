@@ -4,12 +4,12 @@
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// `LEGIBLE_ISA` (or a `--isa` option) names no known instruction set.
+    /// `LEGIBLE_ISA` (or a program's own option passed to `Isa::parse`) names no known instruction set.
     #[error(
         "{source_name} = {value:?} is not an instruction set: use one of `scalar`, `avx2`, `avx512` or `best`"
     )]
     UnknownIsa {
-        /// Where the value came from (`LEGIBLE_ISA`, `--isa`).
+        /// Where the value came from (`LEGIBLE_ISA`, or the option's name).
         source_name: String,
         /// The value given.
         value: String,

@@ -4,9 +4,9 @@
 //! paths can be compared on one machine, and so a record can say which one made it.
 //!
 //! The switch is the environment variable [`ENV_VAR`] (`LEGIBLE_ISA=scalar|avx2|avx512|best`),
-//! read once, at the first kernel call, or [`force`] called before the first kernel call (the
-//! studies' `--isa` option). It only lowers: asking for an instruction set the CPU lacks is an
-//! [`Error::IsaUnavailable`].
+//! read once, at the first kernel call, or [`force`] called before the first kernel call (by a
+//! program that offers its own option; the studies read `LEGIBLE_ISA`). It only lowers: asking
+//! for an instruction set the CPU lacks is an [`Error::IsaUnavailable`].
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
@@ -141,7 +141,7 @@ pub fn active() -> Isa {
     }
 }
 
-/// Sets the level of every later kernel call in this process (a program's `--isa` option).
+/// Sets the level of every later kernel call in this process (a program's own option).
 /// Errors if this CPU lacks it. Results do not depend on it; call it before the first kernel
 /// call so one run uses one level throughout, as its record will say.
 pub fn force(isa: Isa) -> Result<()> {
