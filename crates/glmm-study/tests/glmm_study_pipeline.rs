@@ -43,6 +43,7 @@ fn tiny_study_end_to_end_is_structured_and_deterministic() {
         "tables.txt",
         "rollouts.json",
         "timings.json",
+        "provenance.json",
         "demos.hdf5",
         "fig4_legibility.svg",
         "fig4_legibility.png",

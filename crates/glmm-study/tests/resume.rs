@@ -294,7 +294,7 @@ fn an_unchanged_configuration_resumes_to_the_same_result() {
     assert_eq!(again, first);
     let after = files(&dir);
     for (rel, bytes) in &before {
-        if !["summary.json", "timings.json"].contains(&rel.to_str().unwrap()) {
+        if !["summary.json", "timings.json", "provenance.json"].contains(&rel.to_str().unwrap()) {
             assert!(after[rel] == *bytes, "{} changed", rel.display());
         }
     }
@@ -399,8 +399,8 @@ fn run_killed(test: &str, out: &Path, model: usize, step: u64, jobs: usize) {
     );
 }
 
-/// Every file of `cut` equals the one of `full` but `timings.json`, and `summary.json` but the
-/// `resumed_from_epoch` of each model, which are returned.
+/// Every file of `cut` equals the one of `full` but `timings.json` and `provenance.json` (wall
+/// times), and `summary.json` but the `resumed_from_epoch` of each model, which are returned.
 fn same_files_but_resume_epochs(full: &Path, cut: &Path) -> Vec<serde_json::Value> {
     let (a, mut b) = (summary_json(full), summary_json(cut));
     let resumed: Vec<_> = (0..3)
@@ -411,7 +411,7 @@ fn same_files_but_resume_epochs(full: &Path, cut: &Path) -> Vec<serde_json::Valu
     let (fa, fb) = (files(full), files(cut));
     assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>());
     for (rel, bytes) in &fa {
-        if !["summary.json", "timings.json"].contains(&rel.to_str().unwrap()) {
+        if !["summary.json", "timings.json", "provenance.json"].contains(&rel.to_str().unwrap()) {
             assert!(fb[rel] == *bytes, "{} differs", rel.display());
         }
     }
