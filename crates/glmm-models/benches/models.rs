@@ -20,12 +20,10 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 
 use criterion::{Criterion, Throughput};
-use glmm_models::bf16::Bf16Mlp;
-use glmm_models::mlp::HostMlp;
 use glmm_models::{
-    AdamConfig, ClassifierConfig, Demo, GlmmConfig, GlmmPolicy, InferencePrecision,
-    LegibilityClassifier, ObsLayout, Reconstruction, TrainConfig, Trainer, TrainingSet, Vae,
-    VaeConfig, VaePolicy, VaePolicyConfig, WindowConfig,
+    AdamConfig, Bf16Mlp, ClassifierConfig, Demo, GlmmConfig, GlmmPolicy, HostMlp,
+    InferencePrecision, LegibilityClassifier, ObsLayout, Reconstruction, TrainConfig, Trainer,
+    TrainingSet, Vae, VaeConfig, VaePolicy, VaePolicyConfig, WindowConfig,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

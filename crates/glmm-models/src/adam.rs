@@ -243,7 +243,7 @@ impl Adam {
 
     /// Whether updates flush subnormals to zero (on by default): the update is computed as an
     /// FPU in flush-to-zero + denormals-are-zero mode computes it, emulated in software without
-    /// ever forming a subnormal (see [`crate::subnormal`]), so the optimiser state never holds
+    /// ever forming a subnormal (the crate docs' "Subnormals"), so the optimiser state never holds
     /// one. Off: plain IEEE arithmetic, which slows down late in training, when the first
     /// moments of dead units sit in the subnormal range and tiny gradients make (1 − β₂)g²
     /// subnormal ([`crate::TrainConfig::flush_denormals`]). Turning it on stores moments

@@ -34,7 +34,7 @@ use crate::training::{TrainConfig, TrainableModel, Trained, Trainer, TrainerStat
 use crate::windows::{ObsNormaliser, WindowConfig};
 
 /// Version of the checkpoint layout.
-pub const FORMAT_VERSION: u32 = 1;
+pub(crate) const FORMAT_VERSION: u32 = 1;
 const META_KEY: &str = "legible";
 
 #[derive(Serialize, Deserialize)]

@@ -50,6 +50,17 @@ pub enum Error {
         /// Offered size.
         found: usize,
     },
+    /// A model meant to work with a denoiser (the noise-aware classifier guiding it) differs
+    /// from it in a field of their shared [`crate::DiffusionShape`].
+    #[error("`{field}` is {found}, but the denoiser's is {expected}")]
+    ShapeMismatch {
+        /// The differing field, e.g. `noise_aware_classifier.schedule`.
+        field: String,
+        /// The denoiser's value (JSON).
+        expected: String,
+        /// The other model's value (JSON).
+        found: String,
+    },
     /// A checkpoint does not fit the requested model (kind, config or tensor shapes).
     #[error("checkpoint {path:?} does not match: {reason}")]
     CheckpointMismatch {

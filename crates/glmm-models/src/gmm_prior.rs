@@ -16,7 +16,7 @@ use crate::error::{Result, invalid_config, invalid_input};
 use crate::mlp::{HostMlp, Mlp, ParamSet, ParamSpec, mlp_specs};
 
 /// ln(2π).
-pub const LN_2PI: f64 = 1.837_877_066_409_345_5;
+pub(crate) const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
 /// What the prior is conditioned on.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -120,7 +120,11 @@ impl GmmParams {
 }
 
 /// log N(z; mean, diag exp(logvar)) summed over dimensions, batched: (B, D) → (B,).
-pub fn diag_gaussian_log_density(z: &Tensor, mean: &Tensor, logvar: &Tensor) -> Result<Tensor> {
+pub(crate) fn diag_gaussian_log_density(
+    z: &Tensor,
+    mean: &Tensor,
+    logvar: &Tensor,
+) -> Result<Tensor> {
     let d = z.dim(D::Minus1)?;
     let maha = ((z - mean)?.sqr()? * logvar.neg()?.exp()?)?;
     Ok(((maha + logvar)?.sum(D::Minus1)? + LN_2PI * d as f64)?.affine(-0.5, 0.0)?)
@@ -128,7 +132,7 @@ pub fn diag_gaussian_log_density(z: &Tensor, mean: &Tensor, logvar: &Tensor) -> 
 
 /// The prior network (candle, trainable).
 #[derive(Clone, Debug)]
-pub struct GmmPrior {
+pub(crate) struct GmmPrior {
     cfg: GmmPriorConfig,
     latent_dim: usize,
     mlp: Mlp,
@@ -136,7 +140,7 @@ pub struct GmmPrior {
 
 impl GmmPrior {
     /// Binds the prior to the `prior.*` variables of `params`.
-    pub fn bind(params: &ParamSet, cfg: &GmmPriorConfig, latent_dim: usize) -> Result<Self> {
+    pub(crate) fn bind(params: &ParamSet, cfg: &GmmPriorConfig, latent_dim: usize) -> Result<Self> {
         Ok(Self {
             cfg: cfg.clone(),
             latent_dim,
@@ -145,7 +149,7 @@ impl GmmPrior {
     }
 
     /// Prior parameters for a batch of conditions (B, cond_dim).
-    pub fn forward(&self, cond: &Tensor) -> Result<GmmParams> {
+    pub(crate) fn forward(&self, cond: &Tensor) -> Result<GmmParams> {
         let b = cond.dim(0)?;
         let (k, d) = (self.cfg.n_modes, self.latent_dim);
         let head = self.mlp.forward(cond)?;
@@ -268,7 +272,7 @@ impl GaussianMixture {
 }
 
 /// log N(z; mean, diag exp(logvar)) on the host.
-pub fn diag_gaussian_log_density_host(z: &[f64], mean: &[f64], logvar: &[f64]) -> f64 {
+pub(crate) fn diag_gaussian_log_density_host(z: &[f64], mean: &[f64], logvar: &[f64]) -> f64 {
     let mut s = 0.0;
     for ((zi, mi), lv) in z.iter().zip(mean).zip(logvar) {
         s += LN_2PI + lv + (zi - mi) * (zi - mi) * (-lv).exp();
@@ -278,13 +282,14 @@ pub fn diag_gaussian_log_density_host(z: &[f64], mean: &[f64], logvar: &[f64]) -
 
 /// One-sample Monte Carlo KL estimate log q(z | x) − log p(z | s) at z (robomimic's GMM KL term,
 /// per sample; the training loss averages it over the batch).
-pub fn kl_one_sample(z: &[f64], q_mean: &[f64], q_logvar: &[f64], prior: &GaussianMixture) -> f64 {
+#[cfg(test)]
+fn kl_one_sample(z: &[f64], q_mean: &[f64], q_logvar: &[f64], prior: &GaussianMixture) -> f64 {
     diag_gaussian_log_density_host(z, q_mean, q_logvar) - prior.log_density(z)
 }
 
 /// Host copy of the prior network: computes the mixture for one condition without candle.
 #[derive(Clone, Debug, PartialEq)]
-pub struct HostGmmPrior {
+pub(crate) struct HostGmmPrior {
     pub(crate) mlp: HostMlp,
     pub(crate) cfg: GmmPriorConfig,
     pub(crate) latent_dim: usize,
@@ -292,7 +297,11 @@ pub struct HostGmmPrior {
 
 impl HostGmmPrior {
     /// Snapshots the `prior.*` weights of `params`.
-    pub fn from_params(params: &ParamSet, cfg: &GmmPriorConfig, latent_dim: usize) -> Result<Self> {
+    pub(crate) fn from_params(
+        params: &ParamSet,
+        cfg: &GmmPriorConfig,
+        latent_dim: usize,
+    ) -> Result<Self> {
         Ok(Self {
             mlp: HostMlp::from_params(params, "prior", cfg.hidden.len())?,
             cfg: cfg.clone(),
@@ -301,7 +310,7 @@ impl HostGmmPrior {
     }
 
     /// The mixture for one condition row (normalised observation ⊕ goal one-hot).
-    pub fn mixture(&self, cond: &[f32]) -> Result<GaussianMixture> {
+    pub(crate) fn mixture(&self, cond: &[f32]) -> Result<GaussianMixture> {
         if cond.len() != self.mlp.n_in() {
             return Err(crate::error::Error::DimensionMismatch {
                 what: "prior condition".into(),

@@ -15,8 +15,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, invalid_config, invalid_input};
 use crate::mlp::{HostMlp, Mlp, ParamSet, ParamSpec, mlp_specs};
-use crate::mlp_backprop::{LayerView, Tape, f32_slice, mlp_backward, mlp_forward, split_wb};
+use crate::mlp_backprop::{HostParams, Tape, mlp_backward, mlp_dims, mlp_forward, split_wb};
 use crate::subnormal::{TINY, exp_or_zero, flush_below};
+use crate::training::trainable::{check_window, forward_to_inherent};
 use crate::training::{Batch, TrainableModel, dim_check};
 use crate::windows::TrainingSet;
 
@@ -219,27 +220,8 @@ pub(crate) fn host_xent_and_grads(
             format!("goal {t} ≥ n_goals {n}"),
         ));
     }
-    let vars = params.vars();
-    let guards: Vec<_> = vars
-        .iter()
-        .map(|v| v.as_tensor().storage_and_layout().0)
-        .collect();
-    let slices = vars
-        .iter()
-        .zip(&guards)
-        .map(|(v, g)| f32_slice(g, v))
-        .collect::<Result<Vec<&[f32]>>>()?;
-    let mut dims = vec![cfg.input_dim()];
-    dims.extend_from_slice(&cfg.hidden);
-    dims.push(n);
-    let layers: Vec<LayerView<'_>> = (0..dims.len() - 1)
-        .map(|i| LayerView {
-            w: slices[2 * i],
-            b: slices[2 * i + 1],
-            n_in: dims[i],
-            n_out: dims[i + 1],
-        })
-        .collect();
+    let host = HostParams::lock(params)?;
+    let layers = host.mlp(0, &mlp_dims(cfg.input_dim(), &cfg.hidden, n))?;
     let ClassifierScratch { tape, grads } = scratch;
     tape.inputs.resize_with(layers.len(), Vec::new);
     let x = &mut tape.inputs[0];
@@ -272,11 +254,9 @@ pub(crate) fn host_xent_and_grads(
             };
         }
     }
-    grads.resize_with(vars.len(), Vec::new);
+    grads.resize_with(host.len(), Vec::new);
     let (mut gw, mut gb) = split_wb(grads);
     mlp_backward(&layers, tape, rows, dy, &mut gw, &mut gb, false);
-    drop(slices);
-    drop(guards);
     Ok(loss / rows as f64)
 }
 
@@ -284,37 +264,9 @@ impl TrainableModel for LegibilityClassifier {
     type Config = ClassifierConfig;
     type Scratch = ClassifierScratch;
     const KIND: &'static str = "legibility_classifier";
-    fn specs(cfg: &ClassifierConfig) -> Vec<ParamSpec> {
-        cfg.specs()
-    }
-    fn validate(cfg: &ClassifierConfig) -> Result<()> {
-        cfg.validate()
-    }
-    fn bind(cfg: &ClassifierConfig, params: ParamSet) -> Result<Self> {
-        LegibilityClassifier::from_params(cfg.clone(), params)
-    }
-    fn config(&self) -> &ClassifierConfig {
-        LegibilityClassifier::config(self)
-    }
-    fn params(&self) -> &ParamSet {
-        LegibilityClassifier::params(self)
-    }
+    forward_to_inherent!();
     fn check_set(cfg: &ClassifierConfig, set: &TrainingSet) -> Result<()> {
-        dim_check(
-            "classifier.obs_dim vs training set",
-            cfg.obs_dim,
-            set.obs_dim(),
-        )?;
-        dim_check(
-            "classifier.action_dim vs training set",
-            cfg.action_dim,
-            set.windows().action_dim,
-        )?;
-        dim_check(
-            "classifier.horizon vs training set",
-            cfg.horizon,
-            set.windows().horizon,
-        )?;
+        check_window("classifier", cfg.obs_dim, cfg.action_dim, cfg.horizon, set)?;
         dim_check(
             "classifier.n_goals vs training set",
             cfg.n_goals,

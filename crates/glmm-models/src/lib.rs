@@ -1,46 +1,53 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
+#![warn(unnameable_types)]
 
-pub mod adam;
-pub mod bf16;
-pub mod checkpoint;
-pub mod diffusion;
-pub mod error;
-pub mod gmm_prior;
-pub mod host;
-pub mod legibility_classifier;
-pub mod mlp;
+// Private modules, one path per public item: everything public is re-exported here, flat.
+mod adam;
+mod bf16;
+mod checkpoint;
+mod diffusion;
+mod error;
+mod gmm_prior;
+mod host;
+mod legibility_classifier;
+mod mlp;
 mod mlp_backprop;
-pub mod policy;
-pub mod subnormal;
-pub mod training;
-pub mod vae;
-pub mod vae_backprop;
-pub mod windows;
+mod policy;
+mod subnormal;
+mod training;
+mod vae;
+mod vae_backprop;
+mod windows;
 
 pub use adam::{Adam, AdamConfig};
-pub use bf16::{Bf16Backend, bf16_backend};
+pub use bf16::{Bf16Backend, Bf16Mlp, Bf16MlpScratch, bf16_backend};
 pub use checkpoint::{load_trained, load_trained_expecting};
 pub use diffusion::{
-    ActionScaling, DdimConfig, Denoiser, DenoiserConfig, DiffusionPlan, DiffusionPolicy,
-    DiffusionPolicyConfig, Guidance, NoiseAwareClassifier, NoiseAwareClassifierConfig,
-    NoiseSchedule, NoiseScheduleConfig,
+    ActionScaling, DdimConfig, Denoiser, DenoiserConfig, DenoiserScratch, DiffusionPlan,
+    DiffusionPolicy, DiffusionPolicyConfig, DiffusionShape, Guidance, NoiseAwareClassifier,
+    NoiseAwareClassifierConfig, NoiseSchedule, NoiseScheduleConfig,
 };
 pub use error::{Error, Result};
 /// The old name of [`Error`], kept for one release.
 #[deprecated(note = "renamed to `Error`")]
 pub type ModelsError = Error;
-pub use gmm_prior::{GaussianMixture, GmmPriorConfig, PriorConditioning};
-pub use legibility_classifier::{ClassifierConfig, LegibilityClassifier};
+pub use gmm_prior::{GaussianMixture, GmmParams, GmmPriorConfig, PriorConditioning};
+pub use legibility_classifier::{
+    ClassifierConfig, ClassifierScratch, HostClassifier, LegibilityClassifier,
+};
+pub use mlp::{HostMlp, HostTensor, ParamSet, ParamSpec};
 pub use policy::{
     GlmmConfig, GlmmPlan, GlmmPolicy, InferencePrecision, OodFilter, Policy, VaePolicy,
     VaePolicyConfig,
 };
 pub use training::{
-    CheckpointFiles, EmaConfig, EpochRecord, EvalContext, FitObserver, FitOptions, FitReport,
-    TrainConfig, TrainableModel, Trained, Trainer,
+    Batch, BatchSampler, BestRecord, CheckpointFiles, EmaConfig, EpochRecord, EvalContext,
+    FitObserver, FitOptions, FitReport, HostStep, TrainConfig, TrainableModel, Trained, Trainer,
+    TrainerState,
 };
-pub use vae::{Reconstruction, Vae, VaeConfig};
+pub use vae::{Reconstruction, Vae, VaeConfig, VaeLosses};
+pub use vae_backprop::VaeScratch;
 pub use windows::{Demo, ObsLayout, ObsNormaliser, TrainingSet, WindowConfig};
 
 /// Number of compute threads candle will use (it reads `RAYON_NUM_THREADS` on every matmul).

@@ -27,7 +27,12 @@ pub struct ParamSpec {
 }
 
 /// Parameter specs of an MLP `in_dim → hidden… → out_dim` named under `prefix`.
-pub fn mlp_specs(prefix: &str, in_dim: usize, hidden: &[usize], out_dim: usize) -> Vec<ParamSpec> {
+pub(crate) fn mlp_specs(
+    prefix: &str,
+    in_dim: usize,
+    hidden: &[usize],
+    out_dim: usize,
+) -> Vec<ParamSpec> {
     let mut specs = Vec::new();
     let mut d = in_dim;
     let mut push = |name: String, i: usize, o: usize| {
@@ -182,13 +187,13 @@ struct Linear {
 
 /// A candle MLP over `Var`s of a [`ParamSet`] (training and batched evaluation).
 #[derive(Clone, Debug)]
-pub struct Mlp {
+pub(crate) struct Mlp {
     layers: Vec<Linear>,
 }
 
 impl Mlp {
     /// Binds the MLP named `prefix` with `n_hidden` hidden layers to the variables in `params`.
-    pub fn bind(params: &ParamSet, prefix: &str, n_hidden: usize) -> Result<Self> {
+    pub(crate) fn bind(params: &ParamSet, prefix: &str, n_hidden: usize) -> Result<Self> {
         let mut layers = Vec::with_capacity(n_hidden + 1);
         for l in 0..=n_hidden {
             let name = if l < n_hidden {
@@ -205,7 +210,7 @@ impl Mlp {
     }
 
     /// Forward pass on a (batch × in) tensor; ReLU after hidden layers, linear head.
-    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+    pub(crate) fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();
         let last = self.layers.len() - 1;
         for (i, l) in self.layers.iter().enumerate() {
@@ -228,7 +233,7 @@ pub(crate) struct HostLinear {
 }
 
 /// A snapshot of an MLP's weights for fast single-threaded f32 inference ([`kernels::matmul()`],
-/// fused bias + ReLU, reusable scratch buffers). Numerically equivalent to [`Mlp::forward`] up to
+/// fused bias + ReLU, reusable scratch buffers). Numerically equivalent to the candle forward pass up to
 /// float summation order, and the same bits on every CPU.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HostMlp {

@@ -4,9 +4,10 @@
 //! classifier step ([`crate::legibility_classifier`]); each is checked against candle's
 //! autograd in its own tests.
 
-use candle_core::{CpuStorage, Storage, Var};
+use candle_core::{CpuStorage, Storage, StorageRef, Var};
 
 use crate::error::{Result, invalid_input};
+use crate::mlp::ParamSet;
 
 /// General-stride product: `dst (m×n, row-major) (+)= A · B` where `A[i][p] = a[i*a_rs + p*a_cs]`
 /// and `B[p][j] = b[p*b_rs + j*b_cs]`, by [`kernels::matmul()`] (fixed order: the same bits on
@@ -45,6 +46,66 @@ pub(crate) struct LayerView<'a> {
     pub(crate) b: &'a [f32],
     pub(crate) n_in: usize,
     pub(crate) n_out: usize,
+}
+
+/// The parameters of a [`ParamSet`] read in place for one hand-written step: a read guard on
+/// each `Var`'s storage, held until the value is dropped (so drop it before the optimiser writes
+/// the weights). [`HostParams::mlp`] views consecutive (weight, bias) pairs as the layers of one
+/// MLP. The one binding of the VAE, classifier and denoiser steps.
+pub(crate) struct HostParams<'a> {
+    vars: &'a [Var],
+    guards: Vec<StorageRef<'a>>,
+}
+
+impl<'a> HostParams<'a> {
+    /// Locks every parameter of `params` for reading; errors unless each is a contiguous f32
+    /// CPU tensor.
+    pub(crate) fn lock(params: &'a ParamSet) -> Result<Self> {
+        let vars = params.vars();
+        let guards: Vec<_> = vars
+            .iter()
+            .map(|v| v.as_tensor().storage_and_layout().0)
+            .collect();
+        let this = Self { vars, guards };
+        for i in 0..this.vars.len() {
+            this.slice(i)?;
+        }
+        Ok(this)
+    }
+
+    /// The data of parameter `i`.
+    fn slice(&self, i: usize) -> Result<&[f32]> {
+        f32_slice(&self.guards[i], &self.vars[i])
+    }
+
+    /// The layers of the MLP whose (weight, bias) pairs start at parameter `offset`, with layer
+    /// widths `dims` (input, hidden…, output; see [`mlp_dims`]).
+    pub(crate) fn mlp(&self, offset: usize, dims: &[usize]) -> Result<Vec<LayerView<'_>>> {
+        (0..dims.len() - 1)
+            .map(|i| {
+                Ok(LayerView {
+                    w: self.slice(offset + 2 * i)?,
+                    b: self.slice(offset + 2 * i + 1)?,
+                    n_in: dims[i],
+                    n_out: dims[i + 1],
+                })
+            })
+            .collect()
+    }
+
+    /// Number of parameters (weights and biases).
+    pub(crate) fn len(&self) -> usize {
+        self.vars.len()
+    }
+}
+
+/// The layer widths of an MLP: `input`, `hidden`…, `output`.
+pub(crate) fn mlp_dims(input: usize, hidden: &[usize], output: usize) -> Vec<usize> {
+    let mut d = Vec::with_capacity(hidden.len() + 2);
+    d.push(input);
+    d.extend_from_slice(hidden);
+    d.push(output);
+    d
 }
 
 /// Per-MLP activations kept for the backward pass.

@@ -43,10 +43,10 @@
 
 /// Values whose magnitude is below this, 2⁻¹⁰⁰ ≈ 7.9e-31, are treated as 0 in the hand-written
 /// gradients (probabilities, responsibilities and their gradient entries).
-pub const TINY: f32 = 7.888_609e-31;
+pub(crate) const TINY: f32 = 7.888_609e-31;
 
 /// ln([`TINY`]) = −100 ln 2: [`exp_or_zero`] returns 0 below it.
-pub const LN_TINY: f32 = -69.314_72;
+pub(crate) const LN_TINY: f32 = -69.314_72;
 
 const ABS: u32 = 0x7fff_ffff;
 const SIGN: u32 = 0x8000_0000;
@@ -56,7 +56,7 @@ const SIGN: u32 = 0x8000_0000;
 /// field ⇔ zero or subnormal), so a subnormal input costs no assist, and it vectorises; NaN,
 /// ±∞, ±0 and normal numbers pass unchanged, bit for bit.
 #[inline(always)]
-pub fn flush_subnormal(x: f32) -> f32 {
+pub(crate) fn flush_subnormal(x: f32) -> f32 {
     flush_below(x, f32::MIN_POSITIVE)
 }
 
@@ -64,7 +64,7 @@ pub fn flush_subnormal(x: f32) -> f32 {
 /// Integer operations on the bits, like [`flush_subnormal`] (which is `flush_below(x,
 /// f32::MIN_POSITIVE)`).
 #[inline(always)]
-pub fn flush_below(x: f32, threshold: f32) -> f32 {
+pub(crate) fn flush_below(x: f32, threshold: f32) -> f32 {
     let b = x.to_bits();
     f32::from_bits(if b & ABS < threshold.to_bits() {
         b & SIGN
@@ -76,7 +76,7 @@ pub fn flush_below(x: f32, threshold: f32) -> f32 {
 /// `exp(x)`, or 0 when `x < LN_TINY` (the result would be below about [`TINY`]), without
 /// computing the tiny or subnormal power.
 #[inline(always)]
-pub fn exp_or_zero(x: f32) -> f32 {
+pub(crate) fn exp_or_zero(x: f32) -> f32 {
     if x < LN_TINY { 0.0 } else { x.exp() }
 }
 

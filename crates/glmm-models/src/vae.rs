@@ -25,6 +25,7 @@ use crate::gmm_prior::{
     GmmPrior, GmmPriorConfig, HostGmmPrior, PriorConditioning, diag_gaussian_log_density,
 };
 use crate::mlp::{HostMlp, Mlp, ParamSet, ParamSpec, mlp_specs};
+use crate::training::trainable::{check_window, forward_to_inherent};
 use crate::training::{Batch, TrainableModel, dim_check};
 use crate::vae_backprop::VaeScratch;
 use crate::windows::TrainingSet;
@@ -268,7 +269,7 @@ impl Vae {
     }
 
     /// An f32 host snapshot of the decoder and prior for fast sampling.
-    pub fn host(&self) -> Result<HostVae> {
+    pub(crate) fn host(&self) -> Result<HostVae> {
         Ok(HostVae {
             cfg: self.cfg.clone(),
             decoder: HostMlp::from_params(&self.params, "decoder", self.cfg.decoder_hidden.len())?,
@@ -280,7 +281,7 @@ impl Vae {
 
 /// Host (f32, single-threaded, allocation-reusing) snapshot of a trained VAE used by the policies.
 #[derive(Clone, Debug, PartialEq)]
-pub struct HostVae {
+pub(crate) struct HostVae {
     pub(crate) cfg: VaeConfig,
     pub(crate) decoder: HostMlp,
     pub(crate) encoder: HostMlp,
@@ -288,11 +289,6 @@ pub struct HostVae {
 }
 
 impl HostVae {
-    /// The configuration.
-    pub fn config(&self) -> &VaeConfig {
-        &self.cfg
-    }
-
     /// The prior's mixture for one condition row (normalised observation ⊕ goal one-hot), the
     /// observation zeroed with [`PriorConditioning::None`].
     pub(crate) fn prior_mixture(&self, cond: &[f32]) -> Result<crate::GaussianMixture> {
@@ -309,7 +305,7 @@ impl HostVae {
 }
 
 /// A (B, n) one-hot f32 tensor.
-pub fn one_hot(indices: &[u32], n: usize) -> Result<Tensor> {
+pub(crate) fn one_hot(indices: &[u32], n: usize) -> Result<Tensor> {
     let mut v = vec![0f32; indices.len() * n];
     for (r, &i) in indices.iter().enumerate() {
         v[r * n + i as usize] = 1.0;
@@ -321,33 +317,9 @@ impl TrainableModel for Vae {
     type Config = VaeConfig;
     type Scratch = VaeScratch;
     const KIND: &'static str = "vae";
-    fn specs(cfg: &VaeConfig) -> Vec<ParamSpec> {
-        cfg.specs()
-    }
-    fn validate(cfg: &VaeConfig) -> Result<()> {
-        cfg.validate()
-    }
-    fn bind(cfg: &VaeConfig, params: ParamSet) -> Result<Self> {
-        Vae::from_params(cfg.clone(), params)
-    }
-    fn config(&self) -> &VaeConfig {
-        Vae::config(self)
-    }
-    fn params(&self) -> &ParamSet {
-        Vae::params(self)
-    }
+    forward_to_inherent!();
     fn check_set(cfg: &VaeConfig, set: &TrainingSet) -> Result<()> {
-        dim_check("vae.obs_dim vs training set", cfg.obs_dim, set.obs_dim())?;
-        dim_check(
-            "vae.action_dim vs training set",
-            cfg.action_dim,
-            set.windows().action_dim,
-        )?;
-        dim_check(
-            "vae.horizon vs training set",
-            cfg.horizon,
-            set.windows().horizon,
-        )?;
+        check_window("vae", cfg.obs_dim, cfg.action_dim, cfg.horizon, set)?;
         if cfg.goal_dim != 0 {
             dim_check(
                 "vae.goal_dim vs training set n_goals",

@@ -15,7 +15,7 @@
 use crate::error::{Result, invalid_input};
 use crate::gmm_prior::LN_2PI;
 use crate::mlp::ParamSet;
-use crate::mlp_backprop::{LayerView, Tape, f32_slice, mlp_backward, mlp_forward, split_wb};
+use crate::mlp_backprop::{HostParams, Tape, mlp_backward, mlp_dims, mlp_forward, split_wb};
 use crate::subnormal::{TINY, exp_or_zero, flush_below};
 use crate::vae::{Reconstruction, VaeConfig};
 
@@ -35,7 +35,7 @@ pub struct VaeScratch {
 /// With `flush_subnormals`, mixture responsibilities and weights and prior-head gradient
 /// entries below [`TINY`] count as 0 (module docs); without, plain IEEE.
 #[allow(clippy::too_many_arguments)]
-pub fn loss_and_grads(
+pub(crate) fn loss_and_grads(
     cfg: &VaeConfig,
     params: &ParamSet,
     obs: &[f32],
@@ -67,42 +67,16 @@ pub fn loss_and_grads(
             "buffer sizes do not match the config",
         ));
     }
-    let vars = params.vars();
-    let guards: Vec<_> = vars
-        .iter()
-        .map(|v| v.as_tensor().storage_and_layout().0)
-        .collect();
-    let slices = vars
-        .iter()
-        .zip(&guards)
-        .map(|(v, g)| f32_slice(g, v))
-        .collect::<Result<Vec<&[f32]>>>()?;
+    let host = HostParams::lock(params)?;
     // Parameter order follows VaeConfig::specs: encoder, decoder, prior; each (weight, bias).
     let n_enc = cfg.encoder_hidden.len() + 1;
     let n_dec = cfg.decoder_hidden.len() + 1;
-    let n_pri = cfg.prior.hidden.len() + 1;
-    let dims = |input: usize, hidden: &[usize], out: usize| {
-        let mut d = vec![input];
-        d.extend_from_slice(hidden);
-        d.push(out);
-        d
-    };
-    let mk = |offset: usize, d: &[usize]| -> Vec<LayerView<'_>> {
-        (0..d.len() - 1)
-            .map(|i| LayerView {
-                w: slices[offset + 2 * i],
-                b: slices[offset + 2 * i + 1],
-                n_in: d[i],
-                n_out: d[i + 1],
-            })
-            .collect()
-    };
-    let enc = mk(0, &dims(w + c, &cfg.encoder_hidden, 2 * l));
-    let dec = mk(2 * n_enc, &dims(l + c, &cfg.decoder_hidden, w));
-    let pri = mk(
+    let enc = host.mlp(0, &mlp_dims(w + c, &cfg.encoder_hidden, 2 * l))?;
+    let dec = host.mlp(2 * n_enc, &mlp_dims(l + c, &cfg.decoder_hidden, w))?;
+    let pri = host.mlp(
         2 * (n_enc + n_dec),
-        &dims(c, &cfg.prior.hidden, cfg.prior.head_dim(l)),
-    );
+        &mlp_dims(c, &cfg.prior.hidden, cfg.prior.head_dim(l)),
+    )?;
 
     // ---- forward ----
     let row_cat = |dst: &mut Vec<f32>, parts: &[(&[f32], usize)]| {
@@ -234,13 +208,12 @@ pub fn loss_and_grads(
     }
 
     // ---- backward ----
-    grads.resize_with(vars.len(), Vec::new);
+    grads.resize_with(host.len(), Vec::new);
     let (g_enc, rest) = grads.split_at_mut(2 * n_enc);
     let (g_dec, g_pri) = rest.split_at_mut(2 * n_dec);
     let (mut dw, mut db) = split_wb(g_dec);
     let dx_dec = mlp_backward(&dec, td, rows, d_dec, &mut dw, &mut db, true).unwrap_or_default();
     let (mut pw, mut pb) = split_wb(g_pri);
-    let _ = n_pri;
     mlp_backward(&pri, tp, rows, d_pri, &mut pw, &mut pb, false);
     // dz = decoder part + KL part; reparameterisation z = mu + exp(lv/2)·eps.
     for r in 0..rows {
@@ -253,8 +226,6 @@ pub fn loss_and_grads(
     }
     let (mut ew, mut eb) = split_wb(g_enc);
     mlp_backward(&enc, te, rows, d_enc, &mut ew, &mut eb, false);
-    drop(slices);
-    drop(guards);
     Ok([total, recon, kl])
 }
 

@@ -11,7 +11,7 @@ fn set() -> TrainingSet {
     TrainingSet::from_demos(&bimodal_demos(10, 12, 0.7, 3), &layout(), &windows()).unwrap()
 }
 
-fn weights<M: TrainableModel>(m: &M) -> Vec<glmm_models::mlp::HostTensor> {
+fn weights<M: TrainableModel>(m: &M) -> Vec<HostTensor> {
     m.params().to_host().unwrap()
 }
 

@@ -361,7 +361,7 @@ fn action_scaling_trains_in_the_scaled_space_and_samples_in_demo_units() {
         ..Default::default()
     };
     assert_eq!(
-        field_of(DiffusionPolicy::new(&d, Some(&unscaled), None, cg).unwrap_err()),
+        mismatch_of(DiffusionPolicy::new(&d, Some(&unscaled), None, cg).unwrap_err()).0,
         "noise_aware_classifier.action_scaling"
     );
     // Scaling with the wrong width is refused when the trainer is built.
@@ -435,7 +435,7 @@ fn same_seed_gives_bit_identical_samples() {
     assert_eq!(bits(&a), bits(&b));
 }
 
-fn weights<M: TrainableModel>(m: &M) -> Vec<glmm_models::mlp::HostTensor> {
+fn weights<M: TrainableModel>(m: &M) -> Vec<HostTensor> {
     m.params().to_host().unwrap()
 }
 
@@ -533,6 +533,18 @@ fn checkpoint_round_trip_and_resume_are_bit_identical() {
     ));
 }
 
+/// The (field, denoiser's value, other model's value) of a shape mismatch.
+fn mismatch_of(e: Error) -> (String, String, String) {
+    match e {
+        Error::ShapeMismatch {
+            field,
+            expected,
+            found,
+        } => (field, expected, found),
+        other => panic!("expected ShapeMismatch, got {other:?}"),
+    }
+}
+
 fn field_of(e: Error) -> String {
     match e {
         Error::InvalidConfig { field, .. } => field,
@@ -619,9 +631,32 @@ fn bad_configs_wrong_dimensions_and_nan_inputs_are_typed_errors() {
         guidance: Guidance::Classifier { weight: 1.0 },
         ..Default::default()
     };
+    let (field, denoisers, guides) =
+        mismatch_of(DiffusionPolicy::new(&m.0, Some(&other), None, cg.clone()).unwrap_err());
+    assert_eq!(field, "noise_aware_classifier.schedule");
+    assert!(
+        denoisers.contains(&format!("\"steps\":{K},")),
+        "{denoisers}"
+    );
+    assert!(
+        guides.contains(&format!("\"steps\":{},", K + 10)),
+        "{guides}"
+    );
+    // ... and its dimensions: a guide of another horizon is refused naming both values.
+    let short = NoiseAwareClassifierConfig {
+        horizon: guide_cfg().horizon + 1,
+        ..guide_cfg()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let short_params = ParamSet::init(&short.specs(), &mut rng).unwrap();
+    other.model = NoiseAwareClassifier::from_params(short.clone(), short_params).unwrap();
     assert_eq!(
-        field_of(DiffusionPolicy::new(&m.0, Some(&other), None, cg).unwrap_err()),
-        "noise_aware_classifier.schedule"
+        mismatch_of(DiffusionPolicy::new(&m.0, Some(&other), None, cg).unwrap_err()),
+        (
+            "noise_aware_classifier.horizon".to_string(),
+            guide_cfg().horizon.to_string(),
+            short.horizon.to_string()
+        )
     );
     // Inputs: wrong width, NaN, goal out of range.
     let mut p = mk(Guidance::Classifier { weight: 1.0 }, 4, true, true).unwrap();

@@ -4,8 +4,9 @@ use super::{Bf16Backend, Bf16Scratch, PackedBf16};
 use crate::mlp::HostMlp;
 
 /// A bf16 inference copy of a [`HostMlp`]: every layer's weights rounded to bf16 and packed once
-/// ([`PackedBf16`]), f32 biases, each layer's input rounded to bf16, f32 accumulation, fused bias
-/// and ReLU (see [`crate::bf16`] for the arithmetic and the backends).
+/// for the process's [`crate::Bf16Backend`], f32 biases, each layer's input rounded to bf16, f32
+/// accumulation, fused bias and ReLU (the crate docs' "Precision" for the arithmetic and the
+/// backends).
 ///
 /// The first layer may cover only a range of the host's input columns (the per-row part of a split
 /// first layer); its bias is then supplied per call (bias + the shared part, computed in f32).

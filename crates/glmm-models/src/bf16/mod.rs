@@ -43,14 +43,14 @@ mod amx;
 #[cfg(not(all(feature = "amx", target_arch = "x86_64", target_os = "linux")))]
 #[path = "amx_dummy.rs"]
 mod amx;
-pub mod convert;
-pub mod mlp;
-pub mod tanh;
+pub(crate) mod convert;
+pub(crate) mod mlp;
+pub(crate) mod tanh;
 
 use aligned::Aligned64;
-pub use convert::{bf16_to_f32, f32_to_bf16, round_bf16};
+pub(crate) use convert::{f32_to_bf16, round_bf16};
 pub use mlp::{Bf16Mlp, Bf16MlpScratch};
-pub use tanh::{fast_tanh, tanh_in_place};
+pub(crate) use tanh::tanh_in_place;
 
 /// Which implementation the bf16 kernels use in this process.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -119,7 +119,7 @@ enum Repr {
 
 /// A weight matrix (k × n) rounded to bf16 and packed once for [`PackedBf16::matmul`].
 #[derive(Clone, Debug, PartialEq)]
-pub struct PackedBf16 {
+pub(crate) struct PackedBf16 {
     k: usize,
     n: usize,
     k_pad: usize,
@@ -129,7 +129,7 @@ pub struct PackedBf16 {
 
 /// Reusable buffers of [`PackedBf16::matmul`] (grown on demand, never shrunk).
 #[derive(Clone, Debug, Default)]
-pub struct Bf16Scratch {
+pub(crate) struct Bf16Scratch {
     /// Activations rounded to bf16: rows_pad × k_pad (AMX).
     a16: Aligned64<u16>,
     /// The next layer's input being written (AMX, swapped with `a16`).
@@ -149,7 +149,8 @@ impl PackedBf16 {
     ///
     /// # Panics
     /// If `w.len() != k * n`.
-    pub fn pack(w: &[f32], k: usize, n: usize) -> Self {
+    #[cfg(test)]
+    fn pack(w: &[f32], k: usize, n: usize) -> Self {
         Self::pack_for(bf16_backend(), w, k, n)
     }
 
@@ -194,17 +195,17 @@ impl PackedBf16 {
     }
 
     /// Input width k.
-    pub fn k(&self) -> usize {
+    pub(crate) fn k(&self) -> usize {
         self.k
     }
 
     /// Output width n.
-    pub fn n(&self) -> usize {
+    pub(crate) fn n(&self) -> usize {
         self.n
     }
 
     /// The backend this matrix was packed for.
-    pub fn backend(&self) -> Bf16Backend {
+    pub(crate) fn backend(&self) -> Bf16Backend {
         match self.repr {
             Repr::Vnni(_) => Bf16Backend::Amx,
             Repr::Rounded(_) => Bf16Backend::F32Gemm,
@@ -216,8 +217,9 @@ impl PackedBf16 {
     ///
     /// # Panics
     /// If `bias.len() != n`, `a_stride < k` or `a` is too short for `rows` rows.
+    #[cfg(test)]
     #[allow(clippy::too_many_arguments)]
-    pub fn matmul(
+    fn matmul(
         &self,
         a: &[f32],
         a_stride: usize,
@@ -402,6 +404,8 @@ impl PackedBf16 {
 
 #[cfg(test)]
 mod tests {
+    use super::convert::bf16_to_f32;
+    use super::tanh::fast_tanh;
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;

@@ -6,7 +6,7 @@
 /// 9 where tanh rounds to ±1); NaN stays NaN. Branch-free, so [`tanh_in_place`] vectorizes it
 /// without changing a bit.
 #[inline(always)]
-pub fn fast_tanh(x: f32) -> f32 {
+pub(crate) fn fast_tanh(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
@@ -30,7 +30,7 @@ pub fn fast_tanh(x: f32) -> f32 {
 }
 
 /// `x ← fast_tanh(x)` elementwise (AVX-512 where available, same bits either way).
-pub fn tanh_in_place(x: &mut [f32]) {
+pub(crate) fn tanh_in_place(x: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: AVX512F is present (checked just above).

@@ -13,7 +13,13 @@ use super::noise_schedule::NoiseSchedule;
 use crate::error::Result;
 
 /// `eps ← eps − √(1 − ᾱ_k) · weight · grad` (element-wise, f64 arithmetic).
-pub fn guide_eps(schedule: &NoiseSchedule, k: usize, weight: f64, grad: &[f32], eps: &mut [f32]) {
+pub(crate) fn guide_eps(
+    schedule: &NoiseSchedule,
+    k: usize,
+    weight: f64,
+    grad: &[f32],
+    eps: &mut [f32],
+) {
     let c = (1.0 - schedule.alpha_bar(Some(k))).sqrt() * weight;
     for (e, &g) in eps.iter_mut().zip(grad) {
         *e = (*e as f64 - c * g as f64) as f32;
@@ -22,7 +28,7 @@ pub fn guide_eps(schedule: &NoiseSchedule, k: usize, weight: f64, grad: &[f32], 
 
 /// A noise-aware classifier and its guidance weight w, with reusable buffers.
 #[derive(Clone, Debug)]
-pub struct ClassifierGuidance {
+pub(crate) struct ClassifierGuidance {
     classifier: HostNoiseAwareClassifier,
     weight: f64,
     work: GuidanceWork,
@@ -31,7 +37,7 @@ pub struct ClassifierGuidance {
 
 impl ClassifierGuidance {
     /// Guidance by `classifier` with weight `weight` (finite, ≥ 0; checked by the policy).
-    pub fn new(classifier: HostNoiseAwareClassifier, weight: f64) -> Self {
+    pub(crate) fn new(classifier: HostNoiseAwareClassifier, weight: f64) -> Self {
         Self {
             classifier,
             weight,
@@ -40,20 +46,10 @@ impl ClassifierGuidance {
         }
     }
 
-    /// The classifier.
-    pub fn classifier(&self) -> &HostNoiseAwareClassifier {
-        &self.classifier
-    }
-
-    /// The weight w.
-    pub fn weight(&self) -> f64 {
-        self.weight
-    }
-
     /// Shifts `eps` (rows × window) of the windows `x` at step `k` towards `goal`, given the
     /// classifier's normalised observation `obs`; returns log P(goal | s, x_k, k) per row.
     #[allow(clippy::too_many_arguments)]
-    pub fn apply(
+    pub(crate) fn apply(
         &mut self,
         schedule: &NoiseSchedule,
         obs: &[f32],

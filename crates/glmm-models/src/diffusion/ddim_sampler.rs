@@ -67,13 +67,13 @@ impl DdimConfig {
 }
 
 /// The visited steps, from the noisiest down to 0 (module docs).
-pub fn ddim_timesteps(k_train: usize, steps: usize) -> Vec<usize> {
+pub(crate) fn ddim_timesteps(k_train: usize, steps: usize) -> Vec<usize> {
     let r = k_train / steps.max(1);
     (0..steps).rev().map(|i| i * r).collect()
 }
 
 /// The ε of classifier-free guidance: `ε_u + γ (ε_c − ε_u)` into `out`.
-pub fn cfg_combine(eps_uncond: &[f32], eps_cond: &[f32], scale: f64, out: &mut [f32]) {
+pub(crate) fn cfg_combine(eps_uncond: &[f32], eps_cond: &[f32], scale: f64, out: &mut [f32]) {
     for ((o, &u), &c) in out.iter_mut().zip(eps_uncond).zip(eps_cond) {
         *o = (u as f64 + scale * (c as f64 - u as f64)) as f32;
     }
@@ -81,7 +81,7 @@ pub fn cfg_combine(eps_uncond: &[f32], eps_cond: &[f32], scale: f64, out: &mut [
 
 /// A DDIM sampler over one schedule.
 #[derive(Clone, Debug, PartialEq)]
-pub struct DdimSampler {
+pub(crate) struct DdimSampler {
     schedule: NoiseSchedule,
     cfg: DdimConfig,
     timesteps: Vec<usize>,
@@ -89,7 +89,7 @@ pub struct DdimSampler {
 
 impl DdimSampler {
     /// Validates `cfg` against the schedule.
-    pub fn new(schedule: &NoiseSchedule, cfg: DdimConfig) -> Result<Self> {
+    pub(crate) fn new(schedule: &NoiseSchedule, cfg: DdimConfig) -> Result<Self> {
         cfg.validate(schedule.steps())?;
         Ok(Self {
             timesteps: ddim_timesteps(schedule.steps(), cfg.steps),
@@ -99,23 +99,19 @@ impl DdimSampler {
     }
 
     /// The visited steps.
-    pub fn timesteps(&self) -> &[usize] {
+    #[cfg(test)]
+    fn timesteps(&self) -> &[usize] {
         &self.timesteps
     }
 
-    /// The configuration.
-    pub fn config(&self) -> &DdimConfig {
-        &self.cfg
-    }
-
     /// The schedule.
-    pub fn schedule(&self) -> &NoiseSchedule {
+    pub(crate) fn schedule(&self) -> &NoiseSchedule {
         &self.schedule
     }
 
     /// One step from `k` to `prev` of every element of `x` given ε̂ `eps`, adding `σ z` with
     /// `noise` = z when σ > 0.
-    pub fn step(
+    pub(crate) fn step(
         &self,
         k: usize,
         prev: Option<usize>,
@@ -145,7 +141,7 @@ impl DdimSampler {
 
     /// Draws `rows` samples of width `w`: `eps(k, x, out)` must write ε̂ for the current
     /// `x` (rows × w) at step `k` into `out` (any guidance happens there).
-    pub fn sample<R: Rng + ?Sized>(
+    pub(crate) fn sample<R: Rng + ?Sized>(
         &self,
         rows: usize,
         w: usize,

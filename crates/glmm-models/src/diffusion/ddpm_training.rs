@@ -25,9 +25,9 @@ use super::action_scaling::scaled;
 use super::denoiser::{Denoiser, DenoiserConfig, push_input_row};
 use super::noise_schedule::NoiseSchedule;
 use crate::error::{Result, invalid_input};
-use crate::mlp::{ParamSet, ParamSpec};
-use crate::mlp_backprop::{LayerView, Tape, f32_slice, mlp_backward, mlp_forward, split_wb};
-use crate::training::trainable::HostStep;
+use crate::mlp::ParamSet;
+use crate::mlp_backprop::{HostParams, Tape, mlp_backward, mlp_dims, mlp_forward, split_wb};
+use crate::training::trainable::{HostStep, check_window, forward_to_inherent};
 use crate::training::{Batch, TrainableModel, dim_check};
 use crate::windows::TrainingSet;
 
@@ -137,27 +137,8 @@ fn host_mse_and_grads(
     rows: usize,
     scratch: &mut DenoiserScratch,
 ) -> Result<f64> {
-    let vars = params.vars();
-    let guards: Vec<_> = vars
-        .iter()
-        .map(|v| v.as_tensor().storage_and_layout().0)
-        .collect();
-    let slices = vars
-        .iter()
-        .zip(&guards)
-        .map(|(v, g)| f32_slice(g, v))
-        .collect::<Result<Vec<&[f32]>>>()?;
-    let mut dims = vec![cfg.input_dim()];
-    dims.extend_from_slice(&cfg.hidden);
-    dims.push(cfg.window_dim());
-    let layers: Vec<LayerView<'_>> = (0..dims.len() - 1)
-        .map(|i| LayerView {
-            w: slices[2 * i],
-            b: slices[2 * i + 1],
-            n_in: dims[i],
-            n_out: dims[i + 1],
-        })
-        .collect();
+    let host = HostParams::lock(params)?;
+    let layers = host.mlp(0, &mlp_dims(cfg.input_dim(), &cfg.hidden, cfg.window_dim()))?;
     let DenoiserScratch { tape, grads } = scratch;
     tape.inputs.resize_with(layers.len(), Vec::new);
     tape.inputs[0] = inputs;
@@ -174,11 +155,9 @@ fn host_mse_and_grads(
             scale * d
         })
         .collect();
-    grads.resize_with(vars.len(), Vec::new);
+    grads.resize_with(host.len(), Vec::new);
     let (mut gw, mut gb) = split_wb(grads);
     mlp_backward(&layers, tape, rows, dy, &mut gw, &mut gb, false);
-    drop(slices);
-    drop(guards);
     Ok(loss / (rows * cfg.window_dim()) as f64)
 }
 
@@ -186,37 +165,9 @@ impl TrainableModel for Denoiser {
     type Config = DenoiserConfig;
     type Scratch = DenoiserScratch;
     const KIND: &'static str = "diffusion_denoiser";
-    fn specs(cfg: &DenoiserConfig) -> Vec<ParamSpec> {
-        cfg.specs()
-    }
-    fn validate(cfg: &DenoiserConfig) -> Result<()> {
-        cfg.validate()
-    }
-    fn bind(cfg: &DenoiserConfig, params: ParamSet) -> Result<Self> {
-        Denoiser::from_params(cfg.clone(), params)
-    }
-    fn config(&self) -> &DenoiserConfig {
-        Denoiser::config(self)
-    }
-    fn params(&self) -> &ParamSet {
-        Denoiser::params(self)
-    }
+    forward_to_inherent!();
     fn check_set(cfg: &DenoiserConfig, set: &TrainingSet) -> Result<()> {
-        dim_check(
-            "denoiser.obs_dim vs training set",
-            cfg.obs_dim,
-            set.obs_dim(),
-        )?;
-        dim_check(
-            "denoiser.action_dim vs training set",
-            cfg.action_dim,
-            set.windows().action_dim,
-        )?;
-        dim_check(
-            "denoiser.horizon vs training set",
-            cfg.horizon,
-            set.windows().horizon,
-        )?;
+        check_window("denoiser", cfg.obs_dim, cfg.action_dim, cfg.horizon, set)?;
         dim_check(
             "denoiser.n_goals vs training set",
             cfg.n_goals,

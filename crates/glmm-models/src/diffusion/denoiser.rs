@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::action_scaling::ActionScaling;
 use super::noise_schedule::{NoiseSchedule, NoiseScheduleConfig, timestep_embedding};
+use super::shape::DiffusionShape;
 use crate::error::{Result, invalid_config};
 use crate::host::{Work, split_first_layer};
 use crate::mlp::{HostMlp, Mlp, ParamSet, ParamSpec, mlp_specs};
@@ -66,18 +67,7 @@ impl Default for DenoiserConfig {
 impl DenoiserConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
-        for (f, v) in [
-            ("denoiser.obs_dim", self.obs_dim),
-            ("denoiser.action_dim", self.action_dim),
-            ("denoiser.horizon", self.horizon),
-        ] {
-            if v == 0 {
-                return Err(invalid_config(f, "must be ≥ 1"));
-            }
-        }
-        if self.n_goals < 2 {
-            return Err(invalid_config("denoiser.n_goals", "must be ≥ 2"));
-        }
+        self.shape().validate_as("denoiser")?;
         if self.hidden.contains(&0) {
             return Err(invalid_config("denoiser.hidden", "widths must be ≥ 1"));
         }
@@ -88,10 +78,19 @@ impl DenoiserConfig {
                 format!("must be in [0, 1], got {}", self.p_uncond),
             ));
         }
-        if let Some(a) = &self.action_scaling {
-            a.validate_as("denoiser.action_scaling", self.action_dim)?;
+        Ok(())
+    }
+
+    /// The fields a guide must share with this denoiser ([`DiffusionShape`]).
+    pub fn shape(&self) -> DiffusionShape {
+        DiffusionShape {
+            obs_dim: self.obs_dim,
+            action_dim: self.action_dim,
+            horizon: self.horizon,
+            n_goals: self.n_goals,
+            schedule: self.schedule.clone(),
+            action_scaling: self.action_scaling.clone(),
         }
-        self.schedule.validate_as("denoiser.schedule.")
     }
 
     /// Flattened window width (horizon × action_dim).
@@ -202,7 +201,7 @@ impl Denoiser {
     }
 
     /// An f32 host snapshot for sampling.
-    pub fn host(&self) -> Result<HostDenoiser> {
+    pub(crate) fn host(&self) -> Result<HostDenoiser> {
         Ok(HostDenoiser {
             cfg: self.cfg.clone(),
             mlp: HostMlp::from_params(&self.params, "denoiser", self.cfg.hidden.len())?,
@@ -213,7 +212,7 @@ impl Denoiser {
 
 /// Host (f32, single-threaded gemm) snapshot of a denoiser.
 #[derive(Clone, Debug, PartialEq)]
-pub struct HostDenoiser {
+pub(crate) struct HostDenoiser {
     pub(crate) cfg: DenoiserConfig,
     pub(crate) mlp: HostMlp,
     pub(crate) schedule: NoiseSchedule,
@@ -227,16 +226,6 @@ pub(crate) struct DenoiserWork {
 }
 
 impl HostDenoiser {
-    /// The configuration.
-    pub fn config(&self) -> &DenoiserConfig {
-        &self.cfg
-    }
-
-    /// The noise schedule.
-    pub fn schedule(&self) -> &NoiseSchedule {
-        &self.schedule
-    }
-
     /// ε̂ for `rows` noisy windows `x` (rows × window) at step `k`, all with the same
     /// normalised observation `obs` and goal token `goal` (`n_goals` = "no goal"), into `out`.
     /// The first layer's shared part (`emb(k) ⊕ obs ⊕ goal`) is computed once.

@@ -13,8 +13,6 @@
 //! Random draws per planning step: those of [`super::ddim_sampler`] for N rows; nothing else
 //! (selection is deterministic; ties go to the lower index).
 
-use std::collections::VecDeque;
-
 use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +22,7 @@ use super::denoiser::{Denoiser, DenoiserWork, HostDenoiser};
 use super::noise_aware_classifier::NoiseAwareClassifier;
 use crate::error::{Error, Result, invalid_config, invalid_input};
 use crate::legibility_classifier::{HostClassifier, LegibilityClassifier};
+use crate::policy::action_queue::{ActionQueue, first_actions};
 use crate::policy::{Policy, goal_check};
 use crate::training::Trained;
 use crate::windows::ObsNormaliser;
@@ -94,7 +93,7 @@ pub struct DiffusionPolicy {
     guide: Option<(ClassifierGuidance, ObsNormaliser)>,
     selector: Option<(HostClassifier, ObsNormaliser)>,
     cfg: DiffusionPolicyConfig,
-    queue: VecDeque<Vec<f64>>,
+    queue: ActionQueue,
     work: DenoiserWork,
     obs_d: Vec<f32>,
     obs_g: Vec<f32>,
@@ -115,8 +114,9 @@ fn dims(what: &str, expected: usize, found: usize) -> Result<()> {
 }
 
 impl DiffusionPolicy {
-    /// Builds the policy. `guide` is required by [`Guidance::Classifier`] (and must share the
-    /// denoiser's schedule and dimensions), `selector` by `n_samples > 1`; unused models are
+    /// Builds the policy. `guide` is required by [`Guidance::Classifier`] (and must have the
+    /// denoiser's [`DiffusionShape`](super::DiffusionShape): dimensions, schedule and action
+    /// scaling; else [`Error::ShapeMismatch`]), `selector` by `n_samples > 1`; unused models are
     /// ignored. Every mismatch is a typed error naming the field.
     pub fn new(
         denoiser: &Trained<Denoiser>,
@@ -157,33 +157,8 @@ impl DiffusionPolicy {
                         "classifier guidance needs a noise-aware classifier",
                     )
                 })?;
-                let gc = g.model.config();
-                if gc.schedule != dc.schedule {
-                    return Err(invalid_config(
-                        "noise_aware_classifier.schedule",
-                        format!(
-                            "{:?} differs from the denoiser's {:?}",
-                            gc.schedule, dc.schedule
-                        ),
-                    ));
-                }
-                dims("noise-aware classifier obs_dim", dc.obs_dim, gc.obs_dim)?;
-                dims(
-                    "noise-aware classifier window",
-                    dc.window_dim(),
-                    gc.window_dim(),
-                )?;
-                dims("noise-aware classifier n_goals", dc.n_goals, gc.n_goals)?;
-                if gc.action_scaling != dc.action_scaling {
-                    return Err(invalid_config(
-                        "noise_aware_classifier.action_scaling",
-                        format!(
-                            "{:?} differs from the denoiser's {:?} (the guidance gradient would \
-                             be taken in another space)",
-                            gc.action_scaling, dc.action_scaling
-                        ),
-                    ));
-                }
+                dc.shape()
+                    .check_agrees("noise_aware_classifier", &g.model.config().shape())?;
                 Some((
                     ClassifierGuidance::new(g.model.host()?, *weight),
                     g.normaliser.clone(),
@@ -235,7 +210,7 @@ impl DiffusionPolicy {
             guide,
             selector,
             cfg,
-            queue: VecDeque::new(),
+            queue: ActionQueue::new("diffusion_policy"),
             work: DenoiserWork::default(),
             obs_d: Vec::new(),
             obs_g: Vec::new(),
@@ -343,11 +318,11 @@ impl DiffusionPolicy {
             }
             None => (0, Vec::new()),
         };
-        let a = self.denoiser.cfg.action_dim;
-        let win = &samples[chosen * w..(chosen + 1) * w];
-        let actions = (0..self.cfg.action_horizon)
-            .map(|t| win[t * a..(t + 1) * a].iter().map(|&v| v as f64).collect())
-            .collect();
+        let actions = first_actions(
+            &samples[chosen * w..(chosen + 1) * w],
+            self.denoiser.cfg.action_dim,
+            self.cfg.action_horizon,
+        );
         Ok(DiffusionPlan {
             actions,
             chosen,
@@ -366,10 +341,8 @@ impl Policy for DiffusionPolicy {
     fn act(&mut self, obs: &[f64], goal: usize, rng: &mut dyn RngCore) -> Result<Vec<f64>> {
         if self.queue.is_empty() {
             let plan = self.plan(obs, goal, rng)?;
-            self.queue.extend(plan.actions);
+            self.queue.refill(plan.actions);
         }
-        self.queue
-            .pop_front()
-            .ok_or_else(|| invalid_input("diffusion_policy", "empty plan"))
+        self.queue.pop()
     }
 }

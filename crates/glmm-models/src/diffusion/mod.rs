@@ -13,24 +13,25 @@
 //! * [`noise_aware_classifier`] — `P(g | s_t, x_k, k)` trained on noised windows, with its input
 //!   gradient;
 //! * [`classifier_guidance`] — the ε shift of Dhariwal & Nichol;
+//! * [`shape`] — what the denoiser and its guide share ([`DiffusionShape`]), checked when a policy
+//!   is built;
 //! * [`diffusion_policy`] — the [`crate::Policy`]: unguided, CG(w), CFG(γ), best-of-N.
 
-pub mod action_scaling;
-pub mod classifier_guidance;
-pub mod ddim_sampler;
-pub mod ddpm_training;
-pub mod denoiser;
-pub mod diffusion_policy;
-pub mod noise_aware_classifier;
-pub mod noise_schedule;
+pub(crate) mod action_scaling;
+pub(crate) mod classifier_guidance;
+pub(crate) mod ddim_sampler;
+pub(crate) mod ddpm_training;
+pub(crate) mod denoiser;
+pub(crate) mod diffusion_policy;
+pub(crate) mod noise_aware_classifier;
+pub(crate) mod noise_schedule;
+pub(crate) mod shape;
 
 pub use action_scaling::ActionScaling;
-pub use classifier_guidance::{ClassifierGuidance, guide_eps};
-pub use ddim_sampler::{DdimConfig, DdimSampler, cfg_combine, ddim_timesteps};
+pub use ddim_sampler::DdimConfig;
 pub use ddpm_training::DenoiserScratch;
-pub use denoiser::{Denoiser, DenoiserConfig, HostDenoiser};
+pub use denoiser::{Denoiser, DenoiserConfig};
 pub use diffusion_policy::{DiffusionPlan, DiffusionPolicy, DiffusionPolicyConfig, Guidance};
-pub use noise_aware_classifier::{
-    GuidanceWork, HostNoiseAwareClassifier, NoiseAwareClassifier, NoiseAwareClassifierConfig,
-};
-pub use noise_schedule::{NoiseSchedule, NoiseScheduleConfig, timestep_embedding};
+pub use noise_aware_classifier::{NoiseAwareClassifier, NoiseAwareClassifierConfig};
+pub use noise_schedule::{NoiseSchedule, NoiseScheduleConfig};
+pub use shape::DiffusionShape;

@@ -19,6 +19,7 @@ use super::action_scaling::{ActionScaling, scaled};
 use super::ddpm_training::NoiseDraws;
 use super::denoiser::check_embedding_dim;
 use super::noise_schedule::{NoiseSchedule, NoiseScheduleConfig, timestep_embedding};
+use super::shape::DiffusionShape;
 use crate::error::{Result, invalid_config, invalid_input};
 use crate::host::split_first_layer;
 use crate::legibility_classifier::{
@@ -27,7 +28,7 @@ use crate::legibility_classifier::{
 use crate::mlp::{HostMlp, ParamSet, ParamSpec, matmul_rows};
 use crate::mlp_backprop::matmul_strided;
 use crate::subnormal::{TINY, flush_below};
-use crate::training::trainable::HostStep;
+use crate::training::trainable::{HostStep, check_window, forward_to_inherent};
 use crate::training::{Batch, TrainableModel, dim_check};
 use crate::windows::TrainingSet;
 
@@ -75,21 +76,7 @@ impl Default for NoiseAwareClassifierConfig {
 impl NoiseAwareClassifierConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
-        for (f, v) in [
-            ("noise_aware_classifier.obs_dim", self.obs_dim),
-            ("noise_aware_classifier.action_dim", self.action_dim),
-            ("noise_aware_classifier.horizon", self.horizon),
-        ] {
-            if v == 0 {
-                return Err(invalid_config(f, "must be ≥ 1"));
-            }
-        }
-        if self.n_goals < 2 {
-            return Err(invalid_config(
-                "noise_aware_classifier.n_goals",
-                "must be ≥ 2",
-            ));
-        }
+        self.shape().validate_as("noise_aware_classifier")?;
         if self.hidden.contains(&0) {
             return Err(invalid_config(
                 "noise_aware_classifier.hidden",
@@ -99,12 +86,19 @@ impl NoiseAwareClassifierConfig {
         check_embedding_dim(
             "noise_aware_classifier.time_embedding_dim",
             self.time_embedding_dim,
-        )?;
-        if let Some(a) = &self.action_scaling {
-            a.validate_as("noise_aware_classifier.action_scaling", self.action_dim)?;
+        )
+    }
+
+    /// The fields it must share with the denoiser it guides ([`DiffusionShape`]).
+    pub fn shape(&self) -> DiffusionShape {
+        DiffusionShape {
+            obs_dim: self.obs_dim,
+            action_dim: self.action_dim,
+            horizon: self.horizon,
+            n_goals: self.n_goals,
+            schedule: self.schedule.clone(),
+            action_scaling: self.action_scaling.clone(),
         }
-        self.schedule
-            .validate_as("noise_aware_classifier.schedule.")
     }
 
     /// Flattened window width.
@@ -165,7 +159,7 @@ impl NoiseAwareClassifier {
     }
 
     /// An f32 host snapshot for guidance.
-    pub fn host(&self) -> Result<HostNoiseAwareClassifier> {
+    pub(crate) fn host(&self) -> Result<HostNoiseAwareClassifier> {
         Ok(HostNoiseAwareClassifier {
             cfg: self.cfg.clone(),
             mlp: HostMlp::from_params(self.params(), "classifier", self.cfg.hidden.len())?,
@@ -210,31 +204,15 @@ impl TrainableModel for NoiseAwareClassifier {
     type Config = NoiseAwareClassifierConfig;
     type Scratch = ClassifierScratch;
     const KIND: &'static str = "noise_aware_classifier";
-    fn specs(cfg: &NoiseAwareClassifierConfig) -> Vec<ParamSpec> {
-        cfg.specs()
-    }
-    fn validate(cfg: &NoiseAwareClassifierConfig) -> Result<()> {
-        cfg.validate()
-    }
-    fn bind(cfg: &NoiseAwareClassifierConfig, params: ParamSet) -> Result<Self> {
-        Self::from_params(cfg.clone(), params)
-    }
-    fn config(&self) -> &NoiseAwareClassifierConfig {
-        &self.cfg
-    }
-    fn params(&self) -> &ParamSet {
-        self.inner.params()
-    }
+    forward_to_inherent!();
     fn check_set(cfg: &NoiseAwareClassifierConfig, set: &TrainingSet) -> Result<()> {
-        let what = |f: &str| format!("noise_aware_classifier.{f} vs training set");
-        dim_check(&what("obs_dim"), cfg.obs_dim, set.obs_dim())?;
+        let model = "noise_aware_classifier";
+        check_window(model, cfg.obs_dim, cfg.action_dim, cfg.horizon, set)?;
         dim_check(
-            &what("action_dim"),
-            cfg.action_dim,
-            set.windows().action_dim,
-        )?;
-        dim_check(&what("horizon"), cfg.horizon, set.windows().horizon)?;
-        dim_check(&what("n_goals"), cfg.n_goals, set.windows().n_goals)
+            &format!("{model}.n_goals vs training set"),
+            cfg.n_goals,
+            set.windows().n_goals,
+        )
     }
     fn loss_names() -> &'static [&'static str] {
         &["xent"]
@@ -282,7 +260,7 @@ impl TrainableModel for NoiseAwareClassifier {
 
 /// Host (f32) snapshot of a noise-aware classifier.
 #[derive(Clone, Debug, PartialEq)]
-pub struct HostNoiseAwareClassifier {
+pub(crate) struct HostNoiseAwareClassifier {
     pub(crate) cfg: NoiseAwareClassifierConfig,
     pub(crate) mlp: HostMlp,
     pub(crate) schedule: NoiseSchedule,
@@ -290,7 +268,7 @@ pub struct HostNoiseAwareClassifier {
 
 /// Reusable buffers of [`HostNoiseAwareClassifier::log_prob_and_grad`].
 #[derive(Clone, Debug, Default)]
-pub struct GuidanceWork {
+pub(crate) struct GuidanceWork {
     shared: Vec<f32>,
     pre_row: Vec<f32>,
     acts: Vec<Vec<f32>>,
@@ -299,18 +277,13 @@ pub struct GuidanceWork {
 }
 
 impl HostNoiseAwareClassifier {
-    /// The configuration.
-    pub fn config(&self) -> &NoiseAwareClassifierConfig {
-        &self.cfg
-    }
-
     /// `log P(goal | s, x_r, k)` for each of the `rows` windows `x` (rows × window) at step `k`
     /// with the normalised observation `obs` (one row), and its gradient with respect to `x`
     /// into `grad` (rows × window): the hand-written backward pass of the MLP (ReLU masks,
     /// transposed weights), the softmax gradient `onehot(goal) − p` with entries below
     /// [`TINY`] counted as 0.
     #[allow(clippy::too_many_arguments)]
-    pub fn log_prob_and_grad(
+    pub(crate) fn log_prob_and_grad(
         &self,
         obs: &[f32],
         x: &[f32],

@@ -182,7 +182,7 @@ impl NoiseSchedule {
 /// The sinusoidal embedding of step `k` (Vaswani et al.; diffusion_policy's
 /// `SinusoidalPosEmb`): `[sin(k ω_i)…, cos(k ω_i)…]`, `ω_i = exp(−ln(10⁴) · i / (d/2 − 1))`,
 /// `i < d/2`, written into `out` (`d` = `out.len()`, even, ≥ 4).
-pub fn timestep_embedding(k: usize, out: &mut [f32]) {
+pub(crate) fn timestep_embedding(k: usize, out: &mut [f32]) {
     let half = out.len() / 2;
     let scale = (10_000f64).ln() / (half as f64 - 1.0);
     for i in 0..half {

@@ -1,11 +1,10 @@
 //! The GLMM policy (§4.1): N VAE proposals per planning step, ranked by the legibility
 //! classifier.
 
-use std::collections::VecDeque;
-
 use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
 
+use super::action_queue::{ActionQueue, first_actions};
 use super::ood_filter::{OodFilter, filter};
 use super::{Policy, Scratch, goal_check};
 use crate::bf16::{Bf16Backend, Bf16Mlp};
@@ -26,7 +25,7 @@ pub enum InferencePrecision {
     F32,
     /// bf16 weights (rounded and packed once when the policy is built) and bf16-rounded layer
     /// inputs, f32 accumulation, f32 bias / ReLU / log-softmax, the decoder's tanh via
-    /// [`crate::bf16::fast_tanh`] (within 2e-7 of tanh) ([`crate::bf16`]): Intel
+    /// a libm-free `fast_tanh` (within 2e-7 of tanh; the crate docs' "Precision"): Intel
     /// AMX where usable, otherwise f32 gemm on the bf16-rounded operands (same math, f32 speed;
     /// [`GlmmPolicy::bf16_backend`] says which). Applies to every layer of the decoder and the
     /// classifier except the shared (observation / condition) part of their first layers, which is
@@ -126,7 +125,7 @@ pub struct GlmmPolicy {
     clf_norm: ObsNormaliser,
     cfg: GlmmConfig,
     bf16: Option<Bf16Nets>,
-    queue: VecDeque<Vec<f64>>,
+    queue: ActionQueue,
     s: Scratch,
 }
 
@@ -185,7 +184,7 @@ impl GlmmPolicy {
             clf_norm: classifier.normaliser.clone(),
             cfg,
             bf16,
-            queue: VecDeque::new(),
+            queue: ActionQueue::new("glmm"),
             s: Scratch::default(),
         })
     }
@@ -286,15 +285,11 @@ impl GlmmPolicy {
         order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]).then(a.cmp(&b)));
         let rank_used = self.cfg.pick_rank.min(order.len() - 1);
         let chosen = order[rank_used];
-        let a = vc.action_dim;
-        let actions = (0..self.cfg.action_horizon)
-            .map(|t| {
-                windows[chosen * w + t * a..chosen * w + (t + 1) * a]
-                    .iter()
-                    .map(|&v| v as f64)
-                    .collect()
-            })
-            .collect();
+        let actions = first_actions(
+            &windows[chosen * w..(chosen + 1) * w],
+            vc.action_dim,
+            self.cfg.action_horizon,
+        );
         let proposals = windows.clone();
         self.s.windows = windows;
         debug_assert_eq!(self.s.z.len(), n * l);
@@ -319,11 +314,9 @@ impl Policy for GlmmPolicy {
     fn act(&mut self, obs: &[f64], goal: usize, rng: &mut dyn RngCore) -> Result<Vec<f64>> {
         if self.queue.is_empty() {
             let plan = self.plan(obs, goal, rng)?;
-            self.queue.extend(plan.actions);
+            self.queue.refill(plan.actions);
         }
-        self.queue
-            .pop_front()
-            .ok_or_else(|| invalid_input("glmm", "empty plan"))
+        self.queue.pop()
     }
 }
 

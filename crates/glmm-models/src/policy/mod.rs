@@ -21,9 +21,10 @@
 //! Layout: [`glmm`] ([`GlmmPolicy`]), [`vae`] ([`VaePolicy`]), [`ood_filter`] ([`OodFilter`]);
 //! the shared host inference helpers are in [`crate::host`].
 
-pub mod glmm;
-pub mod ood_filter;
-pub mod vae;
+pub(crate) mod action_queue;
+pub(crate) mod glmm;
+pub(crate) mod ood_filter;
+pub(crate) mod vae;
 
 use rand::RngCore;
 

@@ -1,12 +1,11 @@
 //! The VAE / G-VAE baseline policy: one prior sample per planning step.
 
-use std::collections::VecDeque;
-
 use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
 
+use super::action_queue::{ActionQueue, first_actions};
 use super::{Policy, Scratch, goal_check};
-use crate::error::{Error, Result, invalid_config};
+use crate::error::{Result, invalid_config};
 use crate::host::decode_batch;
 use crate::training::Trained;
 use crate::vae::{HostVae, Vae};
@@ -33,7 +32,7 @@ pub struct VaePolicy {
     norm: ObsNormaliser,
     n_goals: usize,
     cfg: VaePolicyConfig,
-    queue: VecDeque<Vec<f64>>,
+    queue: ActionQueue,
     s: Scratch,
 }
 
@@ -52,7 +51,7 @@ impl VaePolicy {
             norm: vae.normaliser.clone(),
             n_goals: vae.windows.n_goals,
             cfg,
-            queue: VecDeque::new(),
+            queue: ActionQueue::new("vae_policy"),
             s: Scratch::default(),
         })
     }
@@ -98,15 +97,10 @@ impl Policy for VaePolicy {
     /// Samples a new window when the open-loop queue is empty.
     fn act(&mut self, obs: &[f64], goal: usize, rng: &mut dyn RngCore) -> Result<Vec<f64>> {
         if self.queue.is_empty() {
-            let a = self.vae.cfg.action_dim;
             let win = self.sample_window(obs, goal, rng)?;
-            for t in 0..self.cfg.action_horizon {
-                self.queue.push_back(win[t * a..(t + 1) * a].to_vec());
-            }
+            let actions = first_actions(&win, self.vae.cfg.action_dim, self.cfg.action_horizon);
+            self.queue.refill(actions);
         }
-        self.queue.pop_front().ok_or_else(|| Error::InvalidInput {
-            what: "vae_policy".into(),
-            reason: "empty plan".into(),
-        })
+        self.queue.pop()
     }
 }

@@ -19,10 +19,10 @@
 //! file), [`sampler`] ([`BatchSampler`]), [`records`] (epoch records, resumable state,
 //! [`Trained`]) and this module ([`TrainConfig`], [`Trainer`]).
 
-pub mod ema;
-pub mod records;
-pub mod sampler;
-pub mod trainable;
+pub(crate) mod ema;
+pub(crate) mod records;
+pub(crate) mod sampler;
+pub(crate) mod trainable;
 
 use std::path::{Path, PathBuf};
 
@@ -40,7 +40,7 @@ pub use ema::EmaConfig;
 pub use records::{BestRecord, EpochRecord, Trained, TrainerState};
 pub use sampler::BatchSampler;
 pub(crate) use trainable::dim_check;
-pub use trainable::{Batch, TrainableModel};
+pub use trainable::{Batch, HostStep, TrainableModel};
 
 /// Training hyper-parameters (defaults: robomimic BC-VAE / the paper).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -58,18 +58,18 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Flush subnormal floats to zero in the optimiser: every Adam update is computed as an FPU
     /// in flush-to-zero + denormals-are-zero mode computes it, emulated in software
-    /// ([`crate::subnormal`]; the FPU's control register is never touched), so the moments and
+    /// (the crate docs' "Subnormals"; the FPU's control register is never touched), so the moments and
     /// parameters never hold a subnormal. Late in training the first moments of dead ReLU units
     /// decay into the subnormal range and stay there, and tiny gradients make (1 − β₂)g²
     /// subnormal; arithmetic on subnormals is ~80× slower. `false` keeps IEEE subnormals in the
     /// update and the hand-written VAE and classifier gradients (which with the flush count
-    /// values below [`crate::subnormal::TINY`] as 0): plain IEEE everywhere, slower late in
+    /// values below 2⁻¹⁰⁰ as 0): plain IEEE everywhere, slower late in
     /// training (bench `vae_train_step_late`), results different only in such tiny values. Part
     /// of the resume key: a run resumes only with the value it was started with. Checkpoints of
     /// earlier versions, whose `true` meant the x86 MXCSR FTZ + DAZ mode during the whole step,
     /// resume with the software flush.
     pub flush_denormals: bool,
-    /// An exponential moving average of the weights ([`ema`]; diffusion_policy's `EMAModel`):
+    /// An exponential moving average of the weights ([`EmaConfig`]; diffusion_policy's `EMAModel`):
     /// when set, evaluation, [`Trainer::trained`] and [`crate::load_trained`] use the averaged
     /// weights. `None` (the default, omitted from the JSON) trains and returns the weights
     /// themselves. Part of the resume key.
@@ -649,7 +649,7 @@ impl<M: TrainableModel> Trainer<M> {
         t.trained()
     }
 
-    /// Writes the full resumable state to `path` atomically (see [`crate::checkpoint`]).
+    /// Writes the full resumable state to `path` atomically (one safetensors file, the crate docs' "Checkpoints").
     pub fn save_checkpoint(&self, path: &Path) -> Result<()> {
         crate::checkpoint::save_trainer(self, path)
     }

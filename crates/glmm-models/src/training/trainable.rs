@@ -43,6 +43,13 @@ impl Batch {
 pub type HostStep<'s> = (Vec<f64>, &'s [Vec<f32>]);
 
 /// A model the [`Trainer`](crate::Trainer) can train and checkpoint.
+///
+/// The crate's four models (VAE, legibility classifier, denoiser, noise-aware classifier) write
+/// only what differs between them (kind, scratch, data checks, losses, gradient) and take
+/// `specs`, `validate`, `bind`, `config` and `params` from their inherent methods through one
+/// macro (`forward_to_inherent!` in this file): a blanket impl cannot reach inherent methods, and
+/// moving those into a trait would make every caller of `cfg.validate()` or `model.config()`
+/// import it.
 pub trait TrainableModel: Sized + Clone {
     /// Its serde configuration.
     type Config: Clone + std::fmt::Debug + PartialEq + Serialize + DeserializeOwned;
@@ -70,7 +77,7 @@ pub trait TrainableModel: Sized + Clone {
     /// Optional hand-written gradient (same loss, same RNG draws as `batch_losses`): returns the
     /// loss terms and the gradient (in parameter order, borrowed from `scratch`). `None` = use
     /// candle's autograd. With `flush_subnormals` ([`crate::TrainConfig::flush_denormals`]) it
-    /// keeps its tiny values out of the subnormal range ([`crate::subnormal`]); without, plain
+    /// keeps its tiny values out of the subnormal range (the crate docs' "Subnormals"); without, plain
     /// IEEE.
     fn host_loss_and_grads<'s>(
         &self,
@@ -82,6 +89,50 @@ pub trait TrainableModel: Sized + Clone {
     ) -> Option<Result<HostStep<'s>>> {
         None
     }
+}
+
+/// The part of a [`TrainableModel`] impl that only forwards to the model's inherent
+/// `Config::specs`, `Config::validate`, `from_params`, `config` and `params` (the one copy of
+/// it; see the trait's docs).
+macro_rules! forward_to_inherent {
+    () => {
+        fn specs(cfg: &Self::Config) -> Vec<$crate::mlp::ParamSpec> {
+            cfg.specs()
+        }
+        fn validate(cfg: &Self::Config) -> $crate::error::Result<()> {
+            cfg.validate()
+        }
+        fn bind(cfg: &Self::Config, params: $crate::mlp::ParamSet) -> $crate::error::Result<Self> {
+            Self::from_params(cfg.clone(), params)
+        }
+        fn config(&self) -> &Self::Config {
+            Self::config(self)
+        }
+        fn params(&self) -> &$crate::mlp::ParamSet {
+            Self::params(self)
+        }
+    };
+}
+pub(crate) use forward_to_inherent;
+
+/// Checks a model's observation width, action width and T_p against a training set; errors
+/// name `{model}.{field} vs training set`.
+pub(crate) fn check_window(
+    model: &str,
+    obs_dim: usize,
+    action_dim: usize,
+    horizon: usize,
+    set: &TrainingSet,
+) -> Result<()> {
+    let w = set.windows();
+    for (f, expected, found) in [
+        ("obs_dim", obs_dim, set.obs_dim()),
+        ("action_dim", action_dim, w.action_dim),
+        ("horizon", horizon, w.horizon),
+    ] {
+        dim_check(&format!("{model}.{f} vs training set"), expected, found)?;
+    }
+    Ok(())
 }
 
 /// `Ok` if `expected == found`, else a [`Error::DimensionMismatch`] about `what`.
