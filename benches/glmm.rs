@@ -6,15 +6,15 @@
 //! `RAYON_NUM_THREADS=1 cargo bench --bench glmm`
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use glmm_models::{GlmmConfig, TrainConfig, WindowConfig};
-use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
-use glmm_study::policies::{RolloutPolicy, glmm_rollout, vae_rollout};
-use glmm_study::rollouts::run_episode;
-use glmm_study::{ModelTraining, SelectionConfig, StudyConfig, demos, training};
+use legible::glmm_models::{GlmmConfig, TrainConfig, WindowConfig};
+use legible::glmm_sim::{TwoBlockConfig, TwoBlockEnv};
+use legible::glmm_study::policies::{RolloutPolicy, glmm_rollout, vae_rollout};
+use legible::glmm_study::rollouts::run_episode;
+use legible::glmm_study::{ModelTraining, SelectionConfig, StudyConfig, demos};
 
 fn rollouts(c: &mut Criterion) {
     // SAFETY: first thing in the process, before any candle call or other thread.
-    unsafe { glmm_models::set_single_compute_thread() };
+    unsafe { legible::glmm_models::set_single_compute_thread() };
     let tmp = tempfile::tempdir().unwrap();
     let budget = ModelTraining {
         train: TrainConfig {
@@ -37,23 +37,35 @@ fn rollouts(c: &mut Criterion) {
         quiet: true,
         ..StudyConfig::default()
     };
-    let mut resume = glmm_study::Resume::open(&cfg).unwrap();
+    let mut resume = legible::glmm_study::Resume::open(&cfg).unwrap();
     let d = demos::obtain(&cfg, &indicatif::ProgressBar::hidden(), &mut resume).unwrap();
-    let set =
-        glmm_models::TrainingSet::from_demos(&d.model_demos, &d.layout, &WindowConfig::default())
-            .unwrap();
-    let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
-    let bars = study_kit::progress::Bars::new(true);
-    let clf_data =
-        glmm_study::classifier_holdout::classifier_data(false, &d, &WindowConfig::default())
-            .unwrap();
-    let (models, _) = training::train_all(&cfg, &set, &clf_data, &mut resume, 1, &bars, &|_| {
-        Box::new(())
-    })
+    let set = legible::glmm_models::TrainingSet::from_demos(
+        &d.model_demos,
+        &d.layout,
+        &WindowConfig::default(),
+    )
     .unwrap();
+    let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
+    let bars = legible::study_kit::progress::Bars::new(true);
+    let clf_data = legible::glmm_study::classifier_holdout::classifier_data(
+        false,
+        &d,
+        &WindowConfig::default(),
+    )
+    .unwrap();
+    let (models, _) =
+        legible::glmm_study::train_all(&cfg, &set, &clf_data, &mut resume, 1, &bars, &|_| {
+            Box::new(())
+        })
+        .unwrap();
     let horizon = 200;
 
-    let mut glmm = glmm_rollout(&models.vae, &models.classifier, GlmmConfig::default()).unwrap();
+    let mut glmm = glmm_rollout(
+        &models.paper.vae,
+        &models.paper.classifier,
+        GlmmConfig::default(),
+    )
+    .unwrap();
     c.bench_function("glmm_rollout_200_steps_64_proposals", |b| {
         b.iter(|| {
             run_episode(
@@ -68,7 +80,7 @@ fn rollouts(c: &mut Criterion) {
             .unwrap()
         })
     });
-    let mut vae = vae_rollout(&models.vae, 1).unwrap();
+    let mut vae = vae_rollout(&models.paper.vae, 1).unwrap();
     c.bench_function("vae_rollout_200_steps", |b| {
         b.iter(|| {
             run_episode(

@@ -13,8 +13,23 @@ use glmm_models::{LegibilityClassifier, Trained, TrainingSet};
 use robomimic::Dataset;
 use serde::{Deserialize, Serialize};
 
+use crate::demos::StudyDemos;
 use crate::error::{Error, Result};
-use crate::training::ClassifierAccuracy;
+
+/// Training-window accuracy of the legibility classifier.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct ClassifierAccuracy {
+    /// Over all windows.
+    pub overall: f64,
+    /// Windows starting in the first third of their demo.
+    pub early: f64,
+    /// Middle third.
+    pub middle: f64,
+    /// Last third.
+    pub late: f64,
+    /// Mean P(target | window) over the first third (how confident it is early on).
+    pub early_mean_p_target: f64,
+}
 
 /// Bins of the reliability diagram.
 pub const RELIABILITY_BINS: usize = 10;
@@ -101,7 +116,7 @@ pub struct ClassifierData {
 /// As [`split`]; window building errors.
 pub fn classifier_data(
     holdout: bool,
-    demos: &crate::demos::StudyDemos,
+    demos: &StudyDemos,
     windows: &glmm_models::WindowConfig,
 ) -> Result<ClassifierData> {
     let ds = &demos.dataset;

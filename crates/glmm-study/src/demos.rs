@@ -7,11 +7,12 @@
 //! convention the rollouts use; its goals are the cube positions of its first observation.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use glmm_metrics::eq8::{Eq8Normaliser, NormaliserMode, distance_legibility, start_term};
 use glmm_metrics::stats::histogram_in;
 use glmm_models::ObsLayout;
+use glmm_sim::TwoBlockConfig;
 use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 
@@ -19,6 +20,7 @@ use super::config::StudyConfig;
 use super::resume::Resume;
 use super::seeds::{self, Stream};
 use crate::error::{Error, Result};
+use demonstrator::DemonstratorConfig;
 /// Per approach mode of the demonstrator: the demonstrator's one per-mode type, here over
 /// normalised Eq. 8 legibility and the normalised start term.
 pub use demonstrator::ModeStats;
@@ -76,6 +78,10 @@ pub struct StudyDemos {
     pub model_demos: Vec<glmm_models::Demo>,
     /// The observation layout (the simulator's).
     pub layout: ObsLayout,
+    /// Width of an action (every demo's).
+    pub action_dim: usize,
+    /// Number of goals (the scene's cubes).
+    pub n_goals: usize,
     /// Eq. 8 path of each demo.
     pub paths: Vec<Vec<[f64; 3]>>,
     /// Goals (cube start positions) of each demo.
@@ -156,11 +162,23 @@ pub fn from_dataset(
         }
         .into());
     }
-    let n_goals = 2;
+    let n_goals = glmm_sim::Cube::ALL.len();
+    let action_dim = dataset.demos[0].actions.dim();
     let mut model_demos = Vec::with_capacity(dataset.demos.len());
     let (mut paths, mut goals, mut targets, mut raw) = (vec![], vec![], vec![], vec![]);
     for demo in &dataset.demos {
         let t_len = demo.num_samples();
+        if demo.actions.dim() != action_dim {
+            return Err(robomimic::Error::LengthMismatch {
+                file: PathBuf::new(),
+                demo: Some(demo.name.clone()),
+                key: "actions".into(),
+                what: "columns",
+                expected: action_dim,
+                found: demo.actions.dim(),
+            }
+            .into());
+        }
         // the path, the cubes' start positions and the target (checked to be a cube index)
         let episode = demo.eq8_episode()?;
         let target = episode.target;
@@ -219,6 +237,8 @@ pub fn from_dataset(
         dataset,
         model_demos,
         layout,
+        action_dim,
+        n_goals,
         paths,
         goals,
         targets,
@@ -243,10 +263,53 @@ pub fn obtain(
     progress: &ProgressBar,
     resume: &mut Resume,
 ) -> Result<StudyDemos> {
-    match &cfg.demos_path {
+    obtain_from(&DemoSource::of(cfg), progress, resume)
+}
+
+/// Where the demonstrations come from: the parts of a [`StudyConfig`] the demos phase reads.
+#[derive(Clone, Copy, Debug)]
+pub struct DemoSource<'a> {
+    /// The study's master seed (the demonstrator's seed derives from it).
+    pub seed: u64,
+    /// Demos to generate.
+    pub n_demos: usize,
+    /// Read them from this robomimic file instead.
+    pub demos_path: Option<&'a Path>,
+    /// The scene of the demonstrations.
+    pub scene: &'a TwoBlockConfig,
+    /// The demonstrator.
+    pub demonstrator: &'a DemonstratorConfig,
+    /// Where generated demos (`demos.hdf5`) and Fig. 2 go.
+    pub out_dir: &'a Path,
+}
+
+impl<'a> DemoSource<'a> {
+    /// The demos part of `cfg`.
+    pub fn of(cfg: &'a StudyConfig) -> Self {
+        Self {
+            seed: cfg.seed,
+            n_demos: cfg.n_demos,
+            demos_path: cfg.demos_path.as_deref(),
+            scene: &cfg.scene,
+            demonstrator: &cfg.demonstrator,
+            out_dir: &cfg.out_dir,
+        }
+    }
+}
+
+/// [`obtain`] from the demos part of the config.
+///
+/// # Errors
+/// As [`obtain`].
+pub fn obtain_from(
+    cfg: &DemoSource<'_>,
+    progress: &ProgressBar,
+    resume: &mut Resume,
+) -> Result<StudyDemos> {
+    match cfg.demos_path {
         Some(p) => {
             let bytes = std::fs::read(p).map_err(|source| Error::Io {
-                file: p.clone(),
+                file: p.to_path_buf(),
                 action: "read the demonstrations".into(),
                 source,
             })?;
@@ -256,7 +319,7 @@ pub fn obtain(
         }
         None => {
             let seed = seeds::derive(cfg.seed, Stream::Demos, 0, 0);
-            let (sim, dcfg) = (&cfg.scene, &cfg.demonstrator);
+            let (sim, dcfg) = (cfg.scene, cfg.demonstrator);
             let pb = progress;
             pb.set_length(cfg.n_demos as u64);
             let report =
@@ -265,7 +328,7 @@ pub fn obtain(
             let failed = report.failures.len();
             // GLMM Fig. 2b/2c of these demos (all; the top 10 % by Eq. 8), beside the results.
             let analysis = DemoReport::new(&report.demos)?;
-            plot_fig2(sim, &report.demos, &analysis.top, &cfg.out_dir)?;
+            plot_fig2(sim, &report.demos, &analysis.top, cfg.out_dir)?;
             let ds = to_dataset(report.demos, sim, dcfg, seed)?;
             // Staged beside the destination and checked before it replaces the folder's file.
             let file = cfg.out_dir.join("demos.hdf5");

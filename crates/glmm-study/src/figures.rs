@@ -16,6 +16,19 @@ use super::rollouts::Rollout;
 use super::tables::Tables;
 use crate::error::Result;
 
+/// A file-name slug of an algorithm name ("GLMM n-th best (n=2)" → "glmm_n_th_best_n_2").
+pub fn slug(name: &str) -> String {
+    let mut s = String::new();
+    for c in name.chars() {
+        if c.is_ascii_alphanumeric() {
+            s.push(c.to_ascii_lowercase());
+        } else if !s.ends_with('_') {
+            s.push('_');
+        }
+    }
+    s.trim_matches('_').to_string()
+}
+
 /// Fig. 4: one box per algorithm, labelled with its name and its number of scored rollouts.
 struct Fig4<'a>(&'a Tables);
 

@@ -4,8 +4,8 @@
 //! unlikely first (§7). Each episode reseeds the policy's own ChaCha8 stream.
 
 use glmm_models::{
-    DiffusionPolicyConfig, GlmmConfig, GlmmPolicy, Guidance, LegibilityClassifier, OodFilter,
-    Policy, Trained, Vae, VaePolicy, VaePolicyConfig,
+    GlmmConfig, GlmmPolicy, LegibilityClassifier, OodFilter, Policy, Trained, Vae, VaePolicy,
+    VaePolicyConfig,
 };
 use std::cmp::Ordering;
 use std::fmt;
@@ -15,7 +15,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::diffusion_actor::{DiffusionStudyConfig, MAX_WEIGHT, diffusion_rollout};
+use crate::config::MAX_WEIGHT;
 use crate::error::{Error, Result};
 use crate::training::TrainedModels;
 
@@ -278,50 +278,6 @@ impl Algorithm {
         matches!(self, Algorithm::Diffusion(_))
     }
 
-    /// The diffusion algorithms of `d`, in the study list's order: unguided, CG at each weight,
-    /// CFG at each scale, best-of-N (when `best_of_n` ≥ 2).
-    ///
-    /// # Errors
-    /// A weight or scale out of range, named `diffusion.classifier_weights` or
-    /// `diffusion.free_scales`.
-    pub fn diffusion_list(d: &DiffusionStudyConfig) -> Result<Vec<Algorithm>> {
-        let mut v = vec![Algorithm::Diffusion(DiffusionVariant::Unguided)];
-        for &w in &d.classifier_weights {
-            v.push(Algorithm::Diffusion(DiffusionVariant::Classifier(
-                GuidanceWeight::new(w, "diffusion.classifier_weights")?,
-            )));
-        }
-        for &g in &d.free_scales {
-            v.push(Algorithm::Diffusion(DiffusionVariant::ClassifierFree(
-                GuidanceWeight::new(g, "diffusion.free_scales")?,
-            )));
-        }
-        if d.best_of_n >= 2 {
-            v.push(Algorithm::Diffusion(DiffusionVariant::BestOfN(d.best_of_n)));
-        }
-        Ok(v)
-    }
-
-    /// The diffusion policy configuration of a diffusion algorithm (`None` for the others).
-    pub fn diffusion_config(
-        &self,
-        d: &DiffusionStudyConfig,
-        action_horizon: usize,
-    ) -> Option<DiffusionPolicyConfig> {
-        let Algorithm::Diffusion(variant) = self else {
-            return None;
-        };
-        let (guidance, n) = match *variant {
-            DiffusionVariant::Unguided => (Guidance::None, 1),
-            DiffusionVariant::Classifier(w) => (Guidance::Classifier { weight: w.value() }, 1),
-            DiffusionVariant::ClassifierFree(g) => {
-                (Guidance::ClassifierFree { scale: g.value() }, 1)
-            }
-            DiffusionVariant::BestOfN(n) => (Guidance::None, n),
-        };
-        Some(d.policy_config(guidance, n, action_horizon))
-    }
-
     /// The study's algorithm list: the paper's three, then the n-th-best variant (`nth_best` ≥
     /// 2), the two OOD-filter variants (`ood_drop_fraction` > 0), and GLMM at each of
     /// `other_proposal_counts`, in that order. The order fixes each algorithm's policy stream
@@ -384,40 +340,6 @@ impl Algorithm {
             pick_rank,
             ood_filter,
             ..base.clone()
-        })
-    }
-
-    /// Build the rollout policy from the trained models; `glmm` gives the proposal count and
-    /// the action horizon (also the VAEs' and the diffusion actor's), `diffusion` the diffusion
-    /// actor's configuration.
-    ///
-    /// # Errors
-    /// A diffusion algorithm without trained diffusion models or configuration
-    /// ([`Error::InvalidConfig`] naming `diffusion`); the policies' own errors.
-    pub fn policy(
-        &self,
-        models: &TrainedModels,
-        glmm: &GlmmConfig,
-        diffusion: Option<&DiffusionStudyConfig>,
-    ) -> Result<Box<dyn RolloutPolicy>> {
-        if self.is_diffusion() {
-            let (Some(d), Some(m)) = (diffusion, models.diffusion.as_ref()) else {
-                return Err(Error::InvalidConfig {
-                    field: "diffusion".into(),
-                    reason: format!("{self} needs the diffusion actor's config and models"),
-                });
-            };
-            let cfg = self
-                .diffusion_config(d, glmm.action_horizon)
-                .expect("a diffusion algorithm");
-            return Ok(Box::new(diffusion_rollout(m, &models.classifier, cfg)?));
-        }
-        Ok(match self.glmm_config(glmm) {
-            Some(cfg) => Box::new(glmm_rollout(&models.vae, &models.classifier, cfg)?),
-            None if *self == Algorithm::GVae => {
-                Box::new(vae_rollout(&models.gvae, glmm.action_horizon)?)
-            }
-            None => Box::new(vae_rollout(&models.vae, glmm.action_horizon)?),
         })
     }
 }
@@ -493,6 +415,59 @@ impl TryFrom<String> for Algorithm {
     }
 }
 
+/// A family of the study's algorithms, trained together: the paper's ([`PaperAlgorithms`]: VAE,
+/// G-VAE, GLMM and its variants) and the diffusion actor's
+/// ([`DiffusionAlgorithms`](crate::diffusion_actor::DiffusionAlgorithms)). Each family's module
+/// trains its networks (the paper's in [`crate::training`], the diffusion actor's in
+/// [`crate::diffusion_actor`]) and wraps them in its `AlgorithmFamily`; the rollout phase only
+/// asks the families, in the study's order, for their algorithms and their policies.
+pub trait AlgorithmFamily: Sync {
+    /// Its algorithms, in the study list's order (an algorithm's index in the whole list is its
+    /// policy stream, so a family added after the others changes none of their rollouts).
+    fn algorithms(&self) -> &[Algorithm];
+
+    /// The rollout policy of `alg`, one of [`AlgorithmFamily::algorithms`].
+    ///
+    /// # Errors
+    /// [`Error::UnknownAlgorithm`] for an algorithm of another family; the policy's own errors.
+    fn policy(&self, alg: Algorithm) -> Result<Box<dyn RolloutPolicy>>;
+}
+
+/// The paper's algorithms on the trained VAE, G-VAE and legibility classifier: VAE, G-VAE, GLMM
+/// and its variants ([`Algorithm::study_list`]).
+#[derive(Debug)]
+pub struct PaperAlgorithms<'a> {
+    models: &'a TrainedModels,
+    glmm: GlmmConfig,
+    list: Vec<Algorithm>,
+}
+
+impl<'a> PaperAlgorithms<'a> {
+    /// The family of `list` ([`Algorithm::study_list`]) on `models`; `glmm` gives GLMM's proposal
+    /// count and the action horizon (also the VAEs').
+    pub fn new(models: &'a TrainedModels, glmm: GlmmConfig, list: Vec<Algorithm>) -> Self {
+        Self { models, glmm, list }
+    }
+}
+
+impl AlgorithmFamily for PaperAlgorithms<'_> {
+    fn algorithms(&self) -> &[Algorithm] {
+        &self.list
+    }
+
+    fn policy(&self, alg: Algorithm) -> Result<Box<dyn RolloutPolicy>> {
+        let m = self.models;
+        Ok(match (alg, alg.glmm_config(&self.glmm)) {
+            (Algorithm::Glmm(_), Some(cfg)) => Box::new(glmm_rollout(&m.vae, &m.classifier, cfg)?),
+            (Algorithm::Vae, _) => Box::new(vae_rollout(&m.vae, self.glmm.action_horizon)?),
+            (Algorithm::GVae, _) => Box::new(vae_rollout(&m.gvae, self.glmm.action_horizon)?),
+            _ => {
+                return Err(Error::UnknownAlgorithm { found: alg.name() });
+            }
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -549,67 +524,6 @@ mod tests {
             "GLMM (N=)",
             "GLMM (n=8)",
             "GLMM ",
-        ] {
-            assert!(bad.parse::<Algorithm>().is_err(), "{bad}");
-        }
-    }
-
-    #[test]
-    fn diffusion_algorithms_are_named_ordered_and_configured() {
-        let d = DiffusionStudyConfig {
-            classifier_weights: vec![2.0, 0.5],
-            free_scales: vec![0.0, 8.0],
-            best_of_n: 64,
-            ..DiffusionStudyConfig::default()
-        };
-        let list = Algorithm::diffusion_list(&d).unwrap();
-        let names: Vec<String> = list.iter().map(Algorithm::name).collect();
-        assert_eq!(
-            names,
-            [
-                "Diffusion",
-                "Diffusion CG (w=2)",
-                "Diffusion CG (w=0.5)",
-                "Diffusion CFG (scale=0)",
-                "Diffusion CFG (scale=8)",
-                "Diffusion best-of-N (N=64)"
-            ]
-        );
-        for a in &list {
-            assert!(a.is_diffusion() && !a.is_glmm());
-            assert_eq!(a.name().parse::<Algorithm>().unwrap(), *a);
-            // after every GLMM variant in the display order
-            assert!(*a > Algorithm::Glmm(GlmmVariant::OodReencoded(Quantile::new(0.9).unwrap())));
-        }
-        let mut sorted = list.clone();
-        sorted.sort();
-        assert_eq!(sorted[1].name(), "Diffusion CG (w=0.5)");
-        let cfg = list[1].diffusion_config(&d, 2).unwrap();
-        assert_eq!(cfg.guidance, Guidance::Classifier { weight: 2.0 });
-        assert_eq!((cfg.n_samples, cfg.action_horizon), (1, 2));
-        let cfg = list[4].diffusion_config(&d, 1).unwrap();
-        assert_eq!(cfg.guidance, Guidance::ClassifierFree { scale: 8.0 });
-        let cfg = list[5].diffusion_config(&d, 1).unwrap();
-        assert_eq!((cfg.guidance, cfg.n_samples), (Guidance::None, 64));
-        assert_eq!(Algorithm::GLMM.diffusion_config(&d, 1), None);
-        // best-of-1 is no selection: not listed
-        let one = DiffusionStudyConfig {
-            best_of_n: 1,
-            ..d.clone()
-        };
-        assert_eq!(Algorithm::diffusion_list(&one).unwrap().len(), 5);
-        // −0 is 0 (one algorithm, one name)
-        assert_eq!(
-            GuidanceWeight::new(-0.0, "w").unwrap(),
-            GuidanceWeight::new(0.0, "w").unwrap()
-        );
-        for bad in [-1.0, f64::INFINITY, f64::NAN, MAX_WEIGHT * 2.0] {
-            assert!(GuidanceWeight::new(bad, "w").is_err(), "{bad}");
-        }
-        for bad in [
-            "Diffusion CG (w=-1)",
-            "Diffusion CFG (γ=1)",
-            "Diffusion best-of-N (N=x)",
         ] {
             assert!(bad.parse::<Algorithm>().is_err(), "{bad}");
         }

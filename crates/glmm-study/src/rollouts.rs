@@ -11,10 +11,11 @@
 use std::collections::BTreeMap;
 
 use glmm_metrics::eq8;
-use glmm_sim::TwoBlockEnv;
+use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
 use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 
+use super::config::StudyConfig;
 use super::policies::{Algorithm, RolloutPolicy};
 use super::seeds::{self, Stream};
 use crate::error::Result;
@@ -92,14 +93,19 @@ impl Rollout {
 /// [`Algorithm`]).
 pub type Runs = BTreeMap<Algorithm, Vec<Rollout>>;
 
-/// A fresh two-block environment of the study: `cfg.scene` with the rollouts' `horizon`. Every job of the study
-/// (a model's evaluation rollouts, an algorithm's test rollouts) runs in its own: a reset restores
-/// the world completely, so which environment a batch runs in never changes its result.
-pub fn study_env(cfg: &crate::StudyConfig) -> Result<TwoBlockEnv> {
-    Ok(TwoBlockEnv::new(glmm_sim::TwoBlockConfig {
-        horizon: cfg.horizon,
-        ..cfg.scene.clone()
+/// A fresh two-block environment of the study: `scene` with the rollouts' `horizon`. Every job of
+/// the study (a model's evaluation rollouts, an algorithm's test rollouts) runs in its own: a reset
+/// restores the world completely, so which environment a batch runs in never changes its result.
+pub fn env(scene: &TwoBlockConfig, horizon: usize) -> Result<TwoBlockEnv> {
+    Ok(TwoBlockEnv::new(TwoBlockConfig {
+        horizon,
+        ..scene.clone()
     })?)
+}
+
+/// [`env()`] of `cfg.scene` and `cfg.horizon`.
+pub fn study_env(cfg: &StudyConfig) -> Result<TwoBlockEnv> {
+    env(&cfg.scene, cfg.horizon)
 }
 
 /// Where the seeds of a batch of rollouts come from.

@@ -1,6 +1,10 @@
 //! Training the three networks (§4.2–4.3, §5.2): the VAE (GLMM's actor and the unconditioned
 //! baseline), the goal-conditioned G-VAE and the legibility classifier, all on the same windows
-//! of the demonstrations.
+//! of the demonstrations; and [`train_model`], the one training loop of every model of the study
+//! (the diffusion actor's too).
+//!
+//! This module runs no rollout: checkpoint selection is the trainer's evaluation hook, which the
+//! caller passes in (the study builds it in [`crate::evaluation`]).
 //!
 //! Checkpoint selection follows the paper ("the best performing checkpoint was used") the way
 //! robomimic does it: every `selection.eval_every_epochs` epochs (and after the last epoch) the
@@ -32,20 +36,16 @@
 use std::path::{Path, PathBuf};
 
 use glmm_models::{
-    CheckpointFiles, ClassifierConfig, EvalContext, FitObserver, FitOptions, GlmmConfig,
-    LegibilityClassifier, TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
+    CheckpointFiles, ClassifierConfig, EvalContext, FitObserver, FitOptions, LegibilityClassifier,
+    TrainConfig, Trained, Trainer, TrainingSet, Vae, VaeConfig,
 };
-use glmm_sim::TwoBlockEnv;
 use serde::{Deserialize, Serialize};
 use study_kit::progress::Bars;
 
+pub use super::classifier_holdout::ClassifierAccuracy;
 use super::classifier_holdout::{self, ClassifierData};
-use super::config::{ModelTraining, StudyConfig};
-use super::diffusion_actor::{DiffusionModels, train_diffusion};
-use super::policies::{Algorithm, RolloutPolicy, glmm_rollout, vae_rollout};
-use super::progress::Tee;
-use super::resume::Resume;
-use super::rollouts::{self, RolloutSeeds};
+use super::config::ModelTraining;
+use super::progress::{Tee, TrainingBar};
 use super::seeds::{self, Stream};
 use crate::error::{Error, Result};
 
@@ -91,22 +91,7 @@ pub struct TrainingSummary {
     pub held_out: Option<crate::classifier_holdout::WindowAccuracy>,
 }
 
-/// Training-window accuracy of the legibility classifier.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
-pub struct ClassifierAccuracy {
-    /// Over all windows.
-    pub overall: f64,
-    /// Windows starting in the first third of their demo.
-    pub early: f64,
-    /// Middle third.
-    pub middle: f64,
-    /// Last third.
-    pub late: f64,
-    /// Mean P(target | window) over the first third (how confident it is early on).
-    pub early_mean_p_target: f64,
-}
-
-/// The trained networks.
+/// The trained networks of the paper's algorithms.
 #[derive(Debug)]
 pub struct TrainedModels {
     /// The unconditioned VAE (baseline and GLMM's actor).
@@ -115,15 +100,54 @@ pub struct TrainedModels {
     pub gvae: Trained<Vae>,
     /// The legibility classifier.
     pub classifier: Trained<LegibilityClassifier>,
-    /// The diffusion actor's networks, when [`StudyConfig::diffusion`] is set.
-    pub diffusion: Option<DiffusionModels>,
 }
 
-/// The trainer configuration of model `model` (0 = VAE, 1 = G-VAE, 2 = classifier): the
-/// configured one with the seed derived from the study's master seed.
-fn train_config(cfg: &StudyConfig, training: &ModelTraining, model: u64) -> TrainConfig {
+/// The name the VAE's training reports under (its [`Algorithm::name`](crate::Algorithm::name)).
+pub const VAE: &str = "VAE";
+/// The name the G-VAE's training reports under (its [`Algorithm::name`](crate::Algorithm::name)).
+pub const GVAE: &str = "G-VAE";
+/// The name the classifier's training reports under.
+pub const CLASSIFIER: &str = "classifier";
+
+/// Makes the caller's [`FitObserver`] for one model's training, given the model's name ([`VAE`],
+/// [`GVAE`], [`CLASSIFIER`], or the diffusion actor's); called once per model, also for a model
+/// that is already trained. Models may train at the same time on different threads (`jobs ≥ 2`),
+/// each with its own observer.
+pub type ObserverFactory<'a> = dyn Fn(&str) -> Box<dyn FitObserver + Send + 'a> + Sync + 'a;
+
+/// What every model's training shares: the study's master seed (each model's trainer seed is
+/// derived from it), the checkpoint folder, the progress bars and the caller's observers.
+#[derive(Clone, Copy)]
+pub struct TrainingContext<'a, 'o> {
+    /// The study's master seed.
+    pub seed: u64,
+    /// No "resuming" messages.
+    pub quiet: bool,
+    /// `out_dir/checkpoints`.
+    pub ckpt_dir: &'a Path,
+    /// One progress bar per model.
+    pub bars: &'a Bars,
+    /// The caller's observers.
+    pub observers: &'a ObserverFactory<'o>,
+}
+
+impl std::fmt::Debug for TrainingContext<'_, '_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TrainingContext")
+            .field("seed", &self.seed)
+            .field("quiet", &self.quiet)
+            .field("ckpt_dir", &self.ckpt_dir)
+            .field("bars", &self.bars)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The trainer configuration of model `model` (0 = VAE, 1 = G-VAE, 2 = classifier, 3 =
+/// denoiser, 4 = noise-aware classifier): the configured one with the seed derived from the
+/// study's master seed.
+fn train_config(master_seed: u64, training: &ModelTraining, model: u64) -> TrainConfig {
     TrainConfig {
-        seed: seeds::derive(cfg.seed, Stream::Training, model, 0),
+        seed: seeds::derive(master_seed, Stream::Training, model, 0),
         ..training.train.clone()
     }
 }
@@ -168,26 +192,6 @@ fn start_or_resume<M: glmm_models::TrainableModel>(
     Ok(trainer)
 }
 
-/// Success rate of `training.selection.eval_rollouts` checkpoint-selection rollouts of `policy` (model
-/// `model_idx`'s evaluation seeds, the same at every evaluation).
-pub(crate) fn eval_success_rate(
-    env: &mut TwoBlockEnv,
-    policy: &mut dyn RolloutPolicy,
-    cfg: &StudyConfig,
-    training: &ModelTraining,
-    model_idx: u64,
-) -> Result<f64> {
-    let rs = rollouts::run_rollouts(
-        env,
-        policy,
-        training.selection.eval_rollouts,
-        cfg.horizon,
-        RolloutSeeds::eval(cfg.seed, model_idx),
-        None,
-    )?;
-    Ok(rollouts::success_rate(&rs))
-}
-
 fn summarise<M: glmm_models::TrainableModel>(
     name: &str,
     trainer: &Trainer<M>,
@@ -223,48 +227,50 @@ fn summarise<M: glmm_models::TrainableModel>(
 }
 
 /// Which model a [`train_model`] call trains: its display name, checkpoint stem, index among
-/// the study's training seeds ([`train_config`]; 0 VAE, 1 G-VAE, 2 classifier, 3 denoiser,
+/// the study's training seeds (its trainer seed derives from the master seed and it; 0 VAE, 1 G-VAE, 2 classifier, 3 denoiser,
 /// 4 noise-aware classifier) and its training settings.
-pub(crate) struct ModelRun<'a> {
+#[derive(Clone, Copy, Debug)]
+pub struct ModelRun<'a> {
+    /// Display name (what the bar and the observer are given).
     pub name: &'a str,
+    /// Checkpoint stem ([`crate::resume::CHECKPOINT_STEMS`]).
     pub stem: &'a str,
+    /// Index among the study's training seeds.
     pub model_idx: u64,
+    /// Its budget and checkpoint selection.
     pub training: &'a ModelTraining,
 }
 
-/// The one training loop of the study's models: start or resume `run` in `ckpt_dir`
-/// ([`start_or_resume`]), train it to its budget on `set` with `eval` as the checkpoint-selection
-/// hook, called on the epochs [`due`] for evaluation only, drawing a progress bar and calling the
-/// caller's observer. Returns the selected model, its summary and the file holding the selected
-/// weights (the best one, or the last without evaluation).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn train_model<M: glmm_models::TrainableModel>(
-    cfg: &StudyConfig,
+/// The one training loop of the study's models: start or resume `run` in `ctx.ckpt_dir`
+/// (from the later of its last and best checkpoints), train it to its budget on `set` with `eval` as the checkpoint-selection
+/// hook, called on the epochs due for evaluation only (it returns the success rate, or `None`
+/// for no evaluation), drawing a progress bar and calling the caller's observer. Returns the
+/// selected model, its summary and the file holding the selected weights (the best one, or the
+/// last without evaluation).
+pub fn train_model<M: glmm_models::TrainableModel>(
+    ctx: &TrainingContext<'_, '_>,
     run: ModelRun<'_>,
     model_cfg: M::Config,
     set: &TrainingSet,
-    ckpt_dir: &Path,
-    bars: &Bars,
-    observers: &ObserverFactory<'_>,
     mut eval: impl FnMut(&EvalContext<'_, M>) -> Result<Option<f64>>,
 ) -> Result<(Trained<M>, TrainingSummary, PathBuf)> {
-    let files = CheckpointFiles::in_dir(ckpt_dir, run.stem);
+    let files = CheckpointFiles::in_dir(ctx.ckpt_dir, run.stem);
     let mut trainer = start_or_resume::<M>(
         run.name,
         &files,
         model_cfg,
-        train_config(cfg, run.training, run.model_idx),
+        train_config(ctx.seed, run.training, run.model_idx),
         set,
-        cfg.quiet,
+        ctx.quiet,
     )?;
     let opts = fit_options(&files, run.training);
     let resumed = (trainer.epoch() > 0).then_some(trainer.epoch());
-    let mut bar = crate::progress::TrainingBar::new(bars.clone(), run.name);
-    let mut caller = observers(run.name);
+    let mut bar = TrainingBar::new(ctx.bars.clone(), run.name);
+    let mut caller = (ctx.observers)(run.name);
     let mut observers = Tee(&mut bar, caller.as_mut());
-    trainer.fit(set, &opts, &mut observers, |ctx| {
-        if due(run.training, ctx.record.epoch) {
-            eval(ctx)
+    trainer.fit(set, &opts, &mut observers, |c| {
+        if due(run.training, c.record.epoch) {
+            eval(c)
         } else {
             Ok(None)
         }
@@ -278,67 +284,57 @@ pub(crate) fn train_model<M: glmm_models::TrainableModel>(
     Ok((trainer.selected(&files.best)?, summary, selected_file))
 }
 
-/// Train one (G-)VAE with rollout-based checkpoint selection.
-fn train_vae(
-    cfg: &StudyConfig,
-    set: &TrainingSet,
+/// Train one (G-)VAE of `vae_model` (the G-VAE with the goal one-hot of `set`'s goals) with
+/// `eval` as its checkpoint selection ([`crate::evaluation::vae_selection`]). Returns the model,
+/// its summary and the file of its selected weights.
+pub fn train_vae(
+    ctx: &TrainingContext<'_, '_>,
+    vae_model: &VaeConfig,
+    training: &ModelTraining,
     goal_conditioned: bool,
-    ckpt_dir: &Path,
-    bars: &Bars,
-    observers: &ObserverFactory<'_>,
+    set: &TrainingSet,
+    eval: impl FnMut(&EvalContext<'_, Vae>) -> Result<Option<f64>>,
 ) -> Result<(Trained<Vae>, TrainingSummary, PathBuf)> {
-    let mut env = rollouts::study_env(cfg)?;
-    let (alg, training, model_idx) = if goal_conditioned {
-        (Algorithm::GVae, &cfg.gvae, 1)
+    let (name, stem, model_idx) = if goal_conditioned {
+        (GVAE, "gvae", 1)
     } else {
-        (Algorithm::Vae, &cfg.vae, 0)
+        (VAE, "vae", 0)
     };
-    let name = alg.name();
-    let name = name.as_str();
     let vae_cfg = VaeConfig {
         goal_dim: if goal_conditioned {
             set.windows().n_goals
         } else {
             0
         },
-        ..cfg.vae_model.clone()
+        ..vae_model.clone()
     };
     let run = ModelRun {
         name,
-        stem: if goal_conditioned { "gvae" } else { "vae" },
+        stem,
         model_idx,
         training,
     };
-    train_model::<Vae>(cfg, run, vae_cfg, set, ckpt_dir, bars, observers, |ctx| {
-        let mut policy = vae_rollout(&ctx.trained()?, cfg.action_horizon)?;
-        let sr = eval_success_rate(&mut env, &mut policy, cfg, training, model_idx)?;
-        Ok(Some(sr))
-    })
+    train_model::<Vae>(ctx, run, vae_cfg, set, eval)
 }
 
-/// Train the classifier, selecting the checkpoint by GLMM rollouts with `vae` as the actor.
-fn train_classifier(
-    cfg: &StudyConfig,
+/// Train the legibility classifier on `data.train` (windows of `horizon` steps) with `eval` as
+/// its checkpoint selection ([`crate::evaluation::glmm_selection`]: GLMM rollouts with the
+/// selected VAE as the actor), then measure it on its training windows and, with a hold-out, on
+/// the held-out demos.
+pub fn train_classifier(
+    ctx: &TrainingContext<'_, '_>,
+    horizon: usize,
+    training: &ModelTraining,
     data: &ClassifierData,
-    vae: &Trained<Vae>,
-    ckpt_dir: &Path,
-    bars: &Bars,
-    observers: &ObserverFactory<'_>,
+    eval: impl FnMut(&EvalContext<'_, LegibilityClassifier>) -> Result<Option<f64>>,
 ) -> Result<(Trained<LegibilityClassifier>, TrainingSummary)> {
     let set = &data.train;
-    let mut env = rollouts::study_env(cfg)?;
-    let training = &cfg.classifier;
     let clf_cfg = ClassifierConfig {
         obs_dim: set.obs_dim(),
         action_dim: set.windows().action_dim,
-        horizon: cfg.vae_model.horizon,
+        horizon,
         n_goals: set.windows().n_goals,
         ..ClassifierConfig::default()
-    };
-    let glmm_cfg = GlmmConfig {
-        n_proposals: cfg.n_proposals,
-        action_horizon: cfg.action_horizon,
-        ..GlmmConfig::default()
     };
     let run = ModelRun {
         name: CLASSIFIER,
@@ -346,20 +342,8 @@ fn train_classifier(
         model_idx: 2,
         training,
     };
-    let (model, mut summary, _) = train_model::<LegibilityClassifier>(
-        cfg,
-        run,
-        clf_cfg,
-        set,
-        ckpt_dir,
-        bars,
-        observers,
-        |ctx| {
-            let mut policy = glmm_rollout(vae, &ctx.trained()?, glmm_cfg.clone())?;
-            let sr = eval_success_rate(&mut env, &mut policy, cfg, training, 2)?;
-            Ok(Some(sr))
-        },
-    )?;
+    let (model, mut summary, _) =
+        train_model::<LegibilityClassifier>(ctx, run, clf_cfg, set, eval)?;
     summary.classifier_accuracy = Some(
         classifier_holdout::measure(&model, set, &data.train_lengths, &data.train_modes)?
             .as_classifier_accuracy(),
@@ -373,12 +357,15 @@ fn train_classifier(
 }
 
 /// `vae_model.obs_dim` and `action_dim` against the widths of the training set.
-fn check_widths(cfg: &StudyConfig, set: &TrainingSet) -> Result<()> {
+///
+/// # Errors
+/// [`Error::InvalidConfig`] naming `vae_model.obs_dim` or `vae_model.action_dim`.
+pub fn check_widths(vae_model: &VaeConfig, set: &TrainingSet) -> Result<()> {
     for (field, configured, data) in [
-        ("vae_model.obs_dim", cfg.vae_model.obs_dim, set.obs_dim()),
+        ("vae_model.obs_dim", vae_model.obs_dim, set.obs_dim()),
         (
             "vae_model.action_dim",
-            cfg.vae_model.action_dim,
+            vae_model.action_dim,
             set.windows().action_dim,
         ),
     ] {
@@ -390,94 +377,4 @@ fn check_widths(cfg: &StudyConfig, set: &TrainingSet) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// The name the classifier's training reports under (the VAEs report as [`Algorithm::name`]:
-/// "VAE", "G-VAE").
-pub const CLASSIFIER: &str = "classifier";
-
-/// Makes the caller's [`FitObserver`] for one model's training, given the model's name ("VAE",
-/// "G-VAE" or [`CLASSIFIER`]); called once per model, also for a model that is already trained.
-/// Models may train at the same time on different threads (`jobs ≥ 2`), each with its own observer.
-pub type ObserverFactory<'a> = dyn Fn(&str) -> Box<dyn FitObserver + Send + 'a> + Sync + 'a;
-
-/// Train VAE, G-VAE and the classifier; checkpoints go to `out_dir/checkpoints/`. Progress of
-/// each model's training goes to a bar in `bars` and to the observer `observers` makes for it.
-/// With `jobs ≥ 2` the G-VAE trains on its own thread while the VAE and then the classifier (whose
-/// checkpoint selection needs the VAE) train on the calling thread; with `jobs = 1` the three train
-/// one after the other in that order. Every model has its own seeded trainer and its own
-/// environment for its evaluation rollouts, so the results do not depend on `jobs`. Before the
-/// classifier trains, the VAE checkpoint it is selected with is checked against the folder's
-/// fingerprint ([`Resume::check_classifier_parent`], when `classifier.selection.eval_every_epochs
-/// > 0`).
-///
-/// # Errors
-/// `vae_model.obs_dim` or `action_dim` other than the widths of `set`;
-/// [`Error::ResumeMismatch`] for a changed classifier parent; any training, checkpoint or
-/// evaluation error (with `jobs ≥ 2` the G-VAE's (and the diffusion actor's) training finishes before an error of the VAE or
-/// the classifier is returned; the VAE's error wins when both fail).
-pub fn train_all(
-    cfg: &StudyConfig,
-    set: &TrainingSet,
-    classifier_data: &ClassifierData,
-    resume: &mut Resume,
-    jobs: usize,
-    bars: &Bars,
-    observers: &ObserverFactory<'_>,
-) -> Result<(TrainedModels, Vec<TrainingSummary>)> {
-    check_widths(cfg, set)?;
-    let ckpt_dir = cfg.out_dir.join("checkpoints");
-    std::fs::create_dir_all(&ckpt_dir).map_err(|e| Error::Io {
-        file: ckpt_dir.clone(),
-        action: "create checkpoint folder".into(),
-        source: e,
-    })?;
-    let vae_then_classifier = |resume: &mut Resume| {
-        let (vae, s_vae, vae_file) = train_vae(cfg, set, false, &ckpt_dir, bars, observers)?;
-        if cfg.classifier.selection.eval_every_epochs > 0 {
-            resume.check_classifier_parent(&vae_file)?;
-        }
-        let (clf, s_clf) =
-            train_classifier(cfg, classifier_data, &vae, &ckpt_dir, bars, observers)?;
-        Ok::<_, Error>((vae, s_vae, clf, s_clf))
-    };
-    let gvae = || train_vae(cfg, set, true, &ckpt_dir, bars, observers);
-    let diffusion = || match &cfg.diffusion {
-        Some(d) => train_diffusion(cfg, d, set, classifier_data, &ckpt_dir, bars, observers)
-            .map(|(m, s)| (Some(m), s)),
-        None => Ok((None, Vec::new())),
-    };
-    let ((vae, s_vae, classifier, s_clf), (gvae, s_gvae, _), (diffusion, s_diffusion)) =
-        if jobs >= 2 {
-            // The diffusion actor trains after the G-VAE on its thread (it needs neither VAE).
-            std::thread::scope(|s| {
-                let g = s.spawn(|| Ok::<_, Error>((gvae()?, diffusion()?)));
-                let first = vae_then_classifier(resume);
-                let second = g.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
-                let first = first?;
-                let (g, d) = second?;
-                Ok::<_, Error>((first, g, d))
-            })?
-        } else {
-            // The order of the sequential study: VAE, G-VAE, classifier, diffusion actor.
-            let (vae, s_vae, vae_file) = train_vae(cfg, set, false, &ckpt_dir, bars, observers)?;
-            if cfg.classifier.selection.eval_every_epochs > 0 {
-                resume.check_classifier_parent(&vae_file)?;
-            }
-            let g = gvae()?;
-            let (clf, s_clf) =
-                train_classifier(cfg, classifier_data, &vae, &ckpt_dir, bars, observers)?;
-            ((vae, s_vae, clf, s_clf), g, diffusion()?)
-        };
-    let mut summaries = vec![s_vae, s_gvae, s_clf];
-    summaries.extend(s_diffusion);
-    Ok((
-        TrainedModels {
-            vae,
-            gvae,
-            classifier,
-            diffusion,
-        },
-        summaries,
-    ))
 }
