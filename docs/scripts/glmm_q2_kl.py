@@ -13,49 +13,21 @@ usage: python3 docs/scripts/glmm_q2_kl.py SWEEP_DIR [FIGURE_STEM]
   prints the markdown table and the rule's choice; writes FIGURE_STEM.svg and .png
   (default SWEEP_DIR/q2_gap_vs_diversity)
 """
-import json
-import math
 import sys
 
-from scipy import stats
+from common import ALGS, cell, figure_stem, mean_ci, metric, print_table, pyplot, save_figure, sweep_summary
 
-ALGS = ["VAE", "G-VAE", "GLMM"]
 PATH = "vae_model.kl_weight"
-
-
-def ci(values):
-    """(mean, half width of the 95 % t interval) over the non-missing values."""
-    xs = [v for v in values if v is not None]
-    n = len(xs)
-    if n == 0:
-        return None, None
-    m = sum(xs) / n
-    if n < 2:
-        return m, None
-    sd = math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1))
-    return m, stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n)
 
 
 def nan(x):
     return float("nan") if x is None else x
 
 
-def cell(mh, digits=3):
-    m, h = mh
-    if m is None:
-        return "n/a"
-    return f"{m:.{digits}f}" if h is None else f"{m:.{digits}f} ± {h:.{digits}f}"
-
-
-def metric(c, path):
-    m = c["metrics"].get(path)
-    return (m["mean"], m["ci"]["half_width"] if m.get("ci") else None) if m else (None, None)
-
-
 def main():
     sweep_dir = sys.argv[1]
-    stem = sys.argv[2] if len(sys.argv) > 2 else f"{sweep_dir}/q2_gap_vs_diversity"
-    s = json.load(open(f"{sweep_dir}/sweep_summary.json"))
+    stem = figure_stem(sweep_dir, sys.argv[2] if len(sys.argv) > 2 else None, "q2_gap_vs_diversity")
+    s = sweep_summary(sweep_dir)
     rows = []
     for c in s["configurations"]:
         w = c["overrides"][PATH]
@@ -79,7 +51,7 @@ def main():
         rows.append(
             {
                 "w": w,
-                "S": ci(per_seed),
+                "S": mean_ci(per_seed)[:2],
                 "D": metric(c, "diagnostics.proposals.mean_pairwise_path_distance_m"),
                 "kl": metric(c, "final_losses.VAE.kl"),
                 "success": {a: metric(c, f"algorithms.{a}.success_rate") for a in ALGS},
@@ -98,21 +70,20 @@ def main():
     best = max(r["S"][0] for r in ok)
     chosen = max((r for r in ok if r["S"][0] >= best - 0.01), key=lambda r: r["w"])
 
-    print(
-        "| KL weight | seeds | success S (mean of 3) | VAE / G-VAE / GLMM success | proposal "
-        "diversity D (m) | collapsed | VAE KL (nats) | GLMM − VAE Eq. 8 (Wilcoxon p) | "
-        "GLMM − VAE posterior (Wilcoxon p) |"
-    )
-    print("|---|---|---|---|---|---|---|---|---|")
+    rows_md = []
     for r in rows:
         succ = " / ".join(f"{r['success'][a][0]:.3f}" for a in ALGS)
         pe = "n/a" if r["eq8"][1] is None else f"{r['eq8'][1]:.3g}"
         pp = "n/a" if r["post"][1] is None else f"{r['post'][1]:.3g}"
-        print(
-            f"| {r['w']:g} | {r['n']} | {cell(r['S'])} | {succ} | {cell(r['D'], 4)} | "
-            f"{'yes' if r['collapsed'] else 'no'} | {cell(r['kl'], 4)} | {cell(r['eq8'][0])} ({pe}) | "
-            f"{cell(r['post'][0])} ({pp}) |"
+        rows_md.append(
+            [f"{r['w']:g}", r["n"], cell(r["S"]), succ, cell(r["D"], 4), "yes" if r["collapsed"] else "no",
+             cell(r["kl"], 4), f"{cell(r['eq8'][0])} ({pe})", f"{cell(r['post'][0])} ({pp})"]
         )
+    print_table(
+        ["KL weight", "seeds", "success S (mean of 3)", "VAE / G-VAE / GLMM success", "proposal diversity D (m)",
+         "collapsed", "VAE KL (nats)", "GLMM − VAE Eq. 8 (Wilcoxon p)", "GLMM − VAE posterior (Wilcoxon p)"],
+        rows_md,
+    )
     print()
     print(
         f"Rule: collapsed below D = {0.5 * d_max:.4f} m (half the largest, {d_max:.4f} m); highest S "
@@ -120,13 +91,8 @@ def main():
         f"D {chosen['D'][0]:.4f} m)."
     )
 
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("(matplotlib not installed: no figure)", file=sys.stderr)
+    plt = pyplot()
+    if plt is None:
         return
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
     xs = [r["D"][0] for r in rows]
@@ -161,9 +127,7 @@ def main():
                        xytext=(5, 5), fontsize=8)
     fig.suptitle("GLMM KL-weight sweep (5 seeds each): selection gain and success against diversity")
     fig.tight_layout()
-    for ext in ["svg", "png"]:
-        fig.savefig(f"{stem}.{ext}", dpi=110)
-    print(f"wrote {stem}.svg and {stem}.png", file=sys.stderr)
+    save_figure(fig, stem)
 
 
 if __name__ == "__main__":

@@ -11,22 +11,14 @@ legibility measures against N (FIGURE_STEM.svg / .png).
 usage: python3 docs/scripts/glmm_q4_proposals.py SWEEP_DIR [FIGURE_STEM] [DEFAULT_N]
   (FIGURE_STEM default SWEEP_DIR/q4_proposals; DEFAULT_N default 64, the study's n_proposals)
 """
-import json
 import sys
+
+from common import cell, figure_stem, print_table, pyplot, save_figure, sweep_summary
+from common import metric as sweep_metric
 
 
 def metric(c, name, m):
-    x = c["metrics"].get(f"algorithms.{name}.{m}")
-    if not x or x.get("mean") is None:
-        return None, None
-    return x["mean"], (x["ci"]["half_width"] if x.get("ci") else None)
-
-
-def cell(mh, digits=3):
-    m, h = mh
-    if m is None:
-        return "n/a"
-    return f"{m:.{digits}f}" if h is None else f"{m:.{digits}f} ± {h:.{digits}f}"
+    return sweep_metric(c, f"algorithms.{name}.{m}")
 
 
 def test_cell(tests, a, b, metric_name):
@@ -45,9 +37,9 @@ def test_cell(tests, a, b, metric_name):
 
 def main():
     sweep_dir = sys.argv[1]
-    stem = sys.argv[2] if len(sys.argv) > 2 else f"{sweep_dir}/q4_proposals"
+    stem = figure_stem(sweep_dir, sys.argv[2] if len(sys.argv) > 2 else None, "q4_proposals")
     default_n = int(sys.argv[3]) if len(sys.argv) > 3 else 64
-    s = json.load(open(f"{sweep_dir}/sweep_summary.json"))
+    s = sweep_summary(sweep_dir)
     (c,) = s["configurations"]
     tests = {(t["a"], t["b"], t["metric"]): t for t in s["tests"] if t["config_id"] == c["id"]}
     names = {default_n: "GLMM"}
@@ -58,37 +50,33 @@ def main():
     ns = sorted(names)
     print(f"configuration {c['id']}, seeds {c['seeds']}")
     print()
-    print(
-        "| algorithm | success | Eq. 8 | Dragan P(g*|ξ) | Eq. 8: − VAE | Eq. 8: − G-VAE | Dragan: − VAE | "
-        "Dragan: − G-VAE |"
-    )
-    print("|---|---|---|---|---|---|---|---|")
+    rows = []
     for ref in ["VAE", "G-VAE"]:
-        print(
-            f"| {ref} | {cell(metric(c, ref, 'success_rate'))} | {cell(metric(c, ref, 'legibility_mean'))} | "
-            f"{cell(metric(c, ref, 'posterior_legibility_mean'))} | | | | |"
+        rows.append(
+            [ref, cell(metric(c, ref, "success_rate")), cell(metric(c, ref, "legibility_mean")),
+             cell(metric(c, ref, "posterior_legibility_mean")), "", "", "", ""]
         )
     for n in ns:
         a = names[n]
         label = f"GLMM, N = {n}" + (" (default)" if n == default_n else "")
-        print(
-            f"| {label} | {cell(metric(c, a, 'success_rate'))} | {cell(metric(c, a, 'legibility_mean'))} | "
-            f"{cell(metric(c, a, 'posterior_legibility_mean'))} | "
-            f"{test_cell(tests, a, 'VAE', 'legibility_mean')} | {test_cell(tests, a, 'G-VAE', 'legibility_mean')} | "
-            f"{test_cell(tests, a, 'VAE', 'posterior_legibility_mean')} | "
-            f"{test_cell(tests, a, 'G-VAE', 'posterior_legibility_mean')} |"
+        rows.append(
+            [label, cell(metric(c, a, "success_rate")), cell(metric(c, a, "legibility_mean")),
+             cell(metric(c, a, "posterior_legibility_mean")),
+             test_cell(tests, a, "VAE", "legibility_mean"), test_cell(tests, a, "G-VAE", "legibility_mean"),
+             test_cell(tests, a, "VAE", "posterior_legibility_mean"),
+             test_cell(tests, a, "G-VAE", "posterior_legibility_mean")]
         )
+    print_table(
+        ["algorithm", "success", "Eq. 8", "Dragan P(g*|ξ)", "Eq. 8: − VAE", "Eq. 8: − G-VAE", "Dragan: − VAE",
+         "Dragan: − G-VAE"],
+        rows,
+    )
     print()
     print("mean ± half width of the 95 % t interval over seeds; differences are per-seed means ± CI with the "
           "Wilcoxon signed-rank p over seeds (W, exact) and the pooled Welch p over every successful rollout.")
 
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("(matplotlib not installed: no figure)", file=sys.stderr)
+    plt = pyplot()
+    if plt is None:
         return
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
     for ax, (m, label) in zip(
@@ -113,9 +101,7 @@ def main():
         ax.legend(fontsize=8)
     fig.suptitle(f"GLMM against the number of proposals ({len(c['seeds'])} seeds; baselines as bands)")
     fig.tight_layout()
-    for ext in ["svg", "png"]:
-        fig.savefig(f"{stem}.{ext}", dpi=110)
-    print(f"\nwrote {stem}.svg and {stem}.png")
+    save_figure(fig, stem)
 
 
 if __name__ == "__main__":

@@ -16,61 +16,17 @@ share that went for the nearer cube and Eq. 8's start and path terms (`diagnosti
 usage: python3 docs/scripts/glmm_q6_confounds.py SWEEP_DIR CONFIG_ID [FIGURE_STEM]
   SWEEP_DIR holds runs/<CONFIG_ID>,seed=<s>[-<hash>]/summary.json (a sweep folder or its `sweep
   export` records; CONFIG_ID as in the folder names, e.g. "scene.cube_xy=__0.0,0.18_,_0.0,-0.18__");
-  FIGURE_STEM default
-  SWEEP_DIR/q6_confounds (.svg and .png)
+  FIGURE_STEM default SWEEP_DIR/q6_confounds (.svg and .png; a bare name goes into SWEEP_DIR)
 """
-import json
-import math
-import os
 import sys
 
-from scipy import stats
-
-ALGS = ["VAE", "G-VAE", "GLMM"]
-
-
-def ci(xs):
-    xs = [x for x in xs if x is not None and not (isinstance(x, float) and math.isnan(x))]
-    n = len(xs)
-    if n == 0:
-        return None, None, 0
-    m = sum(xs) / n
-    if n < 2:
-        return m, None, n
-    sd = math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1))
-    return m, stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n), n
+from common import ALGS, figure_stem, mean_ci, print_table, pyplot, run_summaries, save_figure, wilcoxon_p
+from common import cell as mh_cell
 
 
 def cell(xs, digits=3):
-    m, h, n = ci(xs)
-    if m is None:
-        return "n/a"
-    return f"{m:.{digits}f}" if h is None else f"{m:.{digits}f} ± {h:.{digits}f}"
-
-
-def wilcoxon_p(xs):
-    xs = [x for x in xs if x is not None]
-    if len(xs) < 2 or all(x == 0 for x in xs):
-        return "n/a"
-    return f"{stats.wilcoxon(xs, method='exact').pvalue:.3g}"
-
-
-def load(sweep_dir, config_id):
-    """[(seed, summary)] of CONFIG_ID's runs, by seed (ids hold glob characters: no glob)."""
-    prefix = f"{config_id},seed="
-    for root in [os.path.join(sweep_dir, "runs"), sweep_dir]:
-        if not os.path.isdir(root):
-            continue
-        seeded = []
-        for name in os.listdir(root):
-            f = os.path.join(root, name, "summary.json")
-            # run folders are `<id>,seed=<s>`, with `-<hash>` appended when the id was slugged
-            seed = name[len(prefix):].split("-")[0]
-            if name.startswith(prefix) and seed.isdigit() and os.path.isfile(f):
-                seeded.append((int(seed), json.load(open(f))))
-        if seeded:
-            return sorted(seeded, key=lambda x: x[0])
-    sys.exit(f"no runs of {config_id} under {sweep_dir}")
+    """Mean ± half width of the 95 % t interval of the per-seed values."""
+    return mh_cell(mean_ci(xs), digits)
 
 
 def row_of(rows, name, baseline=None):
@@ -82,17 +38,13 @@ def row_of(rows, name, baseline=None):
 
 def main():
     sweep_dir, config_id = sys.argv[1], sys.argv[2]
-    stem = sys.argv[3] if len(sys.argv) > 3 else f"{sweep_dir}/q6_confounds"
-    runs = load(sweep_dir, config_id)
+    stem = figure_stem(sweep_dir, sys.argv[3] if len(sys.argv) > 3 else None, "q6_confounds")
+    runs = run_summaries(sweep_dir, config_id)
     seeds = [s for s, _ in runs]
     print(f"configuration {config_id}, seeds {seeds}")
     print()
-    print(
-        "| comparison | Eq. 8 (difference of means) | paired: pairs per seed | paired difference | "
-        "at equal length (intercept) | per extra step (slope) | Dragan P(g*|ξ) difference |"
-    )
-    print("|---|---|---|---|---|---|---|")
     fig_data = {}
+    rows = []
     for base in ["VAE", "G-VAE"]:
         eq8, pairs, paired, inter, slope, post = [], [], [], [], [], []
         for _, s in runs:
@@ -110,19 +62,17 @@ def main():
         cols = [eq8, paired, inter, slope, post]
         fig_data[base] = {"Eq. 8": eq8, "paired": paired, "equal length": inter, "Dragan": post}
         cells = [f"{cell(x, 4 if x is slope else 3)} (p {wilcoxon_p(x)})" for x in cols]
-        print(
-            f"| GLMM − {base} | {cells[0]} | {cell(pairs, 1)} | {cells[1]} | {cells[2]} | {cells[3]} | "
-            f"{cells[4]} |"
-        )
+        rows.append([f"GLMM − {base}", cells[0], cell(pairs, 1), cells[1], cells[2], cells[3], cells[4]])
+    print_table(
+        ["comparison", "Eq. 8 (difference of means)", "paired: pairs per seed", "paired difference",
+         "at equal length (intercept)", "per extra step (slope)", "Dragan P(g*|ξ) difference"],
+        rows,
+    )
     print()
     print("mean ± half width of the 95 % t interval over seeds; p: Wilcoxon signed-rank over seeds "
           "(exact, two-sided) against 0.")
     print()
-    print(
-        "| algorithm | success | Eq. 8 | Dragan P(g*|ξ) | r(length, Eq. 8) | steps of a success | "
-        "went for the nearer cube | Eq. 8 start term | Eq. 8 path term |"
-    )
-    print("|---|---|---|---|---|---|---|---|---|")
+    rows = []
     for alg in ALGS:
         cols = {k: [] for k in ["success", "eq8", "post", "r", "steps", "near", "start", "path"]}
         for _, s in runs:
@@ -138,25 +88,25 @@ def main():
             cols["near"].append(tc.get("nearer_cube_fraction"))
             cols["start"].append(tc.get("start_term_normalised"))
             cols["path"].append(tc.get("path_term_normalised"))
-        print(
-            f"| {alg} | {cell(cols['success'])} | {cell(cols['eq8'])} | {cell(cols['post'])} | {cell(cols['r'])} | "
-            f"{cell(cols['steps'], 1)} | {cell(cols['near'])} | {cell(cols['start'])} | {cell(cols['path'])} |"
+        rows.append(
+            [alg, cell(cols["success"]), cell(cols["eq8"]), cell(cols["post"]), cell(cols["r"]), cell(cols["steps"], 1),
+             cell(cols["near"]), cell(cols["start"]), cell(cols["path"])]
         )
+    print_table(
+        ["algorithm", "success", "Eq. 8", "Dragan P(g*|ξ)", "r(length, Eq. 8)", "steps of a success",
+         "went for the nearer cube", "Eq. 8 start term", "Eq. 8 path term"],
+        rows,
+    )
 
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("(matplotlib not installed: no figure)", file=sys.stderr)
+    plt = pyplot()
+    if plt is None:
         return
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
     for ax, base in zip(axes, ["VAE", "G-VAE"]):
         for k, (label, xs) in enumerate(fig_data[base].items()):
             vals = [x for x in xs if x is not None]
             ax.scatter([k] * len(vals), vals, color="grey", s=14, zorder=2, label="per seed" if k == 0 else None)
-            m, h, _ = ci(vals)
+            m, h, _ = mean_ci(vals)
             if m is not None:
                 ax.errorbar([k + 0.15], [m], yerr=[h or 0], fmt="o", color="tab:blue", capsize=4, zorder=3,
                             label="mean ± 95 % CI" if k == 0 else None)
@@ -168,9 +118,7 @@ def main():
     axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(f"Eq. 8 beside its confounds: {config_id}")
     fig.tight_layout()
-    for ext in ["svg", "png"]:
-        fig.savefig(f"{stem}.{ext}", dpi=110)
-    print(f"\nwrote {stem}.svg and {stem}.png")
+    save_figure(fig, stem)
 
 
 if __name__ == "__main__":

@@ -2,9 +2,10 @@
 //! diffusion setting whose legibility is at least GLMM's while its success stays within
 //! [`SUCCESS_MARGIN`] of the VAE's, over the sweep's seeds?
 //!
-//! One [`GoalRow`] per configuration, diffusion algorithm (every name starting with `Diffusion`:
-//! unguided, each CG w, each CFG γ, best-of-N) and legibility measure (Eq. 8's
-//! `legibility_mean`, the Dragan posterior `posterior_legibility_mean`). Two readings, both
+//! One [`GoalRow`] per configuration, diffusion algorithm (every algorithm of the diffusion actor,
+//! [`glmm_study::Algorithm::is_diffusion`]: unguided, each CG w, each CFG γ, best-of-N) and
+//! legibility measure ([`LEGIBILITY_MEASURES`]: Eq. 8's `legibility_mean`, the Dragan posterior
+//! `posterior_legibility_mean`). Two readings, both
 //! fixed in docs/GLMM_STUDY.md before the sweep ran:
 //! * **on the means** ([`GoalRow::meets_on_means`]): mean success ≥ the VAE's mean success −
 //!   [`SUCCESS_MARGIN`] and mean legibility ≥ GLMM's mean legibility;
@@ -17,7 +18,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::aggregate::{ConfigSummary, Metric, algorithm_names};
+use glmm_study::Algorithm;
+
+use crate::aggregate::{ConfigSummary, LEGIBILITY_MEASURES, Metric, algorithm_names};
 
 /// How far below the VAE's success a setting may be and still count as "no trade-off" (the
 /// issue's .03).
@@ -26,12 +29,6 @@ pub const SUCCESS_MARGIN: f64 = 0.03;
 /// Rounding slack of the comparisons: success rates are multiples of 1/n_rollouts averaged over
 /// seeds, so `0.97 ≥ 1.00 − 0.03` must not fail on the last bit.
 const SLACK: f64 = 1e-9;
-
-/// The legibility measures read, as (metric under `algorithms.<name>.`, label).
-pub const MEASURES: [(&str, &str); 2] = [
-    ("legibility_mean", "Eq. 8"),
-    ("posterior_legibility_mean", "posterior"),
-];
 
 /// One diffusion setting against the VAE's success and GLMM's legibility.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -71,16 +68,16 @@ fn paired(a: &Metric, b: &Metric) -> Metric {
 /// VAE or GLMM.
 pub fn goal_rows(c: &ConfigSummary) -> Vec<GoalRow> {
     let get = |name: &str, m: &str| c.metrics.get(&format!("algorithms.{name}.{m}"));
-    let Some(vae_success) = get("VAE", "success_rate") else {
+    let Some(vae_success) = get(&Algorithm::Vae.name(), "success_rate") else {
         return Vec::new();
     };
     let settings: Vec<String> = algorithm_names(c)
         .into_iter()
-        .filter(|n| n.starts_with("Diffusion"))
+        .filter(|n| n.parse::<Algorithm>().is_ok_and(|a| a.is_diffusion()))
         .collect();
     let mut rows = Vec::new();
-    for (measure, _) in MEASURES {
-        let Some(glmm_leg) = get("GLMM", measure) else {
+    for measure in LEGIBILITY_MEASURES.map(|m| m.metric) {
+        let Some(glmm_leg) = get(&Algorithm::GLMM.name(), measure) else {
             continue;
         };
         for setting in &settings {
@@ -149,10 +146,10 @@ pub fn goal_md(rows: &[GoalRow]) -> String {
     );
     let _ = writeln!(t, "|---|---|---|---|---|---|---|---|---|");
     for r in rows {
-        let label = MEASURES
+        let label = LEGIBILITY_MEASURES
             .iter()
-            .find(|(m, _)| *m == r.measure)
-            .map_or(r.measure.as_str(), |(_, l)| l);
+            .find(|m| m.metric == r.measure)
+            .map_or(r.measure.as_str(), |m| m.short);
         let _ = writeln!(
             t,
             "| {} | {label} | {} | {} | {} | {} ({}) | {} ({}) | {} | {} |",

@@ -7,16 +7,23 @@
 
 use std::fmt::Write as _;
 
-use crate::aggregate::{ConfigSummary, Metric, SeedTest, SweepSummary, provenance_lines};
+use glmm_study::Algorithm;
+
+use crate::aggregate::{
+    ConfigSummary, LEGIBILITY_MEASURES, Metric, SeedTest, SweepSummary, provenance_lines,
+};
 
 /// The algorithms of the headline, in the paper's order.
-pub const ALGORITHMS: [&str; 3] = ["VAE", "G-VAE", "GLMM"];
+pub const ALGORITHMS: [Algorithm; 3] = [Algorithm::Vae, Algorithm::GVae, Algorithm::GLMM];
+
+/// The baselines GLMM is compared with in the headline.
+const BASELINES: [Algorithm; 2] = [Algorithm::Vae, Algorithm::GVae];
 
 /// The measures of the headline: (metric, label).
 pub const MEASURES: [(&str, &str); 3] = [
     ("success_rate", "success"),
-    ("legibility_mean", "Eq. 8 legibility"),
-    ("posterior_legibility_mean", "Dragan's P(g* | ξ) legibility"),
+    (LEGIBILITY_MEASURES[0].metric, LEGIBILITY_MEASURES[0].label),
+    (LEGIBILITY_MEASURES[1].metric, LEGIBILITY_MEASURES[1].label),
 ];
 
 /// `x` with three decimals, without the leading zero below 1 (`.948`, `−.039`, `16.250`).
@@ -200,6 +207,8 @@ pub fn find_config<'a>(
 pub fn glmm_headline(s: &SweepSummary, c: &ConfigSummary, source: &str) -> String {
     let mut t = String::new();
     let get = |alg: &str, m: &str| c.metrics.get(&format!("algorithms.{alg}.{m}"));
+    let names = ALGORITHMS.map(|a| a.name());
+    let glmm = Algorithm::GLMM.name();
     let _ = writeln!(
         t,
         "- from {source}, configuration `{}`, {} ({} seeds; mean ± half width of the {:.0} % t \
@@ -210,14 +219,14 @@ pub fn glmm_headline(s: &SweepSummary, c: &ConfigSummary, source: &str) -> Strin
         100.0 * s.level
     );
     for (metric, label) in MEASURES {
-        if ALGORITHMS.iter().all(|a| get(a, metric).is_none()) {
+        if names.iter().all(|a| get(a, metric).is_none()) {
             continue;
         }
-        let cells: Vec<String> = ALGORITHMS
+        let cells: Vec<String> = names
             .iter()
             .map(|a| format!("{a} {}", mean_cell(get(a, metric))))
             .collect();
-        let means: Vec<Option<f64>> = ALGORITHMS
+        let means: Vec<Option<f64>> = names
             .iter()
             .map(|a| get(a, metric).and_then(|m| m.mean))
             .collect();
@@ -235,11 +244,11 @@ pub fn glmm_headline(s: &SweepSummary, c: &ConfigSummary, source: &str) -> Strin
             _ => String::new(),
         };
         let _ = writeln!(t, "- {label}: {}{ordering}", cells.join(", "));
-        for b in ["VAE", "G-VAE"] {
+        for b in BASELINES.map(|b| b.name()) {
             if let Some(test) = s
                 .tests
                 .iter()
-                .find(|x| x.config_id == c.id && x.a == "GLMM" && x.b == b && x.metric == metric)
+                .find(|x| x.config_id == c.id && x.a == glmm && x.b == b && x.metric == metric)
             {
                 let _ = writeln!(t, "  - {}", comparison_text(test));
             }

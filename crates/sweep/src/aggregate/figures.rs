@@ -1,0 +1,115 @@
+//! The figures `sweep_<metric>.{svg,png}`: each of the study's figure metrics against the swept
+//! value (a numeric axis when one override path varies, log10 when it spans ≥ 100×; else one
+//! category per configuration), one line per algorithm (Busch: per experiment) with its CI band.
+
+use std::path::{Path, PathBuf};
+
+use legible_figures::{Line, LineChart, LineChartStyle, LinePoint, write_line_chart};
+
+use super::summary::{SweepSummary, series};
+use super::{LEVEL, shape};
+use crate::error::Result;
+
+/// The x axis: numeric when one override path varies and all its values are numbers (log10 when
+/// they are positive and span at least a factor 100), else one category per configuration.
+fn x_axis(summary: &SweepSummary) -> (Vec<f64>, String, Option<Vec<String>>) {
+    let cfgs = &summary.configurations;
+    let varying: Vec<&String> = cfgs
+        .first()
+        .map(|c| {
+            c.overrides
+                .keys()
+                .filter(|k| {
+                    cfgs.iter()
+                        .any(|d| d.overrides.get(*k) != c.overrides.get(*k))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let all_same_keys = cfgs.iter().all(|c| {
+        cfgs.first()
+            .is_some_and(|f| f.overrides.keys().eq(c.overrides.keys()))
+    });
+    if varying.len() == 1 && all_same_keys {
+        let path = varying[0];
+        let xs: Option<Vec<f64>> = cfgs.iter().map(|c| c.overrides[path].as_f64()).collect();
+        if let Some(xs) = xs {
+            let (lo, hi) = xs
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                    (a.min(x), b.max(x))
+                });
+            if lo > 0.0 && hi / lo >= 100.0 {
+                return (
+                    xs.iter().map(|x| x.log10()).collect(),
+                    format!("log10({path})"),
+                    None,
+                );
+            }
+            return (xs, path.clone(), None);
+        }
+    }
+    let labels: Vec<String> = cfgs.iter().map(|c| c.id.clone()).collect();
+    (
+        (0..cfgs.len()).map(|i| i as f64).collect(),
+        "configuration".into(),
+        Some(labels),
+    )
+}
+
+/// Write the figures into `dir`; a metric no configuration has gets none.
+pub(crate) fn figures(summary: &SweepSummary, dir: &Path) -> Result<Vec<PathBuf>> {
+    let (xs, x_desc, x_labels) = x_axis(summary);
+    let mut files = Vec::new();
+    for m in shape(summary.study).figure_metrics {
+        let series = series(summary, m);
+        // on a categorical axis the series are spread a little around each category, so that
+        // their CI bars do not hide each other
+        let n_series = series.len() as f64;
+        let lines: Vec<Line> = series
+            .into_iter()
+            .enumerate()
+            .map(|(k, (label, path))| {
+                let dodge = if x_labels.is_some() && n_series > 1.0 {
+                    0.3 * (k as f64 / (n_series - 1.0) - 0.5)
+                } else {
+                    0.0
+                };
+                let mut points: Vec<LinePoint> = summary
+                    .configurations
+                    .iter()
+                    .zip(&xs)
+                    .filter_map(|(c, &x)| {
+                        let metric = c.metrics.get(&path)?;
+                        Some(LinePoint {
+                            x: x + dodge,
+                            y: metric.mean?,
+                            band: metric.ci.map(|ci| (ci.low, ci.high)),
+                        })
+                    })
+                    .collect();
+                points.sort_by(|a, b| a.x.total_cmp(&b.x));
+                Line { label, points }
+            })
+            .filter(|l| !l.points.is_empty())
+            .collect();
+        if lines.is_empty() {
+            continue;
+        }
+        let style = LineChartStyle {
+            title: format!("{m}: mean and {:.0} % CI over seeds", 100.0 * LEVEL),
+            x_desc: x_desc.clone(),
+            y_desc: m.to_string(),
+            x_labels: x_labels.clone(),
+            ..Default::default()
+        };
+        let (svg, png) = write_line_chart(
+            dir.join(format!("sweep_{m}")),
+            (800, 500),
+            &LineChart { lines, style },
+        )?;
+        files.push(svg);
+        files.push(png);
+    }
+    Ok(files)
+}
