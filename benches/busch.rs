@@ -1,11 +1,11 @@
 //! Benches of the Busch study: one trial (trajectory + observer + cost) and Experiment A with
 //! nine observers, in glmm-sim's button scene.
 
-use busch_study::{
+use criterion::{Criterion, criterion_group};
+use legible::busch_study::{
     CostConfig, Evaluator, Experiment, PolicyConfig, PolicyKind, Robot, SimulatedObserver,
     StudyConfig, Trial, WorldConfig, run_study,
 };
-use criterion::{Criterion, criterion_group};
 use std::hint::black_box;
 
 fn button_trial(c: &mut Criterion) {
@@ -16,7 +16,7 @@ fn button_trial(c: &mut Criterion) {
     .unwrap();
     let buttons = robot.buttons();
     let cost = CostConfig::default();
-    let pop = busch_study::PopulationConfig::default();
+    let pop = legible::busch_study::PopulationConfig::default();
     for kind in [PolicyKind::Dmp, PolicyKind::Viapoint] {
         let theta: Vec<f64> = robot.theta0(kind, 0).iter().map(|t| t + 0.5).collect();
         let mut observer = SimulatedObserver::new(pop.observer(1, 0), &buttons).unwrap();
@@ -69,7 +69,7 @@ criterion_group!(benches, button_trial, experiments);
 
 fn main() {
     // plotters renders text with ab_glyph, which needs a registered font (criterion's plots).
-    assert!(legible_figures::register_fonts());
+    assert!(legible::figures::register_fonts());
     benches();
     Criterion::default().configure_from_args().final_summary();
 }

@@ -7,8 +7,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use demonstrator::make_demos;
-use robomimic::Dataset;
+use legible::demonstrator::make_demos;
+use legible::robomimic::Dataset;
 
 fn bench_make_demos(c: &mut Criterion) {
     let mut g = c.benchmark_group("demos");
@@ -41,7 +41,7 @@ fn bench_make_demos(c: &mut Criterion) {
 /// criterion draws its HTML plots with plotters, whose text backend (`ab_glyph`) has no system
 /// fonts: register glmm-sim's bundled font first.
 fn config() -> Criterion {
-    legible_figures::register_fonts();
+    legible::figures::register_fonts();
     Criterion::default()
 }
 

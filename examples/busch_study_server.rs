@@ -11,9 +11,9 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use anyhow::Result;
-use busch_study::StudyConfig;
-use busch_web::{App, ServerHandle, WebConfig, random_token};
 use clap::Parser;
+use legible::busch_study::StudyConfig;
+use legible::busch_web::{App, ServerHandle, WebConfig, random_token};
 
 /// The browser experiment's server.
 #[derive(Parser, Debug)]

@@ -24,7 +24,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use glmm_study::{Profile, StudyConfig};
+use legible::glmm_study::{Profile, StudyConfig};
 
 /// The GLMM two-block study: demos, VAE / G-VAE / classifier training, rollouts, tables, figures.
 #[derive(Parser, Debug)]
@@ -66,7 +66,7 @@ struct Args {
 
 fn main() -> Result<()> {
     // SAFETY: the first statement of main, before any other thread exists.
-    unsafe { glmm_models::set_single_compute_thread() };
+    unsafe { legible::glmm_models::set_single_compute_thread() };
     let args = Args::parse();
     let mut cfg = match &args.config {
         Some(p) => serde_json::from_slice::<StudyConfig>(
@@ -92,10 +92,10 @@ fn main() -> Result<()> {
         cfg.n_proposals = n;
     }
     let t0 = Instant::now();
-    let opts = glmm_study::RunOptions {
+    let opts = legible::glmm_study::RunOptions {
         jobs: args.jobs.unwrap_or(0),
     };
-    let summary = glmm_study::run_with(&cfg, &opts, &|_| Box::new(()))?;
+    let summary = legible::glmm_study::run_with(&cfg, &opts, &|_| Box::new(()))?;
     if !args.quiet {
         println!(
             "orderings: GLMM most legible (p<0.01 vs both): {}, VAE success >= GLMM: {}",

@@ -1,6 +1,6 @@
 //! Generates the GLMM stand-in demonstrations (§5.1: 280 multimodal two-block picks) with the
 //! scripted demonstrator, writes them in robomimic's HDF5 layout, prints the Eq. 8 report
-//! (`demonstrator::DemoReport`) and draws GLMM Fig. 2b/2c (all demos; the top 10 % by Eq. 8).
+//! (`legible::demonstrator::DemoReport`) and draws GLMM Fig. 2b/2c (all demos; the top 10 % by Eq. 8).
 //!
 //! ```text
 //! cargo run --release --example make_demos -- --n 280 --seed 0 --out demos.hdf5 [--figures DIR | --no-figures] [--quiet]
@@ -10,8 +10,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Parser;
-use demonstrator::{DemoReport, DemonstratorConfig, make_demos_report, plot_fig2, to_dataset};
-use glmm_sim::TwoBlockConfig;
+use legible::demonstrator::{
+    DemoReport, DemonstratorConfig, make_demos_report, plot_fig2, to_dataset,
+};
+use legible::glmm_sim::TwoBlockConfig;
 
 /// Generate the scripted two-block demonstrations (robomimic HDF5) and GLMM Fig. 2b/2c.
 #[derive(Parser, Debug)]
@@ -39,7 +41,7 @@ struct Args {
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let (sim, cfg) = (TwoBlockConfig::default(), DemonstratorConfig::default());
-    let bar = study_kit::progress::bar(args.n as u64, "demos", args.quiet);
+    let bar = legible::study_kit::progress::bar(args.n as u64, "demos", args.quiet);
     let t0 = Instant::now();
     let report = make_demos_report(&sim, &cfg, args.n, args.seed, |k| {
         bar.set_position(k as u64)

@@ -10,8 +10,8 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use busch_study::{Experiment, StudyConfig, run_study};
 use clap::Parser;
+use legible::busch_study::{Experiment, StudyConfig, run_study};
 
 /// Busch et al.'s button-press study (PI^BB, DMP and viapoint policies, simulated observers).
 #[derive(Parser, Debug)]

@@ -5,5 +5,5 @@
 //! `sweep` binary of crates/sweep; the runs re-invoke this executable (`exec`).
 
 fn main() -> std::process::ExitCode {
-    sweep::cli::main()
+    legible::sweep::cli::main()
 }

@@ -1,6 +1,7 @@
 //! The crate's single error type.
 
-/// Everything that can go wrong in `glmm-metrics`: always bad input or an undefined result,
+/// Everything that can go wrong in `glmm-metrics` (and, for one release, in its `stats` re-export of
+/// legible-stats): always bad input or an undefined result,
 /// each variant names the offending argument (`what`/`field`) and the value.
 #[non_exhaustive]
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -80,6 +81,52 @@ pub enum Error {
         /// Why it is undefined.
         reason: String,
     },
+    /// A statistic's error (a variant legible-stats added after the move; the six it had then map to
+    /// the variants above of the same name, see the `From` impl).
+    #[error(transparent)]
+    Stats(legible_stats::Error),
+}
+
+/// A statistic's error as glmm-metrics reported it before the statistics moved to legible-stats:
+/// the variant of the same name with the same fields (so the message is the same too); a variant
+/// legible-stats adds later becomes [`Error::Stats`].
+impl From<legible_stats::Error> for Error {
+    fn from(e: legible_stats::Error) -> Self {
+        use legible_stats::Error as S;
+        match e {
+            S::Empty { what } => Self::Empty { what },
+            S::TooFew {
+                what,
+                needed,
+                found,
+            } => Self::TooFew {
+                what,
+                needed,
+                found,
+            },
+            S::NonFinite { what, index, value } => Self::NonFinite { what, index, value },
+            S::LengthMismatch {
+                what,
+                expected,
+                found,
+            } => Self::LengthMismatch {
+                what,
+                expected,
+                found,
+            },
+            S::InvalidValue {
+                field,
+                value,
+                reason,
+            } => Self::InvalidValue {
+                field,
+                value,
+                reason,
+            },
+            S::Degenerate { what, reason } => Self::Degenerate { what, reason },
+            other => Self::Stats(other),
+        }
+    }
 }
 
 /// `Result` with [`Error`].

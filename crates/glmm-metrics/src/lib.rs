@@ -1,9 +1,10 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod completion;
 pub mod eq8;
-pub mod error;
+mod error;
 pub mod goal_posterior;
 pub mod stats;
 

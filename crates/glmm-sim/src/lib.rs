@@ -1,9 +1,10 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod button_scene;
 pub mod collision_mesh;
-pub mod error;
+mod error;
 pub mod ik;
 pub mod kinematics;
 pub mod obs;
@@ -11,7 +12,7 @@ pub mod osc_position;
 pub mod physics;
 pub mod robot;
 pub mod robot_description;
-pub mod two_block;
+mod two_block;
 
 pub use button_scene::{Button, ButtonRollout, ButtonScene, ButtonSceneConfig, JointTrajectory};
 pub use collision_mesh::MeshColliders;
@@ -30,6 +31,6 @@ pub use osc_position::OscPositionConfig;
 pub use robot::{Robot, RobotConfig, RobotSource};
 pub use robot_description::{RobotDescription, UrdfLoadOptions, VisualMeshes};
 pub use two_block::{
-    EnvState, FailureReason, GraspConfig, GraspRule, StepInfo, StepResult, TableContact,
+    EnvState, FailureReason, GraspConfig, GraspRule, Held, StepInfo, StepResult, TableContact,
     TableContactConfig, TablePenetration, TwoBlockConfig, TwoBlockEnv,
 };

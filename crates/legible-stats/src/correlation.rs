@@ -13,9 +13,9 @@ use crate::error::{Error, Result, check_finite};
 /// ([`Error::Degenerate`]: r is undefined; scipy returns NaN).
 ///
 /// ```
-/// let r = glmm_metrics::stats::pearson(&[1.0, 2.0, 3.0, 4.0], &[2.0, 4.0, 5.0, 9.0])?;
+/// let r = legible_stats::pearson(&[1.0, 2.0, 3.0, 4.0], &[2.0, 4.0, 5.0, 9.0])?;
 /// assert!((r - 0.9647638212377322).abs() < 1e-15); // scipy.stats.pearsonr
-/// # Ok::<(), glmm_metrics::Error>(())
+/// # Ok::<(), legible_stats::Error>(())
 /// ```
 pub fn pearson(x: &[f64], y: &[f64]) -> Result<f64> {
     if y.len() != x.len() {

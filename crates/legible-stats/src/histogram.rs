@@ -36,11 +36,11 @@ fn check(values: &[f64], bins: usize) -> Result<()> {
 /// `bins == 0`; a non-finite value.
 ///
 /// ```
-/// use glmm_metrics::stats::histogram;
+/// use legible_stats::histogram;
 /// let h = histogram(&[0.0, 1.0, 2.0, 3.0, 10.0], 5)?;
 /// assert_eq!(h.iter().map(|b| b.count).collect::<Vec<_>>(), [2, 2, 0, 0, 1]);
 /// assert_eq!((h[1].lo, h[1].hi), (2.0, 4.0));
-/// # Ok::<(), glmm_metrics::Error>(())
+/// # Ok::<(), legible_stats::Error>(())
 /// ```
 pub fn histogram(values: &[f64], bins: usize) -> Result<Vec<HistogramBin>> {
     check(values, bins)?;
@@ -84,10 +84,10 @@ fn with_edges(counts: Vec<usize>, lo: f64, width: f64) -> Vec<HistogramBin> {
 /// `bins == 0`; a non-finite value; a range that is not finite with `lo < hi`.
 ///
 /// ```
-/// use glmm_metrics::stats::histogram_in;
+/// use legible_stats::histogram_in;
 /// let h = histogram_in(&[0.0, 0.05, 0.5, 1.0, 1.2, -0.1], 10, [0.0, 1.0])?;
 /// assert_eq!(h.iter().map(|b| b.count).collect::<Vec<_>>(), [3, 0, 0, 0, 0, 1, 0, 0, 0, 2]);
-/// # Ok::<(), glmm_metrics::Error>(())
+/// # Ok::<(), legible_stats::Error>(())
 /// ```
 pub fn histogram_in(values: &[f64], bins: usize, [lo, hi]: [f64; 2]) -> Result<Vec<HistogramBin>> {
     check(values, bins)?;

@@ -1,13 +1,11 @@
-//! The statistics both papers report: mean ± std, box-plot statistics and the two-sided Wilcoxon
-//! signed-rank, Mann–Whitney U and Welch t tests, each following scipy's default behaviour (scipy 1.17);
-//! plus the studies' diagnostics: Pearson's r, a least-squares line with the test of its intercept,
-//! and equal-width histograms; the Student-t quantile with the t confidence interval of a mean
-//! (the sweeps' mean ± 95 % CI over seeds); and the Holm–Bonferroni adjustment of a family of
-//! p-values (statsmodels' `multipletests(method='holm')`).
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
 mod confidence;
 mod correlation;
 mod descriptive;
+mod error;
 mod histogram;
 mod holm;
 mod mann_whitney;
@@ -22,6 +20,7 @@ use serde::{Deserialize, Serialize};
 pub use confidence::{MeanCi, mean_ci, student_t_ppf};
 pub use correlation::pearson;
 pub use descriptive::{BoxStats, MeanStd, box_stats, mean_std};
+pub use error::{Error, Result};
 pub use histogram::{HistogramBin, histogram, histogram_in};
 pub use holm::holm_adjust;
 pub use mann_whitney::mann_whitney_u;

@@ -1,0 +1,180 @@
+//! The task's settings: [`TwoBlockConfig`] (robosuite-like defaults) and its `validate`.
+
+use serde::{Deserialize, Serialize};
+
+use super::{GraspConfig, TableContactConfig};
+use crate::error::{Error, Result};
+use crate::kinematics::{FINGER_MAX, Q_MAX, Q_MIN, ROBOSUITE_INIT_POSE};
+use crate::osc_position::OscPositionConfig;
+use crate::robot::{RobotConfig, RobotSource};
+
+/// Settings of the two-block task. `Default` = robosuite-like values.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct TwoBlockConfig {
+    /// Episode length in control steps (robomimic rollouts: 400).
+    pub horizon: usize,
+    /// Physics steps per control step (5 → 100 Hz physics at 20 Hz control).
+    pub substeps: usize,
+    /// Controller.
+    pub control: OscPositionConfig,
+    /// Table top height (m). robosuite: 0.8.
+    pub table_height: f64,
+    /// Table size x, y (m). robosuite: 0.8 × 0.8.
+    pub table_size: [f64; 2],
+    /// Robot base position (world). robosuite's Panda: (−0.56, 0, 0.912).
+    pub robot_base: [f64; 3],
+    /// Cube half-size (m).
+    pub cube_half_size: f64,
+    /// Nominal cube centres x, y (world) before noise: `[red, green]`.
+    pub cube_xy: [[f64; 2]; 2],
+    /// Uniform placement noise half-range in x and y (m).
+    pub placement_noise: f64,
+    /// Uniform yaw noise half-range (rad); 0 keeps the cubes square to the gripper.
+    pub yaw_noise: f64,
+    /// Std of Gaussian noise on the initial joints (rad). robosuite: 0.02.
+    pub joint_noise: f64,
+    /// Initial joints before noise. robosuite's init pose.
+    pub init_q: [f64; 7],
+    /// Initial finger opening (m per finger).
+    pub init_finger: f64,
+    /// Cube density (kg/m³).
+    pub cube_density: f64,
+    /// Friction coefficient of cubes and fingers.
+    pub friction: f64,
+    /// Success when a cube centre is this far above the table top (robosuite Lift: 0.04).
+    pub success_height: f64,
+    /// Finger–cube distance that counts as touching (m).
+    pub touch_tolerance: f64,
+    /// The TCP goal is kept this far above the table top (m) (fingertips reach ~1 cm below the
+    /// TCP).
+    pub min_tcp_height: f64,
+    /// The robot (default: the bundled Panda). It is left out of the JSON when at its default,
+    /// so a default config serialises as it did before it existed (the two fields below are
+    /// always written).
+    #[serde(skip_serializing_if = "RobotConfig::is_default")]
+    pub robot: RobotConfig,
+    /// When a closing gripper grasps a cube (default:
+    /// [`GraspRule::BetweenPads`](super::GraspRule::BetweenPads); a file written before this field
+    /// existed ran with [`GraspRule::Proximity`](super::GraspRule::Proximity)).
+    pub grasp: GraspConfig,
+    /// Link–table penetration (default:
+    /// [`TableContact::EndEpisode`](super::TableContact::EndEpisode); a file written before this
+    /// field existed ran with [`TableContact::Ignore`](super::TableContact::Ignore)).
+    pub table_contact: TableContactConfig,
+}
+
+impl Default for TwoBlockConfig {
+    fn default() -> Self {
+        Self {
+            horizon: 400,
+            substeps: 5,
+            control: OscPositionConfig::default(),
+            table_height: 0.8,
+            table_size: [0.8, 0.8],
+            robot_base: [-0.56, 0.0, 0.912],
+            cube_half_size: 0.02,
+            cube_xy: [[0.0, 0.10], [0.0, -0.10]],
+            placement_noise: 0.02,
+            yaw_noise: 0.0,
+            joint_noise: 0.02,
+            init_q: ROBOSUITE_INIT_POSE,
+            init_finger: FINGER_MAX,
+            cube_density: 1000.0,
+            friction: 1.0,
+            success_height: 0.04,
+            touch_tolerance: 1e-3,
+            min_tcp_height: 0.012,
+            robot: RobotConfig::default(),
+            grasp: GraspConfig::default(),
+            table_contact: TableContactConfig::default(),
+        }
+    }
+}
+
+impl TwoBlockConfig {
+    /// Checks every field, naming the bad one. The joint limits and finger range of a robot loaded
+    /// from a URDF are checked by [`TwoBlockEnv::new`](super::TwoBlockEnv::new), which reads it.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &'static str, reason: String| Err(Error::InvalidConfig { field, reason });
+        let bundled = self.robot.description == RobotSource::Bundled;
+        if self.horizon == 0 {
+            return bad("horizon", "must be ≥ 1".into());
+        }
+        if self.substeps == 0 || self.substeps > 100 {
+            return bad(
+                "substeps",
+                format!("must be in 1..=100, got {}", self.substeps),
+            );
+        }
+        self.control.validate()?;
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        for (f, v, ok) in [
+            (
+                "table_height",
+                self.table_height,
+                self.table_height.is_finite(),
+            ),
+            (
+                "table_size",
+                self.table_size[0],
+                pos(self.table_size[0]) && pos(self.table_size[1]),
+            ),
+            (
+                "cube_half_size",
+                self.cube_half_size,
+                pos(self.cube_half_size) && self.cube_half_size < 0.04,
+            ),
+            (
+                "placement_noise",
+                self.placement_noise,
+                nonneg(self.placement_noise),
+            ),
+            ("yaw_noise", self.yaw_noise, nonneg(self.yaw_noise)),
+            ("joint_noise", self.joint_noise, nonneg(self.joint_noise)),
+            (
+                "init_finger",
+                self.init_finger,
+                nonneg(self.init_finger) && (!bundled || self.init_finger <= FINGER_MAX),
+            ),
+            ("cube_density", self.cube_density, pos(self.cube_density)),
+            ("friction", self.friction, nonneg(self.friction)),
+            (
+                "success_height",
+                self.success_height,
+                pos(self.success_height),
+            ),
+            (
+                "touch_tolerance",
+                self.touch_tolerance,
+                nonneg(self.touch_tolerance),
+            ),
+            (
+                "min_tcp_height",
+                self.min_tcp_height,
+                self.min_tcp_height.is_finite(),
+            ),
+        ] {
+            if !ok {
+                return bad(f, format!("out of range: {v}"));
+            }
+        }
+        if self
+            .robot_base
+            .iter()
+            .chain(self.cube_xy.iter().flatten())
+            .any(|v| !v.is_finite())
+        {
+            return bad("robot_base/cube_xy", "must be finite".into());
+        }
+        for (i, v) in self.init_q.iter().enumerate() {
+            if !(v.is_finite() && (!bundled || (*v >= Q_MIN[i] && *v <= Q_MAX[i]))) {
+                return bad("init_q", format!("joint {i} = {v} outside the limits"));
+            }
+        }
+        self.robot.validate()?;
+        self.grasp.validate()?;
+        self.table_contact.validate()
+    }
+}
