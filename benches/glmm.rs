@@ -8,8 +8,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use legible::glmm_models::{GlmmConfig, TrainConfig, WindowConfig};
 use legible::glmm_sim::{TwoBlockConfig, TwoBlockEnv};
-use legible::glmm_study::policies::{RolloutPolicy, glmm_rollout, vae_rollout};
-use legible::glmm_study::rollouts::run_episode;
+use legible::glmm_study::{RolloutPolicy, glmm_rollout, vae_rollout};
+use legible::glmm_study::run_episode;
 use legible::glmm_study::{ModelTraining, SelectionConfig, StudyConfig, demos};
 
 fn rollouts(c: &mut Criterion) {

@@ -1,13 +1,14 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
-pub mod config;
-pub mod drive;
+mod config;
+mod drive;
 mod error;
-pub mod figures;
-pub mod generate;
-pub mod plan;
-pub mod report;
+mod figures;
+mod generate;
+mod plan;
+mod report;
 
 pub use config::{ApproachMode, DemonstratorConfig, SpeedProfile};
 pub use drive::{Attempt, demonstrate};

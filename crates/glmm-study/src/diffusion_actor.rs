@@ -20,7 +20,7 @@
 //! [`DiffusionAlgorithms`] gives its algorithms ([`algorithms`]) and their policies through
 //! [`AlgorithmFamily`], as [`PaperAlgorithms`](crate::policies::PaperAlgorithms) does for VAE,
 //! G-VAE and GLMM. Its configuration, [`DiffusionStudyConfig`], is a part of
-//! [`StudyConfig`](crate::StudyConfig) and lives with it in [`crate::config`].
+//! [`StudyConfig`](crate::StudyConfig) and lives with it in the crate's `config` module.
 //!
 //! Their trainer seeds are models 3 and 4 of the study's training stream, so adding the diffusion
 //! actor changes no other model, and its algorithms come after the others in the study list, so
@@ -32,13 +32,13 @@ use glmm_models::{
 };
 
 use super::classifier_holdout::ClassifierData;
-pub use super::config::{DiffusionStudyConfig, MAX_WEIGHT, MAX_WEIGHTS};
 use super::evaluation::EvalSettings;
 use super::policies::{
     Algorithm, AlgorithmFamily, DiffusionVariant, GuidanceWeight, RolloutPolicy, Seeded,
 };
 use super::resume::CHECKPOINT_STEMS;
 use super::training::{ModelRun, TrainingContext, TrainingSummary, train_model};
+use crate::config::DiffusionStudyConfig;
 use crate::error::{Error, Result};
 
 /// The name the denoiser's training reports under.
@@ -246,6 +246,7 @@ pub fn train(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::MAX_WEIGHT;
     use crate::policies::{GlmmVariant, Quantile};
 
     #[test]

@@ -3,35 +3,50 @@
 #![forbid(unsafe_code)]
 
 // Each module imports only modules of earlier phases; `study` lists the phases in order.
+//
+// One path per public item: the modules whose items are the study's vocabulary (its config,
+// algorithms, rollouts, tables, summary, resume, the run) are private and re-exported here; the
+// phase modules whose names would collide when flattened (`classifier_holdout::measure`,
+// `posterior_legibility::measure`, `diffusion_actor::train`, …) are public namespaces with no
+// re-export at the root.
 pub mod classifier_holdout;
-pub mod config;
+mod config;
 pub mod demos;
 pub mod diagnostics;
 pub mod diffusion_actor;
-pub mod error;
+mod error;
 pub mod evaluation;
 pub mod figures;
-pub mod policies;
+mod policies;
 pub mod posterior_legibility;
 pub mod progress;
-pub mod resume;
-pub mod rollouts;
+mod resume;
+mod rollouts;
 pub mod seeds;
-pub mod study;
-pub mod summary;
-pub mod tables;
+mod study;
+mod summary;
+mod tables;
 pub mod training;
 
-pub use config::{ModelTraining, Profile, SelectionConfig, StudyConfig};
-pub use figures::slug;
-pub use policies::{Algorithm, AlgorithmFamily, GlmmVariant, Quantile};
-pub use resume::{Fingerprint, Resume};
-pub use rollouts::{Rollout, Runs};
-pub use study::{StudyModels, Timings, run_study, train_all};
-pub use summary::Summary;
-pub use tables::Tables;
-
+pub use config::{
+    DiffusionStudyConfig, MAX_PROPOSALS, MAX_WEIGHT, MAX_WEIGHTS, ModelTraining, Profile,
+    SelectionConfig, StudyConfig, omitted_when_default,
+};
 pub use error::{Error, Result};
+pub use policies::{
+    Algorithm, AlgorithmFamily, DiffusionVariant, GlmmVariant, GuidanceWeight, PaperAlgorithms,
+    Quantile, RolloutPolicy, Seeded, glmm_rollout, vae_rollout,
+};
+pub use resume::{
+    CheckpointDigest, DEMOS_FIELD, FILE_NAME as FINGERPRINT_FILE, FieldDifference, Fingerprint,
+    Resume, config_differences,
+};
+pub use rollouts::{
+    Failure, Rollout, RolloutSeeds, Runs, run_episode, run_rollouts, study_env, success_rate,
+};
+pub use study::{StudyModels, Timings, run_study, train_all};
+pub use summary::{Orderings, PaperNumbers, Summary};
+pub use tables::{AlgorithmResult, BASELINES, Comparison, Tables};
 
 /// How a run uses the machine. No field changes a result: the output files are bit-identical
 /// for any `jobs` (only `timings.json` and `provenance.json` differ).

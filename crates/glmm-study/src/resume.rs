@@ -52,12 +52,12 @@ use crate::error::{Error, Result};
 pub const FILE_NAME: &str = "fingerprint.json";
 
 /// Version of the fingerprint layout; another version is refused like any other difference.
-pub const FORMAT_VERSION: u32 = 1;
+pub(crate) const FORMAT_VERSION: u32 = 1;
 
 /// The checkpoint stems of the study's models (`checkpoints/<stem>.{last,best}.safetensors`):
 /// VAE, G-VAE, legibility classifier, and the diffusion actor's denoiser and noise-aware
 /// classifier ([`crate::diffusion_actor`]).
-pub const CHECKPOINT_STEMS: [&str; 5] = [
+pub(crate) const CHECKPOINT_STEMS: [&str; 5] = [
     "vae",
     "gvae",
     "classifier",
@@ -66,7 +66,7 @@ pub const CHECKPOINT_STEMS: [&str; 5] = [
 ];
 
 /// The config fields that are not part of the fingerprint.
-pub const UNFINGERPRINTED: [&str; 2] = ["out_dir", "quiet"];
+pub(crate) const UNFINGERPRINTED: [&str; 2] = ["out_dir", "quiet"];
 
 /// Field name of the demonstrations file in [`Error::ResumeMismatch`].
 pub const DEMOS_FIELD: &str = "demos file";
@@ -75,9 +75,9 @@ pub const DEMOS_FIELD: &str = "demos file";
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Fingerprint {
-    /// [`FORMAT_VERSION`].
+    /// The fingerprint file's format (1).
     pub format_version: u32,
-    /// The [`StudyConfig`] as JSON without the [`UNFINGERPRINTED`] fields.
+    /// The [`StudyConfig`] as JSON without the fields that do not change a result (`out_dir`, `quiet`).
     pub config: Value,
     /// SHA-256 (hex) of the demonstrations file (None until the demos are obtained).
     pub demos_sha256: Option<String>,
@@ -103,15 +103,15 @@ impl std::fmt::Display for CheckpointDigest {
 }
 
 /// SHA-256 of `bytes` as lower-case hex.
-pub fn sha256_hex(bytes: &[u8]) -> String {
+pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect()
 }
 
-/// `cfg` as JSON without the [`UNFINGERPRINTED`] fields.
-pub fn config_value(cfg: &StudyConfig) -> Result<Value> {
+/// `cfg` as JSON without the fields that do not change a result (`out_dir`, `quiet`).
+pub(crate) fn config_value(cfg: &StudyConfig) -> Result<Value> {
     let mut v = serde_json::to_value(cfg).map_err(|source| Error::Json {
         file: PathBuf::from(FILE_NAME),
         source,

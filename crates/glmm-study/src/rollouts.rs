@@ -96,14 +96,14 @@ pub type Runs = BTreeMap<Algorithm, Vec<Rollout>>;
 /// A fresh two-block environment of the study: `scene` with the rollouts' `horizon`. Every job of
 /// the study (a model's evaluation rollouts, an algorithm's test rollouts) runs in its own: a reset
 /// restores the world completely, so which environment a batch runs in never changes its result.
-pub fn env(scene: &TwoBlockConfig, horizon: usize) -> Result<TwoBlockEnv> {
+pub(crate) fn env(scene: &TwoBlockConfig, horizon: usize) -> Result<TwoBlockEnv> {
     Ok(TwoBlockEnv::new(TwoBlockConfig {
         horizon,
         ..scene.clone()
     })?)
 }
 
-/// [`env()`] of `cfg.scene` and `cfg.horizon`.
+/// The two-block environment of `cfg.scene` with the episode length `cfg.horizon`.
 pub fn study_env(cfg: &StudyConfig) -> Result<TwoBlockEnv> {
     env(&cfg.scene, cfg.horizon)
 }

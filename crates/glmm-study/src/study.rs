@@ -189,7 +189,7 @@ pub fn run_study(
 /// # Errors
 /// A bad field, a bad `LEGIBLE_ISA`, a folder produced with another configuration, an I/O
 /// error.
-pub fn open_output(cfg: &StudyConfig) -> Result<Resume> {
+pub(crate) fn open_output(cfg: &StudyConfig) -> Result<Resume> {
     cfg.validate()?;
     // A bad `LEGIBLE_ISA` stops the run here, before any work (the kernels would ignore it).
     kernels::isa::from_env()?;
@@ -212,7 +212,7 @@ fn create_dir(dir: &Path, action: &str) -> Result<()> {
 
 /// Phase 2: the windows of every model: the prediction horizon T_p, the demonstrations' action
 /// width and number of goals.
-pub fn windows(demos: &StudyDemos, horizon: usize) -> WindowConfig {
+pub(crate) fn windows(demos: &StudyDemos, horizon: usize) -> WindowConfig {
     WindowConfig {
         horizon,
         action_dim: demos.action_dim,
@@ -223,7 +223,7 @@ pub fn windows(demos: &StudyDemos, horizon: usize) -> WindowConfig {
 /// The models the training phase trains: the parts of a [`StudyConfig`] it reads besides the
 /// evaluation settings.
 #[derive(Clone, Copy, Debug)]
-pub struct TrainingPlan<'a> {
+pub(crate) struct TrainingPlan<'a> {
     /// Both VAEs' model.
     pub vae_model: &'a VaeConfig,
     /// The VAE's training.
@@ -240,7 +240,7 @@ pub struct TrainingPlan<'a> {
 
 impl<'a> TrainingPlan<'a> {
     /// The models part of `cfg`.
-    pub fn of(cfg: &'a StudyConfig) -> Self {
+    pub(crate) fn of(cfg: &'a StudyConfig) -> Self {
         Self {
             vae_model: &cfg.vae_model,
             vae: &cfg.vae,
@@ -280,7 +280,7 @@ pub struct StudyModels {
 /// before an error of the VAE or the classifier is returned; the VAE's error wins when both
 /// fail).
 #[allow(clippy::too_many_arguments)]
-pub fn train(
+pub(crate) fn train(
     ctx: &TrainingContext<'_, '_>,
     models: &TrainingPlan<'_>,
     glmm: &GlmmConfig,
@@ -366,11 +366,11 @@ pub fn train(
     ))
 }
 
-/// [`train`] with the parts taken from `cfg`, checkpoints in `cfg.out_dir/checkpoints` (the
+/// The training phase (the paper's models, then the diffusion actor's) with the parts taken from `cfg`, checkpoints in `cfg.out_dir/checkpoints` (the
 /// training phase of [`run_study`] on its own, e.g. for a benchmark).
 ///
 /// # Errors
-/// As [`train`].
+/// A model's training or checkpoint failing, or the demos' widths disagreeing with the config.
 pub fn train_all(
     cfg: &StudyConfig,
     set: &TrainingSet,
@@ -407,7 +407,7 @@ pub fn train_all(
 
 /// The test rollouts' part of a [`StudyConfig`].
 #[derive(Clone, Copy, Debug)]
-pub struct TestRollouts<'a> {
+pub(crate) struct TestRollouts<'a> {
     /// The scene.
     pub scene: &'a TwoBlockConfig,
     /// Episode horizon.
@@ -420,7 +420,7 @@ pub struct TestRollouts<'a> {
 
 impl<'a> TestRollouts<'a> {
     /// The test rollouts' part of `cfg`.
-    pub fn of(cfg: &'a StudyConfig) -> Self {
+    pub(crate) fn of(cfg: &'a StudyConfig) -> Self {
         Self {
             scene: &cfg.scene,
             horizon: cfg.horizon,
@@ -448,7 +448,7 @@ enum RolloutResult {
 /// What the rollout phase gives: the runs, the proposal diagnostics and each algorithm's rollout
 /// time (seconds, in the study list's order).
 #[derive(Debug)]
-pub struct RolloutPhase {
+pub(crate) struct RolloutPhase {
     /// Every algorithm's test rollouts.
     pub runs: Runs,
     /// GLMM's proposal diversity.
@@ -464,7 +464,7 @@ pub struct RolloutPhase {
 ///
 /// # Errors
 /// A policy's or the environment's errors.
-pub fn test_rollouts(
+pub(crate) fn test_rollouts(
     families: &[&dyn AlgorithmFamily],
     spec: &TestRollouts<'_>,
     paper: &TrainedModels,
@@ -557,7 +557,7 @@ pub fn test_rollouts(
 ///
 /// # Errors
 /// A table's or a diagnostic's computation.
-pub fn analyse(
+pub(crate) fn analyse(
     runs: &Runs,
     demos: &StudyDemos,
     proposals: ProposalDiversity,
@@ -592,7 +592,7 @@ pub fn analyse(
 
 /// The outputs' part of a [`StudyConfig`].
 #[derive(Clone, Copy, Debug)]
-pub struct Outputs<'a> {
+pub(crate) struct Outputs<'a> {
     /// The output folder.
     pub out_dir: &'a Path,
     /// Print nothing.
@@ -607,7 +607,7 @@ pub struct Outputs<'a> {
 
 impl<'a> Outputs<'a> {
     /// The outputs' part of `cfg`.
-    pub fn of(cfg: &'a StudyConfig) -> Self {
+    pub(crate) fn of(cfg: &'a StudyConfig) -> Self {
         Self {
             out_dir: &cfg.out_dir,
             quiet: cfg.quiet,
@@ -623,7 +623,7 @@ impl<'a> Outputs<'a> {
 ///
 /// # Errors
 /// A write or a figure's error.
-pub fn write_outputs(
+pub(crate) fn write_outputs(
     out: &Outputs<'_>,
     runs: &Runs,
     tables: &Tables,

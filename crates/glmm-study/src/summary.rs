@@ -130,7 +130,7 @@ impl Summary {
 }
 
 /// The paper's orderings, evaluated on `tables`.
-pub fn orderings(tables: &Tables) -> Orderings {
+pub(crate) fn orderings(tables: &Tables) -> Orderings {
     let (vae, gvae, glmm) = (Algorithm::Vae, Algorithm::GVae, Algorithm::GLMM);
     let leg = |a: Algorithm| tables.get(&a).and_then(|r| r.legibility_mean);
     let p = |b: Algorithm| tables.comparison(&glmm, &b).map(|c| c.p_value);

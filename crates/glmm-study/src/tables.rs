@@ -113,7 +113,7 @@ fn empty_summary() -> Eq8Summary {
 /// Score one algorithm's rollouts: [`eq8::summarise_rollouts`] (success rate, goal accuracy,
 /// Eq. 8 of the successes with g* = the lifted cube, normalised) plus the study's statistics of
 /// it (mean ± std, box, mean episode length). No rollout gives rates of 0.
-pub fn algorithm_result(
+pub(crate) fn algorithm_result(
     algorithm: Algorithm,
     rollouts: &[Rollout],
     normaliser: &Eq8Normaliser,
@@ -180,7 +180,7 @@ pub fn algorithm_result(
 
 /// Score every algorithm and compare GLMM and its variants against the baselines, and the
 /// diffusion actor's algorithms against the baselines and GLMM.
-pub fn build(runs: &Runs, normaliser: &Eq8Normaliser) -> Result<Tables> {
+pub(crate) fn build(runs: &Runs, normaliser: &Eq8Normaliser) -> Result<Tables> {
     let algorithms = runs
         .iter()
         .map(|(&alg, r)| algorithm_result(alg, r, normaliser))
@@ -215,7 +215,7 @@ pub fn build(runs: &Runs, normaliser: &Eq8Normaliser) -> Result<Tables> {
 }
 
 /// The paper's number style: two decimals, no leading zero (".97", "-.05").
-pub fn paper_number(x: f64) -> String {
+pub(crate) fn paper_number(x: f64) -> String {
     let s = format!("{x:.2}");
     if let Some(rest) = s.strip_prefix("0.") {
         format!(".{rest}")

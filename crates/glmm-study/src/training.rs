@@ -27,7 +27,7 @@
 //! [`Trainer::resume_last_or_best`], [`Trainer::selected`]). A finished model is not retrained.
 //! Before anything is resumed, the run is checked against the folder's fingerprint (every config
 //! field but `out_dir` and `quiet`, the demos file's hash, the classifier's parent VAE
-//! checkpoint; [`crate::resume`]); a difference is [`Error::ResumeMismatch`] naming the field.
+//! checkpoint; [`Resume`](crate::Resume)); a difference is [`Error::ResumeMismatch`] naming the field.
 //! A larger `train.n_epochs` continues training when the recorded one is a multiple of the
 //! model's `selection.eval_every_epochs`. A checkpoint that does not fit the model, training,
 //! normaliser or window config (e.g. copied in by hand) is the trainer's typed error naming the
@@ -233,7 +233,7 @@ fn summarise<M: glmm_models::TrainableModel>(
 pub struct ModelRun<'a> {
     /// Display name (what the bar and the observer are given).
     pub name: &'a str,
-    /// Checkpoint stem ([`crate::resume::CHECKPOINT_STEMS`]).
+    /// Checkpoint stem (one of the study's five: `vae`, `gvae`, `classifier`, the denoiser's and the noise-aware classifier's).
     pub stem: &'a str,
     /// Index among the study's training seeds.
     pub model_idx: u64,

@@ -6,8 +6,8 @@
 mod common;
 
 use common::{summary_json, tiny, tiny_diffusion};
+use glmm_study::DiffusionStudyConfig;
 use glmm_study::StudyConfig;
-use glmm_study::diffusion_actor::DiffusionStudyConfig;
 use serde_json::json;
 
 const DIFFUSION_ROWS: [&str; 5] = [
@@ -62,7 +62,7 @@ fn the_diffusion_actor_runs_beside_the_papers_algorithms_and_changes_none_of_the
         let sr = rb[name]["success_rate"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&sr), "{name}");
         assert!(
-            b.join(format!("fig3_{}.svg", glmm_study::slug(name)))
+            b.join(format!("fig3_{}.svg", glmm_study::figures::slug(name)))
                 .is_file(),
             "{name}"
         );

@@ -2,8 +2,8 @@
 //! `table_penetration` failure (issue 12, item 4), an arm that hovers times out.
 
 use glmm_sim::{TableContact, TableContactConfig, TwoBlockConfig, TwoBlockEnv};
-use glmm_study::policies::RolloutPolicy;
-use glmm_study::rollouts::{Failure, run_episode};
+use glmm_study::RolloutPolicy;
+use glmm_study::{Failure, run_episode};
 
 /// Always the same action.
 struct Constant([f64; 4]);

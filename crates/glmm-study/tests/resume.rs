@@ -1,4 +1,4 @@
-//! Resuming into an output folder (`glmm_study::resume`): a run refuses a folder produced with
+//! Resuming into an output folder (`glmm_study::Resume`): a run refuses a folder produced with
 //! anything else, before changing it (one test per field group, each asserting that the typed
 //! error names the field); an unchanged configuration resumes to the same result; and a run
 //! killed part-way through an evaluation period, twice, resumes to the files of an
@@ -15,7 +15,7 @@ use common::{files, require_one_compute_thread, summary_json, tiny};
 use demonstrator::SpeedProfile;
 use glmm_models::{FitObserver, Reconstruction};
 use glmm_sim::{GraspRule, TableContact};
-use glmm_study::{Error, Profile, StudyConfig, resume};
+use glmm_study::{DEMOS_FIELD, Error, FINGERPRINT_FILE, Profile, Resume, StudyConfig};
 use serde_json::json;
 
 /// A finished tiny study, shared by the tests that only try (and fail) to resume it.
@@ -208,7 +208,7 @@ fn a_changed_demos_file_is_refused() {
         seed: 1,
         ..tiny(&other)
     };
-    let mut r1 = resume::Resume::open(&c1).unwrap();
+    let mut r1 = Resume::open(&c1).unwrap();
     glmm_study::demos::obtain(&c1, &indicatif::ProgressBar::hidden(), &mut r1).unwrap();
 
     // A study on a `--demos` file, whose content then changes under the same path.
@@ -221,14 +221,14 @@ fn a_changed_demos_file_is_refused() {
     };
     glmm_study::run(&c).unwrap();
     std::fs::copy(other.join("demos.hdf5"), &demos).unwrap();
-    assert_eq!(refused_field(&dir, &c), resume::DEMOS_FIELD);
+    assert_eq!(refused_field(&dir, &c), DEMOS_FIELD);
     assert_eq!(refused_field(&dir, &c), "demos file");
 
     // Generated demos are recorded too: they are the config's, unless the demonstrator's code
     // changed (simulated here by the record). The folder's demos.hdf5 is not replaced.
     let generated = tmp.path().join("generated");
     copy_dir(base(), &generated);
-    let file = generated.join(resume::FILE_NAME);
+    let file = generated.join(FINGERPRINT_FILE);
     let mut fp: serde_json::Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
     fp["demos_sha256"] = json!("0".repeat(64));
     std::fs::write(&file, serde_json::to_vec_pretty(&fp).unwrap()).unwrap();
@@ -260,7 +260,7 @@ fn a_folder_without_a_fingerprint_is_refused() {
     let dir = tmp.path().join("old");
     copy_dir(base(), &dir);
     // As written before the fingerprint existed.
-    std::fs::remove_file(dir.join(resume::FILE_NAME)).unwrap();
+    std::fs::remove_file(dir.join(FINGERPRINT_FILE)).unwrap();
     let before = files(&dir);
     match glmm_study::run(&tiny(&dir)) {
         Err(Error::ResumeWithoutFingerprint { dir: d, checkpoint }) => {
@@ -271,7 +271,7 @@ fn a_folder_without_a_fingerprint_is_refused() {
     }
     assert_eq!(files(&dir), before);
     // An unreadable fingerprint is a typed error too.
-    std::fs::write(dir.join(resume::FILE_NAME), b"{ not json").unwrap();
+    std::fs::write(dir.join(FINGERPRINT_FILE), b"{ not json").unwrap();
     assert!(matches!(
         glmm_study::run(&tiny(&dir)),
         Err(Error::Json { .. })

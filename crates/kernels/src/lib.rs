@@ -3,7 +3,7 @@
 
 mod error;
 pub mod isa;
-pub mod matmul;
+mod matmul;
 
 pub use error::{Error, Result};
 pub use isa::Isa;

@@ -1,12 +1,13 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod box_plot;
 mod error;
 mod fonts;
-pub mod line_chart;
+mod line_chart;
 pub mod pictures;
-pub mod scatter_chart;
+mod scatter_chart;
 mod svg_png;
 
 pub use box_plot::{BoxPlotStyle, LabelPlacement, box_plot};

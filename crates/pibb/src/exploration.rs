@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 
 /// Lower Cholesky factor L of `covariance` (Σ = L Lᵀ), or `None` if Σ is not positive
 /// definite (callers turn that into [`Error::NotPositiveDefinite`]).
-pub fn cholesky_factor(covariance: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+pub(crate) fn cholesky_factor(covariance: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let l = Cholesky::new(covariance.clone())?.unpack();
     if l.iter().any(|x| !x.is_finite()) || l.diagonal().iter().any(|&d| d <= 0.0) {
         return None;
@@ -27,7 +27,7 @@ pub(crate) fn cholesky_or_error(
 
 /// `k` samples of N(`mean`, L Lᵀ), each `mean + L z`; z's entries are drawn sample by sample,
 /// dimension by dimension, so the same generator state gives the same samples.
-pub fn sample_gaussian(
+pub(crate) fn sample_gaussian(
     mean: &[f64],
     l: &DMatrix<f64>,
     k: usize,

@@ -1,16 +1,17 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
-pub mod config;
-pub mod covariance_decay;
-pub mod eq6;
-pub mod eq7;
-pub mod error;
-pub mod exploration;
-pub mod history;
-pub mod optimiser;
+mod config;
+mod covariance_decay;
+mod eq6;
+mod eq7;
+mod error;
+mod exploration;
+mod history;
+mod optimiser;
 
-pub use config::PiBBConfig;
+pub use config::{MAX_SAMPLE_VALUES, PiBBConfig};
 pub use covariance_decay::CovarianceDecay;
 pub use eq6::cost_weights;
 pub use eq7::reward_weighted_mean;

@@ -418,10 +418,10 @@ impl Sweep {
 }
 
 /// The top-level fields a study omits from its config's JSON at their default, with the value a
-/// path into them starts from (GLMM: [`glmm_study::config::omitted_when_default`]).
+/// path into them starts from (GLMM: [`glmm_study::omitted_when_default`]).
 fn omitted_fields(study: StudyKind) -> Vec<(&'static str, Value)> {
     match study {
-        StudyKind::Glmm => glmm_study::config::omitted_when_default(),
+        StudyKind::Glmm => glmm_study::omitted_when_default(),
         StudyKind::Busch => Vec::new(),
     }
 }
@@ -623,7 +623,7 @@ mod tests {
         assert_eq!(d.best_of_n, 16);
         assert_eq!(
             d.classifier_weights,
-            glmm_study::diffusion_actor::DiffusionStudyConfig::default().classifier_weights
+            glmm_study::DiffusionStudyConfig::default().classifier_weights
         );
         // a typo inside one is still named
         let e = sweep(

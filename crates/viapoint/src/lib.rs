@@ -1,11 +1,12 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
-pub mod error;
-pub mod jerk_cost;
-pub mod min_jerk;
-pub mod task_trajectory;
-pub mod viapoint_policy;
+mod error;
+mod jerk_cost;
+mod min_jerk;
+mod task_trajectory;
+mod viapoint_policy;
 
 pub use error::{Error, Result};
 pub use jerk_cost::{JerkCostConfig, JerkNorm, jerk_cost, jerk_cost_rows};

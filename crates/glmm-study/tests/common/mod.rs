@@ -119,8 +119,8 @@ pub(crate) fn files(dir: &Path) -> std::collections::BTreeMap<std::path::PathBuf
 
 /// The diffusion actor on a budget of seconds: 2 epochs × 5 steps for each network (the
 /// denoiser evaluated after each epoch on 2 rollouts), w ∈ {0, 2}, γ = 1, best-of-4.
-pub(crate) fn tiny_diffusion() -> glmm_study::diffusion_actor::DiffusionStudyConfig {
-    let d = glmm_study::diffusion_actor::DiffusionStudyConfig::default();
+pub(crate) fn tiny_diffusion() -> glmm_study::DiffusionStudyConfig {
+    let d = glmm_study::DiffusionStudyConfig::default();
     let budget = |m: &ModelTraining, eval_every_epochs| {
         let mut m = m.clone();
         m.train.n_epochs = 2;
@@ -130,7 +130,7 @@ pub(crate) fn tiny_diffusion() -> glmm_study::diffusion_actor::DiffusionStudyCon
         m.selection.eval_rollouts = 2;
         m
     };
-    glmm_study::diffusion_actor::DiffusionStudyConfig {
+    glmm_study::DiffusionStudyConfig {
         denoiser_training: budget(&d.denoiser_training, 1),
         noise_aware_classifier_training: budget(&d.noise_aware_classifier_training, 0),
         classifier_weights: vec![0.0, 2.0],

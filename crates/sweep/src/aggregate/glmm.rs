@@ -11,7 +11,7 @@
 
 use std::collections::BTreeMap;
 
-use glmm_study::policies::DiffusionVariant;
+use glmm_study::DiffusionVariant;
 use glmm_study::{Algorithm, GlmmVariant};
 use serde_json::Value;
 
