@@ -1,11 +1,12 @@
-//! The study's configuration: the world, the experiments and [`StudyConfig`] (the paper's design
-//! by default).
+//! The study's configuration: the world and [`StudyConfig`] (the paper's design by default;
+//! the experiments themselves are [`Experiment`]).
 
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::experiment::Experiment;
 use crate::policies::PolicyConfig;
 use crate::population::PopulationConfig;
 use crate::protocol::ProtocolConfig;
@@ -37,32 +38,6 @@ impl WorldConfig {
     pub fn build(&self) -> Result<Box<dyn ButtonWorld>> {
         match self {
             WorldConfig::ButtonScene(c) => Ok(Box::new(glmm_sim::ButtonScene::new(c.clone())?)),
-        }
-    }
-}
-
-/// One of the paper's experiments.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Experiment {
-    /// DMP policy learning (§3).
-    A,
-    /// Viapoint policy learning (§4).
-    B,
-    /// Learning from previously optimised policies (§5, Fig. 10).
-    C,
-    /// Presentation of optimised and straight trajectories to new observers (§5, Fig. 11).
-    D,
-}
-
-impl std::str::FromStr for Experiment {
-    type Err = crate::Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match s.trim() {
-            "A" | "a" => Ok(Self::A),
-            "B" | "b" => Ok(Self::B),
-            "C" | "c" => Ok(Self::C),
-            "D" | "d" => Ok(Self::D),
-            other => Err(Error::config("experiments", other, "expected A, B, C or D")),
         }
     }
 }

@@ -26,6 +26,17 @@ pub enum Error {
         reason: String,
     },
 
+    /// The sources a session of an experiment was to start from do not fit it (A and B take
+    /// none, C one finished A or B session, D finished A or B sessions; each source with its
+    /// two optimised policies).
+    #[error("Experiment {experiment}: {reason}")]
+    BadSource {
+        /// The experiment of the session being set up.
+        experiment: crate::experiment::Experiment,
+        /// What is wrong with the sources.
+        reason: String,
+    },
+
     /// A JSON document could not be serialised or parsed (results written by the study, too:
     /// study-kit's JSON failures are turned into this variant).
     #[error("{}: JSON: {source}", file.display())]

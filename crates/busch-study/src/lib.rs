@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod analysis;
 pub mod calibration;
@@ -7,6 +8,7 @@ pub mod config;
 pub mod cost;
 pub mod drift_diffusion_observer;
 mod error;
+mod experiment;
 pub mod figures;
 pub mod learning_only_observer;
 pub mod observer;
@@ -23,10 +25,11 @@ pub mod study;
 pub mod summary;
 
 pub use analysis::{LearningAnalysis, PresentationAnalysis};
-pub use config::{Experiment, StudyConfig, WorldConfig};
+pub use config::{StudyConfig, WorldConfig};
 pub use cost::{CostConfig, TrialCost};
 pub use drift_diffusion_observer::{DriftDiffusionObserver, DriftDiffusionParams};
 pub use error::{Error, Result};
+pub use experiment::{Experiment, ExperimentSession, PresentedPolicy, SourceSession};
 pub use learning_only_observer::{LearningOnlyObserver, LearningOnlyParams};
 pub use observer::{Evaluator, ObserverParams, Response, SimulatedObserver, Trial};
 pub use observer_model::{ObserverModel, new_observer};

@@ -419,6 +419,24 @@ impl LearningSession {
         Ok(self.trials.last().expect("just pushed"))
     }
 
+    /// Runs the session's remaining trials in process with `observer`, executing each trial's
+    /// motion with `robot` (the habituation motions once per button), and returns the finished
+    /// session.
+    pub fn run(mut self, robot: &mut Robot, observer: &mut dyn Evaluator) -> Result<Session> {
+        let initial: Vec<Execution> = (0..2)
+            .map(|b| robot.execute(self.kind, b, &self.theta0[b]))
+            .collect::<Result<_>>()?;
+        while let Some(plan) = self.next_trial() {
+            if plan.phase == Phase::Habituation {
+                self.tell(&initial[plan.button], observer)?;
+            } else {
+                let exec = robot.execute_plan(&plan)?;
+                self.tell(&exec, observer)?;
+            }
+        }
+        Ok(self.into_session())
+    }
+
     /// The finished (or partial) session.
     pub fn into_session(self) -> Session {
         Session {
@@ -456,8 +474,7 @@ fn calibrate(trials: &[TrialRecord], cfg: &ProtocolConfig) -> Result<Vec<f64>> {
 }
 
 /// Experiments A, B and C for one observer: habituation with `theta0` (one per button), then
-/// PI^BB optimisation of each button's policy on Eq. 1 ([`LearningSession`] driven in process;
-/// the habituation motions are executed once per button).
+/// PI^BB optimisation of each button's policy on Eq. 1 ([`LearningSession::run`]).
 pub fn learning_session(
     robot: &mut Robot,
     kind: PolicyKind,
@@ -467,19 +484,7 @@ pub fn learning_session(
     cfg: &ProtocolConfig,
     seed: u64,
 ) -> Result<Session> {
-    let mut session = LearningSession::new(kind, theta0, observer_params, cfg, seed)?;
-    let initial: Vec<Execution> = (0..2)
-        .map(|b| robot.execute(kind, b, &theta0[b]))
-        .collect::<Result<_>>()?;
-    while let Some(plan) = session.next_trial() {
-        if plan.phase == Phase::Habituation {
-            session.tell(&initial[plan.button], observer)?;
-        } else {
-            let exec = robot.execute_plan(&plan)?;
-            session.tell(&exec, observer)?;
-        }
-    }
-    Ok(session.into_session())
+    LearningSession::new(kind, theta0, observer_params, cfg, seed)?.run(robot, observer)
 }
 
 /// A fixed trajectory shown in Experiment D.
@@ -583,6 +588,30 @@ impl PresentationSession {
         Ok(self.trials.last().expect("just pushed"))
     }
 
+    /// Runs the session's remaining trials in process with `observer`, showing the motions of
+    /// `presented` (the list whose labels the session was made with), and returns the finished
+    /// session.
+    pub fn run(mut self, presented: &[Presented], observer: &mut dyn Evaluator) -> Result<Session> {
+        while let Some(plan) = self.next_trial() {
+            let PlannedMotion::Presented { index } = plan.motion else {
+                return Err(Error::trial(
+                    plan.trial,
+                    "motion",
+                    "policy",
+                    "expected a presented trajectory",
+                ));
+            };
+            let p = presented.get(index).ok_or(Error::trial(
+                plan.trial,
+                "motion",
+                index,
+                "no such presented trajectory",
+            ))?;
+            self.tell(&p.executions[plan.button], observer)?;
+        }
+        Ok(self.into_session())
+    }
+
     /// The finished (or partial) session.
     pub fn into_session(self) -> Session {
         Session {
@@ -597,8 +626,7 @@ impl PresentationSession {
 }
 
 /// Experiment D for one observer: `sequences` random sequences, each presenting every
-/// trajectory type for both buttons once in random order ([`PresentationSession`] driven in
-/// process).
+/// trajectory type for both buttons once in random order ([`PresentationSession::run`]).
 pub fn presentation_session(
     presented: &[Presented],
     sequences: usize,
@@ -607,19 +635,7 @@ pub fn presentation_session(
     seed: u64,
 ) -> Result<Session> {
     let labels = presented.iter().map(|p| p.label.clone()).collect();
-    let mut session = PresentationSession::new(labels, sequences, observer_params, seed)?;
-    while let Some(plan) = session.next_trial() {
-        let PlannedMotion::Presented { index } = plan.motion else {
-            return Err(Error::trial(
-                plan.trial,
-                "motion",
-                "policy",
-                "expected a presented trajectory",
-            ));
-        };
-        session.tell(&presented[index].executions[plan.button], observer)?;
-    }
-    Ok(session.into_session())
+    PresentationSession::new(labels, sequences, observer_params, seed)?.run(presented, observer)
 }
 
 #[cfg(test)]

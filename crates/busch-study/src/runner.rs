@@ -6,26 +6,20 @@ use indicatif::ProgressBar;
 
 use crate::config::StudyConfig;
 use crate::error::Result;
+use crate::experiment::ExperimentSession;
 use crate::observer::ObserverParams;
 use crate::observer_model::new_observer;
-use crate::policies::{PolicyKind, Robot};
-use crate::protocol::{self, Presented, Session};
+use crate::policies::Robot;
+use crate::protocol::{Presented, Session};
 use crate::scene::ButtonWorld;
 
 /// Creates the robot world for one worker.
 pub type WorldFactory<'a> = dyn Fn() -> Result<Box<dyn ButtonWorld>> + Sync + 'a;
 
-/// One session to run.
-pub(crate) enum Job {
-    /// A learning session (A, B, C) of policy `kind` from `theta0`.
-    Learn {
-        kind: PolicyKind,
-        theta0: [Vec<f64>; 2],
-        observer: ObserverParams,
-        seed: u64,
-    },
-    /// A presentation session (D) of the runner's presented trajectories.
-    Present { observer: ObserverParams, seed: u64 },
+/// One session to run: an observer and its session ([`ExperimentSession::new`]).
+pub(crate) struct Job {
+    pub(crate) session: ExperimentSession,
+    pub(crate) observer: ObserverParams,
 }
 
 /// Runs jobs on `threads` workers, each building its world with `factory`.
@@ -60,37 +54,18 @@ impl Runner<'_> {
         robot: &mut Option<Robot>,
         presented: &[Presented],
     ) -> Result<Session> {
-        match job {
-            Job::Learn {
-                kind,
-                theta0,
-                observer,
-                seed,
-            } => {
+        match job.session.clone() {
+            ExperimentSession::Learning(session) => {
                 let robot = match robot {
                     Some(r) => r,
                     None => robot.insert(Robot::new(self.cfg.policy.clone(), (self.factory)()?)?),
                 };
-                let mut obs = new_observer(observer, &robot.buttons())?;
-                protocol::learning_session(
-                    robot,
-                    *kind,
-                    theta0,
-                    obs.as_mut(),
-                    observer.clone(),
-                    &self.cfg.protocol,
-                    *seed,
-                )
+                let mut obs = new_observer(&job.observer, &robot.buttons())?;
+                session.run(robot, obs.as_mut())
             }
-            Job::Present { observer, seed } => {
-                let mut obs = new_observer(observer, &self.buttons)?;
-                protocol::presentation_session(
-                    presented,
-                    self.cfg.d_sequences,
-                    obs.as_mut(),
-                    observer.clone(),
-                    *seed,
-                )
+            ExperimentSession::Presentation { session, .. } => {
+                let mut obs = new_observer(&job.observer, &self.buttons)?;
+                session.run(presented, obs.as_mut())
             }
         }
     }

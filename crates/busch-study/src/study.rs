@@ -6,6 +6,9 @@
 //! D presents the optimised policies of the two observers with the largest drop in A (DMP_1,
 //! DMP_2) and in B (VP_1, VP_2), and the straight line S. Asking for C or D therefore runs A and B.
 //!
+//! Every observer's session is set up by [`ExperimentSession::new`] (the setup the browser
+//! experiment uses too); C's and D's sources are [`SourceSession`]s of the ranked A and B sessions.
+//!
 //! Observers are independent, so sessions run on `threads` worker threads; each session's result
 //! depends only on its seeds, so the output is the same for any number of threads.
 
@@ -13,13 +16,14 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use crate::analysis;
-use crate::config::{Experiment, StudyConfig};
+use crate::config::StudyConfig;
 use crate::error::Result;
+use crate::experiment::{Experiment, ExperimentSession, PresentedPolicy, SourceSession};
 use crate::output::write_outputs;
 use crate::policies::{PolicyKind, Robot};
-use crate::protocol::{Presented, Session};
+use crate::protocol::Session;
 use crate::runner::{Job, Runner, WorldFactory};
-use crate::seeds::{BuschStream, Group, seed};
+use crate::seeds::{BuschStream, seed};
 use crate::summary::{
     LabelledPath, PresentationSummary, StudySessions, StudySummary, TransferSummary,
 };
@@ -72,31 +76,33 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
     };
     let p = &cfg.protocol;
     let mut sessions = StudySessions::default();
-    let learn_jobs =
-        |kind: PolicyKind, theta0: &[Vec<f64>; 2], n: usize, group: Group| -> Result<Vec<Job>> {
+    // Observer i of a group: the group's population sample, its session from the one setup.
+    let jobs =
+        |experiment: Experiment, sources: &[SourceSession<'_>], n: usize| -> Result<Vec<Job>> {
+            let group = experiment.group(sources)?;
             let pop = cfg
                 .population
                 .sample(n, seed(cfg.seed, BuschStream::Observers, group, 0))?;
-            Ok(pop
-                .into_iter()
+            pop.into_iter()
                 .enumerate()
-                .map(|(i, observer)| Job::Learn {
-                    kind,
-                    theta0: theta0.clone(),
-                    observer,
-                    seed: seed(cfg.seed, BuschStream::Session, group, i as u64),
+                .map(|(i, observer)| {
+                    let session = ExperimentSession::new(
+                        cfg,
+                        experiment,
+                        i as u64,
+                        sources,
+                        &main_robot,
+                        observer.clone(),
+                    )?;
+                    Ok(Job { session, observer })
                 })
-                .collect())
+                .collect()
         };
     // A's and B's analyses rank their observers for C and D (summarise_sessions analyses all).
     let (mut analysis_a, mut analysis_b) = (None, None);
     if cfg.runs(Experiment::A) {
         runner.bar.set_prefix("Experiment A");
-        let theta0 = main_robot.theta0_pair(PolicyKind::Dmp);
-        sessions.a = runner.run(
-            &learn_jobs(PolicyKind::Dmp, &theta0, cfg.observers_ab, Group::A)?,
-            &[],
-        )?;
+        sessions.a = runner.run(&jobs(Experiment::A, &[], cfg.observers_ab)?, &[])?;
         analysis_a = Some(analysis::analyse_learning(
             &sessions.a,
             p.block_size,
@@ -105,11 +111,7 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
     }
     if cfg.runs(Experiment::B) {
         runner.bar.set_prefix("Experiment B");
-        let theta0 = main_robot.theta0_pair(PolicyKind::Viapoint);
-        sessions.b = runner.run(
-            &learn_jobs(PolicyKind::Viapoint, &theta0, cfg.observers_ab, Group::B)?,
-            &[],
-        )?;
+        sessions.b = runner.run(&jobs(Experiment::B, &[], cfg.observers_ab)?, &[])?;
         analysis_b = Some(analysis::analyse_learning(
             &sessions.b,
             p.block_size,
@@ -124,68 +126,47 @@ pub fn run_study_with(cfg: &StudyConfig, factory: &WorldFactory<'_>) -> Result<S
         .as_ref()
         .map(|b| by_drop(&b.observer_drop_percent))
         .unwrap_or_default();
-    let final_pair =
-        |s: &Session| -> [Vec<f64>; 2] { [s.final_theta[0].clone(), s.final_theta[1].clone()] };
+    let source = |experiment: Experiment, observer: usize| SourceSession {
+        experiment,
+        session: match experiment {
+            Experiment::A => &sessions.a[observer],
+            _ => &sessions.b[observer],
+        },
+    };
     if cfg.runs(Experiment::C) {
         runner.bar.set_prefix("Experiment C");
-        let (ba, bb) = (rank_a[0], rank_b[0]);
-        let mut jobs = learn_jobs(
-            PolicyKind::Dmp,
-            &final_pair(&sessions.a[ba]),
+        let mut c_jobs = jobs(
+            Experiment::C,
+            &[source(Experiment::A, rank_a[0])],
             cfg.observers_c,
-            Group::CDmp,
         )?;
-        jobs.extend(learn_jobs(
-            PolicyKind::Viapoint,
-            &final_pair(&sessions.b[bb]),
+        c_jobs.extend(jobs(
+            Experiment::C,
+            &[source(Experiment::B, rank_b[0])],
             cfg.observers_c,
-            Group::CViapoint,
         )?);
-        let mut c = runner.run(&jobs, &[])?;
+        let mut c = runner.run(&c_jobs, &[])?;
         sessions.c_viapoint = c.split_off(cfg.observers_c);
         sessions.c_dmp = c;
     }
     let mut d_sources = BTreeMap::new();
     if cfg.runs(Experiment::D) {
         runner.bar.set_prefix("Experiment D");
-        let mut presented = Vec::new();
-        for (fam, kind, rank, ss) in [
-            ("DMP", PolicyKind::Dmp, &rank_a, &sessions.a),
-            ("VP", PolicyKind::Viapoint, &rank_b, &sessions.b),
-        ] {
-            for (j, &o) in rank.iter().take(2).enumerate() {
-                let label = format!("{fam}_{}", j + 1);
-                let th = final_pair(&ss[o]);
-                presented.push(Presented {
-                    label: label.clone(),
-                    executions: [
-                        main_robot.execute(kind, 0, &th[0])?,
-                        main_robot.execute(kind, 1, &th[1])?,
-                    ],
-                });
-                d_sources.insert(label, o);
-            }
-        }
-        presented.push(Presented {
-            label: "S".into(),
-            executions: [
-                main_robot.execute(PolicyKind::Straight, 0, &[])?,
-                main_robot.execute(PolicyKind::Straight, 1, &[])?,
-            ],
-        });
-        let pop = cfg.population.sample(
-            cfg.observers_d,
-            seed(cfg.seed, BuschStream::Observers, Group::D, 0),
-        )?;
-        let jobs: Vec<Job> = pop
-            .into_iter()
-            .enumerate()
-            .map(|(i, observer)| Job::Present {
-                observer,
-                seed: seed(cfg.seed, BuschStream::Session, Group::D, i as u64),
-            })
+        // The two observers with the largest drop in A (DMP_1, DMP_2) and in B (VP_1, VP_2).
+        let picks: Vec<(Experiment, usize)> = (rank_a.iter().take(2).map(|&o| (Experiment::A, o)))
+            .chain(rank_b.iter().take(2).map(|&o| (Experiment::B, o)))
             .collect();
-        sessions.d = runner.run(&jobs, &presented)?;
+        let sources: Vec<SourceSession<'_>> = picks.iter().map(|&(e, o)| source(e, o)).collect();
+        let d_jobs = jobs(Experiment::D, &sources, cfg.observers_d)?;
+        let policies = PresentedPolicy::from_sources(&sources)?;
+        let presented = policies
+            .iter()
+            .map(|p| p.execute_both(&mut main_robot))
+            .collect::<Result<Vec<_>>>()?;
+        for (p, &(_, o)) in policies.iter().zip(&picks) {
+            d_sources.insert(p.label.clone(), o);
+        }
+        sessions.d = runner.run(&d_jobs, &presented)?;
     }
     runner.bar.finish_and_clear();
     // The summary of the sessions is the one a browser study's export computes: the same function.

@@ -35,6 +35,24 @@ pub enum Error {
         reason: String,
     },
 
+    /// A participant's stored session state does not parse as busch-study's
+    /// `ExperimentSession` (edited by hand, or written by an incompatible version).
+    #[error("database: participant `{participant}`: stored session state: {source}")]
+    CorruptState {
+        /// The participant whose state is bad.
+        participant: String,
+        /// The serde_json error.
+        #[source]
+        source: serde_json::Error,
+    },
+
+    /// An experiment name that is not "A", "B", "C" or "D" (in a request, or in a stored row).
+    #[error("`{found}` is not A, B, C or D")]
+    UnknownExperiment {
+        /// The name given.
+        found: String,
+    },
+
     /// An error of the Busch study (protocol, policies, analysis, output).
     #[error(transparent)]
     Study(#[from] busch_study::Error),

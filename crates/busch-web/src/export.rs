@@ -5,11 +5,11 @@
 
 use std::collections::BTreeMap;
 
-use busch_study::{PolicyKind, StudyConfig, StudySessions};
+use busch_study::{Experiment, PolicyKind, StudyConfig, StudySessions};
 use serde::Deserialize;
 
-use crate::app::{ApiError, ApiResult, App, SessionState};
-use crate::error::Error;
+use crate::api_error::{ApiError, ApiResult};
+use crate::app::App;
 
 /// Export options.
 #[derive(Deserialize, Debug, Default)]
@@ -29,17 +29,12 @@ struct Done {
 /// Every participant of `experiment` whose session has all its trials (A–C: the protocol's
 /// trials, D: its presentation trials; a half-finished D session has no policy kind, so the
 /// kind cannot tell).
-fn complete(app: &App, experiment: &str) -> ApiResult<Vec<Done>> {
+fn complete(app: &App, experiment: Experiment) -> ApiResult<Vec<Done>> {
     let rows = app.with_store(|st| st.participants())?;
     rows.into_iter()
         .filter(|r| r.experiment == experiment)
         .map(|row| {
-            let state: SessionState = serde_json::from_str(&row.state_json).map_err(|e| {
-                ApiError::from(Error::CorruptRow {
-                    participant: row.id.clone(),
-                    reason: e.to_string(),
-                })
-            })?;
+            let state = row.state()?;
             let done = state.n_trials() > 0 && state.trials().len() == state.n_trials();
             Ok(done.then(|| Done {
                 id: row.id,
@@ -84,10 +79,10 @@ fn agreed<T: PartialEq + std::fmt::Debug>(
 /// to be the same for all of them. Participants of one group that started from different
 /// sources get a 409 and nothing is written: the summary holds one source per group.
 pub fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Value> {
-    let a = complete(app, "A")?;
-    let b = complete(app, "B")?;
-    let c = complete(app, "C")?;
-    let d = complete(app, "D")?;
+    let a = complete(app, Experiment::A)?;
+    let b = complete(app, Experiment::B)?;
+    let c = complete(app, Experiment::C)?;
+    let d = complete(app, Experiment::D)?;
     let (c_dmp, c_vp): (Vec<_>, Vec<_>) = c
         .into_iter()
         .partition(|x| x.session.kind == Some(PolicyKind::Dmp));
@@ -173,16 +168,13 @@ pub fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Value> {
     };
     let mut robot = busch_study::Robot::new(
         cfg.policy.clone(),
-        cfg.world
-            .build()
-            .map_err(|e| ApiError::new(500, e.to_string()))?,
+        cfg.world.build().map_err(ApiError::internal)?,
     )
-    .map_err(|e| ApiError::new(500, e.to_string()))?;
+    .map_err(ApiError::internal)?;
     let summary = busch_study::summarise_sessions(&cfg, sessions, c_sources, d_sources, &mut robot)
-        .map_err(|e| ApiError::new(500, e.to_string()))?;
+        .map_err(ApiError::internal)?;
     let out = &app.config().export_dir;
-    busch_study::write_outputs(out, &cfg, &summary)
-        .map_err(|e| ApiError::new(500, e.to_string()))?;
+    busch_study::write_outputs(out, &cfg, &summary).map_err(ApiError::internal)?;
     Ok(serde_json::json!({
         "out": out.display().to_string(),
         "participants": ids,

@@ -22,7 +22,8 @@ use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 
-use crate::app::{ApiError, ApiResult, App, CreateParticipant, PressBody};
+use crate::api_error::{ApiError, ApiResult};
+use crate::app::{App, CreateParticipant, PressBody};
 use crate::assets;
 use crate::error::{Error, Result};
 
@@ -45,7 +46,7 @@ fn json_response(body: String) -> Response {
 fn to_json<T: serde::Serialize>(v: &T) -> ApiResult<Response> {
     serde_json::to_string(v)
         .map(json_response)
-        .map_err(|e| ApiError::new(500, e.to_string()))
+        .map_err(ApiError::internal)
 }
 
 fn participant_key(h: &HeaderMap) -> Option<String> {
@@ -62,7 +63,7 @@ fn bearer(h: &HeaderMap) -> Option<String> {
 }
 
 fn parse<T: serde::de::DeserializeOwned>(body: &Bytes) -> ApiResult<T> {
-    serde_json::from_slice(body).map_err(|e| ApiError::new(400, format!("malformed body: {e}")))
+    serde_json::from_slice(body).map_err(|e| ApiError::malformed(&e))
 }
 
 /// Runs `f` on a blocking thread (SQLite, the robot's IK and FK).
@@ -154,7 +155,7 @@ async fn create(State(app): State<Arc<App>>, h: HeaderMap, body: Bytes) -> ApiRe
     if token.as_deref().is_none_or(|t| !app.is_experimenter(t)) {
         return Err(ApiError::new(401, "experimenter token required"));
     }
-    let req: CreateParticipant = parse(&body)?;
+    let req = CreateParticipant::from_json(&body)?;
     let v = blocking(move || app.create_participant(token.as_deref(), &req)).await?;
     to_json(&v)
 }

@@ -10,6 +10,8 @@
 
 use std::path::{Path, PathBuf};
 
+use busch_study::{Experiment, ExperimentSession};
+use rusqlite::types::Type;
 use rusqlite::{Connection, OptionalExtension, params};
 
 use crate::error::{Error, Result};
@@ -21,8 +23,8 @@ pub struct ParticipantRow {
     pub id: String,
     /// The participant's access key (the page's URL carries it).
     pub key: String,
-    /// "A", "B", "C" or "D".
-    pub experiment: String,
+    /// The experiment (stored as "A", "B", "C" or "D").
+    pub experiment: Experiment,
     /// The session seed.
     pub seed: u64,
     /// For C and D: the participant(s) whose policies are replayed.
@@ -35,11 +37,22 @@ pub struct ParticipantRow {
     pub n_done: usize,
     /// Trials of the session.
     pub n_trials: usize,
-    /// The session state (JSON of [`crate::app::SessionState`]).
+    /// The session state (JSON of [`ExperimentSession`]; [`ParticipantRow::state`] decodes it).
     pub state_json: String,
     /// The trial last handed to the page and when (ms since the Unix epoch): a press for it
     /// after a server restart is still a press for a shown trial.
     pub shown: Option<(usize, i64)>,
+}
+
+impl ParticipantRow {
+    /// The participant's session, decoded from [`state_json`](Self::state_json): the one place
+    /// a stored state is read back ([`Error::CorruptState`] if it does not parse).
+    pub fn state(&self) -> Result<ExperimentSession> {
+        serde_json::from_str(&self.state_json).map_err(|source| Error::CorruptState {
+            participant: self.id.clone(),
+            source,
+        })
+    }
 }
 
 /// A completed trial row.
@@ -167,7 +180,7 @@ impl Store {
                 params![
                     p.id,
                     p.key,
-                    p.experiment,
+                    p.experiment.name(),
                     p.seed as i64,
                     p.source,
                     p.created_ms,
@@ -185,7 +198,16 @@ impl Store {
         Ok(ParticipantRow {
             id: r.get(0)?,
             key: r.get(1)?,
-            experiment: r.get(2)?,
+            experiment: {
+                let name: String = r.get(2)?;
+                Experiment::from_name(&name).ok_or_else(|| {
+                    rusqlite::Error::FromSqlConversionFailure(
+                        2,
+                        Type::Text,
+                        Box::new(Error::UnknownExperiment { found: name }),
+                    )
+                })?
+            },
             seed: r.get::<_, i64>(3)? as u64,
             source: r.get(4)?,
             created_ms: r.get(5)?,
@@ -233,11 +255,11 @@ impl Store {
     }
 
     /// Participants created so far for `experiment` (for the next seed index).
-    pub fn count_experiment(&self, experiment: &str) -> Result<u64> {
+    pub fn count_experiment(&self, experiment: Experiment) -> Result<u64> {
         self.conn
             .query_row(
                 "SELECT COUNT(*) FROM participants WHERE experiment = ?1",
-                [experiment],
+                [experiment.name()],
                 |r| r.get::<_, i64>(0),
             )
             .map(|n| n as u64)
@@ -369,5 +391,55 @@ impl Store {
             }
         }
         Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(state_json: &str) -> ParticipantRow {
+        ParticipantRow {
+            id: "p1".into(),
+            key: "k".into(),
+            experiment: Experiment::A,
+            seed: 0,
+            source: None,
+            created_ms: 0,
+            consent_ms: None,
+            n_done: 0,
+            n_trials: 0,
+            state_json: state_json.into(),
+            shown: None,
+        }
+    }
+
+    #[test]
+    fn a_state_that_does_not_parse_is_corrupt_state_naming_the_participant() {
+        match row(r#"{"Learning":{"kind":"Dmp"}}"#).state() {
+            Err(Error::CorruptState { participant, .. }) => assert_eq!(participant, "p1"),
+            other => panic!("expected CorruptState, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn experiments_are_stored_by_name_and_an_unknown_one_is_refused_on_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut st = Store::open(&dir.path().join("s.sqlite")).unwrap();
+        assert!(st.insert_participant(&row("{}")).unwrap());
+        assert_eq!(st.count_experiment(Experiment::A).unwrap(), 1);
+        assert_eq!(st.count_experiment(Experiment::B).unwrap(), 0);
+        assert_eq!(
+            st.participant("p1").unwrap().unwrap().experiment,
+            Experiment::A
+        );
+        st.conn
+            .execute(
+                "UPDATE participants SET experiment = 'E' WHERE id = 'p1'",
+                [],
+            )
+            .unwrap();
+        let e = st.participant("p1").unwrap_err();
+        assert!(e.to_string().contains("`E` is not A, B, C or D"), "{e}");
     }
 }

@@ -328,8 +328,8 @@ fn a_killed_server_resumes_at_the_right_trial() {
     for t in 0..16 {
         do_trial(&c2, "p1", &key2, 0.3 + 0.01 * t as f64);
     }
-    let a = &server.app().sessions("A").unwrap()[0].1;
-    let b = &s2.app().sessions("A").unwrap()[0].1;
+    let a = &server.app().sessions(busch_study::Experiment::A).unwrap()[0].1;
+    let b = &s2.app().sessions(busch_study::Experiment::A).unwrap()[0].1;
     assert_eq!(a, b);
     server.stop();
     s2.stop();

@@ -378,7 +378,12 @@ fn simulated_observer_through_the_browser_equals_the_in_process_run() -> anyhow:
             "trial {t}: the same θ shown"
         );
     }
-    let stored = server.app().sessions("A").unwrap().remove(0).1;
+    let stored = server
+        .app()
+        .sessions(busch_study::Experiment::A)
+        .unwrap()
+        .remove(0)
+        .1;
     assert_eq!(twin.n_updates(), [1, 1]);
     let mine = twin.into_session();
     let mut max_theta = 0.0f64;

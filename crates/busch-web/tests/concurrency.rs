@@ -158,7 +158,7 @@ fn concurrent_creations_get_distinct_seeds() {
     });
     let rows = server.app().with_store(|s| s.participants()).unwrap();
     assert_eq!(rows.len(), 2 * n);
-    for exp in ["A", "B"] {
+    for exp in [busch_study::Experiment::A, busch_study::Experiment::B] {
         let mut seeds: Vec<u64> = rows
             .iter()
             .filter(|r| r.experiment == exp)

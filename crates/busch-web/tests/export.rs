@@ -57,8 +57,12 @@ fn export_writes_the_study_outputs_and_c_d_replay_stored_policies() {
     );
     assert_eq!(s, 200, "{v}");
     let kc = v["key"].as_str().unwrap().to_string();
-    let a_session = server.app().sessions("A").unwrap()[0].1.clone();
-    let c_session = server.app().sessions("C").unwrap()[0].1.clone();
+    let a_session = server.app().sessions(busch_study::Experiment::A).unwrap()[0]
+        .1
+        .clone();
+    let c_session = server.app().sessions(busch_study::Experiment::C).unwrap()[0]
+        .1
+        .clone();
     assert_eq!(c_session.initial_theta, a_session.final_theta);
     assert_ne!(a_session.final_theta, a_session.initial_theta);
     // C's first optimisation θ differ from A's (another start, another seed); its habituation
@@ -74,7 +78,7 @@ fn export_writes_the_study_outputs_and_c_d_replay_stored_policies() {
     let nd = v["n_trials"].as_u64().unwrap() as usize;
     assert_eq!(nd, 3 * 2 * busch_study::StudyConfig::default().d_sequences);
     complete(&c, "d1", &kd, nd);
-    let d = &server.app().sessions("D").unwrap()[0].1;
+    let d = &server.app().sessions(busch_study::Experiment::D).unwrap()[0].1;
     let mut labels: Vec<&str> = d.trials.iter().map(|t| t.label.as_str()).collect();
     labels.sort_unstable();
     labels.dedup();
@@ -107,7 +111,7 @@ fn export_writes_the_study_outputs_and_c_d_replay_stored_policies() {
         serde_json::from_str(&std::fs::read_to_string(out.join("trials.json")).unwrap()).unwrap();
     let a: Vec<Session> = server
         .app()
-        .sessions("A")
+        .sessions(busch_study::Experiment::A)
         .unwrap()
         .into_iter()
         .map(|x| x.1)
@@ -225,4 +229,60 @@ fn export_takes_sources_from_the_rows_and_only_complete_d_participants() {
         before
     );
     server.stop();
+}
+
+/// SHA-256 of `bytes`, hex.
+fn sha256(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// A scripted study through the API (A, B; C from a1; D from a1 and b1; every press at a fixed
+/// time): the export's files and every stored session state, as digests. Two builds that print
+/// the same digests gave the same export and wrote the same database states (the check that a
+/// refactoring changed neither); the test itself checks that two runs agree.
+#[test]
+fn scripted_study_export_and_stored_states_are_reproducible() {
+    let run = || {
+        let dir = tempfile::tempdir().unwrap();
+        let protocol = short_protocol();
+        let n = protocol.n_trials();
+        let server = start(config(dir.path(), protocol));
+        let c = Client::new(&server);
+        let ka = c.create("a1", "A");
+        let kb = c.create("b1", "B");
+        complete(&c, "a1", &ka, n);
+        complete(&c, "b1", &kb, n);
+        let (kc, _) = create_from(&c, "c1", "C", "a1");
+        complete(&c, "c1", &kc, n);
+        let (kd, nd) = create_from(&c, "d1", "D", "a1,b1");
+        complete(&c, "d1", &kd, nd);
+        let (s, v) = c.exp_post("/api/exp/export", r#"{"figures":false}"#);
+        assert_eq!(s, 200, "{v}");
+        let out = dir.path().join("export");
+        let mut digests: Vec<(String, String)> = ["trials.json", "summary.json", "tables.txt"]
+            .iter()
+            .map(|f| (f.to_string(), sha256(&std::fs::read(out.join(f)).unwrap())))
+            .collect();
+        let rows = server.app().with_store(|s| s.participants()).unwrap();
+        for row in rows {
+            digests.push((
+                format!("state {}", row.id),
+                sha256(row.state_json.as_bytes()),
+            ));
+            let trials = server.app().with_store(|s| s.trials(&row.id)).unwrap();
+            let records: String = trials.iter().map(|t| t.record_json.as_str()).collect();
+            digests.push((format!("records {}", row.id), sha256(records.as_bytes())));
+        }
+        server.stop();
+        digests
+    };
+    let first = run();
+    for (what, d) in &first {
+        println!("scripted export digest: {what}: {d}");
+    }
+    assert_eq!(run(), first);
 }

@@ -1,0 +1,290 @@
+//! Participants: creating one (the experimenter), loading one with its key, consent, status.
+//!
+//! A new participant's session is busch-study's own setup ([`ExperimentSession::new`]), as in
+//! the simulated study: the seed index is the number of participants the experiment had
+//! before; C starts from a completed A or B participant's optimised policies, D presents those
+//! of the completed A and B participants it names (and S).
+
+use std::sync::{Arc, Mutex};
+
+use busch_study::{Experiment, ExperimentSession, ObserverParams, Session, SourceSession};
+use serde::Deserialize;
+
+use super::{App, Live, constant_time_eq, lock, now_ms};
+use crate::api_error::{ApiError, ApiResult};
+use crate::error::Error;
+use crate::store::ParticipantRow;
+
+/// Request to create a participant (experimenter).
+#[derive(Deserialize, Debug, Clone, PartialEq)]
+#[serde(try_from = "CreateBody")]
+pub struct CreateParticipant {
+    /// Participant id: 1–64 characters of `[A-Za-z0-9_-]`.
+    pub id: String,
+    /// The experiment ("A", "B", "C" or "D" in the JSON).
+    pub experiment: Experiment,
+    /// C: the completed A/B participant whose optimised policies are the starting point;
+    /// D: comma-separated completed A/B participants whose optimised policies are presented.
+    pub source: Option<String>,
+}
+
+/// The request as sent, its experiment still a string: an unknown experiment is a wrong value
+/// (422, naming it), not a malformed body (400).
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct CreateBody {
+    id: String,
+    experiment: String,
+    #[serde(default)]
+    source: Option<String>,
+}
+
+impl TryFrom<CreateBody> for CreateParticipant {
+    type Error = Error;
+    fn try_from(b: CreateBody) -> Result<Self, Error> {
+        let experiment = Experiment::from_name(&b.experiment).ok_or(Error::UnknownExperiment {
+            found: b.experiment,
+        })?;
+        Ok(Self {
+            id: b.id,
+            experiment,
+            source: b.source,
+        })
+    }
+}
+
+impl CreateParticipant {
+    /// Parses a request body: malformed JSON or an unknown field is a 400, an experiment other
+    /// than "A" … "D" a 422 naming it.
+    pub fn from_json(body: &[u8]) -> ApiResult<Self> {
+        let b: CreateBody = serde_json::from_slice(body).map_err(|e| ApiError::malformed(&e))?;
+        Self::try_from(b).map_err(|e| ApiError::new(422, format!("field `experiment`: {e}")))
+    }
+}
+
+fn valid_id(id: &str) -> bool {
+    (1..=64).contains(&id.len())
+        && id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+impl App {
+    /// The experiment and session of `id`, a completed A or B participant (a source of C or D).
+    fn completed_session(&self, id: &str) -> ApiResult<(Experiment, Session)> {
+        let row = lock(&self.store)?
+            .participant(id)?
+            .ok_or_else(|| ApiError::new(422, format!("source `{id}`: no such participant")))?;
+        let state = row.state()?;
+        if !matches!(row.experiment, Experiment::A | Experiment::B) || row.n_done < row.n_trials {
+            return Err(ApiError::new(
+                422,
+                format!(
+                    "source `{id}`: must be a completed A or B participant ({} {}/{})",
+                    row.experiment, row.n_done, row.n_trials
+                ),
+            ));
+        }
+        Ok((row.experiment, state.to_session()))
+    }
+
+    /// Creates a participant (experimenter). Returns its id and access key.
+    pub fn create_participant(
+        &self,
+        token: Option<&str>,
+        req: &CreateParticipant,
+    ) -> ApiResult<serde_json::Value> {
+        self.check_experimenter(token)?;
+        if !valid_id(&req.id) {
+            return Err(ApiError::new(
+                422,
+                "field `id`: 1-64 characters of [A-Za-z0-9_-]",
+            ));
+        }
+        let exp = req.experiment;
+        // Count and insert under one lock: the seed index is the number of participants the
+        // experiment had before this one (the store's lock alone is released in between).
+        let _creating = lock(&self.creating)?;
+        let index = lock(&self.store)?.count_experiment(exp)?;
+        let source_ids: Vec<&str> = match (exp, req.source.as_deref()) {
+            (Experiment::A | Experiment::B, None) => Vec::new(),
+            (Experiment::A | Experiment::B, Some(_)) => {
+                return Err(ApiError::new(422, "field `source`: only for C and D"));
+            }
+            (Experiment::C, None) => {
+                return Err(ApiError::new(422, "field `source`: C needs a source"));
+            }
+            (Experiment::D, None) => {
+                return Err(ApiError::new(422, "field `source`: D needs sources"));
+            }
+            (Experiment::C, Some(src)) => vec![src],
+            (Experiment::D, Some(src)) => {
+                src.split(',').filter(|s| !s.is_empty()).take(8).collect()
+            }
+        };
+        let completed = source_ids
+            .iter()
+            .map(|id| self.completed_session(id))
+            .collect::<ApiResult<Vec<_>>>()?;
+        let sources: Vec<SourceSession<'_>> = completed
+            .iter()
+            .map(|(experiment, session)| SourceSession {
+                experiment: *experiment,
+                session,
+            })
+            .collect();
+        let state = {
+            let robot = lock(&self.robots[0])?;
+            ExperimentSession::new(
+                &self.cfg.study,
+                exp,
+                index,
+                &sources,
+                &robot,
+                ObserverParams::default(),
+            )
+        }
+        .map_err(|e| match e {
+            busch_study::Error::BadSource { .. } => ApiError::new(422, e.to_string()),
+            e => ApiError::internal(e),
+        })?;
+        let key = self.participant_key(&req.id);
+        let row = ParticipantRow {
+            id: req.id.clone(),
+            key: key.clone(),
+            experiment: exp,
+            seed: index,
+            source: req.source.clone(),
+            created_ms: now_ms(),
+            consent_ms: None,
+            n_done: 0,
+            n_trials: state.n_trials(),
+            state_json: serde_json::to_string(&state).map_err(ApiError::internal)?,
+            shown: None,
+        };
+        if !lock(&self.store)?.insert_participant(&row)? {
+            return Err(ApiError::new(
+                409,
+                format!("participant `{}` exists", req.id),
+            ));
+        }
+        Ok(serde_json::json!({
+            "id": req.id,
+            "key": key,
+            "experiment": exp,
+            "n_trials": row.n_trials,
+            "url": format!("/p/{}?key={}", req.id, key),
+        }))
+    }
+
+    /// The participant `id` if `key` is its key (loaded from the store the first time).
+    pub(super) fn live(&self, id: &str, key: Option<&str>) -> ApiResult<Arc<Mutex<Live>>> {
+        let cached = lock(&self.participants)?.get(id).cloned();
+        let live = match cached {
+            Some(l) => l,
+            None => {
+                let row = lock(&self.store)?
+                    .participant(id)?
+                    .ok_or_else(|| ApiError::new(404, format!("unknown participant `{id}`")))?;
+                let state = row.state()?;
+                if state.trials().len() != row.n_done {
+                    return Err(Error::CorruptRow {
+                        participant: id.into(),
+                        reason: format!(
+                            "state holds {} trials, n_done = {}",
+                            state.trials().len(),
+                            row.n_done
+                        ),
+                    }
+                    .into());
+                }
+                let l = Arc::new(Mutex::new(Live {
+                    row,
+                    state,
+                    current: None,
+                }));
+                lock(&self.participants)?
+                    .entry(id.to_string())
+                    .or_insert(l)
+                    .clone()
+            }
+        };
+        let ok = {
+            let g = lock(&live)?;
+            constant_time_eq(key.unwrap_or("").as_bytes(), g.row.key.as_bytes())
+        };
+        if !ok {
+            return Err(ApiError::new(403, "wrong participant key"));
+        }
+        Ok(live)
+    }
+
+    /// Records consent.
+    pub fn consent(&self, id: &str, key: Option<&str>) -> ApiResult<serde_json::Value> {
+        let live = self.live(id, key)?;
+        let mut g = lock(&live)?;
+        if g.row.consent_ms.is_none() {
+            let t = now_ms();
+            lock(&self.store)?.consent(id, t)?;
+            g.row.consent_ms = Some(t);
+        }
+        Ok(self.status_of(&g))
+    }
+
+    fn status_of(&self, g: &Live) -> serde_json::Value {
+        serde_json::json!({
+            "id": g.row.id,
+            "experiment": g.row.experiment,
+            "consent": g.row.consent_ms.is_some(),
+            "n_done": g.state.trials().len(),
+            "n_trials": g.state.n_trials(),
+            "block_size": self.cfg.study.protocol.block_size,
+            "n_updates": g.state.n_updates(),
+            "done": g.state.trials().len() >= g.state.n_trials(),
+            // A trial's motion with its final hold (s), for the page's length estimate.
+            "motion_s": self.cfg.study.policy.duration + self.cfg.study.policy.hold,
+        })
+    }
+
+    /// Where the participant stands (consent, trials done).
+    pub fn status(&self, id: &str, key: Option<&str>) -> ApiResult<serde_json::Value> {
+        let live = self.live(id, key)?;
+        let g = lock(&live)?;
+        Ok(self.status_of(&g))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_unknown_experiment_is_a_422_naming_it_and_a_bad_body_a_400() {
+        let ok = CreateParticipant::from_json(br#"{"id":"p1","experiment":"D","source":"a,b"}"#)
+            .unwrap();
+        assert_eq!(ok.experiment, Experiment::D);
+        assert_eq!(ok.source.as_deref(), Some("a,b"));
+        for name in ["E", "a", " A", ""] {
+            let body = format!(r#"{{"id":"p1","experiment":"{name}"}}"#);
+            let e = CreateParticipant::from_json(body.as_bytes()).unwrap_err();
+            assert_eq!(e.status, 422, "{name:?}: {e}");
+            assert!(e.message.contains(&format!("`{name}`")), "{e}");
+        }
+        for body in [
+            r#"{"id":"p1","experiment":"A","x":1}"#,
+            r#"{"id":"p1"}"#,
+            "{",
+        ] {
+            assert_eq!(
+                CreateParticipant::from_json(body.as_bytes())
+                    .unwrap_err()
+                    .status,
+                400
+            );
+        }
+        // serde's own path (a library caller) refuses the same names.
+        assert!(
+            serde_json::from_str::<CreateParticipant>(r#"{"id":"p","experiment":"E"}"#).is_err()
+        );
+    }
+}
