@@ -8,9 +8,9 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use legible::glmm_models::{GlmmConfig, TrainConfig, WindowConfig};
 use legible::glmm_sim::{TwoBlockConfig, TwoBlockEnv};
-use legible::glmm_study::{RolloutPolicy, glmm_rollout, vae_rollout};
 use legible::glmm_study::run_episode;
 use legible::glmm_study::{ModelTraining, SelectionConfig, StudyConfig, demos};
+use legible::glmm_study::{RolloutPolicy, glmm_rollout, vae_rollout};
 
 fn rollouts(c: &mut Criterion) {
     // SAFETY: first thing in the process, before any candle call or other thread.

@@ -66,7 +66,7 @@ pub fn session_series(session: &Session, block: usize, norm_block: usize) -> Ses
 
 fn completion(r: &TrialRecord) -> f64 {
     // T_robot > 0 and T_subject >= 0 hold for every recorded trial; NaN marks a broken record.
-    glmm_metrics::completion::trajectory_completion(r.t_robot, r.t_subject).unwrap_or(f64::NAN)
+    glmm_metrics::trajectory_completion(r.t_robot, r.t_subject).unwrap_or(f64::NAN)
 }
 
 /// Mean of `x` (glmm-metrics' `mean_std`); NaN when empty or when a value is not finite (a NaN
@@ -401,7 +401,7 @@ pub struct PresentationAnalysis {
 }
 
 /// The family of a label: the part before `_` ("DMP_1" → "DMP").
-pub fn family(label: &str) -> &str {
+pub(crate) fn family(label: &str) -> &str {
     label.split('_').next().unwrap_or(label)
 }
 

@@ -22,7 +22,7 @@ use crate::config::WorldConfig;
 use crate::error::Result;
 use crate::protocol::Session;
 use crate::summary::StudySummary;
-use legible_figures::box_plot::padded_range;
+use legible_figures::padded_range;
 use legible_figures::pictures::{PathStyle, SceneSketch, SideAxis, StyledPath, draw_scene};
 use legible_figures::{BoxPlotStyle, Draw, box_plot, write_svg_png};
 

@@ -40,7 +40,7 @@
 //! Because every score depends only on the path up to the current frame, the observer evaluates
 //! the whole path at once and scans it for the first crossing: this equals watching it unfold.
 
-use glmm_metrics::goal_posterior::{GoalPosterior, GoalPosteriorConfig};
+use glmm_metrics::{GoalPosterior, GoalPosteriorConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};

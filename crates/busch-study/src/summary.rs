@@ -81,7 +81,7 @@ pub struct StudySummary {
     #[serde(rename = "D")]
     pub d: Option<PresentationSummary>,
     /// The paper's claims as signed figures with their p-values
-    /// ([`paper_claims`](crate::paper_claims)); absent for experiments that did not run.
+    /// ([`CLAIMS`](crate::CLAIMS), `paper_claims.rs`); absent for experiments that did not run.
     #[serde(default)]
     pub claims: BTreeMap<String, ClaimFigure>,
     /// Trials in which the robot did not press its button.

@@ -2,11 +2,11 @@
 //! with the state serialised and restored after every trial (a server restart), gives exactly
 //! the in-process run.
 
-use busch_study::protocol::{Presented, learning_session, presentation_session};
 use busch_study::{
     LearningSession, ObserverParams, PlannedMotion, PolicyConfig, PolicyKind, PresentationSession,
     ProtocolConfig, Robot, SimulatedObserver, WorldConfig,
 };
+use busch_study::{Presented, learning_session, presentation_session};
 
 fn short() -> ProtocolConfig {
     ProtocolConfig {

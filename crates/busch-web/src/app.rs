@@ -24,7 +24,7 @@ mod participants;
 mod progress;
 mod trial;
 
-pub use crate::api_error::{ApiError, ApiResult};
+use crate::api_error::{ApiError, ApiResult};
 pub use participants::CreateParticipant;
 pub use progress::Progress;
 pub use trial::{PressBody, PressReply, trajectory_hash};

@@ -6,8 +6,8 @@
 //! one pose `[x, y, z, qx, qy, qz, qw]` per link (world frame = robot base frame, z up), so the
 //! browser computes no kinematics of its own.
 
+use glmm_sim::KinematicTree;
 use glmm_sim::RobotDescription;
-use glmm_sim::kinematics::KinematicTree;
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
@@ -45,11 +45,11 @@ fn pose7(p: &Isometry3<f64>) -> [f64; 7] {
 }
 
 impl ArmModel {
-    /// The bundled Panda (`glmm_sim::robot_description::PANDA_URDF`), fingers 4 cm open.
+    /// The bundled Panda (`glmm_sim::PANDA_URDF`), fingers 4 cm open.
     pub fn panda() -> Result<Self> {
         let desc = RobotDescription::panda();
         let tree = desc.tree();
-        let urdf = urdf_rs::read_from_string(glmm_sim::robot_description::PANDA_URDF)
+        let urdf = urdf_rs::read_from_string(glmm_sim::PANDA_URDF)
             .map_err(|e| Error::Robot(e.to_string()))?;
         let mut shapes = Vec::new();
         for l in &urdf.links {
@@ -139,7 +139,7 @@ mod tests {
             .iter()
             .position(|n| n == "panda_hand_tcp")
             .unwrap();
-        let p = glmm_sim::kinematics::tcp_position(&q);
+        let p = glmm_sim::tcp_position(&q);
         for k in 0..3 {
             assert!(
                 (poses[tcp][k] - p[k]).abs() < 2e-5,

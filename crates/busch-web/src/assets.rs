@@ -2,7 +2,7 @@
 //! (npm package `three` 0.187.0, MIT, `assets/three/LICENSE`), so nothing comes from a CDN.
 
 /// `(content type, bytes)` of asset `name`.
-pub fn get(name: &str) -> Option<(&'static str, &'static [u8])> {
+pub(crate) fn get(name: &str) -> Option<(&'static str, &'static [u8])> {
     const JS: &str = "text/javascript; charset=utf-8";
     const HTML: &str = "text/html; charset=utf-8";
     Some(match name {

@@ -3,24 +3,26 @@
 #![forbid(unsafe_code)]
 
 mod api_error;
-pub mod app;
-pub mod arm;
-pub mod assets;
-pub mod config;
+mod app;
+mod arm;
+mod assets;
+mod config;
 mod error;
-pub mod evaluator;
-pub mod export;
-pub mod server;
-pub mod store;
+mod evaluator;
+mod export;
+mod server;
+mod store;
 
 pub use api_error::{ApiError, ApiResult};
 pub use app::{App, CreateParticipant, PressBody, PressReply, Progress};
-pub use arm::ArmModel;
+pub use arm::{ArmModel, Shape};
 /// The stored session of a participant: busch-study's [`ExperimentSession`](busch_study::ExperimentSession).
 #[deprecated(note = "use busch_study::ExperimentSession (one session type for both studies)")]
 pub type SessionState = busch_study::ExperimentSession;
+pub use app::trajectory_hash;
 pub use config::{WebConfig, random_token};
 pub use error::{Error, Result};
 pub use evaluator::BrowserPress;
+pub use export::{ExportRequest, export};
 pub use server::{ServerHandle, router};
-pub use store::Store;
+pub use store::{ParticipantRow, Store, TrialRow};

@@ -1,17 +1,4 @@
-//! The HTTP server (axum on tokio): the participant and experimenter pages, their static assets
-//! (three.js vendored, served from the binary) and the JSON API over [`App`].
-//!
-//! | route | who | what |
-//! | --- | --- | --- |
-//! | `GET /p/{id}?key=K` | participant | the participant page |
-//! | `GET /experimenter?token=T` | experimenter | the experimenter page |
-//! | `GET /api/scene` | anyone | arm shapes, buttons, keys |
-//! | `GET /api/p/{id}/status`, `POST /api/p/{id}/consent` | participant (`x-participant-key`) | progress, consent |
-//! | `GET /api/p/{id}/trial` | participant | the current trial's motion |
-//! | `POST /api/p/{id}/press` | participant | `{trial, pressed, t_subject, onset_epoch_ms, source}` |
-//! | `GET/POST /api/exp/participants` | experimenter (`authorization: Bearer T`) | list / create |
-//! | `POST /api/exp/export` | experimenter | trials.json, summary.json, tables.txt, figures |
-
+//! The HTTP server: the routes are documented on [`router`].
 use std::net::SocketAddr;
 use std::sync::Arc;
 
@@ -171,6 +158,20 @@ async fn export(State(app): State<Arc<App>>, h: HeaderMap, body: Bytes) -> ApiRe
 }
 
 /// The router over `app`.
+///
+/// The HTTP server (axum on tokio): the participant and experimenter pages, their static assets
+/// (three.js vendored, served from the binary) and the JSON API over [`App`].
+///
+/// | route | who | what |
+/// | --- | --- | --- |
+/// | `GET /p/{id}?key=K` | participant | the participant page |
+/// | `GET /experimenter?token=T` | experimenter | the experimenter page |
+/// | `GET /api/scene` | anyone | arm shapes, buttons, keys |
+/// | `GET /api/p/{id}/status`, `POST /api/p/{id}/consent` | participant (`x-participant-key`) | progress, consent |
+/// | `GET /api/p/{id}/trial` | participant | the current trial's motion |
+/// | `POST /api/p/{id}/press` | participant | `{trial, pressed, t_subject, onset_epoch_ms, source}` |
+/// | `GET/POST /api/exp/participants` | experimenter (`authorization: Bearer T`) | list / create |
+/// | `POST /api/exp/export` | experimenter | trials.json, summary.json, tables.txt, figures |
 pub fn router(app: Arc<App>) -> Router {
     let limit = app.config().max_body_bytes;
     Router::new()

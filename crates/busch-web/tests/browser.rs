@@ -269,7 +269,7 @@ fn headless_participant_presses_at_scripted_delays() -> anyhow::Result<()> {
 /// from the pure simulated run's (through the 0.1 ms time differences) by at most 0.05.
 #[test]
 fn simulated_observer_through_the_browser_equals_the_in_process_run() -> anyhow::Result<()> {
-    use busch_study::seeds::{BuschStream, Group, seed};
+    use busch_study::{BuschStream, Group, seed};
     use busch_study::{
         Evaluator, LearningSession, ObserverParams, PolicyConfig, PolicyKind, Robot,
         SimulatedObserver, StudyConfig, WorldConfig,

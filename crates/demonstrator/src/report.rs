@@ -4,8 +4,8 @@
 
 use std::collections::BTreeMap;
 
-use glmm_metrics::eq8::{distance_legibility, start_term};
 use glmm_metrics::stats::{HistogramBin, histogram};
+use glmm_metrics::{distance_legibility, start_term};
 use robomimic::Demo;
 use serde::{Deserialize, Serialize};
 
@@ -23,7 +23,7 @@ pub fn eq8_scores(demos: &[Demo]) -> Result<Vec<f64>> {
         .collect()
 }
 
-/// The raw Eq. 8 start term of each demo (`glmm_metrics::eq8::start_term`: d(s_1, g≠g*) · H_n,
+/// The raw Eq. 8 start term of each demo (`glmm_metrics::start_term`: d(s_1, g≠g*) · H_n,
 /// the score of a path of the same length that never left its start).
 pub fn start_terms(demos: &[Demo]) -> Result<Vec<f64>> {
     demos
@@ -43,7 +43,7 @@ pub struct ModeStats {
     pub n: usize,
     /// Their mean Eq. 8 legibility.
     pub legibility_mean: f64,
-    /// Mean of their Eq. 8 start term (`glmm_metrics::eq8::start_term`); the difference to
+    /// Mean of their Eq. 8 start term (`glmm_metrics::start_term`); the difference to
     /// `legibility_mean` is what the mode's path shape adds.
     #[serde(default)]
     pub start_term_mean: f64,

@@ -3,7 +3,7 @@
 //! For a fixed (τ, α_s, kernels, dt, n_samples) the gated basis activations s(t)·g_b(s(t)) on the time
 //! grid (and on the RK4 half-steps) are the same for every rollout. A plan stores them once, so a
 //! rollout with new weights is a few length-B dot products per step plus the integration of a linear
-//! ODE, without allocation. The phase is used in closed form (see [`crate::phase`]); only (y, z) are
+//! ODE, without allocation. The phase is used in closed form (see `phase.rs`); only (y, z) are
 //! integrated numerically.
 
 use crate::config::Integrator;

@@ -33,7 +33,7 @@ pub fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// propagate.
 ///
 /// ```
-/// use glmm_metrics::eq8::{distance_legibility, start_term};
+/// use glmm_metrics::{distance_legibility, start_term};
 /// let goals = [[0.0, 0.1, 0.8], [0.0, -0.1, 0.8]];
 /// let still = vec![[0.0, 0.0, 1.0]; 4]; // never moves: Eq. 8 is all start term
 /// let l = distance_legibility(&still, &goals, 0)?;

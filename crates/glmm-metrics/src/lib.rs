@@ -2,10 +2,10 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
-pub mod completion;
-pub mod eq8;
+mod completion;
+mod eq8;
 mod error;
-pub mod goal_posterior;
+mod goal_posterior;
 pub mod stats;
 
 pub use completion::trajectory_completion;
@@ -17,6 +17,7 @@ pub use error::{Error, Result};
 /// The old name of [`Error`], kept for one release.
 #[deprecated(note = "renamed to `Error`")]
 pub type MetricsError = Error;
+pub use eq8::distance;
 pub use goal_posterior::{
     GoalPosterior, GoalPosteriorConfig, OptimalPathModel, PosteriorCurves, Weighting,
 };

@@ -96,7 +96,7 @@ struct Hyper {
 }
 
 /// One fused Adam update of a parameter slice: with `FLUSH`, software FTZ + DAZ (see
-/// [`crate::subnormal`]); otherwise plain IEEE. The same IEEE operations in the same order
+/// `subnormal.rs`); otherwise plain IEEE. The same IEEE operations in the same order
 /// either way.
 ///
 /// With `FLUSH` the update is what an FPU in DAZ + FTZ mode computes — every input read with
@@ -155,7 +155,7 @@ fn adam_avx512(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], h: Hyper)
 /// `LEGIBLE_ISA` switch lowers it like every other kernel).
 fn adam_kernel(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], h: Hyper) {
     #[cfg(target_arch = "x86_64")]
-    if kernels::isa::active() == kernels::Isa::Avx512 {
+    if kernels::isa::active() == kernels::isa::Isa::Avx512 {
         // SAFETY: `active` returns Avx512 only when the CPU has AVX-512F (`Isa::is_available`).
         unsafe { adam_avx512(p, g, m, v, h) };
         return;

@@ -1,6 +1,6 @@
 //! Multi-layer perceptrons: named, seeded parameters ([`ParamSet`]), the candle module used for
 //! training ([`Mlp`]), an allocation-free f32 inference copy of the same weights ([`HostMlp`]) and
-//! its bf16 variant ([`crate::bf16::Bf16Mlp`], weights packed once for [`crate::bf16`]).
+//! its bf16 variant ([`crate::bf16::Bf16Mlp`], weights packed once for `bf16.rs`).
 //!
 //! Layer `i` of an MLP with prefix `p` owns `p.l{i}.weight` (out × in, PyTorch layout) and
 //! `p.l{i}.bias`; the linear head is `p.out.weight` / `p.out.bias`. ReLU follows every hidden

@@ -1,7 +1,7 @@
 //! Hand-written forward and backward passes of the crate's MLPs on host buffers: direct
 //! single-threaded [`kernels::matmul()`] calls on the weights held in the candle `Var`s (no copies), fused bias /
-//! ReLU loops and reusable tapes. Shared by the VAE step ([`crate::vae_backprop`]) and the
-//! classifier step ([`crate::legibility_classifier`]); each is checked against candle's
+//! ReLU loops and reusable tapes. Shared by the VAE step (`vae_backprop.rs`) and the
+//! classifier step (`legibility_classifier.rs`); each is checked against candle's
 //! autograd in its own tests.
 
 use candle_core::{CpuStorage, Storage, StorageRef, Var};

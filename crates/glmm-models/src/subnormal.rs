@@ -25,7 +25,7 @@
 //!
 //! Remedies, each a handful of compare-and-select instructions per element:
 //!
-//! * Adam ([`crate::adam`], on with [`crate::TrainConfig::flush_denormals`]) emulates FTZ + DAZ
+//! * Adam (`adam.rs`, on with [`crate::TrainConfig::flush_denormals`]) emulates FTZ + DAZ
 //!   exactly: the gradient and parameters are read through [`flush_subnormal`], every
 //!   multiplication whose result would be subnormal gets a zero operand instead (the bound is
 //!   precomputed from its constant factor, so the subnormal is never formed), and sums, the

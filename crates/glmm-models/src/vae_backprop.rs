@@ -9,7 +9,7 @@
 //!
 //! With the subnormal flush on, mixture components whose responsibility or weight is below
 //! [`crate::subnormal::TINY`] (2⁻¹⁰⁰) count as 0 and gradient entries of the prior head below it
-//! are zeroed, so no subnormal reaches the backward gemm ([`crate::subnormal`]); the loss is
+//! are zeroed, so no subnormal reaches the backward gemm (`subnormal.rs`); the loss is
 //! unchanged bit for bit.
 
 use crate::error::{Result, invalid_input};

@@ -12,12 +12,12 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use glmm_sim::ik::{IkConfig, ik_position};
-use glmm_sim::kinematics::{PANDA_FRAMES, Q_MAX, Q_MIN, READY_POSE, panda_chain, tcp_position};
 use glmm_sim::{
     Cube, GraspConfig, GraspRule, MeshColliders, RobotConfig, TableContact, TableContactConfig,
     TwoBlockConfig, TwoBlockEnv, UrdfLoadOptions, VisualMeshes,
 };
+use glmm_sim::{IkConfig, ik_position};
+use glmm_sim::{PANDA_FRAMES, Q_MAX, Q_MIN, READY_POSE, panda_chain, tcp_position};
 use nalgebra::Isometry3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

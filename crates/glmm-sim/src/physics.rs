@@ -9,7 +9,7 @@
 //!
 //! The robot is inserted through `rapier3d-urdf` as a multibody with a fixed root and
 //! kinematic joints: its joint coordinates are whatever the caller prescribes (computed in
-//! f64 by [`crate::kinematics`]); rapier only moves them with the prescribed joint velocities,
+//! f64 by `kinematics.rs`); rapier only moves them with the prescribed joint velocities,
 //! so that contacts with dynamic bodies (cubes) see the arm's real motion.
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};

@@ -3,7 +3,7 @@
 //! Staged like rapier's own loader: [`UrdfLoadOptions`] → [`RobotDescription`] (parsed and
 //! checked, meshes resolved to existing files) → [`RobotDescription::chain`] (f64 kinematics)
 //! and [`crate::physics::PhysicsWorld::insert_robot`] (rapier bodies; collision meshes are read
-//! and become convex colliders there, see [`crate::collision_mesh`]).
+//! and become convex colliders there, see `collision_mesh.rs`).
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};

@@ -8,7 +8,7 @@
 #![allow(clippy::excessive_precision, clippy::approx_constant)]
 
 use approx::assert_relative_eq;
-use glmm_sim::kinematics::{HAND_FRAME, TCP_FRAME, fk_links, tcp_pose, tcp_position};
+use glmm_sim::{HAND_FRAME, TCP_FRAME, fk_links, tcp_pose, tcp_position};
 
 #[rustfmt::skip]
 const Q: [[f64; 7]; 8] = [

@@ -1,7 +1,7 @@
 //! IK reaches ≥ 99 % of a grid of reachable targets to 1 mm, always within joint limits.
 
-use glmm_sim::ik::{IkConfig, ik_position};
-use glmm_sim::kinematics::{READY_POSE, ROBOSUITE_INIT_POSE, tcp_position, within_limits};
+use glmm_sim::{IkConfig, ik_position};
+use glmm_sim::{READY_POSE, ROBOSUITE_INIT_POSE, tcp_position, within_limits};
 use nalgebra::Vector3;
 
 #[test]
@@ -40,8 +40,8 @@ fn ik_reaches_grid_of_targets_within_limits() {
 
 mod props {
     use glmm_sim::RobotDescription;
-    use glmm_sim::ik::{IkConfig, ik_position};
-    use glmm_sim::kinematics::{Q_MAX, Q_MIN, panda_chain, tcp_position, within_limits};
+    use glmm_sim::{IkConfig, ik_position};
+    use glmm_sim::{Q_MAX, Q_MIN, panda_chain, tcp_position, within_limits};
     use nalgebra::{Isometry3, Vector3};
     use proptest::prelude::*;
 

@@ -1,8 +1,8 @@
 //! The rapier multibody follows the f64 kinematics.
 
 use glmm_sim::RobotDescription;
-use glmm_sim::kinematics::{READY_POSE, fk_links, panda_chain};
 use glmm_sim::physics::PhysicsWorld;
+use glmm_sim::{READY_POSE, fk_links, panda_chain};
 use nalgebra::Isometry3;
 
 #[test]

@@ -507,8 +507,8 @@ mod mutated_meshes {
     //! Mutated STL, OBJ and COLLADA files give a collider or a typed error, never a panic.
 
     use super::*;
-    use glmm_sim::collision_mesh::load_collider_shape;
-    use glmm_sim::robot_description::ResolvedMesh;
+    use glmm_sim::ResolvedMesh;
+    use glmm_sim::load_collider_shape;
     use proptest::prelude::*;
 
     fn seeds() -> Vec<(&'static str, Vec<u8>)> {

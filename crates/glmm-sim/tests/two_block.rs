@@ -252,7 +252,7 @@ fn horizon_ends_the_episode_and_reset_observation_is_sane() {
 
 #[test]
 fn random_actions_honour_joint_velocity_and_finger_speed_limits() {
-    use glmm_sim::kinematics::{Q_MAX, Q_MIN, VELOCITY_LIMITS};
+    use glmm_sim::{Q_MAX, Q_MIN, VELOCITY_LIMITS};
     let mut env = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(77);
     env.reset(77);

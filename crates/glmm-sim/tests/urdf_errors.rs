@@ -192,7 +192,7 @@ fn bundled_panda_has_seven_dof_chain_and_no_meshes() {
 
 #[test]
 fn deeply_nested_or_huge_text_is_refused_before_the_xml_parser_sees_it() {
-    use glmm_sim::robot_description::MAX_URDF_BYTES;
+    use glmm_sim::MAX_URDF_BYTES;
     // Regression: crates/legible-fuzz/findings/urdf/hang-deep-nesting.urdf (72 000 nested
     // `<link>`s) took 3.3 s inside urdf-rs.
     let deep = format!(

@@ -9,8 +9,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use glmm_metrics::eq8::{Eq8Normaliser, NormaliserMode, distance_legibility, start_term};
 use glmm_metrics::stats::histogram_in;
+use glmm_metrics::{Eq8Normaliser, NormaliserMode, distance_legibility, start_term};
 use glmm_models::ObsLayout;
 use glmm_sim::TwoBlockConfig;
 use indicatif::ProgressBar;

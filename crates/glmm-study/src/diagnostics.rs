@@ -8,8 +8,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use glmm_metrics::eq8::{Eq8Normaliser, distance, start_term};
 use glmm_metrics::stats::pearson;
+use glmm_metrics::{Eq8Normaliser, distance, start_term};
 
 use super::policies::Algorithm;
 use super::rollouts::{Rollout, Runs};
@@ -509,7 +509,7 @@ mod tests {
     fn rollout(seed: u64, lifted: Option<usize>, tcp: Vec<[f64; 3]>) -> Rollout {
         let goals = [[0.0, 0.1, 0.8], [0.0, -0.1, 0.8]];
         let legibility_raw =
-            lifted.map(|t| glmm_metrics::eq8::distance_legibility(&tcp, &goals, t).unwrap());
+            lifted.map(|t| glmm_metrics::distance_legibility(&tcp, &goals, t).unwrap());
         Rollout {
             index: 0,
             env_seed: seed,

@@ -10,7 +10,7 @@
 
 use std::collections::BTreeMap;
 
-use glmm_metrics::eq8;
+use glmm_metrics as eq8;
 use glmm_sim::{TwoBlockConfig, TwoBlockEnv};
 use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
@@ -181,9 +181,7 @@ pub fn run_episode(
         }
     }
     let legibility_raw = match lifted {
-        Some(target) if success => Some(glmm_metrics::eq8::distance_legibility(
-            &tcp, &goals, target,
-        )?),
+        Some(target) if success => Some(glmm_metrics::distance_legibility(&tcp, &goals, target)?),
         _ => None,
     };
     Ok(Rollout {

@@ -10,8 +10,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use glmm_metrics::eq8::{self, Eq8Normaliser, Eq8Summary};
 use glmm_metrics::stats::{self, BoxStats};
+use glmm_metrics::{self as eq8, Eq8Normaliser, Eq8Summary};
 use serde::{Deserialize, Serialize};
 
 use super::policies::Algorithm;
@@ -350,7 +350,7 @@ mod tests {
             failure: lifted.is_none().then_some(Failure::Timeout),
         };
         if let (Some(t), Some(d)) = (lifted, raw) {
-            let l = glmm_metrics::eq8::distance_legibility(&r.tcp, &r.goals, t).unwrap();
+            let l = glmm_metrics::distance_legibility(&r.tcp, &r.goals, t).unwrap();
             assert!((l - d).abs() <= 1e-15 * d.max(1.0), "{l} vs {d}");
         }
         r

@@ -10,7 +10,7 @@ use std::path::Path;
 
 use common::{require_one_compute_thread, tiny, tiny_diffusion};
 use glmm_study::{RunOptions, StudyConfig};
-use kernels::Isa;
+use kernels::isa::Isa;
 
 #[test]
 fn portable_and_best_instruction_sets_write_identical_files() {

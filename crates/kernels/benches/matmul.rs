@@ -3,7 +3,8 @@
 //!   cargo bench -p kernels --bench matmul
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use kernels::{Isa, MatRef, matmul_with};
+use kernels::isa::Isa;
+use kernels::{MatRef, matmul_with};
 
 fn data(n: usize, seed: u32) -> Vec<f32> {
     (0..n)

@@ -6,5 +6,4 @@ pub mod isa;
 mod matmul;
 
 pub use error::{Error, Result};
-pub use isa::Isa;
 pub use matmul::{MatRef, matmul, matmul_with};

@@ -1,7 +1,8 @@
 //! Property: for any shape, strides and values (subnormals, signed zeros, large exponents
 //! included), every instruction set this CPU has gives the bits of the portable path.
 
-use kernels::{Isa, MatRef, matmul_with};
+use kernels::isa::Isa;
+use kernels::{MatRef, matmul_with};
 use proptest::prelude::*;
 
 fn value() -> impl Strategy<Value = f32> {

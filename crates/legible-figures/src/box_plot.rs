@@ -3,7 +3,7 @@
 //! chart in a plotters drawing area. Used by the Busch figures (normalised T_subject at the key
 //! blocks, Figs. 4, 7, 10) and the GLMM Fig. 4 (legibility per algorithm).
 //!
-//! [`box_plot`] draws on an area and neither fills its background nor presents it: a figure
+//! `box_plot.rs` draws on an area and neither fills its background nor presents it: a figure
 //! implementing [`crate::Draw`] fills, splits, calls it and presents.
 
 use glmm_metrics::stats::BoxStats;

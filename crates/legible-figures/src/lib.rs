@@ -2,7 +2,7 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
-pub mod box_plot;
+mod box_plot;
 mod error;
 mod fonts;
 mod line_chart;
@@ -11,6 +11,7 @@ mod scatter_chart;
 mod svg_png;
 
 pub use box_plot::{BoxPlotStyle, LabelPlacement, box_plot};
+pub use box_plot::{padded_range, palette99};
 pub use error::{Error, Result};
 pub use fonts::{DEJAVU_SANS, register_fonts};
 pub use line_chart::{Line, LineChart, LineChartStyle, LinePoint, line_chart, write_line_chart};

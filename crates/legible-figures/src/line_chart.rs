@@ -10,7 +10,7 @@ use plotters::prelude::*;
 use crate::box_plot::{padded_range, palette99};
 use crate::{Draw, write_svg_png};
 
-/// A whole figure of one [`line_chart`] on a white background.
+/// A whole figure of one `line_chart.rs` on a white background.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LineChart {
     /// The lines.

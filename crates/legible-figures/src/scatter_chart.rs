@@ -11,7 +11,7 @@ use plotters::prelude::*;
 use crate::box_plot::padded_range;
 use crate::{Draw, write_svg_png};
 
-/// A whole figure of one [`scatter_chart`] on a white background.
+/// A whole figure of one `scatter_chart.rs` on a white background.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScatterChart {
     /// The groups of points.

@@ -111,11 +111,7 @@ pub fn make(dir: &Path) -> Result<Vec<PathBuf>> {
 
     // URDF
     let d = dir.join("urdf");
-    out.push(write(
-        &d,
-        "panda.urdf",
-        glmm_sim::robot_description::PANDA_URDF.as_bytes(),
-    )?);
+    out.push(write(&d, "panda.urdf", glmm_sim::PANDA_URDF.as_bytes())?);
     out.push(write(&d, "small_arm.urdf", SMALL_URDF.as_bytes())?);
 
     // robomimic HDF5: ours (tiny) and the two h5py fixtures.

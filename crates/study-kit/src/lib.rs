@@ -7,8 +7,9 @@ pub mod fs;
 pub mod pool;
 #[cfg(feature = "progress")]
 pub mod progress;
-pub mod provenance;
+mod provenance;
 pub mod seeds;
 
 pub use error::{Error, Result};
 pub use provenance::Provenance;
+pub use provenance::{COMPARED_FIELDS, FILE_NAME as PROVENANCE_FILE, cpu_model};

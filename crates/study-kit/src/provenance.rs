@@ -33,7 +33,7 @@ pub struct Provenance {
     pub target: String,
     /// The CPU (`model name` of `/proc/cpuinfo`; `"unknown"` elsewhere).
     pub cpu_model: String,
-    /// The best instruction set of the float kernels this CPU has ([`kernels::Isa::best_available`]).
+    /// The best instruction set of the float kernels this CPU has ([`kernels::isa::Isa::best_available`]).
     pub cpu_best_isa: String,
     /// The instruction set the float kernels used ([`kernels::isa::active`]; lowered by
     /// `LEGIBLE_ISA`).
@@ -91,7 +91,7 @@ impl Provenance {
             profile: env!("LEGIBLE_BUILD_PROFILE").into(),
             target: env!("LEGIBLE_BUILD_TARGET").into(),
             cpu_model: cpu_model(),
-            cpu_best_isa: kernels::Isa::best_available().name().into(),
+            cpu_best_isa: kernels::isa::Isa::best_available().name().into(),
             isa: kernels::isa::active().name().into(),
             jobs,
             compute_threads: std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "unset".into()),
@@ -169,7 +169,7 @@ mod tests {
         assert_eq!(p.wall_s, 1.5);
         assert_eq!(p.cargo_lock_sha256.len(), 64, "{}", p.cargo_lock_sha256);
         assert!(p.rustc.starts_with("rustc "), "{}", p.rustc);
-        assert!(kernels::Isa::ALL.iter().any(|i| i.name() == p.isa));
+        assert!(kernels::isa::Isa::ALL.iter().any(|i| i.name() == p.isa));
         // This crate is tested from its git checkout.
         assert_eq!(p.commit.len(), 40, "{}", p.commit);
         assert!(p.tree_dirty.is_some());

@@ -2,6 +2,9 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+// One path per public item: the subcommands' modules are namespaces (`sweep::aggregate::summarise`,
+// `sweep::slurm::submit`), nothing of theirs is also at the root; the sweep file and the sweep folder,
+// which every subcommand shares, are private modules re-exported here.
 pub mod aggregate;
 pub mod cli;
 pub mod docs;
@@ -10,13 +13,11 @@ pub mod exec;
 pub mod goal;
 pub mod headline;
 pub mod local;
-pub mod plan;
+mod plan;
 pub mod provenance;
 pub mod slurm;
-pub mod spec;
+mod spec;
 
-pub use aggregate::{SweepSummary, aggregate};
 pub use error::{Error, Result};
-pub use local::{LocalOptions, run_local};
-pub use plan::Plan;
-pub use spec::{Run, StudyKind, Sweep, SweepFile};
+pub use plan::{DoneMarker, Lock, Plan, RECORD_FILES};
+pub use spec::{MAX_RUNS, Run, StudyKind, Sweep, SweepFile, config_id, run_id};

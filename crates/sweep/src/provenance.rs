@@ -2,7 +2,7 @@
 //! by the studies beside `summary.json`) compared field by field over the sweep.
 //!
 //! `sweep aggregate` puts a [`ProvenanceSummary`] in `sweep_summary.json` (per compared field of
-//! [`study_kit::provenance::COMPARED_FIELDS`] its distinct values, in the order of the runs, and
+//! [`study_kit::COMPARED_FIELDS`] its distinct values, in the order of the runs, and
 //! which runs have which when there is more than one; the wall and finishing times are left out,
 //! so the summary stays deterministic) and one line at the top of `tables.txt` and `tables.md`:
 //! "runs differ in: isa (avx2: 3 runs, avx512: 2 runs); …" or "all 5 runs: commit …", and how many
@@ -10,8 +10,8 @@
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use study_kit::COMPARED_FIELDS;
 use study_kit::Provenance;
-use study_kit::provenance::COMPARED_FIELDS;
 
 /// One value of a field and the runs that have it.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]

@@ -210,9 +210,9 @@ fn means_cis_and_tests_match_scipy() {
     assert_eq!(t.seeds, [0, 2]);
 
     // written files; the tables carry the numbers; the same input gives the same bytes
-    let w = sweep::aggregate(&plan).unwrap();
+    let w = sweep::aggregate::aggregate(&plan).unwrap();
     let bytes = std::fs::read(plan.dir.join("sweep_summary.json")).unwrap();
-    sweep::aggregate(&plan).unwrap();
+    sweep::aggregate::aggregate(&plan).unwrap();
     assert!(bytes == std::fs::read(plan.dir.join("sweep_summary.json")).unwrap());
     // no diffusion actor, no goal: the key is left out, so such summaries keep their bytes
     assert!(w.summary.goal.is_empty());
@@ -367,7 +367,7 @@ fn a_sweep_with_the_diffusion_actor_draws_the_frontier() {
         std::fs::write(plan.run_dir(run).join("summary.json"), summary.to_string()).unwrap();
         std::fs::write(plan.marker(run), "{}").unwrap();
     }
-    let w = sweep::aggregate(&plan).unwrap();
+    let w = sweep::aggregate::aggregate(&plan).unwrap();
     for stem in ["sweep_frontier_eq8_0", "sweep_frontier_posterior_1"] {
         let svg = plan.dir.join(format!("{stem}.svg"));
         assert!(w.files.contains(&svg), "{stem} not listed");
@@ -420,7 +420,7 @@ fn the_goal_of_issue_15_is_read_per_diffusion_setting_on_means_and_on_paired_int
         std::fs::write(plan.run_dir(run).join("summary.json"), summary.to_string()).unwrap();
         std::fs::write(plan.marker(run), "{}").unwrap();
     }
-    let w = sweep::aggregate(&plan).unwrap();
+    let w = sweep::aggregate::aggregate(&plan).unwrap();
     let goal = &w.summary.goal;
     // 2 configurations × 2 measures × 4 settings
     assert_eq!(goal.len(), 16);

@@ -128,9 +128,7 @@ fn killed_sweep_resumes_only_missing_runs_and_matches_uninterrupted() {
     child.wait().unwrap();
     // The group's members are gone once their locks can be taken (bounded wait).
     for _ in 0..100 {
-        if sweep::plan::Lock::try_take(&cut.join("runs").join(&interrupted).join("sweep.lock"))
-            .is_ok()
-        {
+        if sweep::Lock::try_take(&cut.join("runs").join(&interrupted).join("sweep.lock")).is_ok() {
             break;
         }
         std::thread::sleep(Duration::from_millis(20));
@@ -291,7 +289,7 @@ fn a_folder_of_another_sweep_is_refused_and_bad_files_fail_with_the_entry() {
     );
     // exec of a run that another process holds
     let run = planned.runs()[0].clone();
-    let _lock = sweep::plan::Lock::try_take(&planned.run_dir(&run).join("sweep.lock")).unwrap();
+    let _lock = sweep::Lock::try_take(&planned.run_dir(&run).join("sweep.lock")).unwrap();
     match sweep::exec::exec(&planned, &run, 1) {
         Err(sweep::Error::Busy { file }) => assert!(file.ends_with("sweep.lock")),
         other => panic!("expected Busy, got {other:?}"),

@@ -43,7 +43,7 @@ fn identical_records_give_the_single_line_and_no_wall_time() {
         p.finished_unix_s += k as u64;
         Some(p)
     });
-    let w = sweep::aggregate(&plan).unwrap();
+    let w = sweep::aggregate::aggregate(&plan).unwrap();
     let p = w.summary.provenance.as_ref().unwrap();
     assert!(p.differ_in.is_empty(), "{p:?}");
     assert_eq!((p.runs, p.without_record), (4, 0));
@@ -67,7 +67,7 @@ fn identical_records_give_the_single_line_and_no_wall_time() {
             && !text.contains("wall_s")
             && !text.contains("finished_unix_s")
     );
-    sweep::aggregate(&plan).unwrap();
+    sweep::aggregate::aggregate(&plan).unwrap();
     assert!(bytes == std::fs::read(plan.dir.join("sweep_summary.json")).unwrap());
 }
 
@@ -123,7 +123,7 @@ fn export_copies_provenance_where_there_is_one_and_old_records_still_aggregate()
         assert_eq!(f.is_file(), k < 2, "{}", f.display());
     }
     let copy = sweep::Plan::open(&dest).unwrap();
-    let w = sweep::aggregate(&copy).unwrap();
+    let w = sweep::aggregate::aggregate(&copy).unwrap();
     let p = w.summary.provenance.unwrap();
     assert_eq!((p.runs, p.without_record), (4, 2));
     let md = std::fs::read_to_string(dest.join("tables.md")).unwrap();

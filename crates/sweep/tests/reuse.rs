@@ -86,7 +86,7 @@ fn a_run_with_the_same_config_is_copied_from_the_other_sweep() {
         .iter()
         .find(|r| r.config_id == "vae_model.kl_weight=0.01")
         .unwrap();
-    for f in sweep::plan::RECORD_FILES {
+    for f in sweep::RECORD_FILES {
         assert!(
             std::fs::read(a_plan.run_dir(origin).join(f)).unwrap()
                 == std::fs::read(b_plan.run_dir(copied).join(f)).unwrap(),

@@ -29,7 +29,7 @@
 //!
 //! Layout: [`convert`] (f32 ↔ bf16), [`tanh`] ([`fast_tanh`]), `aligned` (64-byte aligned
 //! buffers), `amx_x86_64` (the AMX `asm!` kernel; `amx_dummy` without the `amx` feature or off
-//! x86-64 Linux) and [`mlp`] ([`Bf16Mlp`]). The crate's only `asm!` is in `amx_x86_64`; its
+//! x86-64 Linux) and `mlp.rs` ([`Bf16Mlp`]). The crate's only `asm!` is in `amx_x86_64`; its
 //! `unsafe` blocks are listed in the crate README ("Unsafe code").
 
 use std::sync::OnceLock;

@@ -16,10 +16,10 @@
 //! ([`crate::vae::HostVae`], [`crate::legibility_classifier::HostClassifier`]) with
 //! single-threaded gemm, so a policy is independent of further training of its source model.
 //! [`GlmmConfig::precision`] = [`InferencePrecision::Bf16`] runs the GLMM decoder and classifier in
-//! bf16 with f32 accumulation ([`crate::bf16`], Intel AMX where usable); F32 is the default.
+//! bf16 with f32 accumulation (`bf16.rs`, Intel AMX where usable); F32 is the default.
 //!
-//! Layout: [`glmm`] ([`GlmmPolicy`]), [`vae`] ([`VaePolicy`]), [`ood_filter`] ([`OodFilter`]);
-//! the shared host inference helpers are in [`crate::host`].
+//! Layout: [`glmm`] ([`GlmmPolicy`]), `vae.rs` ([`VaePolicy`]), [`ood_filter`] ([`OodFilter`]);
+//! the shared host inference helpers are in `host.rs`.
 
 pub(crate) mod action_queue;
 pub(crate) mod glmm;

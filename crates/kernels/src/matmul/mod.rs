@@ -89,10 +89,10 @@ thread_local! {
     static PACKED_B: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
-/// [`matmul`] on a given instruction set (tests and benches compare the paths with it).
+/// `matmul.rs` on a given instruction set (tests and benches compare the paths with it).
 ///
 /// # Panics
-/// As [`matmul`], and if this CPU lacks `isa` ([`Isa::is_available`]).
+/// As `matmul.rs`, and if this CPU lacks `isa` ([`Isa::is_available`]).
 #[allow(clippy::too_many_arguments)]
 pub fn matmul_with(
     isa: Isa,

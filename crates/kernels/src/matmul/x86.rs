@@ -207,7 +207,7 @@ macro_rules! body {
             }
         }
 
-        /// [`matmul`] for `k ≤ KC` terms.
+        /// `matmul.rs` for `k ≤ KC` terms.
         #[target_feature(enable = $features)]
         #[allow(clippy::too_many_arguments)]
         unsafe fn matmul_block(
