@@ -15,7 +15,7 @@
 
 use std::collections::BTreeMap;
 
-use glmm_metrics::stats::{self, BoxStats};
+use legible_stats::{self as stats, BoxStats};
 use serde::{Deserialize, Serialize};
 
 use crate::protocol::{Session, TrialRecord};
@@ -120,7 +120,7 @@ pub struct Test {
     pub p_value: f64,
 }
 
-fn to_test(r: glmm_metrics::Result<stats::TestResult>) -> Option<Test> {
+fn to_test(r: legible_stats::Result<stats::TestResult>) -> Option<Test> {
     r.ok().map(|t| Test {
         statistic: t.statistic,
         p_value: t.p_value,

@@ -13,7 +13,7 @@
 
 use std::path::Path;
 
-use glmm_metrics::stats::BoxStats;
+use legible_stats::BoxStats;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 

@@ -41,6 +41,9 @@ pub enum Error {
     /// A metrics error (Eq. 8 scoring).
     #[error(transparent)]
     Metrics(#[from] glmm_metrics::Error),
+    /// A statistics error (the demos' histogram).
+    #[error(transparent)]
+    Stats(#[from] legible_stats::Error),
 
     /// A figure could not be drawn or written.
     #[error(transparent)]

@@ -4,8 +4,8 @@
 
 use std::collections::BTreeMap;
 
-use glmm_metrics::stats::{HistogramBin, histogram};
 use glmm_metrics::{distance_legibility, start_term};
+use legible_stats::{HistogramBin, histogram};
 use robomimic::Demo;
 use serde::{Deserialize, Serialize};
 

@@ -9,11 +9,11 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use glmm_metrics::stats::histogram_in;
 use glmm_metrics::{Eq8Normaliser, NormaliserMode, distance_legibility, start_term};
 use glmm_models::ObsLayout;
 use glmm_sim::TwoBlockConfig;
 use indicatif::ProgressBar;
+use legible_stats::histogram_in;
 use serde::{Deserialize, Serialize};
 
 use super::config::StudyConfig;

@@ -8,8 +8,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use glmm_metrics::stats::pearson;
 use glmm_metrics::{Eq8Normaliser, distance, start_term};
+use legible_stats::pearson;
 
 use super::policies::Algorithm;
 use super::rollouts::{Rollout, Runs};
@@ -228,7 +228,7 @@ pub fn length_confound(runs: &Runs, legibility: &[Vec<f64>]) -> Vec<LengthConfou
                 .collect();
             LengthConfound {
                 name,
-                // `glmm_metrics::stats::pearson` refuses unequal lengths; the study's copy used
+                // `legible_stats::pearson` refuses unequal lengths; the study's copy used
                 // the common prefix (the lengths are equal: one legibility per scored success).
                 r_steps_legibility: {
                     let n = steps.len().min(leg.len());
@@ -316,7 +316,7 @@ pub struct PairedComparison {
     /// its intercept is the legibility difference at equal length, with its t-test
     /// (None with fewer than 3 pairs or no spread in the length differences).
     #[serde(default)]
-    pub length_adjusted: Option<glmm_metrics::stats::LinearFit>,
+    pub length_adjusted: Option<legible_stats::LinearFit>,
 }
 
 /// Paired comparisons of `name` against each of `baselines` (those missing from `runs` are
@@ -351,10 +351,10 @@ pub fn paired_comparisons(
             }
         }
         let diff: Vec<f64> = x.iter().zip(&y).map(|(a, c)| a - c).collect();
-        let length_adjusted = glmm_metrics::stats::linear_fit(&dlen, &diff).ok();
+        let length_adjusted = legible_stats::linear_fit(&dlen, &diff).ok();
         let n = x.len();
         let wilcoxon_p = if n >= 2 {
-            glmm_metrics::stats::wilcoxon_signed_rank(&x, &y)
+            legible_stats::wilcoxon_signed_rank(&x, &y)
                 .ok()
                 .map(|t| t.p_value)
         } else {

@@ -95,6 +95,9 @@ pub enum Error {
     /// An error of the `glmm-metrics` crate.
     #[error(transparent)]
     Metrics(#[from] glmm_metrics::Error),
+    /// An error of the `legible-stats` crate (a statistical test or interval).
+    #[error(transparent)]
+    Stats(#[from] legible_stats::Error),
 
     /// An error of the `glmm-sim` crate.
     #[error(transparent)]

@@ -4,9 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
-use glmm_metrics::stats::BoxStats;
 use legible_figures::pictures::{PathStyle, SceneSketch, StyledPath, draw_scene};
 use legible_figures::{BoxPlotStyle, Draw, box_plot, write_svg_png};
+use legible_stats::BoxStats;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 

@@ -11,7 +11,8 @@
 //! increasing in L, so β = logit(0.95) / median(L) in closed form. The times of a path are its
 //! control steps at the simulator's control period.
 
-use glmm_metrics::{GoalPosterior, GoalPosteriorConfig, stats};
+use glmm_metrics::{GoalPosterior, GoalPosteriorConfig};
+use legible_stats as stats;
 use serde::{Deserialize, Serialize};
 
 use super::policies::Algorithm;

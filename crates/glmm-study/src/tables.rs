@@ -10,8 +10,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use glmm_metrics::stats::{self, BoxStats};
 use glmm_metrics::{self as eq8, Eq8Normaliser, Eq8Summary};
+use legible_stats::{self as stats, BoxStats};
 use serde::{Deserialize, Serialize};
 
 use super::policies::Algorithm;

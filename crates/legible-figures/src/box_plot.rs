@@ -6,7 +6,7 @@
 //! `box_plot.rs` draws on an area and neither fills its background nor presents it: a figure
 //! implementing [`crate::Draw`] fills, splits, calls it and presents.
 
-use glmm_metrics::stats::BoxStats;
+use legible_stats::BoxStats;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -248,7 +248,7 @@ pub fn box_plot<DB: DrawingBackend>(
 mod tests {
     use super::*;
     use crate::{Draw, write_svg_png};
-    use glmm_metrics::stats::box_stats;
+    use legible_stats::box_stats;
 
     struct Boxes(Vec<(String, Option<BoxStats>)>, BoxPlotStyle);
 

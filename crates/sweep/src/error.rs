@@ -151,7 +151,7 @@ pub enum Error {
         what: String,
         /// The statistic's error.
         #[source]
-        source: glmm_metrics::Error,
+        source: legible_stats::Error,
     },
     /// Writing a file atomically failed.
     #[error(transparent)]

@@ -111,7 +111,7 @@ pub fn comparison_text(t: &SeedTest) -> String {
                     ": Wilcoxon signed-rank across seeds p = {} ({}",
                     p_value(w.p_value),
                     match w.method {
-                        glmm_metrics::PMethod::Normal => "normal approximation",
+                        legible_stats::PMethod::Normal => "normal approximation",
                         _ => "exact",
                     }
                 );

@@ -4,7 +4,7 @@
 //! configuration's tests as one Holm family per kind of p. Which pairs a study compares is its own
 //! (`glmm::comparisons`, `busch::comparison`).
 
-use glmm_metrics::stats::{TestResult, holm_adjust, welch_t_test, wilcoxon_signed_rank};
+use legible_stats::{TestResult, holm_adjust, welch_t_test, wilcoxon_signed_rank};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 

@@ -19,7 +19,7 @@
 //!   runs list it.
 //! * Every configuration's tests are one family: beside each raw p (Wilcoxon and pooled Welch,
 //!   each its own family) is its Holm-adjusted p over the tests of that configuration
-//!   ([`glmm_metrics::stats::holm_adjust`]).
+//!   ([`legible_stats::holm_adjust`]).
 //! * Busch: Experiment A (DMP) vs B (viapoint) on `optimisation_change_percent` (the change of
 //!   normalised T_subject from habituation end to optimisation end) per seed, Wilcoxon over seeds,
 //!   and the pooled Welch test over every observer's `observer_drop_percent`.

@@ -5,7 +5,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use glmm_metrics::stats::{MeanCi, mean_ci};
+use legible_stats::{MeanCi, mean_ci};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 

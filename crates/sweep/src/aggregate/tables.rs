@@ -4,7 +4,7 @@
 
 use std::fmt::Write as _;
 
-use glmm_metrics::stats::{PMethod, TestResult};
+use legible_stats::{PMethod, TestResult};
 
 use super::shape;
 use super::summary::{Metric, SweepSummary, series};
