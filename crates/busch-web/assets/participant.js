@@ -2,6 +2,8 @@
 // Each trial: fetch the motion (per-frame link poses computed on the server from the URDF's FK),
 // a short fixation, then playback on the requestAnimationFrame clock. T_subject is
 // performance.now() at the press minus the rAF timestamp of the first frame of motion.
+// The press is sent the moment it is made (the motion plays on): a reload or a closed page after
+// it loses nothing. No server text or stored value is parsed as HTML: messages are text nodes.
 import * as THREE from '/assets/three/three.module.js';
 
 const id = decodeURIComponent(location.pathname.split('/').pop());
@@ -18,9 +20,10 @@ const legible = {
 };
 window.legible = legible;
 
-async function api(method, path, body) {
+// `keepalive`: the request outlives the page (a press made just before a reload or a close).
+async function api(method, path, body, keepalive = false) {
   const r = await fetch(`/api/p/${encodeURIComponent(id)}/${path}`, {
-    method, headers: { 'x-participant-key': key, 'content-type': 'application/json' },
+    method, keepalive, headers: { 'x-participant-key': key, 'content-type': 'application/json' },
     body: body === undefined ? undefined : JSON.stringify(body),
   });
   const text = await r.text();
@@ -37,7 +40,15 @@ async function retry(fn) {
 }
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
-function message(html) { $('message-text').innerHTML = html; $('message').classList.add('on'); }
+// A heading (or null) and paragraphs, as text: the server's error messages are shown verbatim.
+function message(title, ...paragraphs) {
+  const nodes = [];
+  if (title !== null) { const h = document.createElement('h2'); h.textContent = title; nodes.push(h); }
+  for (const t of paragraphs) { const p = document.createElement('p'); p.textContent = String(t); nodes.push(p); }
+  $('message-text').replaceChildren(...nodes);
+  $('message').classList.add('on');
+}
+const errorText = (r) => String((r && r.json && r.json.error) || `the server answered ${r && r.status}`);
 function clearMessage() { $('message').classList.remove('on'); }
 
 // ---- the scene ----
@@ -117,6 +128,9 @@ function pressed(button, source, at) {
   const t = (at - legible.onset) / 1000;
   legible.press = { button, t, source, handlingMs: performance.now() - at };
   $('key' + button).classList.add('chosen');
+  // Sent now, not when the motion ends: the answer is stored even if the page goes away.
+  const body = { trial: legible.trial, pressed: button, t_subject: t, onset_epoch_ms: legible.onsetEpoch, source };
+  legible.pressSent = retry(() => api('POST', 'press', body, true));
 }
 addEventListener('keydown', (e) => {
   const k = e.key.toLowerCase();
@@ -140,6 +154,7 @@ function play(tr) {
     legible.state = 'motion';
     legible.onset = null;
     legible.press = null;
+    legible.pressSent = null;
     legible.frameTimes = [];
     light(null);
     const end = tr.times[tr.times.length - 1];
@@ -167,13 +182,13 @@ async function runTrials() {
   for (;;) {
     if (legible.pauseRequested) {
       legible.paused = true; legible.state = 'paused';
-      message('<h2>Paused</h2><p>Press <b>P</b> to continue.</p>');
+      message('Paused', 'Press P to continue.');
       await new Promise((r) => { resumePause = r; });
     }
     legible.state = 'loading';
     const r = await retry(() => api('GET', 'trial'));
-    if (r.status === 410) { legible.state = 'done'; message('<h2>Thank you!</h2><p>The session is complete.</p>'); return; }
-    if (r.status !== 200) { legible.state = 'error'; legible.error = r.json; message(`<p>Error: ${r.json && r.json.error}</p>`); return; }
+    if (r.status === 410) { legible.state = 'done'; message('Thank you!', 'The session is complete.'); return; }
+    if (r.status !== 200) { legible.state = 'error'; legible.error = r.json; message(null, `Error: ${errorText(r)}`); return; }
     const tr = r.json;
     legible.trial = tr.trial;
     legible.robotButton = tr.robot_pressed;
@@ -188,11 +203,9 @@ async function runTrials() {
     $('feedback').textContent = '';
     await play(tr);
     legible.state = 'sending';
-    const p = legible.press;
-    const body = { trial: tr.trial, pressed: p.button, t_subject: p.t, onset_epoch_ms: legible.onsetEpoch, source: p.source };
-    const reply = await retry(() => api('POST', 'press', body));
+    const reply = await legible.pressSent;  // sent at the press; usually answered by now
     legible.lastReply = reply;
-    if (reply.status !== 200) { legible.state = 'error'; legible.error = reply.json; message(`<p>Error: ${reply.json && reply.json.error}</p><p>Reload the page to continue.</p>`); return; }
+    if (reply.status !== 200) { legible.state = 'error'; legible.error = reply.json; message(null, `Error: ${errorText(reply)}`, 'Reload the page to continue.'); return; }
     legible.state = 'feedback';
     // The robot may press no button (its exploration can miss both): a neutral message, not ✓/✗.
     legible.feedback = tr.robot_pressed === null ? 'The robot did not press a button'
@@ -216,7 +229,7 @@ async function main() {
   buildScene(sc);
   renderer.render(scene, camera);
   const st = await retry(() => api('GET', 'status'));
-  if (st.status !== 200) { legible.state = 'error'; message(`<p>${st.json && st.json.error}</p>`); return; }
+  if (st.status !== 200) { legible.state = 'error'; legible.error = st.json; message(null, errorText(st)); return; }
   if (!st.json.consent) {
     // The session's own length: its trials, and an estimate of the time they take.
     const left = st.json.n_trials - st.json.n_done;
@@ -228,7 +241,7 @@ async function main() {
     $('agree').addEventListener('change', (e) => { $('start').disabled = !e.target.checked; });
     await new Promise((r) => $('start').addEventListener('click', r));
     const c = await retry(() => api('POST', 'consent'));
-    if (c.status !== 200) { message(`<p>${c.json && c.json.error}</p>`); return; }
+    if (c.status !== 200) { legible.state = 'error'; message(null, errorText(c)); return; }
     $('consent').classList.remove('on');
   }
   await runTrials();

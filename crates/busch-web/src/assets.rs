@@ -24,3 +24,36 @@ pub(crate) fn get(name: &str) -> Option<(&'static str, &'static [u8])> {
         _ => return None,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::get;
+
+    /// The pages' own scripts and markup never hand a string to the HTML parser: no
+    /// `innerHTML`, `outerHTML`, `insertAdjacentHTML`, `document.write` or inline handler, so no
+    /// server text or stored value (an id from a recruitment link) can become markup.
+    #[test]
+    fn the_pages_never_parse_text_as_html() {
+        for name in [
+            "participant.js",
+            "experimenter.js",
+            "participant.html",
+            "experimenter.html",
+            "index.html",
+        ] {
+            let (_, bytes) = get(name).unwrap();
+            let text = std::str::from_utf8(bytes).unwrap();
+            for sink in [
+                "innerHTML",
+                "outerHTML",
+                "insertAdjacentHTML",
+                "document.write",
+                "onerror=",
+                "onclick=",
+                "onload=",
+            ] {
+                assert!(!text.contains(sink), "{name} uses `{sink}`");
+            }
+        }
+    }
+}

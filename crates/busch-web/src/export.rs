@@ -71,13 +71,17 @@ fn agreed<T: PartialEq + std::fmt::Debug>(
     Ok(per_participant.into_iter().next().map(|(_, v)| v))
 }
 
+/// The file of the export that lists every showing of every exported trial ([`crate::Showing`]).
+pub const SHOWINGS_FILE: &str = "showings.json";
+
 /// Writes the export into the configured `export_dir`; returns what was written.
 ///
 /// C's source observers (`summary.json`'s `C.dmp_source_observer` / `viapoint_source_observer`,
 /// indices among the exported A / B sessions) come from the C participants' stored `source`;
 /// D's label → source mapping (`D.sources`) from the D participants' stored `source`, checked
 /// to be the same for all of them. Participants of one group that started from different
-/// sources get a 409 and nothing is written: the summary holds one source per group.
+/// sources get a 409 and nothing is written: the summary holds one source per group. Beside the
+/// study's outputs, [`SHOWINGS_FILE`] lists every showing of every exported participant's trials.
 pub fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Value> {
     let a = complete(app, Experiment::A)?;
     let b = complete(app, Experiment::B)?;
@@ -175,6 +179,13 @@ pub fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Value> {
         .map_err(ApiError::internal)?;
     let out = &app.config().export_dir;
     busch_study::write_outputs(out, &cfg, &summary).map_err(ApiError::internal)?;
+    // Every showing of every exported participant's trials (a replay after a reload is data).
+    let mut showings = Vec::new();
+    for id in &ids {
+        showings.extend(app.with_store(|s| s.showings(id))?);
+    }
+    study_kit::fs::write_json_atomic(&out.join(SHOWINGS_FILE), &showings)
+        .map_err(ApiError::internal)?;
     Ok(serde_json::json!({
         "out": out.display().to_string(),
         "participants": ids,

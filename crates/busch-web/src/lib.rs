@@ -23,6 +23,6 @@ pub use app::trajectory_hash;
 pub use config::{WebConfig, random_token};
 pub use error::{Error, Result};
 pub use evaluator::BrowserPress;
-pub use export::{ExportRequest, export};
+pub use export::{ExportRequest, SHOWINGS_FILE, export};
 pub use server::{ServerHandle, router};
-pub use store::{ParticipantRow, Store, TrialRow};
+pub use store::{ParticipantRow, Showing, Store, TrialRow};

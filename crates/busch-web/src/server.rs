@@ -98,11 +98,23 @@ async fn status(
     to_json(&v)
 }
 
+/// The most a consent request may carry: nothing, or the empty JSON object.
+const MAX_CONSENT_BODY: usize = 16;
+
 async fn consent(
     State(app): State<Arc<App>>,
     Path(id): Path<String>,
     h: HeaderMap,
+    body: Bytes,
 ) -> ApiResult<Response> {
+    // Consent is the act of posting; the request carries no data (at most `{}`).
+    let trimmed = body.trim_ascii();
+    if body.len() > MAX_CONSENT_BODY || !(trimmed.is_empty() || trimmed == b"{}") {
+        return Err(ApiError::new(
+            400,
+            "a consent request has no body (or `{}`)",
+        ));
+    }
     let key = participant_key(&h);
     let v = blocking(move || app.consent(&id, key.as_deref())).await?;
     to_json(&v)

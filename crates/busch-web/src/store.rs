@@ -6,7 +6,12 @@
 //!              shown_trial, shown_ms)
 //! trials(participant, trial, PK(participant, trial), phase, button, label, theta_json, traj_hash,
 //!        served_ms, onset_epoch_ms, pressed, t_subject, source, received_ms, record_json)
+//! showings(participant, trial, showing, PK(participant, trial, showing), served_ms)
 //! ```
+//!
+//! A trial is shown once per time the page fetches it: a reload or a closed lid before the press
+//! shows it again, and every showing is a row of `showings` (a replay is data). The trial row's
+//! `served_ms` is the showing the press was made in, the last one before the press was stored.
 
 use std::path::{Path, PathBuf};
 
@@ -72,7 +77,8 @@ pub struct TrialRow {
     pub theta_json: String,
     /// SHA-256 of the played joint trajectory (times and angles, f64 little endian).
     pub traj_hash: String,
-    /// When the server first handed the trial to the page (ms since the Unix epoch).
+    /// When the server handed the trial to the page for the showing the press was made in, the
+    /// last before the press (ms since the Unix epoch); every showing is in [`Store::showings`].
     pub served_ms: i64,
     /// The page's wall clock at motion onset (ms since the Unix epoch), as reported.
     pub onset_epoch_ms: Option<f64>,
@@ -127,7 +133,27 @@ CREATE TABLE IF NOT EXISTS trials (
     record_json TEXT NOT NULL,
     PRIMARY KEY (participant, trial)
 ) STRICT;
+CREATE TABLE IF NOT EXISTS showings (
+    participant TEXT NOT NULL REFERENCES participants(id),
+    trial INTEGER NOT NULL,
+    showing INTEGER NOT NULL,
+    served_ms INTEGER NOT NULL,
+    PRIMARY KEY (participant, trial, showing)
+) STRICT;
 ";
+
+/// One showing of a trial: the page fetched it (first showing 0, a replay after a reload 1, …).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Showing {
+    /// Participant id.
+    pub participant: String,
+    /// Trial index.
+    pub trial: usize,
+    /// 0 for the first showing of the trial, 1 for the first replay, …
+    pub showing: usize,
+    /// When the server handed the trial to the page (ms since the Unix epoch).
+    pub served_ms: i64,
+}
 
 fn u(v: i64) -> usize {
     usize::try_from(v).unwrap_or(0)
@@ -277,6 +303,60 @@ impl Store {
         Ok(())
     }
 
+    /// Records a showing of trial `trial` of `id` at `at_ms` and returns it (its index is the
+    /// number of earlier showings of that trial).
+    pub fn record_showing(&mut self, id: &str, trial: usize, at_ms: i64) -> Result<Showing> {
+        let path = self.path.clone();
+        let err = |source| Error::Db {
+            path: path.clone(),
+            source,
+        };
+        let tx = self.conn.transaction().map_err(err)?;
+        let n: i64 = tx
+            .query_row(
+                "SELECT COUNT(*) FROM showings WHERE participant = ?1 AND trial = ?2",
+                params![id, trial as i64],
+                |r| r.get(0),
+            )
+            .map_err(err)?;
+        tx.execute(
+            "INSERT INTO showings (participant, trial, showing, served_ms) VALUES (?1, ?2, ?3, ?4)",
+            params![id, trial as i64, n, at_ms],
+        )
+        .map_err(err)?;
+        tx.commit().map_err(err)?;
+        Ok(Showing {
+            participant: id.to_string(),
+            trial,
+            showing: u(n),
+            served_ms: at_ms,
+        })
+    }
+
+    /// Every showing of `participant`'s trials, in trial and showing order.
+    pub fn showings(&self, participant: &str) -> Result<Vec<Showing>> {
+        let mut st = self
+            .conn
+            .prepare(
+                "SELECT participant, trial, showing, served_ms FROM showings
+                 WHERE participant = ?1 ORDER BY trial, showing",
+            )
+            .map_err(|e| self.err(e))?;
+        let rows = st
+            .query_map([participant], |r| {
+                Ok(Showing {
+                    participant: r.get(0)?,
+                    trial: u(r.get(1)?),
+                    showing: u(r.get(2)?),
+                    served_ms: r.get(3)?,
+                })
+            })
+            .map_err(|e| self.err(e))?
+            .collect::<rusqlite::Result<Vec<_>>>()
+            .map_err(|e| self.err(e))?;
+        Ok(rows)
+    }
+
     /// Records consent (first time only).
     pub fn consent(&mut self, id: &str, at_ms: i64) -> Result<()> {
         self.conn
@@ -412,6 +492,27 @@ mod tests {
             state_json: state_json.into(),
             shown: None,
         }
+    }
+
+    #[test]
+    fn every_showing_is_recorded_in_order_and_survives_a_reopen() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.sqlite");
+        let mut st = Store::open(&path).unwrap();
+        assert!(st.insert_participant(&row("{}")).unwrap());
+        assert_eq!(st.record_showing("p1", 0, 10).unwrap().showing, 0);
+        assert_eq!(st.record_showing("p1", 0, 20).unwrap().showing, 1);
+        assert_eq!(st.record_showing("p1", 1, 30).unwrap().showing, 0);
+        drop(st);
+        let st = Store::open(&path).unwrap();
+        let got: Vec<(usize, usize, i64)> = st
+            .showings("p1")
+            .unwrap()
+            .iter()
+            .map(|s| (s.trial, s.showing, s.served_ms))
+            .collect();
+        assert_eq!(got, vec![(0, 0, 10), (0, 1, 20), (1, 0, 30)]);
+        assert!(st.showings("nobody").unwrap().is_empty());
     }
 
     #[test]

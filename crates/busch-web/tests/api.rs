@@ -84,18 +84,25 @@ fn bad_inputs_get_their_4xx_and_change_nothing() {
             404,
         ),
         (
-            "another participant's key",
+            "another participant's key (answered as an unknown id: ids cannot be enumerated)",
             "/api/p/p1/press",
             vec![("x-participant-key", key2.clone())],
             r#"{"trial":1,"pressed":0,"t_subject":0.5}"#.into(),
-            403,
+            404,
         ),
         (
             "no key",
             "/api/p/p1/press",
             vec![],
             r#"{"trial":1,"pressed":0,"t_subject":0.5}"#.into(),
-            403,
+            404,
+        ),
+        (
+            "a consent request with a body",
+            "/api/p/p2/consent",
+            vec![("x-participant-key", key2.clone())],
+            r#"{"agree":true,"padding":"xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx"}"#.into(),
+            400,
         ),
         (
             "not the current trial",
@@ -233,7 +240,7 @@ fn bad_inputs_get_their_4xx_and_change_nothing() {
     }
     // GETs: a trial of an unknown participant, a wrong key, before consent.
     assert_eq!(c.get("/api/p/nobody/trial", &key_header(&key)).0, 404);
-    assert_eq!(c.get("/api/p/p1/trial", &key_header(&key2)).0, 403);
+    assert_eq!(c.get("/api/p/p1/trial", &key_header(&key2)).0, 404);
     assert_eq!(c.get("/api/p/p2/trial", &key_header(&key2)).0, 409);
     assert_eq!(c.get("/api/exp/participants", &[]).0, 401);
     assert_eq!(digest(), before);
@@ -373,5 +380,55 @@ fn a_press_for_a_trial_never_shown_is_refused() {
     let r = do_trial(&c, "p1", &key, 0.5);
     assert_eq!(r["record"]["trial"].as_u64(), Some(0));
     assert_eq!(r["duplicate"], false);
+    server.stop();
+}
+
+/// An unknown id and a known id with a wrong key get the same answer, byte for byte, and no part
+/// of the request (a hostile id included) is echoed back; consent takes no body but `{}`.
+#[test]
+fn unknown_ids_and_wrong_keys_are_answered_alike_and_nothing_is_echoed() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(config(dir.path(), short_protocol()));
+    let c = Client::new(&server);
+    let key = c.create("p1", "A");
+    let hostile = "%3Cimg%20src%3Dx%20onerror%3Dalert(1)%3E";
+    let mut answers = Vec::new();
+    for (path, k) in [
+        (format!("/api/p/{hostile}/status"), key.as_str()),
+        ("/api/p/nobody/status".to_string(), key.as_str()),
+        ("/api/p/p1/status".to_string(), "wrong"),
+        ("/api/p/p1/status".to_string(), ""),
+    ] {
+        let (s, v) = c.get(&path, &key_header(k));
+        let text = v.to_string();
+        assert!(
+            !text.contains("img") && !text.contains("nobody"),
+            "{path}: echoed: {text}"
+        );
+        answers.push((s, text));
+    }
+    assert!(
+        answers.iter().all(|a| a == &answers[0]),
+        "answers differ: {answers:?}"
+    );
+    assert_eq!(answers[0].0, 404);
+    // Consent: no body, or the empty object; anything else is refused and changes nothing.
+    assert_eq!(
+        c.post("/api/p/p1/consent", &key_header(&key), "[1, 2, 3]")
+            .0,
+        400
+    );
+    assert_eq!(
+        c.get("/api/p/p1/status", &key_header(&key)).1["consent"],
+        false
+    );
+    assert_eq!(
+        c.post("/api/p/p1/consent", &key_header(&key), " {} ").0,
+        200
+    );
+    assert_eq!(
+        c.get("/api/p/p1/status", &key_header(&key)).1["consent"],
+        true
+    );
     server.stop();
 }

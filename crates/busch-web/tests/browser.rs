@@ -507,3 +507,168 @@ fn experimenter_page_shows_progress() -> anyhow::Result<()> {
     server.stop();
     Ok(())
 }
+
+/// Text that looks like HTML never runs: a hostile id in a participant link, and hostile values
+/// typed into the experimenter's form, are shown as text on both pages (no element is made from
+/// them, no handler runs), and the server's answer to the link carries nothing of the request.
+#[test]
+fn hostile_ids_are_shown_as_text_on_both_pages() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let server = start(config(dir.path(), short_protocol()));
+    let c = Client::new(&server);
+    c.create("a1", "A");
+    let hostile = "%3Cimg%20src%3Dx%20onerror%3D%22document.title%3D'pwned'%22%3E";
+    let mut b = Browser::launch(&format!("{}/p/{hostile}?key=x", c.base))?;
+    b.wait_for(
+        "!!(window.legible && legible.state === 'error')",
+        Duration::from_secs(30),
+    )?;
+    // The onerror handler would have run by now if an <img> had been made (src=x fails at once).
+    std::thread::sleep(Duration::from_millis(300));
+    let text = b.eval("document.getElementById('message-text').textContent")?;
+    assert_eq!(
+        text.as_str(),
+        Some("unknown participant or wrong key"),
+        "the server's message, as text"
+    );
+    assert_eq!(
+        b.eval("document.querySelectorAll('#message-text img').length")?
+            .as_u64(),
+        Some(0)
+    );
+    assert_ne!(b.eval("document.title")?.as_str(), Some("pwned"));
+    // The experimenter page: a source id and a participant id that are HTML come back in the
+    // server's refusals (the source is named in it), shown as text.
+    let mut e = Browser::launch(&format!("{}/experimenter?token={}", c.base, common::TOKEN))?;
+    e.wait_for(
+        "document.getElementById('rows').textContent.includes('a1')",
+        Duration::from_secs(30),
+    )?;
+    let payload = "<img src=x onerror=\"document.title='pwned'\">";
+    for (pid, exp, source) in [("c1", "C", payload), (payload, "A", "")] {
+        let js = format!(
+            "(() => {{ document.getElementById('created').textContent = ''; \
+             document.getElementById('pid').value = {pid:?}; document.getElementById('exp').value = {exp:?}; \
+             document.getElementById('source').value = {source:?}; \
+             document.getElementById('create').requestSubmit(); return true; }})()"
+        );
+        e.eval(&js)?;
+        e.wait_for(
+            "document.getElementById('created').textContent.length > 0",
+            Duration::from_secs(10),
+        )?;
+        std::thread::sleep(Duration::from_millis(300));
+        let shown = e.eval("document.getElementById('created').textContent")?;
+        let shown = shown.as_str().unwrap_or("");
+        assert!(
+            !shown.starts_with("Participant link"),
+            "{pid:?}/{source:?}: refused, not created: {shown}"
+        );
+        assert_eq!(
+            e.eval("document.querySelectorAll('#created img, #rows img').length")?
+                .as_u64(),
+            Some(0),
+            "{pid:?}/{source:?}: no element made from the text ({shown})"
+        );
+        assert_ne!(e.eval("document.title")?.as_str(), Some("pwned"));
+    }
+    server.stop();
+    Ok(())
+}
+
+/// A press is stored when it is made, not when the motion ends: pressed at 0.5 s, the page
+/// reloaded at 1.5 s (the motion lasts 3.4 s), the press is kept and the page resumes at the next
+/// trial. A reload before any press shows the trial again, and both showings are recorded; the
+/// stored press carries the second showing's time, and the export lists every showing.
+#[test]
+fn a_press_survives_a_reload_and_every_showing_is_recorded() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let server = start(config(dir.path(), short_protocol()));
+    let c = Client::new(&server);
+    let key = c.create("r1", "A");
+    assert_eq!(
+        c.post(
+            "/api/p/r1/consent",
+            &[("x-participant-key", key.as_str())],
+            ""
+        )
+        .0,
+        200
+    );
+    let url = format!("{}/p/r1?key={key}", c.base);
+    let mut b = Browser::launch(&url)?;
+    let onset_of = |b: &mut Browser, trial: u64| -> anyhow::Result<f64> {
+        b.wait_for("!!window.legible", Duration::from_secs(30))?;
+        let onset = b.eval("legible.waitOnset().then((o) => o.trial)")?;
+        assert_eq!(onset.as_u64(), Some(trial));
+        Ok(b.eval("legible.onsetEpoch")?.as_f64().unwrap())
+    };
+    // Trial 0: the press at 0.5 s, the reload at 1.5 s, long before the motion ends.
+    let onset = onset_of(&mut b, 0)?;
+    let robot = b.eval("legible.robotButton")?.as_u64().unwrap_or(0);
+    b.key_at(if robot == 0 { 'j' } else { 'f' }, onset + 500.0)?;
+    let now_ms = || {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_secs_f64()
+            * 1000.0
+    };
+    std::thread::sleep(Duration::from_secs_f64(
+        ((onset + 1500.0 - now_ms()) / 1000.0).max(0.0),
+    ));
+    assert_eq!(
+        b.eval("legible.state")?.as_str(),
+        Some("motion"),
+        "the motion still plays at the reload"
+    );
+    b.call("Page.reload", serde_json::json!({}))?;
+    // The page resumes at trial 1: trial 0's press was stored at the press.
+    let onset1 = onset_of(&mut b, 1)?;
+    let row0 = server
+        .app()
+        .with_store(|s| s.trial("r1", 0))?
+        .expect("trial 0's press is stored");
+    assert!(
+        (row0.t_subject * 1000.0 - 500.0).abs() <= 20.0,
+        "stored {} s, pressed at 0.5 s",
+        row0.t_subject
+    );
+    assert_eq!(row0.pressed as u64, robot);
+    // Trial 1: reloaded at 1 s with no press, so it is shown again; pressed in the replay.
+    std::thread::sleep(Duration::from_secs_f64(
+        ((onset1 + 1000.0 - now_ms()) / 1000.0).max(0.0),
+    ));
+    b.call("Page.reload", serde_json::json!({}))?;
+    let onset1b = onset_of(&mut b, 1)?;
+    let robot = b.eval("legible.robotButton")?.as_u64().unwrap_or(0);
+    b.key_at(if robot == 0 { 'j' } else { 'f' }, onset1b + 700.0)?;
+    b.wait_for(
+        "!!(legible.lastReply && legible.lastReply.json && legible.lastReply.json.record && legible.lastReply.json.record.trial === 1)",
+        Duration::from_secs(20),
+    )?;
+    let showings = server.app().with_store(|s| s.showings("r1"))?;
+    let of = |t: usize| showings.iter().filter(|s| s.trial == t).collect::<Vec<_>>();
+    assert_eq!(of(0).len(), 1, "trial 0 shown once: {showings:?}");
+    assert_eq!(
+        of(1).len(),
+        2,
+        "trial 1 shown twice (a replay): {showings:?}"
+    );
+    assert_eq!(
+        of(1).iter().map(|s| s.showing).collect::<Vec<_>>(),
+        vec![0, 1]
+    );
+    let row1 = server
+        .app()
+        .with_store(|s| s.trial("r1", 1))?
+        .expect("trial 1 stored");
+    assert_eq!(
+        row1.served_ms,
+        of(1)[1].served_ms,
+        "the press carries the showing it was made in"
+    );
+    assert!((row1.t_subject * 1000.0 - 700.0).abs() <= 20.0);
+    server.stop();
+    Ok(())
+}

@@ -62,6 +62,13 @@ impl CreateParticipant {
     }
 }
 
+/// The one answer to an unknown participant and to a known one with a wrong key: the same status
+/// and text, with nothing of the request in it, so ids cannot be enumerated and no request text is
+/// echoed back.
+fn unknown_or_wrong_key() -> ApiError {
+    ApiError::new(404, "unknown participant or wrong key")
+}
+
 fn valid_id(id: &str) -> bool {
     (1..=64).contains(&id.len())
         && id
@@ -185,7 +192,7 @@ impl App {
             None => {
                 let row = lock(&self.store)?
                     .participant(id)?
-                    .ok_or_else(|| ApiError::new(404, format!("unknown participant `{id}`")))?;
+                    .ok_or_else(unknown_or_wrong_key)?;
                 let state = row.state()?;
                 if state.trials().len() != row.n_done {
                     return Err(Error::CorruptRow {
@@ -214,7 +221,7 @@ impl App {
             constant_time_eq(key.unwrap_or("").as_bytes(), g.row.key.as_bytes())
         };
         if !ok {
-            return Err(ApiError::new(403, "wrong participant key"));
+            return Err(unknown_or_wrong_key());
         }
         Ok(live)
     }

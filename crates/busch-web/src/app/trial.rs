@@ -1,7 +1,7 @@
 //! The trial and the press: the current trial executed and cached for the page, and a press
 //! recorded through the study's own `tell`.
 //!
-//! Order of a press: parse → participant known (404) → key (403) → consent (409) → already
+//! Order of a press: parse → participant known and key right (404 alike, so ids cannot be enumerated) → consent (409) → already
 //! stored (same press: 200 `duplicate`, another: 409) → current trial and shown (409) → values
 //! (422) → the study's `tell` on a copy of the session → one SQLite transaction (trial row +
 //! new state) → the copy becomes the session → the next trial is executed and cached.
@@ -24,6 +24,7 @@ pub(super) struct Current {
     exec: Execution,
     view: Arc<String>,
     hash: String,
+    /// When the last showing of this trial was served (the press is made in the last one).
     served_ms: Option<i64>,
 }
 
@@ -120,11 +121,19 @@ impl App {
             hash: &hash,
         };
         let view = Arc::new(serde_json::to_string(&view).map_err(ApiError::internal)?);
-        // Shown by an earlier run of the server (a restart between showing and pressing)?
-        let served_ms = g
-            .row
-            .shown
-            .and_then(|(t, ms)| (t == plan.trial).then_some(ms));
+        // Shown by an earlier run of the server (a restart between showing and pressing)? The
+        // last showing; a database from before showings were recorded has the first in its row.
+        let last_showing = lock(&self.store)?
+            .showings(&g.row.id)?
+            .into_iter()
+            .filter(|s| s.trial == plan.trial)
+            .map(|s| s.served_ms)
+            .next_back();
+        let served_ms = last_showing.or_else(|| {
+            g.row
+                .shown
+                .and_then(|(t, ms)| (t == plan.trial).then_some(ms))
+        });
         g.current = Some(Current {
             plan,
             exec,
@@ -135,7 +144,8 @@ impl App {
         Ok(())
     }
 
-    /// The current trial's view (JSON) for the page; 409 before consent, 410 when done.
+    /// The current trial's view (JSON) for the page, recorded as one more showing of it (a
+    /// reload before the press shows the trial again); 409 before consent, 410 when done.
     pub fn trial(&self, id: &str, key: Option<&str>) -> ApiResult<Arc<String>> {
         let live = self.live(id, key)?;
         let mut g = lock(&live)?;
@@ -146,10 +156,17 @@ impl App {
         let Some(c) = g.current.as_mut() else {
             return Err(ApiError::new(410, "the session is complete"));
         };
-        if c.served_ms.is_none() {
-            let (t, ms) = (c.plan.trial, now_ms());
-            lock(&self.store)?.mark_shown(id, t, ms)?;
-            c.served_ms = Some(ms);
+        let (t, ms) = (c.plan.trial, now_ms());
+        let first = c.served_ms.is_none();
+        {
+            let mut store = lock(&self.store)?;
+            store.record_showing(id, t, ms)?;
+            if first {
+                store.mark_shown(id, t, ms)?;
+            }
+        }
+        c.served_ms = Some(ms);
+        if first {
             g.row.shown = Some((t, ms));
         }
         let Some(c) = g.current.as_ref() else {
