@@ -523,6 +523,7 @@ mod tests {
             failure: lifted
                 .is_none()
                 .then_some(crate::rollouts::Failure::Timeout),
+            frames: Vec::new(),
         }
     }
 

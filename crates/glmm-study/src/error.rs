@@ -95,6 +95,14 @@ pub enum Error {
     /// An error of the `glmm-metrics` crate.
     #[error(transparent)]
     Metrics(#[from] glmm_metrics::Error),
+    /// A `replays.safetensors` file that cannot be read or written as the layout says.
+    #[error("replays {path}: {reason}")]
+    MalformedReplays {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
     /// An error of the `legible-stats` crate (a statistical test or interval).
     #[error(transparent)]
     Stats(#[from] legible_stats::Error),

@@ -20,6 +20,7 @@ pub mod figures;
 mod policies;
 pub mod posterior_legibility;
 pub mod progress;
+mod replays;
 mod resume;
 mod rollouts;
 pub mod seeds;
@@ -37,12 +38,14 @@ pub use policies::{
     Algorithm, AlgorithmFamily, DiffusionVariant, GlmmVariant, GuidanceWeight, PaperAlgorithms,
     Quantile, RolloutPolicy, Seeded, glmm_rollout, vae_rollout,
 };
+pub use replays::{AlgorithmReplays, REPLAYS_FILE, Replays, read_replays, write_replays};
 pub use resume::{
     CheckpointDigest, DEMOS_FIELD, FILE_NAME as FINGERPRINT_FILE, FieldDifference, Fingerprint,
     Resume, config_differences,
 };
 pub use rollouts::{
-    Failure, Rollout, RolloutSeeds, Runs, run_episode, run_rollouts, study_env, success_rate,
+    Failure, REPLAY_COLUMNS, ReplayFrame, Rollout, RolloutSeeds, Runs, run_episode, run_rollouts,
+    study_env, success_rate,
 };
 pub use study::{StudyModels, Timings, run_study, train_all};
 pub use summary::{Orderings, PaperNumbers, Summary};

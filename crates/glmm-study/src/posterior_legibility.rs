@@ -304,6 +304,7 @@ mod tests {
             goals: GOALS,
             legibility_raw: Some(0.0),
             failure: None,
+            frames: Vec::new(),
         };
         let mut runs = Runs::new();
         runs.insert(Algorithm::GLMM, vec![rollout(0, direct)]);

@@ -20,6 +20,16 @@ use super::policies::{Algorithm, RolloutPolicy};
 use super::seeds::{self, Stream};
 use crate::error::Result;
 
+/// Columns of a replay frame: the joint angles (rad), the finger opening (m), each cube's centre
+/// (m) and orientation quaternion `[x, y, z, w]`.
+pub const REPLAY_COLUMNS: [&str; 22] = [
+    "q0", "q1", "q2", "q3", "q4", "q5", "q6", "finger", "cube0_x", "cube0_y", "cube0_z",
+    "cube0_qx", "cube0_qy", "cube0_qz", "cube0_qw", "cube1_x", "cube1_y", "cube1_z", "cube1_qx",
+    "cube1_qy", "cube1_qz", "cube1_qw",
+];
+/// One frame: [`REPLAY_COLUMNS`] in order.
+pub type ReplayFrame = [f64; 22];
+
 /// Why an episode did not lift a cube.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 #[serde(rename_all = "snake_case")]
@@ -68,6 +78,10 @@ pub struct Rollout {
     /// Why the episode failed (`None` exactly when it succeeded).
     #[serde(default)]
     pub failure: Option<Failure>,
+    /// The replay: `steps + 1` frames (the state before each action, then after the last),
+    /// written to `replays.safetensors` ([`crate::write_replays`]), not to `rollouts.json`.
+    #[serde(skip)]
+    pub frames: Vec<ReplayFrame>,
 }
 
 impl Rollout {
@@ -158,12 +172,24 @@ pub fn run_episode(
     let goals = env.cube_start_positions();
     policy.begin(commanded, policy_seed)?;
     let mut tcp = Vec::with_capacity(horizon);
+    let mut frames = Vec::with_capacity(horizon + 1);
+    let frame = |env: &TwoBlockEnv, obs: &glmm_sim::Obs| {
+        let mut f = [0.0; 22];
+        f[..7].copy_from_slice(&env.q());
+        f[7] = env.finger_opening();
+        for (k, c) in obs.cubes.iter().enumerate() {
+            f[8 + 7 * k..11 + 7 * k].copy_from_slice(&c.pos);
+            f[11 + 7 * k..15 + 7 * k].copy_from_slice(&c.quat);
+        }
+        f
+    };
     let mut success = false;
     let mut lifted = None;
     let mut failure = Some(Failure::Timeout);
     for _ in 0..horizon {
         let flat = obs.to_flat();
         tcp.push(obs.robot0_eef_pos);
+        frames.push(frame(env, &obs));
         let action = policy.act(&flat)?;
         let step = env.step(&action)?;
         obs = step.obs;
@@ -180,6 +206,7 @@ pub fn run_episode(
             break;
         }
     }
+    frames.push(frame(env, &obs));
     let legibility_raw = match lifted {
         Some(target) if success => Some(glmm_metrics::distance_legibility(&tcp, &goals, target)?),
         _ => None,
@@ -195,6 +222,7 @@ pub fn run_episode(
         goals,
         legibility_raw,
         failure,
+        frames,
     })
 }
 

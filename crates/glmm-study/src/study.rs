@@ -10,7 +10,7 @@
 //! | 3. training: VAE, G-VAE, classifier, then the other algorithm families (the diffusion actor) | [`train`] | `training.rs` (the loop), `evaluation.rs` (checkpoint selection, the trainer's evaluation hook), `diffusion_actor.rs` |
 //! | 4. test rollouts of every family's algorithms and the proposal diagnostics | [`test_rollouts`] | `policies.rs` (algorithms, [`AlgorithmFamily`]), `rollouts.rs` |
 //! | 5. tables and diagnostics | [`analyse`] | `tables.rs`, `diagnostics.rs`, `posterior_legibility.rs` |
-//! | 6. `tables.txt`, `rollouts.json`, figures | [`write_outputs`] | `figures.rs` |
+//! | 6. `tables.txt`, `rollouts.json`, `replays.safetensors`, figures | [`write_outputs`] | `figures.rs`, `replays.rs` |
 //! | 7. `summary.json`, `timings.json`, `provenance.json` | [`run_study`] | `summary.rs` |
 //!
 //! The algorithm families: the paper's ([`PaperAlgorithms`]: VAE, G-VAE, GLMM and its variants on
@@ -651,6 +651,11 @@ pub(crate) fn write_outputs(
         .map(|(&name, rollouts)| AlgorithmRollouts { name, rollouts })
         .collect();
     study_kit::fs::write_json_atomic(&out.out_dir.join("rollouts.json"), &all)?;
+    crate::replays::write_replays(
+        &out.out_dir.join(crate::replays::REPLAYS_FILE),
+        runs,
+        1.0 / out.scene.control.control_hz,
+    )?;
     let mut env = rollouts::env(out.scene, out.horizon)?;
     env.reset(seeds::derive(out.seed, Stream::TestReset, 0, 0));
     let sketch = legible_figures::pictures::SceneSketch {

@@ -348,6 +348,7 @@ mod tests {
             goals,
             legibility_raw: raw,
             failure: lifted.is_none().then_some(Failure::Timeout),
+            frames: Vec::new(),
         };
         if let (Some(t), Some(d)) = (lifted, raw) {
             let l = glmm_metrics::distance_legibility(&r.tcp, &r.goals, t).unwrap();
