@@ -3,69 +3,19 @@
 //! transaction, the next trial executed before the reply), and 50 participants pressing at once.
 //! Besides criterion's estimates, each bench prints the p50 / p99 of every press it timed.
 //!
-//! `RAYON_NUM_THREADS=1 cargo bench -p busch-web --bench press`
+//! `RAYON_NUM_THREADS=1 cargo bench -p busch-web --bench press` (with
+//! `LEGIBLE_BENCH_RECORD=docs/benches/press_round_trip` it also writes the record PERFORMANCE.md shows).
 
+use std::path::Path;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use busch_study::{ProtocolConfig, StudyConfig};
-use busch_web::{App, ServerHandle, WebConfig};
 use criterion::{Criterion, criterion_group, criterion_main};
-use serde_json::Value;
 
-const TOKEN: &str = "bench-experimenter-token-0123";
-
-struct Client {
-    agent: ureq::Agent,
-    base: String,
-}
-
-impl Client {
-    fn new(server: &ServerHandle) -> Self {
-        let agent: ureq::Agent = ureq::Agent::config_builder()
-            .http_status_as_error(false)
-            .timeout_global(Some(Duration::from_secs(60)))
-            .build()
-            .into();
-        Self {
-            agent,
-            base: format!("http://{}", server.addr()),
-        }
-    }
-
-    fn call(&self, method: &str, path: &str, key: Option<&str>, body: &str) -> (u16, Value) {
-        let url = format!("{}{path}", self.base);
-        let mut r = match method {
-            "GET" => {
-                let mut q = self.agent.get(&url);
-                if let Some(k) = key {
-                    q = q.header("x-participant-key", k);
-                }
-                q.call()
-            }
-            _ => {
-                let mut q = self
-                    .agent
-                    .post(&url)
-                    .header("content-type", "application/json");
-                q = match key {
-                    Some(k) => q.header("x-participant-key", k),
-                    None => q.header("authorization", format!("Bearer {TOKEN}")),
-                };
-                q.send(body)
-            }
-        }
-        .expect("request");
-        let status = r.status().as_u16();
-        let text = r
-            .body_mut()
-            .with_config()
-            .limit(64 << 20)
-            .read_to_string()
-            .expect("body");
-        (status, serde_json::from_str(&text).unwrap_or(Value::Null))
-    }
-}
+// The tests' server and HTTP client (one copy of that plumbing).
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::{Client, config, short_protocol, start};
 
 /// A participant of experiment A, consented, with the number of its next trial.
 struct Participant {
@@ -78,17 +28,11 @@ struct Participant {
 fn participant(c: &Client, serial: &mut usize) -> Participant {
     *serial += 1;
     let id = format!("b{serial}");
-    let (s, v) = c.call(
-        "POST",
-        "/api/exp/participants",
-        None,
-        &format!(r#"{{"id":"{id}","experiment":"A"}}"#),
-    );
-    assert_eq!(s, 200, "{v}");
-    let key = v["key"].as_str().unwrap().to_string();
-    let (s, st) = c.call("POST", &format!("/api/p/{id}/consent"), Some(&key), "");
+    let key = c.create(&id, "A");
+    let h = [("x-participant-key", key.as_str())];
+    let (s, st) = c.post(&format!("/api/p/{id}/consent"), &h, "");
     assert_eq!(s, 200, "{st}");
-    let (_, st) = c.call("GET", &format!("/api/p/{id}/status"), Some(&key), "");
+    let (_, st) = c.get(&format!("/api/p/{id}/status"), &h);
     let n = st["n_trials"].as_u64().unwrap() as usize;
     Participant {
         id,
@@ -103,27 +47,24 @@ fn press(c: &Client, p: &mut Participant) -> Option<Duration> {
     if p.next == p.n {
         return None;
     }
-    let (s, view) = c.call("GET", &format!("/api/p/{}/trial", p.id), Some(&p.key), "");
+    let h = [("x-participant-key", p.key.as_str())];
+    let (s, view) = c.get(&format!("/api/p/{}/trial", p.id), &h);
     assert_eq!(s, 200, "{view}");
-    let button = view["robot_pressed"].as_u64().unwrap_or(0);
+    let button = common::answer(&view);
     let body = format!(
         r#"{{"trial":{},"pressed":{button},"t_subject":0.8}}"#,
         p.next
     );
     let t0 = Instant::now();
-    let (s, reply) = c.call(
-        "POST",
-        &format!("/api/p/{}/press", p.id),
-        Some(&p.key),
-        &body,
-    );
+    let (s, reply) = c.post(&format!("/api/p/{}/press", p.id), &h, &body);
     let dt = t0.elapsed();
     assert_eq!(s, 200, "{reply}");
     p.next += 1;
     Some(dt)
 }
 
-fn quantiles(name: &str, v: &mut [f64]) {
+/// Prints the p50 / p99 / max of `v` (ms) and returns them as a row of the record's table.
+fn quantiles(name: &str, v: &mut [f64]) -> String {
     v.sort_by(f64::total_cmp);
     let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
     println!(
@@ -133,34 +74,44 @@ fn quantiles(name: &str, v: &mut [f64]) {
         q(0.99),
         q(1.0)
     );
+    format!(
+        "| {name} | {} | {:.2} ms | {:.2} ms | {:.2} ms |",
+        v.len(),
+        q(0.5),
+        q(0.99),
+        q(1.0)
+    )
 }
 
-fn server() -> (tempfile::TempDir, ServerHandle) {
-    let dir = tempfile::tempdir().unwrap();
-    let mut protocol = ProtocolConfig {
-        habituation_trials: 8,
-        optimisation_trials: 8,
-        ..Default::default()
+/// With `LEGIBLE_BENCH_RECORD=DIR`, writes the quantile table (`press_round_trip.md`) and what
+/// made it (`provenance.json`: commit, CPU, instruction set, versions) into `DIR`, the record
+/// docs/PERFORMANCE.md shows through `sweep docs`.
+fn write_record(rows: &[String], load: &str, wall_s: f64) {
+    let Ok(dir) = std::env::var("LEGIBLE_BENCH_RECORD") else {
+        return;
     };
-    protocol.pibb.n_samples = 4;
-    let cfg = WebConfig {
-        addr: "127.0.0.1:0".parse().unwrap(),
-        db: dir.path().join("study.sqlite"),
-        token: Some(TOKEN.into()),
-        export_dir: dir.path().join("export"),
-        study: StudyConfig {
-            protocol,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    let app = App::new(cfg, TOKEN.into()).expect("app");
-    (dir, ServerHandle::start(app).expect("server"))
+    let dir = Path::new(&dir);
+    std::fs::create_dir_all(dir).unwrap();
+    let table = format!(
+        "| press round trip | presses | p50 | p99 | max |\n|---|---|---|---|---|\n{}\n\nLoad \
+         average before the bench (`/proc/loadavg`): {load}.\n",
+        rows.join("\n")
+    );
+    study_kit::fs::write_atomic(&dir.join("press_round_trip.md"), table.as_bytes()).unwrap();
+    study_kit::Provenance::collect(1, wall_s)
+        .write(dir)
+        .unwrap();
 }
 
 fn bench_press(c: &mut Criterion) {
-    let (_dir, srv) = server();
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into());
+    let t_start = Instant::now();
+    let dir = tempfile::tempdir().unwrap();
+    let srv = start(config(dir.path(), short_protocol()));
     let client = Client::new(&srv);
+    let mut rows = Vec::new();
     let mut serial = 0;
     let mut current = participant(&client, &mut serial);
     let mut all_ms = Vec::new();
@@ -180,7 +131,7 @@ fn bench_press(c: &mut Criterion) {
             total
         })
     });
-    quantiles("press_round_trip_1_participant", &mut all_ms);
+    rows.push(quantiles("press_round_trip_1_participant", &mut all_ms));
 
     // 50 participants, each on its own thread, at the same moment: one iteration is one round in
     // which each shows its next trial and presses (the round's wall time); every press's own
@@ -211,11 +162,12 @@ fn bench_press(c: &mut Criterion) {
             total
         })
     });
-    quantiles(
+    rows.push(quantiles(
         "press_round_trip_50_concurrent (each press)",
         &mut each_ms.into_inner().unwrap(),
-    );
+    ));
     srv.stop();
+    write_record(&rows, &load, t_start.elapsed().as_secs_f64());
 }
 
 criterion_group! {

@@ -333,6 +333,19 @@ impl Store {
         })
     }
 
+    /// When the last showing of `participant`'s trial `trial` was served, if it was shown.
+    pub fn last_showing(&self, participant: &str, trial: usize) -> Result<Option<i64>> {
+        self.conn
+            .query_row(
+                "SELECT served_ms FROM showings WHERE participant = ?1 AND trial = ?2
+                 ORDER BY showing DESC LIMIT 1",
+                params![participant, trial as i64],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(|e| self.err(e))
+    }
+
     /// Every showing of `participant`'s trials, in trial and showing order.
     pub fn showings(&self, participant: &str) -> Result<Vec<Showing>> {
         let mut st = self
@@ -513,6 +526,8 @@ mod tests {
             .collect();
         assert_eq!(got, vec![(0, 0, 10), (0, 1, 20), (1, 0, 30)]);
         assert!(st.showings("nobody").unwrap().is_empty());
+        assert_eq!(st.last_showing("p1", 0).unwrap(), Some(20));
+        assert_eq!(st.last_showing("p1", 2).unwrap(), None);
     }
 
     #[test]

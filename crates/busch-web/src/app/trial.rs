@@ -123,12 +123,7 @@ impl App {
         let view = Arc::new(serde_json::to_string(&view).map_err(ApiError::internal)?);
         // Shown by an earlier run of the server (a restart between showing and pressing)? The
         // last showing; a database from before showings were recorded has the first in its row.
-        let last_showing = lock(&self.store)?
-            .showings(&g.row.id)?
-            .into_iter()
-            .filter(|s| s.trial == plan.trial)
-            .map(|s| s.served_ms)
-            .next_back();
+        let last_showing = lock(&self.store)?.last_showing(&g.row.id, plan.trial)?;
         let served_ms = last_showing.or_else(|| {
             g.row
                 .shown
