@@ -11,7 +11,8 @@
 //!
 //! Each crate keeps its own name here (`legible::glmm_study`, `legible::busch_study`, …), so the
 //! paths in every crate's own documentation work after a `legible::` prefix; the figures and the
-//! statistics crates drop their `legible-` prefix (`legible::figures`, `legible::stats`).
+//! statistics and replay crates drop their `legible-` prefix (`legible::figures`, `legible::stats`,
+//! `legible::replay`).
 //!
 //! A library that needs one part should depend on that crate instead: `busch-study` builds
 //! without candle or HDF5, `glmm-metrics` with nalgebra only. The layers, lowest first:
@@ -20,7 +21,7 @@
 //! |---|---|
 //! | maths and plumbing | [`dmp`], [`viapoint`], [`glmm_metrics`], [`stats`], [`study_kit`], [`kernels`] |
 //! | simulator, optimiser, models, data | [`glmm_sim`], [`pibb`], [`glmm_models`], [`robomimic`] |
-//! | figures, demonstrations | [`figures`], [`demonstrator`] |
+//! | figures, demonstrations, replays | [`figures`], [`demonstrator`], [`replay`] |
 //! | the studies | [`busch_study`], [`glmm_study`] |
 //! | the browser study | [`busch_web`] |
 //! | seeds × configurations | [`sweep`] |
@@ -47,6 +48,7 @@ pub use glmm_sim;
 pub use glmm_study;
 pub use kernels;
 pub use legible_figures as figures;
+pub use legible_replay as replay;
 pub use legible_stats as stats;
 pub use pibb;
 pub use robomimic;

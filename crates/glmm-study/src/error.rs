@@ -95,13 +95,23 @@ pub enum Error {
     /// An error of the `glmm-metrics` crate.
     #[error(transparent)]
     Metrics(#[from] glmm_metrics::Error),
-    /// A `replays.safetensors` file that cannot be read or written as the layout says.
-    #[error("replays {path}: {reason}")]
-    MalformedReplays {
-        /// The file.
-        path: std::path::PathBuf,
-        /// What is wrong.
-        reason: String,
+    /// A `replays.safetensors` file that cannot be written as the layout says (`legible-replay`).
+    #[error(transparent)]
+    Replays(#[from] legible_replay::Error),
+
+    /// A rollout whose recorded frames are not one per executed action plus the final state.
+    #[error(
+        "{algorithm} rollout {index}: {frames} replay frames for {steps} steps (expected steps + 1)"
+    )]
+    ReplayFrames {
+        /// The algorithm.
+        algorithm: String,
+        /// The rollout's index.
+        index: usize,
+        /// Frames recorded.
+        frames: usize,
+        /// Control steps executed.
+        steps: usize,
     },
     /// An error of the `legible-stats` crate (a statistical test or interval).
     #[error(transparent)]

@@ -20,7 +20,6 @@ pub mod figures;
 mod policies;
 pub mod posterior_legibility;
 pub mod progress;
-mod replays;
 mod resume;
 mod rollouts;
 pub mod seeds;
@@ -38,7 +37,6 @@ pub use policies::{
     Algorithm, AlgorithmFamily, DiffusionVariant, GlmmVariant, GuidanceWeight, PaperAlgorithms,
     Quantile, RolloutPolicy, Seeded, glmm_rollout, vae_rollout,
 };
-pub use replays::{AlgorithmReplays, REPLAYS_FILE, Replays, read_replays, write_replays};
 pub use resume::{
     CheckpointDigest, DEMOS_FIELD, FILE_NAME as FINGERPRINT_FILE, FieldDifference, Fingerprint,
     Resume, config_differences,

@@ -79,7 +79,7 @@ pub struct Rollout {
     #[serde(default)]
     pub failure: Option<Failure>,
     /// The replay: `steps + 1` frames (the state before each action, then after the last),
-    /// written to `replays.safetensors` ([`crate::write_replays`]), not to `rollouts.json`.
+    /// written to `replays.safetensors` (`legible_replay`), not to `rollouts.json`.
     #[serde(skip)]
     pub frames: Vec<ReplayFrame>,
 }

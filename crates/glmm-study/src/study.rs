@@ -10,7 +10,7 @@
 //! | 3. training: VAE, G-VAE, classifier, then the other algorithm families (the diffusion actor) | [`train`] | `training.rs` (the loop), `evaluation.rs` (checkpoint selection, the trainer's evaluation hook), `diffusion_actor.rs` |
 //! | 4. test rollouts of every family's algorithms and the proposal diagnostics | [`test_rollouts`] | `policies.rs` (algorithms, [`AlgorithmFamily`]), `rollouts.rs` |
 //! | 5. tables and diagnostics | [`analyse`] | `tables.rs`, `diagnostics.rs`, `posterior_legibility.rs` |
-//! | 6. `tables.txt`, `rollouts.json`, `replays.safetensors`, figures | [`write_outputs`] | `figures.rs`, `replays.rs` |
+//! | 6. `tables.txt`, `rollouts.json`, `replays.safetensors`, figures | [`write_outputs`] | `figures.rs`, `legible-replay` |
 //! | 7. `summary.json`, `timings.json`, `provenance.json` | [`run_study`] | `summary.rs` |
 //!
 //! The algorithm families: the paper's ([`PaperAlgorithms`]: VAE, G-VAE, GLMM and its variants on
@@ -651,11 +651,7 @@ pub(crate) fn write_outputs(
         .map(|(&name, rollouts)| AlgorithmRollouts { name, rollouts })
         .collect();
     study_kit::fs::write_json_atomic(&out.out_dir.join("rollouts.json"), &all)?;
-    crate::replays::write_replays(
-        &out.out_dir.join(crate::replays::REPLAYS_FILE),
-        runs,
-        1.0 / out.scene.control.control_hz,
-    )?;
+    write_replays(&out.out_dir, runs, 1.0 / out.scene.control.control_hz)?;
     let mut env = rollouts::env(out.scene, out.horizon)?;
     env.reset(seeds::derive(out.seed, Stream::TestReset, 0, 0));
     let sketch = legible_figures::pictures::SceneSketch {
@@ -686,4 +682,33 @@ pub(crate) fn write_outputs(
 struct AlgorithmRollouts<'a> {
     name: Algorithm,
     rollouts: &'a [Rollout],
+}
+
+/// `replays.safetensors` in `out_dir` (`legible_replay`): every rollout's frames, `steps + 1` of
+/// them, under the algorithm's file-name slug.
+fn write_replays(out_dir: &std::path::Path, runs: &Runs, dt: f64) -> Result<()> {
+    let names: Vec<(String, String)> = runs.keys().map(|a| (a.name(), slug(&a.name()))).collect();
+    let mut algorithms = Vec::new();
+    for ((alg, rollouts), (name, prefix)) in runs.iter().zip(&names) {
+        for r in rollouts {
+            if r.frames.len() != r.steps + 1 {
+                return Err(Error::ReplayFrames {
+                    algorithm: alg.name(),
+                    index: r.index,
+                    frames: r.frames.len(),
+                    steps: r.steps,
+                });
+            }
+        }
+        algorithms.push(legible_replay::AlgorithmFrames {
+            name,
+            prefix,
+            rollouts: rollouts.iter().map(|r| &r.frames[..]).collect(),
+        });
+    }
+    Ok(legible_replay::write_replays(
+        &out_dir.join(legible_replay::REPLAYS_FILE),
+        dt,
+        &algorithms,
+    )?)
 }

@@ -6,7 +6,7 @@
 mod common;
 
 use glmm_sim::{TwoBlockConfig, TwoBlockEnv, tcp_position};
-use glmm_study::{Error, REPLAYS_FILE, read_replays};
+use legible_replay::{Error, REPLAYS_FILE, read_replays};
 
 #[test]
 fn every_rollout_is_replayable_and_matches_its_record() {
@@ -36,7 +36,7 @@ fn every_rollout_is_replayable_and_matches_its_record() {
             assert_eq!(f.len(), steps + 1, "{}: steps + 1 frames", rep.name);
             let tcp = r["tcp"].as_array().unwrap();
             for (k, p) in tcp.iter().enumerate() {
-                let q: [f64; 7] = std::array::from_fn(|j| f64::from(f[k][j]));
+                let q = f.q(k).unwrap();
                 let world = base * nalgebra::Point3::from(tcp_position(&q));
                 for (a, want) in [world.x, world.y, world.z]
                     .iter()
@@ -53,7 +53,7 @@ fn every_rollout_is_replayable_and_matches_its_record() {
             let goals = r["goals"].as_array().unwrap();
             for (c, g) in goals.iter().enumerate() {
                 for (j, want) in g.as_array().unwrap().iter().enumerate() {
-                    let got = f64::from(f[0][8 + 7 * c + j]);
+                    let got = f.cube(0, c).unwrap()[j];
                     assert!(
                         (got - want.as_f64().unwrap()).abs() < 1e-5,
                         "cube {c} start"
@@ -73,15 +73,12 @@ fn every_rollout_is_replayable_and_matches_its_record() {
         let p = dir.path().join("bad.safetensors");
         std::fs::write(&p, bad).unwrap();
         match read_replays(&p) {
-            Err(Error::MalformedReplays { path, .. }) => assert_eq!(path, p),
+            Err(Error::Malformed { path, .. }) => assert_eq!(path, p),
             other => panic!("expected MalformedReplays, got {other:?}"),
         }
     }
     // A checkpoint is safetensors too, but not a replays file.
     let ckpt = out.join("checkpoints").join("vae.last.safetensors");
     assert!(ckpt.exists(), "{}", ckpt.display());
-    assert!(matches!(
-        read_replays(&ckpt),
-        Err(Error::MalformedReplays { .. })
-    ));
+    assert!(matches!(read_replays(&ckpt), Err(Error::Malformed { .. })));
 }

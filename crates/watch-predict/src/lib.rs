@@ -1,0 +1,19 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
+
+mod analysis;
+mod design;
+mod error;
+mod observers;
+mod schedule;
+mod session;
+mod stimuli;
+
+pub use analysis::*;
+pub use design::{DEFAULT_CONSENT, Design};
+pub use error::{Error, Result};
+pub use observers::{dragan_posterior_observer, observer_answer, simulate_session};
+pub use schedule::{PlannedTrial, schedule};
+pub use session::{Answer, TrialRecord, WatchSession, trial_score};
+pub use stimuli::{ROLLOUTS_FILE, SUMMARY_FILE, SceneGeometry, Stimulus, StimulusId, StimulusSet};
