@@ -6,13 +6,18 @@
 //! * `participants` — creating a participant (its session from busch-study's one experiment
 //!   setup, [`busch_study::ExperimentSession::new`]), loading one with its key, consent, status;
 //! * `trial` — the current trial and the press ([`PressBody`], [`PressReply`]);
-//! * `progress` — the experimenter's views ([`Progress`], the sessions of an experiment).
+//! * `progress` — the experimenter's views ([`Progress`], the sessions of an experiment);
+//! * `watch` — the watch-and-predict experiment's trial, press and rating (watch-predict's
+//!   `WatchSession` in the same participants, store, keys and showings as the Busch study);
+//! * `join` — recruitment links (Prolific's or a generic `pid`): one participant per external id,
+//!   a limit on the sessions a client address creates.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use busch_study::{ExperimentSession, Robot};
+use watch_predict::{Design, StimulusSet, WatchSession};
 use sha2::{Digest, Sha256};
 
 use crate::arm::ArmModel;
@@ -20,21 +25,65 @@ use crate::config::WebConfig;
 use crate::error::Result;
 use crate::store::{ParticipantRow, Store};
 
+mod join;
 mod participants;
 mod progress;
 mod trial;
+pub(crate) mod watch;
 
 use crate::api_error::{ApiError, ApiResult};
 pub use participants::CreateParticipant;
 pub use progress::Progress;
-pub use trial::{PressBody, PressReply, trajectory_hash};
+pub use join::JoinQuery;
+pub use trial::{AnyPressReply, PressBody, PressReply, trajectory_hash};
+pub use watch::{RatingBody, WatchPressReply};
+
+/// A participant's session, of either experiment.
+#[derive(Debug)]
+enum LiveSession {
+    Busch(ExperimentSession),
+    Watch(WatchSession),
+}
 
 /// A participant in memory: the stored row, the session, the trial on the page.
 #[derive(Debug)]
 struct Live {
     row: ParticipantRow,
-    state: ExperimentSession,
+    session: LiveSession,
+    /// The Busch trial on the page.
     current: Option<trial::Current>,
+    /// The watch-and-predict trial on the page.
+    watching: Option<watch::Current>,
+}
+
+impl Live {
+    fn busch_mut(&mut self) -> ApiResult<&mut ExperimentSession> {
+        match &mut self.session {
+            LiveSession::Busch(s) => Ok(s),
+            LiveSession::Watch(_) => Err(ApiError::new(
+                409,
+                "a watch-and-predict participant has no Busch session",
+            )),
+        }
+    }
+
+    fn busch(&self) -> ApiResult<&ExperimentSession> {
+        match &self.session {
+            LiveSession::Busch(s) => Ok(s),
+            LiveSession::Watch(_) => Err(ApiError::new(
+                409,
+                "a watch-and-predict participant has no Busch session",
+            )),
+        }
+    }
+}
+
+/// The watch-and-predict experiment the server runs: its stimuli and design.
+#[derive(Debug)]
+struct Watch {
+    set: StimulusSet,
+    design: Design,
+    scene_json: String,
 }
 
 fn now_ms() -> i64 {
@@ -67,6 +116,8 @@ pub struct App {
     robots: Vec<Mutex<Robot>>,
     arm: ArmModel,
     scene_json: String,
+    watch: Option<Watch>,
+    joins: Mutex<join::Limiter>,
     participants: Mutex<HashMap<String, Arc<Mutex<Live>>>>,
     /// Held by [`App::create_participant`] from counting the experiment's participants (the
     /// seed index) to inserting the new one, so two creations at once cannot get one seed.
@@ -100,6 +151,22 @@ impl App {
             "keys": ["j", "f"],
         })
         .to_string();
+        let watch = match &cfg.watch {
+            None => None,
+            Some(w) => {
+                let set = StimulusSet::load(&w.stimuli)?;
+                // Every participant's schedule must exist: check the first now, not at a
+                // participant's arrival.
+                watch_predict::schedule(&w.design, &set, 0)?;
+                let scene_json = watch::scene_json(&arm, &set)?;
+                Some(Watch {
+                    set,
+                    design: w.design.clone(),
+                    scene_json,
+                })
+            }
+        };
+        let joins = Mutex::new(join::Limiter::new(cfg.online.max_sessions_per_client));
         Ok(Self {
             cfg,
             token,
@@ -107,6 +174,8 @@ impl App {
             robots,
             arm,
             scene_json,
+            watch,
+            joins,
             participants: Mutex::new(HashMap::new()),
             creating: Mutex::new(()),
         })
@@ -120,6 +189,37 @@ impl App {
     /// The scene as JSON: link names and shapes, buttons, table, keys (0 = red: "j", 1 = yellow: "f").
     pub fn scene_json(&self) -> &str {
         &self.scene_json
+    }
+
+    /// The watch-and-predict scene as JSON (arm shapes, table, cubes, keys), `None` when the
+    /// server runs no watch-and-predict experiment.
+    pub fn watch_scene_json(&self) -> Option<&str> {
+        self.watch.as_ref().map(|w| w.scene_json.as_str())
+    }
+
+    /// The watch-and-predict stimuli (409 when the server runs none).
+    pub(crate) fn watch_stimuli(&self) -> ApiResult<&StimulusSet> {
+        Ok(&self.watch()?.set)
+    }
+
+    /// The watch-and-predict analysis rules (409 when the server runs none).
+    pub(crate) fn watch_analysis(&self) -> ApiResult<watch_predict::AnalysisConfig> {
+        self.watch()?;
+        Ok(self
+            .cfg
+            .watch
+            .as_ref()
+            .map(|w| w.analysis.clone())
+            .unwrap_or_default())
+    }
+
+    fn watch(&self) -> ApiResult<&Watch> {
+        self.watch.as_ref().ok_or_else(|| {
+            ApiError::new(
+                409,
+                "this server runs no watch-and-predict experiment (config `watch`)",
+            )
+        })
     }
 
     /// `true` if `token` is the experimenter token (constant-time comparison).

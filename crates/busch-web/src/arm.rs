@@ -119,6 +119,17 @@ impl ArmModel {
         out.iter().map(pose7).collect()
     }
 
+    /// Poses of every link at arm joints `q` with the fingers `finger` (m) open, the base at
+    /// `base` (world frame, m; the base is not rotated).
+    pub fn link_poses_at(&self, q: &[f64; 7], finger: f64, base: [f64; 3]) -> Vec<[f64; 7]> {
+        let mut full = vec![finger; self.tree.dof()];
+        full[..7].copy_from_slice(q);
+        let mut out = vec![Isometry3::identity(); self.tree.link_names().len()];
+        self.tree.fk_into(&full, &mut out);
+        let b = nalgebra::Translation3::new(base[0], base[1], base[2]);
+        out.iter().map(|p| pose7(&(b * p))).collect()
+    }
+
     /// Poses of every link for each sample of a joint trajectory.
     pub fn frames(&self, q: &[[f64; 7]]) -> Vec<Vec<[f64; 7]>> {
         q.iter().map(|q| self.link_poses(q)).collect()

@@ -1,12 +1,67 @@
 //! The server's configuration: where it listens, the database, the study design.
 
-use std::net::SocketAddr;
+use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 
-use busch_study::StudyConfig;
+use busch_study::{Experiment, StudyConfig};
 use serde::{Deserialize, Serialize};
+use watch_predict::Design;
 
 use crate::error::{Error, Result};
+use crate::store::Kind;
+
+/// The watch-and-predict experiment a server runs beside the Busch study.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WatchConfig {
+    /// A `glmm_two_blocks` output folder (or a sweep folder with `runs/*/`) whose recorded
+    /// rollouts are the stimuli.
+    pub stimuli: PathBuf,
+    /// The design: algorithms, trials, catch trials, consent text, completion and screen-out.
+    #[serde(default)]
+    pub design: Design,
+    /// The analysis of the export, fixed before any participant takes part.
+    #[serde(default)]
+    pub analysis: watch_predict::AnalysisConfig,
+}
+
+/// TLS served directly (rustls): a PEM certificate chain and its private key.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TlsConfig {
+    /// The certificate chain (PEM), leaf first.
+    pub cert: PathBuf,
+    /// The private key (PEM: PKCS#8, PKCS#1 or SEC1).
+    pub key: PathBuf,
+}
+
+/// Serving on a public address.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct OnlineConfig {
+    /// The reverse proxy in front of the server: only a connection from this address may say
+    /// who the client is (`X-Forwarded-For`'s last entry); from anyone else the header is
+    /// ignored. `None` = no proxy: the connection's address is the client.
+    pub trusted_proxy: Option<IpAddr>,
+    /// Serve HTTPS directly with this certificate (`None` = plain HTTP, e.g. behind a proxy
+    /// that terminates TLS).
+    pub tls: Option<TlsConfig>,
+    /// Participants a client address may create through the recruitment link per hour.
+    pub max_sessions_per_client: u32,
+    /// The experiment a recruitment link creates ("W", "A" or "B"; C and D need sources).
+    pub join_experiment: Kind,
+}
+
+impl Default for OnlineConfig {
+    fn default() -> Self {
+        Self {
+            trusted_proxy: None,
+            tls: None,
+            max_sessions_per_client: 5,
+            join_experiment: Kind::Watch,
+        }
+    }
+}
 
 /// Settings of the browser experiment.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -30,6 +85,10 @@ pub struct WebConfig {
     pub robot_workers: usize,
     /// Folder of the experimenter's export (trials.json, summary.json, tables.txt, figures).
     pub export_dir: PathBuf,
+    /// The watch-and-predict experiment, if the server runs one ("W" participants).
+    pub watch: Option<WatchConfig>,
+    /// Recruitment links, the reverse proxy, TLS.
+    pub online: OnlineConfig,
 }
 
 impl Default for WebConfig {
@@ -43,6 +102,8 @@ impl Default for WebConfig {
             max_t_subject: 60.0,
             robot_workers: 2,
             export_dir: PathBuf::from("export"),
+            watch: None,
+            online: OnlineConfig::default(),
         }
     }
 }
@@ -89,6 +150,27 @@ impl WebConfig {
                 self.robot_workers,
                 "must lie in [1, 64]",
             ));
+        }
+        if !(1..=10_000).contains(&self.online.max_sessions_per_client) {
+            return Err(Error::config(
+                "online.max_sessions_per_client",
+                self.online.max_sessions_per_client,
+                "must lie in [1, 10000]",
+            ));
+        }
+        match self.online.join_experiment {
+            Kind::Busch(Experiment::C | Experiment::D) => {
+                return Err(Error::config(
+                    "online.join_experiment",
+                    self.online.join_experiment,
+                    "a recruitment link creates W, A or B participants (C and D need sources)",
+                ));
+            }
+            _ => {}
+        }
+        if let Some(w) = &self.watch {
+            w.design.validate()?;
+            w.analysis.validate()?;
         }
         self.study.protocol.validate()?;
         self.study.policy.validate()?;

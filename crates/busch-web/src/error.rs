@@ -46,12 +46,16 @@ pub enum Error {
         source: serde_json::Error,
     },
 
-    /// An experiment name that is not "A", "B", "C" or "D" (in a request, or in a stored row).
-    #[error("`{found}` is not A, B, C or D")]
+    /// An experiment name that is not "A", "B", "C", "D" or "W" (in a request, or in a stored row).
+    #[error("`{found}` is not A, B, C, D or W")]
     UnknownExperiment {
         /// The name given.
         found: String,
     },
+
+    /// The watch-and-predict experiment (stimuli, design, answers, analysis).
+    #[error(transparent)]
+    Watch(#[from] watch_predict::Error),
 
     /// An error of the Busch study (protocol, policies, analysis, output).
     #[error(transparent)]
@@ -60,6 +64,15 @@ pub enum Error {
     /// The bundled robot description could not be turned into the page's arm model.
     #[error("robot description: {0}")]
     Robot(String),
+
+    /// The TLS certificate or key (`online.tls`) cannot be used.
+    #[error("TLS: {}: {reason}", file.display())]
+    Tls {
+        /// The certificate or key file.
+        file: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
 
     /// Socket or file I/O (binding the server, reading the export folder).
     #[error("{what}: {source}")]

@@ -1,16 +1,17 @@
 //! The HTTP server: the routes are documented on [`router`].
-use std::net::SocketAddr;
+use std::net::{IpAddr, SocketAddr};
 use std::sync::Arc;
 
 use axum::Router;
 use axum::body::Bytes;
-use axum::extract::{DefaultBodyLimit, Path, State};
+use axum::extract::connect_info::Connected;
+use axum::extract::{ConnectInfo, DefaultBodyLimit, Path, Query, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 
 use crate::api_error::{ApiError, ApiResult};
-use crate::app::{App, CreateParticipant, PressBody};
+use crate::app::{App, CreateParticipant, JoinQuery, PressBody, RatingBody};
 use crate::assets;
 use crate::error::{Error, Result};
 
@@ -88,6 +89,91 @@ async fn scene(State(app): State<Arc<App>>) -> Response {
     json_response(app.scene_json().to_string())
 }
 
+async fn watch_scene(State(app): State<Arc<App>>) -> ApiResult<Response> {
+    app.watch_scene_json()
+        .map(|s| json_response(s.to_string()))
+        .ok_or_else(|| ApiError::new(404, "this server runs no watch-and-predict experiment"))
+}
+
+/// The address a connection came from (the TCP peer).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Peer(pub(crate) SocketAddr);
+
+impl Connected<axum::serve::IncomingStream<'_, tokio::net::TcpListener>> for Peer {
+    fn connect_info(s: axum::serve::IncomingStream<'_, tokio::net::TcpListener>) -> Self {
+        Peer(*s.remote_addr())
+    }
+}
+
+impl Connected<axum::serve::IncomingStream<'_, crate::tls::TlsListener>> for Peer {
+    fn connect_info(s: axum::serve::IncomingStream<'_, crate::tls::TlsListener>) -> Self {
+        Peer(*s.remote_addr())
+    }
+}
+
+/// Who the client is: the connection's address, or — when the connection comes from the
+/// configured reverse proxy — the last address of `X-Forwarded-For` (the one the proxy added;
+/// earlier entries are the client's own claims). A header from anyone else is ignored.
+pub(crate) fn client_addr(peer: SocketAddr, h: &HeaderMap, trusted_proxy: Option<IpAddr>) -> IpAddr {
+    if trusted_proxy == Some(peer.ip()) {
+        let forwarded = h
+            .get_all("x-forwarded-for")
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .flat_map(|v| v.split(','))
+            .filter_map(|a| a.trim().parse::<IpAddr>().ok())
+            .next_back();
+        if let Some(a) = forwarded {
+            return a;
+        }
+    }
+    peer.ip()
+}
+
+async fn join(
+    State(app): State<Arc<App>>,
+    Path(entry): Path<String>,
+    ConnectInfo(peer): ConnectInfo<Peer>,
+    h: HeaderMap,
+    q: std::result::Result<Query<JoinQuery>, axum::extract::rejection::QueryRejection>,
+) -> ApiResult<Response> {
+    let Query(q) = q.map_err(|e| ApiError::new(400, format!("malformed link: {e}")))?;
+    let client = client_addr(peer.0, &h, app.config().online.trusted_proxy);
+    let to = blocking(move || app.join(&entry, &q, client)).await?;
+    Ok((
+        StatusCode::SEE_OTHER,
+        [
+            (header::LOCATION, to),
+            (header::CACHE_CONTROL, "no-store".to_string()),
+        ],
+    )
+        .into_response())
+}
+
+async fn rating(
+    State(app): State<Arc<App>>,
+    Path(id): Path<String>,
+    h: HeaderMap,
+    body: Bytes,
+) -> ApiResult<Response> {
+    let key = participant_key(&h);
+    let b: RatingBody = parse(&body)?;
+    let v = blocking(move || app.rate(&id, key.as_deref(), &b)).await?;
+    to_json(&v)
+}
+
+async fn links(State(app): State<Arc<App>>, h: HeaderMap) -> ApiResult<Response> {
+    let token = bearer(&h);
+    if token.as_deref().is_none_or(|t| !app.is_experimenter(t)) {
+        return Err(ApiError::new(401, "experimenter token required"));
+    }
+    to_json(&serde_json::json!({
+        "join": format!("/join/{}?pid=ID", app.entry_key()),
+        "prolific": app.prolific_link(),
+        "experiment": app.config().online.join_experiment,
+    }))
+}
+
 async fn status(
     State(app): State<Arc<App>>,
     Path(id): Path<String>,
@@ -138,7 +224,7 @@ async fn press(
 ) -> ApiResult<Response> {
     let key = participant_key(&h);
     let b: PressBody = parse(&body)?;
-    let v = blocking(move || app.press(&id, key.as_deref(), &b)).await?;
+    let v = blocking(move || app.press_any(&id, key.as_deref(), &b)).await?;
     to_json(&v)
 }
 
@@ -179,11 +265,15 @@ async fn export(State(app): State<Arc<App>>, h: HeaderMap, body: Bytes) -> ApiRe
 /// | `GET /p/{id}?key=K` | participant | the participant page |
 /// | `GET /experimenter?token=T` | experimenter | the experimenter page |
 /// | `GET /api/scene` | anyone | arm shapes, buttons, keys |
+/// | `GET /api/scene/watch` | anyone | watch and predict: arm shapes, table, cubes, keys |
+/// | `GET /join/{entry}?PROLIFIC_PID=…&STUDY_ID=…&SESSION_ID=…` (or `?pid=…`) | a recruited participant | 303 to their page (created once per external id) |
 /// | `GET /api/p/{id}/status`, `POST /api/p/{id}/consent` | participant (`x-participant-key`) | progress, consent |
 /// | `GET /api/p/{id}/trial` | participant | the current trial's motion |
 /// | `POST /api/p/{id}/press` | participant | `{trial, pressed, t_subject, onset_epoch_ms, source}` |
+/// | `POST /api/p/{id}/rating` | participant (watch and predict) | `{trial, rating}` (1–7) |
 /// | `GET/POST /api/exp/participants` | experimenter (`authorization: Bearer T`) | list / create |
 /// | `POST /api/exp/export` | experimenter | trials.json, summary.json, tables.txt, figures |
+/// | `GET /api/exp/links` | experimenter | the recruitment links (generic and Prolific) |
 pub fn router(app: Arc<App>) -> Router {
     let limit = app.config().max_body_bytes;
     Router::new()
@@ -192,6 +282,10 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/experimenter", get(|| page("experimenter.html")))
         .route("/assets/{*name}", get(asset))
         .route("/api/scene", get(scene))
+        .route("/api/scene/watch", get(watch_scene))
+        .route("/join/{entry}", get(join))
+        .route("/api/p/{id}/rating", post(rating))
+        .route("/api/exp/links", get(links))
         .route("/api/p/{id}/status", get(status))
         .route("/api/p/{id}/consent", post(consent))
         .route("/api/p/{id}/trial", get(trial))
@@ -234,15 +328,38 @@ impl ServerHandle {
             what: "local address".into(),
             source,
         })?;
+        let tls = match &app.config().online.tls {
+            Some(t) => Some(crate::tls::server_config(t)?),
+            None => None,
+        };
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
         let router = router(app.clone());
         let thread = std::thread::spawn(move || {
             rt.block_on(async move {
-                let _ = axum::serve(listener, router)
-                    .with_graceful_shutdown(async move {
-                        let _ = rx.await;
-                    })
-                    .await;
+                let shutdown = async move {
+                    let _ = rx.await;
+                };
+                match tls {
+                    None => {
+                        let _ = axum::serve(
+                            listener,
+                            router.into_make_service_with_connect_info::<Peer>(),
+                        )
+                        .with_graceful_shutdown(shutdown)
+                        .await;
+                    }
+                    Some(cfg) => {
+                        let Ok(listener) = crate::tls::TlsListener::new(listener, cfg) else {
+                            return;
+                        };
+                        let _ = axum::serve(
+                            listener,
+                            router.into_make_service_with_connect_info::<Peer>(),
+                        )
+                        .with_graceful_shutdown(shutdown)
+                        .await;
+                    }
+                }
             });
             // Open connections are dropped with the runtime.
             rt.shutdown_background();

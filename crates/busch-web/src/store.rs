@@ -3,11 +3,19 @@
 //!
 //! ```text
 //! participants(id PK, key, experiment, seed, source, created_ms, consent_ms, n_done, n_trials, state_json,
-//!              shown_trial, shown_ms)
+//!              shown_trial, shown_ms, platform, external_id, study_id, session_id,
+//!              UNIQUE(platform, external_id))
 //! trials(participant, trial, PK(participant, trial), phase, button, label, theta_json, traj_hash,
 //!        served_ms, onset_epoch_ms, pressed, t_subject, source, received_ms, record_json)
 //! showings(participant, trial, showing, PK(participant, trial, showing), served_ms)
+//! ratings(participant, trial, PK(participant, trial), rating, received_ms)
 //! ```
+//!
+//! `experiment` is "A" … "D" for the Busch study and "W" for watch-and-predict ([`Kind`]); the
+//! state is that experiment's session (busch-study's `ExperimentSession`, watch-predict's
+//! `WatchSession`). A participant who came through a recruitment link carries the platform's ids
+//! (`platform`, `external_id`, `study_id`, `session_id`); one participant per platform and external
+//! id. A database from before these columns is migrated on open (the columns are added, empty).
 //!
 //! A trial is shown once per time the page fetches it: a reload or a closed lid before the press
 //! shows it again, and every showing is a row of `showings` (a replay is data). The trial row's
@@ -16,10 +24,92 @@
 use std::path::{Path, PathBuf};
 
 use busch_study::{Experiment, ExperimentSession};
+use watch_predict::WatchSession;
 use rusqlite::types::Type;
 use rusqlite::{Connection, OptionalExtension, params};
 
 use crate::error::{Error, Result};
+
+/// Which experiment a participant takes: one of the Busch study's A–D, or watch-and-predict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum Kind {
+    /// Busch et al.'s experiment A, B, C or D.
+    Busch(Experiment),
+    /// Watch and predict (the GLMM study's rollouts judged by people; `watch-predict`).
+    Watch,
+}
+
+impl Kind {
+    /// "A" … "D", or "W".
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Busch(e) => e.name(),
+            Kind::Watch => "W",
+        }
+    }
+
+    /// The kind called `name` ("A" … "D", "W").
+    pub fn from_name(name: &str) -> Option<Self> {
+        if name == "W" {
+            return Some(Kind::Watch);
+        }
+        Experiment::from_name(name).map(Kind::Busch)
+    }
+
+    /// The Busch experiment, `None` for watch-and-predict.
+    pub fn busch(self) -> Option<Experiment> {
+        match self {
+            Kind::Busch(e) => Some(e),
+            Kind::Watch => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Kind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl From<Kind> for String {
+    fn from(k: Kind) -> String {
+        k.name().to_string()
+    }
+}
+
+impl TryFrom<String> for Kind {
+    type Error = Error;
+    fn try_from(s: String) -> Result<Self> {
+        Kind::from_name(&s).ok_or(Error::UnknownExperiment { found: s })
+    }
+}
+
+impl From<Experiment> for Kind {
+    fn from(e: Experiment) -> Self {
+        Kind::Busch(e)
+    }
+}
+
+impl PartialEq<Experiment> for Kind {
+    fn eq(&self, other: &Experiment) -> bool {
+        *self == Kind::Busch(*other)
+    }
+}
+
+/// The ids a recruitment platform gave a participant (Prolific's `PROLIFIC_PID`, `STUDY_ID`,
+/// `SESSION_ID`, or a generic `pid`).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct ExternalIds {
+    /// "prolific" or "generic".
+    pub platform: String,
+    /// The participant's id on the platform.
+    pub external_id: String,
+    /// The platform's study id, if it sent one.
+    pub study_id: Option<String>,
+    /// The platform's session id, if it sent one.
+    pub session_id: Option<String>,
+}
 
 /// A participant row.
 #[derive(Clone, Debug, PartialEq)]
@@ -28,8 +118,8 @@ pub struct ParticipantRow {
     pub id: String,
     /// The participant's access key (the page's URL carries it).
     pub key: String,
-    /// The experiment (stored as "A", "B", "C" or "D").
-    pub experiment: Experiment,
+    /// The experiment (stored as "A", "B", "C", "D" or "W").
+    pub experiment: Kind,
     /// The session seed.
     pub seed: u64,
     /// For C and D: the participant(s) whose policies are replayed.
@@ -47,16 +137,40 @@ pub struct ParticipantRow {
     /// The trial last handed to the page and when (ms since the Unix epoch): a press for it
     /// after a server restart is still a press for a shown trial.
     pub shown: Option<(usize, i64)>,
+    /// The recruitment platform's ids, for a participant who came through a recruitment link.
+    pub external: Option<ExternalIds>,
 }
 
 impl ParticipantRow {
-    /// The participant's session, decoded from [`state_json`](Self::state_json): the one place
-    /// a stored state is read back ([`Error::CorruptState`] if it does not parse).
-    pub fn state(&self) -> Result<ExperimentSession> {
+    fn decode<T: serde::de::DeserializeOwned>(&self) -> Result<T> {
         serde_json::from_str(&self.state_json).map_err(|source| Error::CorruptState {
             participant: self.id.clone(),
             source,
         })
+    }
+
+    /// The Busch participant's session, decoded from [`state_json`](Self::state_json): the one
+    /// place a stored Busch state is read back ([`Error::CorruptState`] if it does not parse,
+    /// [`Error::CorruptRow`] for a watch-and-predict participant).
+    pub fn state(&self) -> Result<ExperimentSession> {
+        if self.experiment == Kind::Watch {
+            return Err(Error::CorruptRow {
+                participant: self.id.clone(),
+                reason: "a watch-and-predict participant has no Busch session".into(),
+            });
+        }
+        self.decode()
+    }
+
+    /// The watch-and-predict participant's session (the one place it is read back).
+    pub fn watch_state(&self) -> Result<WatchSession> {
+        if self.experiment != Kind::Watch {
+            return Err(Error::CorruptRow {
+                participant: self.id.clone(),
+                reason: format!("experiment {} has no watch-and-predict session", self.experiment),
+            });
+        }
+        self.decode()
     }
 }
 
@@ -114,7 +228,11 @@ CREATE TABLE IF NOT EXISTS participants (
     n_trials INTEGER NOT NULL,
     state_json TEXT NOT NULL,
     shown_trial INTEGER,
-    shown_ms INTEGER
+    shown_ms INTEGER,
+    platform TEXT,
+    external_id TEXT,
+    study_id TEXT,
+    session_id TEXT
 ) STRICT;
 CREATE TABLE IF NOT EXISTS trials (
     participant TEXT NOT NULL REFERENCES participants(id),
@@ -140,7 +258,17 @@ CREATE TABLE IF NOT EXISTS showings (
     served_ms INTEGER NOT NULL,
     PRIMARY KEY (participant, trial, showing)
 ) STRICT;
+CREATE TABLE IF NOT EXISTS ratings (
+    participant TEXT NOT NULL REFERENCES participants(id),
+    trial INTEGER NOT NULL,
+    rating INTEGER NOT NULL,
+    received_ms INTEGER NOT NULL,
+    PRIMARY KEY (participant, trial)
+) STRICT;
 ";
+
+/// Columns added after the first release, added on open to a database that lacks them.
+const ADDED_COLUMNS: [&str; 4] = ["platform", "external_id", "study_id", "session_id"];
 
 /// One showing of a trial: the page fetched it (first showing 0, a replay after a reload 1, …).
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
@@ -175,6 +303,24 @@ impl Store {
         conn.busy_timeout(std::time::Duration::from_secs(5))
             .map_err(db)?;
         conn.execute_batch(SCHEMA).map_err(db)?;
+        let have: Vec<String> = conn
+            .prepare("SELECT name FROM pragma_table_info('participants')")
+            .and_then(|mut st| {
+                st.query_map([], |r| r.get::<_, String>(0))?
+                    .collect::<rusqlite::Result<Vec<_>>>()
+            })
+            .map_err(db)?;
+        for c in ADDED_COLUMNS {
+            if !have.iter().any(|h| h == c) {
+                conn.execute_batch(&format!("ALTER TABLE participants ADD COLUMN {c} TEXT"))
+                    .map_err(db)?;
+            }
+        }
+        conn.execute_batch(
+            "CREATE UNIQUE INDEX IF NOT EXISTS participants_external
+             ON participants(platform, external_id) WHERE external_id IS NOT NULL",
+        )
+        .map_err(db)?;
         Ok(Self {
             conn,
             path: path.to_path_buf(),
@@ -201,8 +347,9 @@ impl Store {
             .conn
             .execute(
                 "INSERT OR IGNORE INTO participants
-                 (id, key, experiment, seed, source, created_ms, consent_ms, n_done, n_trials, state_json)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+                 (id, key, experiment, seed, source, created_ms, consent_ms, n_done, n_trials, state_json,
+                  platform, external_id, study_id, session_id)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)",
                 params![
                     p.id,
                     p.key,
@@ -213,7 +360,11 @@ impl Store {
                     p.consent_ms,
                     p.n_done as i64,
                     p.n_trials as i64,
-                    p.state_json
+                    p.state_json,
+                    p.external.as_ref().map(|x| x.platform.as_str()),
+                    p.external.as_ref().map(|x| x.external_id.as_str()),
+                    p.external.as_ref().and_then(|x| x.study_id.as_deref()),
+                    p.external.as_ref().and_then(|x| x.session_id.as_deref()),
                 ],
             )
             .map_err(|e| self.err(e))?;
@@ -226,7 +377,7 @@ impl Store {
             key: r.get(1)?,
             experiment: {
                 let name: String = r.get(2)?;
-                Experiment::from_name(&name).ok_or_else(|| {
+                Kind::from_name(&name).ok_or_else(|| {
                     rusqlite::Error::FromSqlConversionFailure(
                         2,
                         Type::Text,
@@ -245,6 +396,15 @@ impl Store {
                 (Some(t), Some(ms)) => Some((u(t), ms)),
                 _ => None,
             },
+            external: match (r.get::<_, Option<String>>(12)?, r.get::<_, Option<String>>(13)?) {
+                (Some(platform), Some(external_id)) => Some(ExternalIds {
+                    platform,
+                    external_id,
+                    study_id: r.get(14)?,
+                    session_id: r.get(15)?,
+                }),
+                _ => None,
+            },
         })
     }
 
@@ -253,7 +413,7 @@ impl Store {
         self.conn
             .query_row(
                 "SELECT id, key, experiment, seed, source, created_ms, consent_ms, n_done, n_trials, state_json,
-                        shown_trial, shown_ms
+                        shown_trial, shown_ms, platform, external_id, study_id, session_id
                  FROM participants WHERE id = ?1",
                 [id],
                 Self::row,
@@ -268,7 +428,7 @@ impl Store {
             .conn
             .prepare(
                 "SELECT id, key, experiment, seed, source, created_ms, consent_ms, n_done, n_trials, state_json,
-                        shown_trial, shown_ms
+                        shown_trial, shown_ms, platform, external_id, study_id, session_id
                  FROM participants ORDER BY created_ms, id",
             )
             .map_err(|e| self.err(e))?;
@@ -280,8 +440,25 @@ impl Store {
         Ok(rows)
     }
 
+    /// The participant who came from `platform` with `external_id`, if any.
+    pub fn participant_by_external(
+        &self,
+        platform: &str,
+        external_id: &str,
+    ) -> Result<Option<String>> {
+        self.conn
+            .query_row(
+                "SELECT id FROM participants WHERE platform = ?1 AND external_id = ?2",
+                [platform, external_id],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(|e| self.err(e))
+    }
+
     /// Participants created so far for `experiment` (for the next seed index).
-    pub fn count_experiment(&self, experiment: Experiment) -> Result<u64> {
+    pub fn count_experiment(&self, experiment: impl Into<Kind>) -> Result<u64> {
+        let experiment: Kind = experiment.into();
         self.conn
             .query_row(
                 "SELECT COUNT(*) FROM participants WHERE experiment = ?1",
@@ -363,6 +540,62 @@ impl Store {
                     showing: u(r.get(2)?),
                     served_ms: r.get(3)?,
                 })
+            })
+            .map_err(|e| self.err(e))?
+            .collect::<rusqlite::Result<Vec<_>>>()
+            .map_err(|e| self.err(e))?;
+        Ok(rows)
+    }
+
+    /// A confidence rating and the participant's new state, in one transaction; `false` (and
+    /// nothing changed) if the trial is already rated.
+    pub fn store_rating(
+        &mut self,
+        id: &str,
+        trial: usize,
+        rating: u8,
+        at_ms: i64,
+        state_json: &str,
+    ) -> Result<bool> {
+        let path = self.path.clone();
+        let err = |source| Error::Db {
+            path: path.clone(),
+            source,
+        };
+        let tx = self.conn.transaction().map_err(err)?;
+        let n = tx
+            .execute(
+                "INSERT OR IGNORE INTO ratings (participant, trial, rating, received_ms)
+                 VALUES (?1, ?2, ?3, ?4)",
+                params![id, trial as i64, i64::from(rating), at_ms],
+            )
+            .map_err(err)?;
+        if n == 1 {
+            tx.execute(
+                "UPDATE participants SET state_json = ?2 WHERE id = ?1",
+                params![id, state_json],
+            )
+            .map_err(err)?;
+        }
+        tx.commit().map_err(err)?;
+        Ok(n == 1)
+    }
+
+    /// Every rating of `participant`: `(trial, rating, received_ms)` in trial order.
+    pub fn ratings(&self, participant: &str) -> Result<Vec<(usize, u8, i64)>> {
+        let mut st = self
+            .conn
+            .prepare(
+                "SELECT trial, rating, received_ms FROM ratings WHERE participant = ?1 ORDER BY trial",
+            )
+            .map_err(|e| self.err(e))?;
+        let rows = st
+            .query_map([participant], |r| {
+                Ok((
+                    u(r.get(0)?),
+                    u8::try_from(r.get::<_, i64>(1)?).unwrap_or(0),
+                    r.get(2)?,
+                ))
             })
             .map_err(|e| self.err(e))?
             .collect::<rusqlite::Result<Vec<_>>>()
@@ -482,6 +715,9 @@ impl Store {
             for t in self.trials(&p.id)? {
                 h.update(format!("{t:?}").as_bytes());
             }
+            for r in self.ratings(&p.id)? {
+                h.update(format!("{r:?}").as_bytes());
+            }
         }
         Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
     }
@@ -495,7 +731,7 @@ mod tests {
         ParticipantRow {
             id: "p1".into(),
             key: "k".into(),
-            experiment: Experiment::A,
+            experiment: Kind::Busch(Experiment::A),
             seed: 0,
             source: None,
             created_ms: 0,
@@ -504,6 +740,7 @@ mod tests {
             n_trials: 0,
             state_json: state_json.into(),
             shown: None,
+            external: None,
         }
     }
 
@@ -547,7 +784,7 @@ mod tests {
         assert_eq!(st.count_experiment(Experiment::B).unwrap(), 0);
         assert_eq!(
             st.participant("p1").unwrap().unwrap().experiment,
-            Experiment::A
+            Kind::Busch(Experiment::A)
         );
         st.conn
             .execute(
@@ -556,6 +793,6 @@ mod tests {
             )
             .unwrap();
         let e = st.participant("p1").unwrap_err();
-        assert!(e.to_string().contains("`E` is not A, B, C or D"), "{e}");
+        assert!(e.to_string().contains("`E` is not A, B, C, D or W"), "{e}");
     }
 }

@@ -64,6 +64,24 @@ pub enum Error {
         /// Why it is undefined.
         reason: String,
     },
+    /// No sample size up to the search's cap reaches the requested power: the effect is too small
+    /// for the power and level asked (`paired_t_sample_size`).
+    #[error(
+        "no n ≤ {max_n} reaches power {power} at effect_size {effect_size}, alpha {alpha} \
+         (power at n = {max_n}: {power_at_max_n})"
+    )]
+    SampleSizeTooLarge {
+        /// The `effect_size` argument.
+        effect_size: f64,
+        /// The `alpha` argument.
+        alpha: f64,
+        /// The `power` argument (the target).
+        power: f64,
+        /// The largest n searched.
+        max_n: usize,
+        /// The power reached with `max_n`.
+        power_at_max_n: f64,
+    },
 }
 
 /// `Result` with [`Error`].

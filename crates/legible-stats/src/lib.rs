@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
+mod bootstrap;
 mod confidence;
 mod correlation;
 mod descriptive;
@@ -9,14 +10,18 @@ mod error;
 mod histogram;
 mod holm;
 mod mann_whitney;
+mod power;
 mod rank;
 mod regression;
+mod sign_flip;
+mod spearman;
 pub mod special;
 mod welch;
 mod wilcoxon;
 
 use serde::{Deserialize, Serialize};
 
+pub use bootstrap::{BootstrapCi, bootstrap_ci};
 pub use confidence::{MeanCi, mean_ci, student_t_ppf};
 pub use correlation::pearson;
 pub use descriptive::{BoxStats, MeanStd, box_stats, mean_std};
@@ -24,7 +29,10 @@ pub use error::{Error, Result};
 pub use histogram::{HistogramBin, histogram, histogram_in};
 pub use holm::holm_adjust;
 pub use mann_whitney::mann_whitney_u;
+pub use power::{paired_t_power, paired_t_sample_size};
 pub use regression::{LinearFit, linear_fit};
+pub use sign_flip::{SignFlipResult, sign_flip_test};
+pub use spearman::{ranks, spearman};
 pub use welch::welch_t_test;
 pub use wilcoxon::wilcoxon_signed_rank;
 

@@ -34,6 +34,16 @@ pub enum Error {
         reason: String,
     },
 
+    /// An analysis configuration field is out of range
+    /// ([`AnalysisConfig::validate`](crate::AnalysisConfig::validate)).
+    #[error("analysis config: field `{field}`: {reason}")]
+    AnalysisConfig {
+        /// The field.
+        field: &'static str,
+        /// The value and what is wrong with it.
+        reason: String,
+    },
+
     /// The analysis cannot be computed from the records given.
     #[error("analysis: {0}")]
     Analysis(String),

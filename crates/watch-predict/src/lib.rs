@@ -10,7 +10,13 @@ mod schedule;
 mod session;
 mod stimuli;
 
-pub use analysis::*;
+pub use analysis::{
+    ANALYSIS_SUMMARY_FILE, AlgorithmScore, AnalysisConfig, Comparison, Counts, Exclusion,
+    ExclusionReason, FRACTION_CORRECT_FIGURE, HUMAN_VS_METRICS_FIGURE, Measure, Metric,
+    MetricAgreement, ParticipantCounts, ParticipantScore, ParticipantTrials, PermutationResult,
+    RolloutScore, SkippedComparison, TABLES_FILE, WatchSummary, analyse, label_permutation_test,
+    write_outputs,
+};
 pub use design::{DEFAULT_CONSENT, Design};
 pub use error::{Error, Result};
 pub use observers::{dragan_posterior_observer, observer_answer, simulate_session};

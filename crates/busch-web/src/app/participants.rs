@@ -10,10 +10,10 @@ use std::sync::{Arc, Mutex};
 use busch_study::{Experiment, ExperimentSession, ObserverParams, Session, SourceSession};
 use serde::Deserialize;
 
-use super::{App, Live, constant_time_eq, lock, now_ms};
+use super::{App, Live, LiveSession, constant_time_eq, lock, now_ms};
 use crate::api_error::{ApiError, ApiResult};
 use crate::error::Error;
-use crate::store::ParticipantRow;
+use crate::store::{ExternalIds, Kind, ParticipantRow};
 
 /// Request to create a participant (experimenter).
 #[derive(Deserialize, Debug, Clone, PartialEq)]
@@ -21,8 +21,8 @@ use crate::store::ParticipantRow;
 pub struct CreateParticipant {
     /// Participant id: 1–64 characters of `[A-Za-z0-9_-]`.
     pub id: String,
-    /// The experiment ("A", "B", "C" or "D" in the JSON).
-    pub experiment: Experiment,
+    /// The experiment ("A", "B", "C", "D" or "W" in the JSON).
+    pub experiment: Kind,
     /// C: the completed A/B participant whose optimised policies are the starting point;
     /// D: comma-separated completed A/B participants whose optimised policies are presented.
     pub source: Option<String>,
@@ -42,7 +42,7 @@ struct CreateBody {
 impl TryFrom<CreateBody> for CreateParticipant {
     type Error = Error;
     fn try_from(b: CreateBody) -> Result<Self, Error> {
-        let experiment = Experiment::from_name(&b.experiment).ok_or(Error::UnknownExperiment {
+        let experiment = Kind::from_name(&b.experiment).ok_or(Error::UnknownExperiment {
             found: b.experiment,
         })?;
         Ok(Self {
@@ -55,7 +55,7 @@ impl TryFrom<CreateBody> for CreateParticipant {
 
 impl CreateParticipant {
     /// Parses a request body: malformed JSON or an unknown field is a 400, an experiment other
-    /// than "A" … "D" a 422 naming it.
+    /// than "A" … "D" or "W" a 422 naming it.
     pub fn from_json(body: &[u8]) -> ApiResult<Self> {
         let b: CreateBody = serde_json::from_slice(body).map_err(|e| ApiError::malformed(&e))?;
         Self::try_from(b).map_err(|e| ApiError::new(422, format!("field `experiment`: {e}")))
@@ -69,7 +69,7 @@ fn unknown_or_wrong_key() -> ApiError {
     ApiError::new(404, "unknown participant or wrong key")
 }
 
-fn valid_id(id: &str) -> bool {
+pub(super) fn valid_id(id: &str) -> bool {
     (1..=64).contains(&id.len())
         && id
             .chars()
@@ -82,8 +82,9 @@ impl App {
         let row = lock(&self.store)?
             .participant(id)?
             .ok_or_else(|| ApiError::new(422, format!("source `{id}`: no such participant")))?;
-        let state = row.state()?;
-        if !matches!(row.experiment, Experiment::A | Experiment::B) || row.n_done < row.n_trials {
+        if !matches!(row.experiment.busch(), Some(Experiment::A | Experiment::B))
+            || row.n_done < row.n_trials
+        {
             return Err(ApiError::new(
                 422,
                 format!(
@@ -92,7 +93,8 @@ impl App {
                 ),
             ));
         }
-        Ok((row.experiment, state.to_session()))
+        let experiment = row.experiment.busch().unwrap_or(Experiment::A);
+        Ok((experiment, row.state()?.to_session()))
     }
 
     /// Creates a participant (experimenter). Returns its id and access key.
@@ -108,12 +110,77 @@ impl App {
                 "field `id`: 1-64 characters of [A-Za-z0-9_-]",
             ));
         }
-        let exp = req.experiment;
+        self.create(&req.id, req.experiment, req.source.as_deref(), None)
+    }
+
+    /// Creates participant `id` of `kind` (the experimenter's request, or a recruitment link's).
+    pub(super) fn create(
+        &self,
+        id: &str,
+        kind: Kind,
+        source: Option<&str>,
+        external: Option<ExternalIds>,
+    ) -> ApiResult<serde_json::Value> {
         // Count and insert under one lock: the seed index is the number of participants the
         // experiment had before this one (the store's lock alone is released in between).
         let _creating = lock(&self.creating)?;
-        let index = lock(&self.store)?.count_experiment(exp)?;
-        let source_ids: Vec<&str> = match (exp, req.source.as_deref()) {
+        let index = lock(&self.store)?.count_experiment(kind)?;
+        let (state_json, n_trials) = match kind {
+            Kind::Busch(exp) => {
+                let state = self.new_busch_session(exp, index, source)?;
+                (
+                    serde_json::to_string(&state).map_err(ApiError::internal)?,
+                    state.n_trials(),
+                )
+            }
+            Kind::Watch => {
+                if source.is_some() {
+                    return Err(ApiError::new(422, "field `source`: only for C and D"));
+                }
+                let w = self.watch()?;
+                let state = watch_predict::WatchSession::new(&w.design, &w.set, index)
+                    .map_err(|e| ApiError::new(422, e.to_string()))?;
+                (
+                    serde_json::to_string(&state).map_err(ApiError::internal)?,
+                    state.n_trials(),
+                )
+            }
+        };
+        let key = self.participant_key(id);
+        let row = ParticipantRow {
+            id: id.to_string(),
+            key: key.clone(),
+            experiment: kind,
+            seed: index,
+            source: source.map(str::to_string),
+            created_ms: now_ms(),
+            consent_ms: None,
+            n_done: 0,
+            n_trials,
+            state_json,
+            shown: None,
+            external,
+        };
+        if !lock(&self.store)?.insert_participant(&row)? {
+            return Err(ApiError::new(409, format!("participant `{id}` exists")));
+        }
+        Ok(serde_json::json!({
+            "id": id,
+            "key": key,
+            "experiment": kind,
+            "n_trials": row.n_trials,
+            "url": format!("/p/{id}?key={key}"),
+        }))
+    }
+
+    /// A new Busch session of experiment `exp`, the `index`-th of it, from `source` (C, D).
+    fn new_busch_session(
+        &self,
+        exp: Experiment,
+        index: u64,
+        source: Option<&str>,
+    ) -> ApiResult<ExperimentSession> {
+        let source_ids: Vec<&str> = match (exp, source) {
             (Experiment::A | Experiment::B, None) => Vec::new(),
             (Experiment::A | Experiment::B, Some(_)) => {
                 return Err(ApiError::new(422, "field `source`: only for C and D"));
@@ -140,48 +207,19 @@ impl App {
                 session,
             })
             .collect();
-        let state = {
-            let robot = lock(&self.robots[0])?;
-            ExperimentSession::new(
-                &self.cfg.study,
-                exp,
-                index,
-                &sources,
-                &robot,
-                ObserverParams::default(),
-            )
-        }
+        let robot = lock(&self.robots[0])?;
+        ExperimentSession::new(
+            &self.cfg.study,
+            exp,
+            index,
+            &sources,
+            &robot,
+            ObserverParams::default(),
+        )
         .map_err(|e| match e {
             busch_study::Error::BadSource { .. } => ApiError::new(422, e.to_string()),
             e => ApiError::internal(e),
-        })?;
-        let key = self.participant_key(&req.id);
-        let row = ParticipantRow {
-            id: req.id.clone(),
-            key: key.clone(),
-            experiment: exp,
-            seed: index,
-            source: req.source.clone(),
-            created_ms: now_ms(),
-            consent_ms: None,
-            n_done: 0,
-            n_trials: state.n_trials(),
-            state_json: serde_json::to_string(&state).map_err(ApiError::internal)?,
-            shown: None,
-        };
-        if !lock(&self.store)?.insert_participant(&row)? {
-            return Err(ApiError::new(
-                409,
-                format!("participant `{}` exists", req.id),
-            ));
-        }
-        Ok(serde_json::json!({
-            "id": req.id,
-            "key": key,
-            "experiment": exp,
-            "n_trials": row.n_trials,
-            "url": format!("/p/{}?key={}", req.id, key),
-        }))
+        })
     }
 
     /// The participant `id` if `key` is its key (loaded from the store the first time).
@@ -193,22 +231,30 @@ impl App {
                 let row = lock(&self.store)?
                     .participant(id)?
                     .ok_or_else(unknown_or_wrong_key)?;
-                let state = row.state()?;
-                if state.trials().len() != row.n_done {
+                let (session, done) = match row.experiment {
+                    Kind::Busch(_) => {
+                        let s = row.state()?;
+                        let n = s.trials().len();
+                        (LiveSession::Busch(s), n)
+                    }
+                    Kind::Watch => {
+                        let s = row.watch_state()?;
+                        let n = s.n_done();
+                        (LiveSession::Watch(s), n)
+                    }
+                };
+                if done != row.n_done {
                     return Err(Error::CorruptRow {
                         participant: id.into(),
-                        reason: format!(
-                            "state holds {} trials, n_done = {}",
-                            state.trials().len(),
-                            row.n_done
-                        ),
+                        reason: format!("state holds {done} trials, n_done = {}", row.n_done),
                     }
                     .into());
                 }
                 let l = Arc::new(Mutex::new(Live {
                     row,
-                    state,
+                    session,
                     current: None,
+                    watching: None,
                 }));
                 lock(&self.participants)?
                     .entry(id.to_string())
@@ -239,15 +285,20 @@ impl App {
     }
 
     fn status_of(&self, g: &Live) -> serde_json::Value {
+        let state = match &g.session {
+            LiveSession::Busch(s) => s,
+            LiveSession::Watch(s) => return self.watch_status(g, s),
+        };
         serde_json::json!({
+            "kind": "busch",
             "id": g.row.id,
             "experiment": g.row.experiment,
             "consent": g.row.consent_ms.is_some(),
-            "n_done": g.state.trials().len(),
-            "n_trials": g.state.n_trials(),
+            "n_done": state.trials().len(),
+            "n_trials": state.n_trials(),
             "block_size": self.cfg.study.protocol.block_size,
-            "n_updates": g.state.n_updates(),
-            "done": g.state.trials().len() >= g.state.n_trials(),
+            "n_updates": state.n_updates(),
+            "done": state.trials().len() >= state.n_trials(),
             // A trial's motion with its final hold (s), for the page's length estimate.
             "motion_s": self.cfg.study.policy.duration + self.cfg.study.policy.hold,
         })
@@ -269,9 +320,11 @@ mod tests {
     fn an_unknown_experiment_is_a_422_naming_it_and_a_bad_body_a_400() {
         let ok = CreateParticipant::from_json(br#"{"id":"p1","experiment":"D","source":"a,b"}"#)
             .unwrap();
-        assert_eq!(ok.experiment, Experiment::D);
+        assert_eq!(ok.experiment, Kind::Busch(Experiment::D));
+        let w = CreateParticipant::from_json(br#"{"id":"p1","experiment":"W"}"#).unwrap();
+        assert_eq!(w.experiment, Kind::Watch);
         assert_eq!(ok.source.as_deref(), Some("a,b"));
-        for name in ["E", "a", " A", ""] {
+        for name in ["E", "a", " A", "", "w"] {
             let body = format!(r#"{{"id":"p1","experiment":"{name}"}}"#);
             let e = CreateParticipant::from_json(body.as_bytes()).unwrap_err();
             assert_eq!(e.status, 422, "{name:?}: {e}");

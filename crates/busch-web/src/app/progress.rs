@@ -6,14 +6,15 @@ use serde::Serialize;
 
 use super::{App, lock};
 use crate::api_error::ApiResult;
+use crate::store::Kind;
 
 /// What the experimenter sees of a participant.
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct Progress {
     /// Id.
     pub id: String,
-    /// Experiment.
-    pub experiment: Experiment,
+    /// Experiment ("A" … "D", "W").
+    pub experiment: Kind,
     /// Consent given.
     pub consent: bool,
     /// Completed trials.
@@ -30,6 +31,10 @@ pub struct Progress {
     pub completion_percent: Vec<f64>,
     /// Last stored press (ms since the Unix epoch).
     pub last_press_ms: Option<i64>,
+    /// Watch and predict: catch trials answered wrongly.
+    pub failed_catches: Option<usize>,
+    /// The recruitment platform the participant came from ("prolific", "generic").
+    pub platform: Option<String>,
 }
 
 impl App {
@@ -41,12 +46,30 @@ impl App {
         let hab = self.cfg.study.protocol.habituation_trials;
         rows.into_iter()
             .map(|row| {
-                let state = row.state()?;
-                let trials = state.trials();
                 let last_press_ms = lock(&self.store)?
                     .trials(&row.id)?
                     .last()
                     .map(|t| t.received_ms);
+                let platform = row.external.as_ref().map(|x| x.platform.clone());
+                if row.experiment == Kind::Watch {
+                    let s = row.watch_state()?;
+                    return Ok(Progress {
+                        id: row.id.clone(),
+                        experiment: row.experiment,
+                        consent: row.consent_ms.is_some(),
+                        n_done: s.n_done(),
+                        n_trials: s.n_trials(),
+                        n_updates: [0, 0],
+                        normalised_t_subject: Vec::new(),
+                        error_percent: Vec::new(),
+                        completion_percent: Vec::new(),
+                        last_press_ms,
+                        failed_catches: Some(s.failed_catches()),
+                        platform,
+                    });
+                }
+                let state = row.state()?;
+                let trials = state.trials();
                 let blocks: Vec<&[TrialRecord]> = trials.chunks(block).collect();
                 let mean = |b: &[TrialRecord]| {
                     b.iter().map(|r| r.t_subject).sum::<f64>() / b.len().max(1) as f64
@@ -84,6 +107,8 @@ impl App {
                         })
                         .collect(),
                     last_press_ms,
+                    failed_catches: None,
+                    platform,
                 })
             })
             .collect()

@@ -12,7 +12,7 @@ use busch_study::{Execution, PlannedMotion, TrialPlan, TrialRecord};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use super::{App, Live, hex, lock, now_ms};
+use super::{App, Live, LiveSession, hex, lock, now_ms};
 use crate::api_error::{ApiError, ApiResult};
 use crate::evaluator::BrowserPress;
 use crate::store::TrialRow;
@@ -76,6 +76,16 @@ pub struct PressReply {
     pub n_updates: [usize; 2],
 }
 
+/// The reply to a press of either experiment (serialised as the experiment's own reply).
+#[derive(Serialize, Debug, Clone, PartialEq)]
+#[serde(untagged)]
+pub enum AnyPressReply {
+    /// A Busch participant's press.
+    Busch(PressReply),
+    /// A watch-and-predict participant's prediction.
+    Watch(crate::app::watch::WatchPressReply),
+}
+
 /// SHA-256 of a joint trajectory (times and angles as f64 little endian).
 pub fn trajectory_hash(times: &[f64], q: &[[f64; 7]]) -> String {
     let mut h = Sha256::new();
@@ -96,18 +106,18 @@ impl App {
         if g.current.is_some() {
             return Ok(());
         }
-        let Some(plan) = g.state.next_trial() else {
+        let Some(plan) = g.busch_mut()?.next_trial() else {
             return Ok(());
         };
         let exec = {
             let mut robot = lock(self.robot_for(&g.row.id))?;
-            g.state
+            g.busch()?
                 .execute(&plan, &mut robot)
                 .map_err(ApiError::internal)?
         };
         let hash = trajectory_hash(&exec.times, &exec.q);
         let block = self.cfg.study.protocol.block_size;
-        let n = g.state.n_trials();
+        let n = g.busch()?.n_trials();
         let view = TrialView {
             trial: plan.trial,
             n_trials: n,
@@ -147,6 +157,9 @@ impl App {
         if g.row.consent_ms.is_none() {
             return Err(ApiError::new(409, "consent first"));
         }
+        if matches!(g.session, LiveSession::Watch(_)) {
+            return self.watch_trial(&mut g);
+        }
         self.prepare(&mut g)?;
         let Some(c) = g.current.as_mut() else {
             return Err(ApiError::new(410, "the session is complete"));
@@ -172,13 +185,39 @@ impl App {
 
     /// A press for trial `body.trial`.
     pub fn press(&self, id: &str, key: Option<&str>, body: &PressBody) -> ApiResult<PressReply> {
+        match self.press_any(id, key, body)? {
+            AnyPressReply::Busch(r) => Ok(r),
+            AnyPressReply::Watch(_) => Err(ApiError::new(
+                409,
+                "a watch-and-predict participant: its press has another reply",
+            )),
+        }
+    }
+
+    /// A press of either experiment: the Busch study's (its [`PressReply`]) or a
+    /// watch-and-predict prediction (its [`crate::WatchPressReply`]).
+    pub fn press_any(
+        &self,
+        id: &str,
+        key: Option<&str>,
+        body: &PressBody,
+    ) -> ApiResult<AnyPressReply> {
         let live = self.live(id, key)?;
         let mut g = lock(&live)?;
         if g.row.consent_ms.is_none() {
             return Err(ApiError::new(409, "consent first"));
         }
-        let done = g.state.trials().len();
-        let n_trials = g.state.n_trials();
+        if matches!(g.session, LiveSession::Watch(_)) {
+            return self.watch_press(&mut g, body).map(AnyPressReply::Watch);
+        }
+        self.busch_press(&mut g, body).map(AnyPressReply::Busch)
+    }
+
+    fn busch_press(&self, g: &mut Live, body: &PressBody) -> ApiResult<PressReply> {
+        let id = g.row.id.clone();
+        let id = id.as_str();
+        let done = g.busch()?.trials().len();
+        let n_trials = g.busch()?.n_trials();
         if body.trial < done {
             let stored = lock(&self.store)?
                 .trial(id, body.trial)?
@@ -193,7 +232,7 @@ impl App {
                     duplicate: true,
                     n_done: done,
                     n_trials,
-                    n_updates: g.state.n_updates(),
+                    n_updates: g.busch()?.n_updates(),
                 });
             }
             return Err(ApiError::new(
@@ -212,7 +251,7 @@ impl App {
         }
         // After a restart the current trial is executed again (deterministically); whether it
         // was shown comes from the database.
-        self.prepare(&mut g)?;
+        self.prepare(g)?;
         let Some(cur) = g.current.as_ref() else {
             return Err(ApiError::new(
                 409,
@@ -261,7 +300,7 @@ impl App {
         if source != "key" && source != "click" {
             return Err(ApiError::new(422, "field `source`: \"key\" or \"click\""));
         }
-        let mut next = g.state.clone();
+        let mut next = g.busch()?.clone();
         let mut press = BrowserPress {
             trial: body.trial,
             pressed: body.pressed,
@@ -292,17 +331,17 @@ impl App {
         };
         let state_json = serde_json::to_string(&next).map_err(ApiError::internal)?;
         lock(&self.store)?.store_trial(&row, &state_json)?;
-        g.state = next;
+        g.session = LiveSession::Busch(next);
         g.row.n_done += 1;
         g.current = None;
         // The next trial is ready before the reply leaves.
-        self.prepare(&mut g)?;
+        self.prepare(g)?;
         Ok(PressReply {
             record,
             duplicate: false,
-            n_done: g.state.trials().len(),
+            n_done: g.busch()?.trials().len(),
             n_trials,
-            n_updates: g.state.n_updates(),
+            n_updates: g.busch()?.n_updates(),
         })
     }
 }

@@ -11,12 +11,24 @@ use serde::Deserialize;
 use crate::api_error::{ApiError, ApiResult};
 use crate::app::App;
 
+mod watch;
+
+pub use watch::WATCH_EXPORT_DIR;
+
 /// Export options.
 #[derive(Deserialize, Debug, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct ExportRequest {
     /// Also draw the figures (svg + png).
     pub figures: bool,
+    /// Which study: `None` or "busch" (the Busch study's A–D), "W" (watch and predict, into
+    /// [`WATCH_EXPORT_DIR`] of the export folder).
+    pub experiment: Option<String>,
+    /// Watch and predict: replace the recruitment platform's ids by salted hashes
+    /// (SHA-256 of `salt`, ":" and the id, 16 hex digits), so the data files can be shared.
+    pub hash_external_ids: bool,
+    /// The salt of `hash_external_ids` (8–128 characters); keep it private.
+    pub salt: Option<String>,
 }
 
 /// A participant whose session is complete.
@@ -83,6 +95,22 @@ pub const SHOWINGS_FILE: &str = "showings.json";
 /// sources get a 409 and nothing is written: the summary holds one source per group. Beside the
 /// study's outputs, [`SHOWINGS_FILE`] lists every showing of every exported participant's trials.
 pub fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Value> {
+    match req.experiment.as_deref() {
+        None | Some("busch") => {}
+        Some("W") => return watch::export(app, req),
+        Some(other) => {
+            return Err(ApiError::new(
+                422,
+                format!("field `experiment`: `{other}` is not \"busch\" or \"W\""),
+            ));
+        }
+    }
+    if req.hash_external_ids || req.salt.is_some() {
+        return Err(ApiError::new(
+            422,
+            "field `hash_external_ids`: only for the watch-and-predict export (\"W\")",
+        ));
+    }
     let a = complete(app, Experiment::A)?;
     let b = complete(app, Experiment::B)?;
     let c = complete(app, Experiment::C)?;
