@@ -5,10 +5,8 @@
 // The press is sent the moment it is made (the motion plays on): a reload or a closed page after
 // it loses nothing. No server text or stored value is parsed as HTML: messages are text nodes.
 import * as THREE from '/assets/three/three.module.js';
+import { $, api, retry, sleep, message, errorText, clearMessage, shapeMesh, pose as poseGroups, id } from '/assets/common.js';
 
-const id = decodeURIComponent(location.pathname.split('/').pop());
-const key = new URLSearchParams(location.search).get('key') || '';
-const $ = (s) => document.getElementById(s);
 const FIXATION_MS = 800, FEEDBACK_MS = 700;
 
 // State the browser tests read (window.legible).
@@ -19,37 +17,6 @@ const legible = {
   hideArm(h) { arm.visible = !h; renderer.render(scene, camera); return true; },
 };
 window.legible = legible;
-
-// `keepalive`: the request outlives the page (a press made just before a reload or a close).
-async function api(method, path, body, keepalive = false) {
-  const r = await fetch(`/api/p/${encodeURIComponent(id)}/${path}`, {
-    method, keepalive, headers: { 'x-participant-key': key, 'content-type': 'application/json' },
-    body: body === undefined ? undefined : JSON.stringify(body),
-  });
-  const text = await r.text();
-  let json = null;
-  try { json = JSON.parse(text); } catch (_) { /* not JSON */ }
-  return { status: r.status, json };
-}
-
-// Network failures (a closed lid, a restarting server) are retried; 4xx answers are not.
-async function retry(fn) {
-  for (let i = 0; ; i++) {
-    try { return await fn(); } catch (_) { await sleep(Math.min(5000, 250 * (i + 1))); }
-  }
-}
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-
-// A heading (or null) and paragraphs, as text: the server's error messages are shown verbatim.
-function message(title, ...paragraphs) {
-  const nodes = [];
-  if (title !== null) { const h = document.createElement('h2'); h.textContent = title; nodes.push(h); }
-  for (const t of paragraphs) { const p = document.createElement('p'); p.textContent = String(t); nodes.push(p); }
-  $('message-text').replaceChildren(...nodes);
-  $('message').classList.add('on');
-}
-const errorText = (r) => String((r && r.json && r.json.error) || `the server answered ${r && r.status}`);
-function clearMessage() { $('message').classList.remove('on'); }
 
 // ---- the scene ----
 const renderer = new THREE.WebGLRenderer({ canvas: $('view'), antialias: true, preserveDrawingBuffer: true });
@@ -71,18 +38,6 @@ function resize() {
   camera.updateProjectionMatrix();
 }
 addEventListener('resize', () => { resize(); renderer.render(scene, camera); });
-
-function shapeMesh(s, material) {
-  let g;
-  if (s.kind === 'box') g = new THREE.BoxGeometry(s.size[0], s.size[1], s.size[2]);
-  else if (s.kind === 'sphere') g = new THREE.SphereGeometry(s.size[0], 24, 16);
-  else if (s.kind === 'cylinder') g = new THREE.CylinderGeometry(s.size[0], s.size[0], s.size[1], 32).rotateX(Math.PI / 2);
-  else g = new THREE.CapsuleGeometry(s.size[0], s.size[1], 8, 24).rotateX(Math.PI / 2);
-  const m = new THREE.Mesh(g, material);
-  m.position.set(s.origin[0], s.origin[1], s.origin[2]);
-  m.quaternion.set(s.origin[3], s.origin[4], s.origin[5], s.origin[6]);
-  return m;
-}
 
 function buildScene(sc) {
   const white = new THREE.MeshStandardMaterial({ color: 0xe6e6e6, roughness: 0.5 });
@@ -110,13 +65,7 @@ function buildScene(sc) {
   resize();
 }
 
-function pose(frame) {
-  for (let i = 0; i < links.length; i++) {
-    const p = frame[i];
-    links[i].position.set(p[0], p[1], p[2]);
-    links[i].quaternion.set(p[3], p[4], p[5], p[6]);
-  }
-}
+function pose(frame) { poseGroups(links, frame); }
 function light(which) { legible.lit = which; buttons.forEach((m, i) => m.emissive.setHex(i === which ? 0x777777 : 0x000000)); }
 
 // ---- input ----
@@ -225,11 +174,13 @@ function estimatedMinutes(n, motionS) {
 legible.estimatedMinutes = estimatedMinutes;
 
 async function main() {
+  const st = await retry(() => api('GET', 'status'));
+  if (st.status !== 200) { legible.state = 'error'; legible.error = st.json; message(null, errorText(st)); return; }
+  // A watch-and-predict participant has its own page.
+  if (st.json.kind === 'watch') { location.replace(`/w/${encodeURIComponent(id)}${location.search}`); return; }
   const sc = await retry(() => fetch('/api/scene').then((r) => r.json()));
   buildScene(sc);
   renderer.render(scene, camera);
-  const st = await retry(() => api('GET', 'status'));
-  if (st.status !== 200) { legible.state = 'error'; legible.error = st.json; message(null, errorText(st)); return; }
   if (!st.json.consent) {
     // The session's own length: its trials, and an estimate of the time they take.
     const left = st.json.n_trials - st.json.n_done;

@@ -9,7 +9,10 @@ pub(crate) fn get(name: &str) -> Option<(&'static str, &'static [u8])> {
         "index.html" => (HTML, include_bytes!("../assets/index.html")),
         "participant.html" => (HTML, include_bytes!("../assets/participant.html")),
         "experimenter.html" => (HTML, include_bytes!("../assets/experimenter.html")),
+        "watch.html" => (HTML, include_bytes!("../assets/watch.html")),
         "participant.js" => (JS, include_bytes!("../assets/participant.js")),
+        "watch.js" => (JS, include_bytes!("../assets/watch.js")),
+        "common.js" => (JS, include_bytes!("../assets/common.js")),
         "experimenter.js" => (JS, include_bytes!("../assets/experimenter.js")),
         "style.css" => (
             "text/css; charset=utf-8",
@@ -36,8 +39,11 @@ mod tests {
     fn the_pages_never_parse_text_as_html() {
         for name in [
             "participant.js",
+            "watch.js",
+            "common.js",
             "experimenter.js",
             "participant.html",
+            "watch.html",
             "experimenter.html",
             "index.html",
         ] {

@@ -262,7 +262,8 @@ async fn export(State(app): State<Arc<App>>, h: HeaderMap, body: Bytes) -> ApiRe
 ///
 /// | route | who | what |
 /// | --- | --- | --- |
-/// | `GET /p/{id}?key=K` | participant | the participant page |
+/// | `GET /p/{id}?key=K` | participant | the participant page (a watch-and-predict participant is sent on to `/w/{id}`) |
+/// | `GET /w/{id}?key=K` | participant | the watch-and-predict page |
 /// | `GET /experimenter?token=T` | experimenter | the experimenter page |
 /// | `GET /api/scene` | anyone | arm shapes, buttons, keys |
 /// | `GET /api/scene/watch` | anyone | watch and predict: arm shapes, table, cubes, keys |
@@ -279,6 +280,7 @@ pub fn router(app: Arc<App>) -> Router {
     Router::new()
         .route("/", get(|| page("index.html")))
         .route("/p/{id}", get(|| page("participant.html")))
+        .route("/w/{id}", get(|| page("watch.html")))
         .route("/experimenter", get(|| page("experimenter.html")))
         .route("/assets/{*name}", get(asset))
         .route("/api/scene", get(scene))

@@ -125,7 +125,8 @@ impl App {
                 ));
             }
         }
-        let page = |id: &str| format!("/p/{id}?key={}", self.participant_key(id));
+        let kind = self.cfg.online.join_experiment;
+        let page = |id: &str| self.page_url(id, kind);
         if let Some(id) = lock(&self.store)?.participant_by_external(platform, &external_id)? {
             return Ok(page(&id));
         }
@@ -147,7 +148,7 @@ impl App {
             study_id: q.STUDY_ID.clone(),
             session_id: q.SESSION_ID.clone(),
         };
-        match self.create(&id, self.cfg.online.join_experiment, None, Some(external)) {
+        match self.create(&id, kind, None, Some(external)) {
             Ok(_) => Ok(page(&id)),
             // Two visits at once: the other one created it.
             Err(e) if e.status == 409 => Ok(page(&id)),

@@ -169,8 +169,15 @@ impl App {
             "key": key,
             "experiment": kind,
             "n_trials": row.n_trials,
-            "url": format!("/p/{id}?key={key}"),
+            "url": self.page_url(id, kind),
         }))
+    }
+
+    /// The path of participant `id`'s page (`/p/…` for the Busch study, `/w/…` for watch and
+    /// predict) with its key.
+    pub(super) fn page_url(&self, id: &str, kind: Kind) -> String {
+        let page = if kind == Kind::Watch { "w" } else { "p" };
+        format!("/{page}/{id}?key={}", self.participant_key(id))
     }
 
     /// A new Busch session of experiment `exp`, the `index`-th of it, from `source` (C, D).

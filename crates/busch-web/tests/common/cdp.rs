@@ -182,7 +182,7 @@ impl Browser {
         bail!("`{expr}` not true within {timeout:?} (last: {last})")
     }
 
-    /// A key press (down and up) of a lower-case letter at wall-clock time `at_epoch_ms`:
+    /// A key press (down and up) of a lower-case letter or a digit at wall-clock time `at_epoch_ms`:
     /// waits until then and time-stamps the events with it, as an operating system
     /// time-stamps a keyboard's events (the renderer's delay in handling them does not move
     /// `event.timeStamp`).
@@ -207,7 +207,11 @@ impl Browser {
     }
 
     fn key_stamped(&mut self, k: char, now: f64) -> Result<()> {
-        let code = format!("Key{}", k.to_ascii_uppercase());
+        let code = if k.is_ascii_digit() {
+            format!("Digit{k}")
+        } else {
+            format!("Key{}", k.to_ascii_uppercase())
+        };
         let vk = k.to_ascii_uppercase() as u32;
         for ty in ["keyDown", "keyUp"] {
             self.call(

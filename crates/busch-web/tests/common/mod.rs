@@ -8,9 +8,12 @@ pub mod cdp;
 use std::path::Path;
 use std::time::Duration;
 
+use std::path::PathBuf;
+
 use busch_study::{ProtocolConfig, StudyConfig};
-use busch_web::{App, ServerHandle, WebConfig};
+use busch_web::{App, ServerHandle, WatchConfig, WebConfig};
 use serde_json::Value;
+use watch_predict::Design;
 
 pub const TOKEN: &str = "test-experimenter-token-0123";
 
@@ -40,6 +43,38 @@ pub fn config(dir: &Path, protocol: ProtocolConfig) -> WebConfig {
     }
 }
 
+/// The watch-and-predict stimuli of the tests: watch-predict's trimmed seed-0 study output.
+pub fn watch_fixture() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../watch-predict/tests/fixtures/seed0_trimmed")
+}
+
+/// A small watch-and-predict design: 3 algorithms × 2 cubes × 2 trials + 2 catch trials = 14.
+pub fn small_design() -> Design {
+    Design {
+        trials_per_cell: 2,
+        catch_trials: 2,
+        ..Default::default()
+    }
+}
+
+/// [`config`] (the short Busch protocol) with a watch-and-predict experiment of `design` over
+/// [`watch_fixture`] and the default analysis.
+pub fn watch_config_with(dir: &Path, design: Design) -> WebConfig {
+    WebConfig {
+        watch: Some(WatchConfig {
+            stimuli: watch_fixture(),
+            design,
+            analysis: Default::default(),
+        }),
+        ..config(dir, short_protocol())
+    }
+}
+
+/// [`watch_config_with`] the [`small_design`].
+pub fn watch_config(dir: &Path) -> WebConfig {
+    watch_config_with(dir, small_design())
+}
+
 pub fn start(cfg: WebConfig) -> ServerHandle {
     let app = App::new(cfg, TOKEN.into()).expect("app");
     ServerHandle::start(app).expect("server")
@@ -61,6 +96,40 @@ impl Client {
             agent,
             base: format!("http://{}", server.addr()),
         }
+    }
+
+    /// A client that does not follow redirects (a 303 is returned as it is), 20 s per request.
+    pub fn no_redirects(server: &ServerHandle) -> Self {
+        let agent: ureq::Agent = ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .max_redirects(0)
+            .timeout_global(Some(Duration::from_secs(20)))
+            .build()
+            .into();
+        Self {
+            agent,
+            base: format!("http://{}", server.addr()),
+        }
+    }
+
+    /// A GET answered with its status, `Location` header (if any) and body text.
+    pub fn get_location(
+        &self,
+        path: &str,
+        headers: &[(&str, &str)],
+    ) -> (u16, Option<String>, String) {
+        let mut req = self.agent.get(format!("{}{path}", self.base));
+        for (k, v) in headers {
+            req = req.header(*k, *v);
+        }
+        let mut r = req.call().expect("request");
+        let location = r
+            .headers()
+            .get("location")
+            .and_then(|v| v.to_str().ok())
+            .map(str::to_string);
+        let text = r.body_mut().read_to_string().expect("body");
+        (r.status().as_u16(), location, text)
     }
 
     fn finish(r: Result<ureq::http::Response<ureq::Body>, ureq::Error>) -> (u16, Value) {
