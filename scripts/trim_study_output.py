@@ -5,8 +5,8 @@
 
 Keeps, for each named algorithm, its first N rollouts: `rollouts.json` (those records, unchanged),
 `replays.safetensors` (their frames, unchanged bytes, the metadata's algorithms reduced) and
-`summary.json` (`config`, `seed` and, per algorithm, the Eq. 8 and posterior scores of the kept
-successful rollouts, in rollout order). The watch-predict and busch-web tests read the result as a
+`summary.json` (`config`, `seed`, the posterior measure's calibration and, per algorithm, the Eq. 8
+and posterior scores of the kept successful rollouts, in rollout order). The watch-predict and busch-web tests read the result as a
 study output folder.
 """
 
@@ -80,7 +80,10 @@ def main():
     meta["legible_replays"] = json.dumps(rmeta, separators=(",", ":"))
     write_safetensors(os.path.join(a.dst, "replays.safetensors"), meta, out_t)
     json.dump(out_r, open(os.path.join(a.dst, "rollouts.json"), "w"), separators=(",", ":"))
-    json.dump({"seed": summary["seed"], "config": summary["config"], "algorithms": out_alg},
+    calib = summary.get("diagnostics", {}).get("posterior_legibility", {}).get("calibration")
+    diagnostics = {"posterior_legibility": {"calibration": calib}} if calib else {}
+    json.dump({"seed": summary["seed"], "config": summary["config"], "algorithms": out_alg,
+               "diagnostics": diagnostics},
               open(os.path.join(a.dst, "summary.json"), "w"), indent=1)
 
 

@@ -23,7 +23,7 @@
 //! | simulator, optimiser, models, data | [`glmm_sim`], [`pibb`], [`glmm_models`], [`robomimic`] |
 //! | figures, demonstrations, replays | [`figures`], [`demonstrator`], [`replay`] |
 //! | the studies | [`busch_study`], [`glmm_study`] |
-//! | the browser study | [`busch_web`] |
+//! | people judging motion, the browser studies | [`watch_predict`], [`busch_web`] |
 //! | seeds × configurations | [`sweep`] |
 //!
 //! ```
@@ -55,3 +55,4 @@ pub use robomimic;
 pub use study_kit;
 pub use sweep;
 pub use viapoint;
+pub use watch_predict;

@@ -21,6 +21,8 @@ async function refresh() {
     el('td', {}, String(p.id)), el('td', {}, String(p.experiment)), el('td', {}, p.consent ? 'yes' : 'no'),
     el('td', {}, `${p.n_done} / ${p.n_trials}`), el('td', {}, p.n_updates.join(' + ')),
     el('td', {}, p.error_percent.length ? p.error_percent[p.error_percent.length - 1].toFixed(0) + ' %' : ''),
+    el('td', {}, p.failed_catches === null || p.failed_catches === undefined ? '' : String(p.failed_catches)),
+    el('td', {}, p.platform ? String(p.platform) : ''),
     el('td', {}, p.last_press_ms ? new Date(p.last_press_ms).toLocaleTimeString() : ''))));
   plot(ps);
   blocks(ps);
@@ -76,5 +78,20 @@ $('export').addEventListener('click', async () => {
   const j = await r.json();
   $('out').textContent = r.status === 200 ? `written to ${j.out}\n\n${j.tables}` : j.error;
 });
+$('export-watch').addEventListener('click', async () => {
+  const body = { experiment: 'W', figures: true };
+  if ($('hash-ids').checked) { body.hash_external_ids = true; body.salt = $('salt').value; }
+  const r = await fetch('/api/exp/export', { method: 'POST', headers: auth, body: JSON.stringify(body) });
+  const j = await r.json();
+  $('out').textContent = r.status === 200 ? `written to ${j.out}\n\n${j.tables}` : j.error;
+});
+(async () => {
+  const r = await fetch('/api/exp/links', { headers: auth });
+  if (r.status !== 200) return;
+  const j = await r.json();
+  $('links').replaceChildren(
+    `Generic (${j.experiment} participants): `, el('code', {}, location.origin + j.join), el('br'),
+    'Prolific study URL: ', el('code', {}, location.origin + j.prolific));
+})();
 refresh();
 setInterval(refresh, 2000);

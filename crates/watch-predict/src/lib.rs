@@ -6,6 +6,7 @@ mod analysis;
 mod design;
 mod error;
 mod observers;
+mod power;
 mod schedule;
 mod session;
 mod stimuli;
@@ -19,7 +20,10 @@ pub use analysis::{
 };
 pub use design::{DEFAULT_CONSENT, Design};
 pub use error::{Error, Result};
-pub use observers::{dragan_posterior_observer, observer_answer, simulate_session};
+pub use observers::{
+    dragan_posterior_observer, observer_answer, simulate_participants, simulate_session,
+};
+pub use power::{EFFECTS, POWERS, PowerAssumptions, power_table};
 pub use schedule::{PlannedTrial, schedule};
 pub use session::{Answer, TrialRecord, WatchSession, trial_score};
 pub use stimuli::{ROLLOUTS_FILE, SUMMARY_FILE, SceneGeometry, Stimulus, StimulusId, StimulusSet};

@@ -12,6 +12,7 @@
 
 use busch_study::{ObserverParams, Trial, new_observer};
 
+use crate::analysis::ParticipantTrials;
 use crate::design::Design;
 use crate::error::{Error, Result};
 use crate::schedule::PlannedTrial;
@@ -87,4 +88,24 @@ pub fn simulate_session(
         }
     }
     Ok(s)
+}
+
+/// `n` simulated participants (indices `0..n`, ids `sim000`, `sim001`, …), each answering its own
+/// session with the observer `params` (its noise seed offset by the participant index).
+pub fn simulate_participants(
+    design: &Design,
+    set: &StimulusSet,
+    n: usize,
+    params: &ObserverParams,
+) -> Result<Vec<ParticipantTrials>> {
+    (0..n)
+        .map(|p| {
+            let mut obs = params.clone();
+            obs.seed = params.seed.wrapping_add((p as u64) << 32);
+            Ok(ParticipantTrials {
+                participant: format!("sim{p:03}"),
+                records: simulate_session(design, set, p as u64, &obs)?.records,
+            })
+        })
+        .collect()
 }

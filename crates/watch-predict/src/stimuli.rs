@@ -56,7 +56,8 @@ pub struct Stimulus {
     pub dt: f64,
     /// The cubes' start positions (the goals of Eq. 8), cube 0 first.
     pub goals: [[f64; 3]; 2],
-    /// The study's normalised Eq. 8 score of this rollout (in [0, 1] on the study's normaliser).
+    /// The study's normalised Eq. 8 score of this rollout (on the study's normaliser, fitted to the
+    /// demonstrations: a rollout more legible than every demo scores above 1; not clipped).
     pub eq8: f64,
     /// The study's Dragan posterior legibility of this rollout (in [0, 1]).
     pub posterior: f64,
@@ -108,6 +109,10 @@ pub struct StimulusSet {
     pub stimuli: Vec<Stimulus>,
     /// The algorithms, in the order of the first run's `rollouts.json`.
     pub algorithms: Vec<String>,
+    /// β of the study's posterior measure (its calibration from the demonstrations,
+    /// `summary.json`'s `diagnostics.posterior_legibility.calibration.beta`), when every run
+    /// records the same one: the Dragan observer of that β is the posterior measure's observer.
+    pub posterior_beta: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -130,6 +135,8 @@ struct RolloutRecord {
 struct SummaryFile {
     config: SummaryConfig,
     algorithms: serde_json::Map<String, serde_json::Value>,
+    #[serde(default)]
+    diagnostics: serde_json::Value,
 }
 
 #[derive(Deserialize)]
@@ -174,7 +181,9 @@ fn scores(path: &Path, summary: &SummaryFile, name: &str, field: &str) -> Result
 }
 
 /// The stimuli of one run folder.
-fn load_run(dir: &Path, run: &str) -> Result<(SceneGeometry, Vec<String>, Vec<Stimulus>)> {
+type Run = (SceneGeometry, Vec<String>, Vec<Stimulus>, Option<f64>);
+
+fn load_run(dir: &Path, run: &str) -> Result<Run> {
     let rpath = dir.join(ROLLOUTS_FILE);
     let spath = dir.join(SUMMARY_FILE);
     let records: Vec<AlgorithmRecord> = read_json(&rpath)?;
@@ -257,7 +266,13 @@ fn load_run(dir: &Path, run: &str) -> Result<(SceneGeometry, Vec<String>, Vec<St
                     ));
                 }
             };
-            if replay.len() != r.steps + 1 || r.commanded > 1 {
+            if r.commanded > 1 {
+                return Err(bad(
+                    &rpath,
+                    format!("`{}` rollout {}: commanded cube {}", rec.name, r.index, r.commanded),
+                ));
+            }
+            if replay.len() != r.steps + 1 {
                 return Err(bad(
                     &dir.join(REPLAYS_FILE),
                     format!(
@@ -269,9 +284,11 @@ fn load_run(dir: &Path, run: &str) -> Result<(SceneGeometry, Vec<String>, Vec<St
                     ),
                 ));
             }
-            let tcp = (0..replay.len())
-                .filter_map(|f| replay.q(f))
-                .map(|q| {
+            // Every frame has its joint angles (the reader checked the width).
+            let tcp = replay
+                .frames()
+                .map(|f| {
+                    let q: [f64; 7] = std::array::from_fn(|j| f64::from(f[j]));
                     let w = base * nalgebra::Point3::from(glmm_sim::tcp_position(&q));
                     [w.x, w.y, w.z]
                 })
@@ -295,7 +312,10 @@ fn load_run(dir: &Path, run: &str) -> Result<(SceneGeometry, Vec<String>, Vec<St
         }
         names.push(rec.name);
     }
-    Ok((scene, names, out))
+    let beta = summary.diagnostics["posterior_legibility"]["calibration"]["beta"]
+        .as_f64()
+        .filter(|b| b.is_finite() && *b > 0.0);
+    Ok((scene, names, out, beta))
 }
 
 impl StimulusSet {
@@ -335,8 +355,10 @@ impl StimulusSet {
         let mut scene = None;
         let mut algorithms: Vec<String> = Vec::new();
         let mut stimuli = Vec::new();
+        let mut betas = Vec::new();
         for (dir, run) in &runs {
-            let (s, names, st) = load_run(dir, run)?;
+            let (s, names, st, beta) = load_run(dir, run)?;
+            betas.push(beta);
             match &scene {
                 None => scene = Some(s),
                 Some(first) if *first != s => {
@@ -354,19 +376,19 @@ impl StimulusSet {
             }
             stimuli.extend(st);
         }
-        if stimuli.is_empty() {
+        let (Some(scene), false) = (scene, stimuli.is_empty()) else {
             return Err(bad(root, "no successful rollout to show"));
-        }
+        };
+        let posterior_beta = match betas.first() {
+            Some(Some(b)) if betas.iter().all(|x| *x == Some(*b)) => Some(*b),
+            _ => None,
+        };
         Ok(Self {
             root: root.to_path_buf(),
-            scene: scene.unwrap_or(SceneGeometry {
-                table_height: 0.0,
-                table_size: [0.0; 2],
-                robot_base: [0.0; 3],
-                cube_half_size: 0.0,
-            }),
+            scene,
             stimuli,
             algorithms,
+            posterior_beta,
         })
     }
 

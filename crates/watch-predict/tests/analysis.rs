@@ -382,6 +382,16 @@ fn a_participant_with_forged_wrong_catch_answers_is_excluded_and_listed() {
     let s = analyse(&forge_catches(ps, who, 1), set, &strict).unwrap();
     assert_eq!(s.excluded[0].participant, id);
     assert!(s.tables().contains(&id));
+    // attentive but screened out before any test trial: excluded for that reason
+    let mut early = ps.to_vec();
+    early[who].records.retain(|r| r.catch);
+    let s = analyse(&early, set, &cfg()).unwrap();
+    assert_eq!(s.excluded.len(), 1);
+    assert_eq!(
+        (s.excluded[0].reason, s.excluded[0].catch_trials),
+        (ExclusionReason::NoTestTrials, 2)
+    );
+    assert_eq!(s.counts.analysed, 9);
 }
 
 /// A change to a record.
