@@ -77,9 +77,17 @@ fn main() -> Result<()> {
     if let Some(stimuli) = args.watch {
         let design = match &args.design {
             Some(p) => read_json(p)?,
-            None => cfg.watch.as_ref().map(|w| w.design.clone()).unwrap_or_default(),
+            None => cfg
+                .watch
+                .as_ref()
+                .map(|w| w.design.clone())
+                .unwrap_or_default(),
         };
-        let analysis = cfg.watch.as_ref().map(|w| w.analysis.clone()).unwrap_or_default();
+        let analysis = cfg
+            .watch
+            .as_ref()
+            .map(|w| w.analysis.clone())
+            .unwrap_or_default();
         cfg.watch = Some(WatchConfig {
             stimuli,
             design,
@@ -91,7 +99,11 @@ fn main() -> Result<()> {
         None => random_token()?,
     };
     let db = cfg.db.clone();
-    let scheme = if cfg.online.tls.is_some() { "https" } else { "http" };
+    let scheme = if cfg.online.tls.is_some() {
+        "https"
+    } else {
+        "http"
+    };
     let server = ServerHandle::start(App::new(cfg, token.clone())?)?;
     let app = server.app();
     let base = format!("{scheme}://{}", server.addr());

@@ -14,8 +14,8 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use legible::busch_study::{ObserverModel, ObserverParams};
 use legible::watch_predict::{
-    AnalysisConfig, Design, StimulusSet, analyse, dragan_posterior_observer,
-    simulate_participants, write_outputs,
+    AnalysisConfig, Design, StimulusSet, analyse, dragan_posterior_observer, simulate_participants,
+    write_outputs,
 };
 
 #[derive(Parser, Debug)]
@@ -50,7 +50,9 @@ fn main() -> Result<()> {
     let a = Args::parse();
     let set = StimulusSet::load(&a.stimuli)?;
     let design: Design = match &a.design {
-        Some(p) => serde_json::from_slice(&std::fs::read(p).with_context(|| p.display().to_string())?)?,
+        Some(p) => {
+            serde_json::from_slice(&std::fs::read(p).with_context(|| p.display().to_string())?)?
+        }
         None => Design::default(),
     };
     let beta = a
@@ -64,12 +66,25 @@ fn main() -> Result<()> {
             let model = ObserverModel::ALL
                 .into_iter()
                 .find(|m| m.name() == other)
-                .with_context(|| format!("--observer {other}: not dragan or {:?}", ObserverModel::ALL.map(|m| m.name())))?;
-            ObserverParams { model, frame_dt: dt, beta, ..ObserverParams::default() }
+                .with_context(|| {
+                    format!(
+                        "--observer {other}: not dragan or {:?}",
+                        ObserverModel::ALL.map(|m| m.name())
+                    )
+                })?;
+            ObserverParams {
+                model,
+                frame_dt: dt,
+                beta,
+                ..ObserverParams::default()
+            }
         }
     };
     if a.participants < 2 {
-        bail!("--participants {}: the analysis needs at least 2", a.participants);
+        bail!(
+            "--participants {}: the analysis needs at least 2",
+            a.participants
+        );
     }
     let answers = simulate_participants(&design, &set, a.participants, &params)?;
     let summary = analyse(&answers, &set, &AnalysisConfig::default())?;

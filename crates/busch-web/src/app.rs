@@ -17,8 +17,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use busch_study::{ExperimentSession, Robot};
-use watch_predict::{Design, StimulusSet, WatchSession};
 use sha2::{Digest, Sha256};
+use watch_predict::{Design, StimulusSet, WatchSession};
 
 use crate::arm::ArmModel;
 use crate::config::WebConfig;
@@ -32,9 +32,9 @@ mod trial;
 pub(crate) mod watch;
 
 use crate::api_error::{ApiError, ApiResult};
+pub use join::JoinQuery;
 pub use participants::CreateParticipant;
 pub use progress::Progress;
-pub use join::JoinQuery;
 pub use trial::{AnyPressReply, PressBody, PressReply, trajectory_hash};
 pub use watch::{RatingBody, WatchPressReply};
 

@@ -158,15 +158,12 @@ impl WebConfig {
                 "must lie in [1, 10000]",
             ));
         }
-        match self.online.join_experiment {
-            Kind::Busch(Experiment::C | Experiment::D) => {
-                return Err(Error::config(
-                    "online.join_experiment",
-                    self.online.join_experiment,
-                    "a recruitment link creates W, A or B participants (C and D need sources)",
-                ));
-            }
-            _ => {}
+        if let Kind::Busch(Experiment::C | Experiment::D) = self.online.join_experiment {
+            return Err(Error::config(
+                "online.join_experiment",
+                self.online.join_experiment,
+                "a recruitment link creates W, A or B participants (C and D need sources)",
+            ));
         }
         if let Some(w) = &self.watch {
             w.design.validate()?;

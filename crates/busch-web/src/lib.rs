@@ -15,12 +15,12 @@ mod store;
 mod tls;
 
 pub use api_error::{ApiError, ApiResult};
+pub use app::trajectory_hash;
 pub use app::{
     AnyPressReply, App, CreateParticipant, JoinQuery, PressBody, PressReply, Progress, RatingBody,
     WatchPressReply,
 };
 pub use arm::{ArmModel, Shape};
-pub use app::trajectory_hash;
 pub use config::{OnlineConfig, TlsConfig, WatchConfig, WebConfig, random_token};
 pub use error::{Error, Result};
 pub use evaluator::BrowserPress;

@@ -114,16 +114,26 @@ impl Connected<axum::serve::IncomingStream<'_, crate::tls::TlsListener>> for Pee
 /// Who the client is: the connection's address, or — when the connection comes from the
 /// configured reverse proxy — the last address of `X-Forwarded-For` (the one the proxy added;
 /// earlier entries are the client's own claims). A header from anyone else is ignored.
-pub(crate) fn client_addr(peer: SocketAddr, h: &HeaderMap, trusted_proxy: Option<IpAddr>) -> IpAddr {
+pub(crate) fn client_addr(
+    peer: SocketAddr,
+    h: &HeaderMap,
+    trusted_proxy: Option<IpAddr>,
+) -> IpAddr {
     if trusted_proxy == Some(peer.ip()) {
-        let forwarded = h
+        // The last entry only: if it is not an address (`ip` or `ip:port`), the client's own
+        // earlier claims are not taken instead; the connection's address is.
+        let last = h
             .get_all("x-forwarded-for")
             .iter()
-            .filter_map(|v| v.to_str().ok())
-            .flat_map(|v| v.split(','))
-            .filter_map(|a| a.trim().parse::<IpAddr>().ok())
-            .next_back();
-        if let Some(a) = forwarded {
+            .next_back()
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.split(',').next_back())
+            .map(str::trim);
+        if let Some(a) = last.and_then(|a| {
+            a.parse::<IpAddr>()
+                .ok()
+                .or_else(|| a.parse::<SocketAddr>().ok().map(|s| s.ip()))
+        }) {
             return a;
         }
     }

@@ -24,9 +24,9 @@
 use std::path::{Path, PathBuf};
 
 use busch_study::{Experiment, ExperimentSession};
-use watch_predict::WatchSession;
 use rusqlite::types::Type;
 use rusqlite::{Connection, OptionalExtension, params};
+use watch_predict::WatchSession;
 
 use crate::error::{Error, Result};
 
@@ -167,7 +167,10 @@ impl ParticipantRow {
         if self.experiment != Kind::Watch {
             return Err(Error::CorruptRow {
                 participant: self.id.clone(),
-                reason: format!("experiment {} has no watch-and-predict session", self.experiment),
+                reason: format!(
+                    "experiment {} has no watch-and-predict session",
+                    self.experiment
+                ),
             });
         }
         self.decode()
@@ -396,7 +399,10 @@ impl Store {
                 (Some(t), Some(ms)) => Some((u(t), ms)),
                 _ => None,
             },
-            external: match (r.get::<_, Option<String>>(12)?, r.get::<_, Option<String>>(13)?) {
+            external: match (
+                r.get::<_, Option<String>>(12)?,
+                r.get::<_, Option<String>>(13)?,
+            ) {
                 (Some(platform), Some(external_id)) => Some(ExternalIds {
                     platform,
                     external_id,

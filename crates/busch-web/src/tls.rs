@@ -45,11 +45,11 @@ pub(crate) fn server_config(tls: &TlsConfig) -> Result<Arc<ServerConfig>> {
     #[allow(deprecated)]
     let provider = rustls::crypto::ring::default_provider();
     let cfg = ServerConfig::builder_with_provider(Arc::new(provider))
-    .with_safe_default_protocol_versions()
-    .map_err(|e| tls_error(&tls.cert, e))?
-    .with_no_client_auth()
-    .with_single_cert(certs, key)
-    .map_err(|e| tls_error(&tls.key, format!("certificate and key: {e}")))?;
+        .with_safe_default_protocol_versions()
+        .map_err(|e| tls_error(&tls.cert, e))?
+        .with_no_client_auth()
+        .with_single_cert(certs, key)
+        .map_err(|e| tls_error(&tls.key, format!("certificate and key: {e}")))?;
     Ok(Arc::new(cfg))
 }
 

@@ -306,7 +306,10 @@ fn a_press_is_stored_once_and_bad_presses_change_nothing() {
         serde_json::from_str::<TrialRecord>(&row.record_json).unwrap(),
         rec
     );
-    assert_eq!(stored_session(&server, "w1").records, [rec.clone()]);
+    assert_eq!(
+        stored_session(&server, "w1").records,
+        std::slice::from_ref(&rec)
+    );
 
     // A resent identical press: the stored record, nothing new.
     let after = digest(&server);
@@ -745,6 +748,26 @@ fn the_watch_export_writes_the_stored_data_and_hashes_external_ids() {
     );
     assert_eq!(s, 200, "{v}");
 
+    // The experimenter's list shows watch-and-predict participants with their progress.
+    let (s, list) = c.exp_get("/api/exp/participants");
+    assert_eq!(s, 200, "{list}");
+    let list = list.as_array().unwrap();
+    assert_eq!(list.len(), 5);
+    for p in list {
+        let recruited = p["id"] == id.as_str();
+        assert_eq!(p["experiment"], "W", "{p}");
+        assert_eq!(p["n_done"], if recruited { 3 } else { 14 }, "{p}");
+        assert_eq!(p["n_trials"], 14, "{p}");
+        assert_eq!(p["failed_catches"], 0, "{p}");
+        assert_eq!(
+            p["platform"],
+            if recruited {
+                json!("prolific")
+            } else {
+                Value::Null
+            }
+        );
+    }
     let (s, v) = c.exp_post("/api/exp/export", r#"{"experiment":"W","figures":true}"#);
     assert_eq!(s, 200, "{v}");
     assert_eq!(v["n_trials"], 59);
@@ -1034,5 +1057,28 @@ fn fifty_participants_at_once_each_store_three_trials_once() {
         .collect();
     seeds.sort_unstable();
     assert_eq!(seeds, (0..n as u64).collect::<Vec<_>>());
+    server.stop();
+}
+
+/// Regression: a rating outside 1–7 is a bad value (422) whether or not the trial is rated
+/// already; a rated trial answered 409 with the message "8 is not in 1-7" (the status chosen by
+/// the error's field, `rating`, not by what is wrong).
+#[test]
+fn an_out_of_range_rating_is_a_422_also_for_a_rated_trial() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(watch_config(dir.path()));
+    let c = Client::new(&server);
+    let key = consented(&c, "w1");
+    let plan = stored_session(&server, "w1").plan;
+    show(&c, "w1", &key);
+    assert_eq!(press(&c, "w1", &key, 0, plan[0].answer, 0.7).0, 200);
+    let rate = |body: &str| c.post("/api/p/w1/rating", &key_header(&key), body);
+    assert_eq!(rate(r#"{"trial":0,"rating":5}"#).0, 200);
+    let before = digest(&server);
+    for body in [r#"{"trial":0,"rating":0}"#, r#"{"trial":0,"rating":8}"#] {
+        let (s, v) = rate(body);
+        assert_eq!(s, 422, "{body}: {v}");
+        assert_eq!(digest(&server), before, "{body}");
+    }
     server.stop();
 }

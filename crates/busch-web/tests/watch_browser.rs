@@ -52,7 +52,7 @@ fn small() -> Design {
 fn session(server: &ServerHandle, id: &str) -> watch_predict::WatchSession {
     server
         .app()
-        .with_store(|s| Ok(s.participant(id)?.expect("stored").watch_state()?))
+        .with_store(|s| s.participant(id)?.expect("stored").watch_state())
         .unwrap()
 }
 

@@ -651,7 +651,7 @@ pub(crate) fn write_outputs(
         .map(|(&name, rollouts)| AlgorithmRollouts { name, rollouts })
         .collect();
     study_kit::fs::write_json_atomic(&out.out_dir.join("rollouts.json"), &all)?;
-    write_replays(&out.out_dir, runs, 1.0 / out.scene.control.control_hz)?;
+    write_replays(out.out_dir, runs, 1.0 / out.scene.control.control_hz)?;
     let mut env = rollouts::env(out.scene, out.horizon)?;
     env.reset(seeds::derive(out.seed, Stream::TestReset, 0, 0));
     let sketch = legible_figures::pictures::SceneSketch {

@@ -74,8 +74,12 @@ pub fn power_table(a: &PowerAssumptions) -> Result<String> {
     let _ = writeln!(
         s,
         "| d_z | {} | {} |",
-        POWERS.map(|p| format!("power {p:.2}, α = {}", a.alpha)).join(" | "),
-        POWERS.map(|p| format!("power {p:.2}, α = {holm}")).join(" | ")
+        POWERS
+            .map(|p| format!("power {p:.2}, α = {}", a.alpha))
+            .join(" | "),
+        POWERS
+            .map(|p| format!("power {p:.2}, α = {holm}"))
+            .join(" | ")
     );
     let _ = writeln!(s, "|---|{}", "---|".repeat(2 * POWERS.len()));
     for d in EFFECTS {
@@ -130,7 +134,10 @@ mod tests {
         let t = power_table(&PowerAssumptions::default()).unwrap();
         // d = 0.5, α = .05, power .80 → 34 (G*Power / statsmodels TTestPower).
         assert!(t.contains("| 0.5 | 34 |"), "{t}");
-        assert_eq!(legible_stats::paired_t_sample_size(0.5, 0.05, 0.8).unwrap(), 34);
+        assert_eq!(
+            legible_stats::paired_t_sample_size(0.5, 0.05, 0.8).unwrap(),
+            34
+        );
     }
 
     /// The committed table is this code's output: regenerate it with

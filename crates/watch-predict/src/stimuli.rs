@@ -269,7 +269,10 @@ fn load_run(dir: &Path, run: &str) -> Result<Run> {
             if r.commanded > 1 {
                 return Err(bad(
                     &rpath,
-                    format!("`{}` rollout {}: commanded cube {}", rec.name, r.index, r.commanded),
+                    format!(
+                        "`{}` rollout {}: commanded cube {}",
+                        rec.name, r.index, r.commanded
+                    ),
                 ));
             }
             if replay.len() != r.steps + 1 {

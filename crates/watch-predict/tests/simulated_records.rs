@@ -8,15 +8,17 @@ use std::path::Path;
 
 use busch_study::{ObserverModel, ObserverParams};
 use watch_predict::{
-    AnalysisConfig, Design, StimulusSet, analyse, dragan_posterior_observer,
-    simulate_participants, write_outputs,
+    AnalysisConfig, Design, StimulusSet, analyse, dragan_posterior_observer, simulate_participants,
+    write_outputs,
 };
 
 #[test]
 fn the_committed_simulated_records_are_this_codes() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let set = StimulusSet::load(&root.join("tests/fixtures/seed0_trimmed")).unwrap();
-    let beta = set.posterior_beta.expect("the fixture records the study's β");
+    let beta = set
+        .posterior_beta
+        .expect("the fixture records the study's β");
     let dt = set.stimuli[0].dt;
     for (name, params) in [
         ("dragan", dragan_posterior_observer(beta, dt)),
@@ -38,7 +40,10 @@ fn the_committed_simulated_records_are_this_codes() {
         for f in ["summary.json", "tables.txt"] {
             let want = std::fs::read(committed.join(f)).unwrap();
             let got = std::fs::read(dir.path().join(f)).unwrap();
-            assert!(got == want, "{name}/{f} differs from the committed record: regenerate it");
+            assert!(
+                got == want,
+                "{name}/{f} differs from the committed record: regenerate it"
+            );
         }
     }
 }

@@ -13,7 +13,7 @@ use sha2::{Digest, Sha256};
 
 use super::{App, constant_time_eq, hex, lock};
 use crate::api_error::{ApiError, ApiResult};
-use crate::store::ExternalIds;
+use crate::store::{ExternalIds, Kind};
 
 /// The query of a recruitment link. Unknown parameters (a platform may add its own) are ignored.
 #[derive(Deserialize, Debug, Clone, Default, PartialEq)]
@@ -53,9 +53,8 @@ impl Limiter {
     fn allow(&mut self, ip: IpAddr, now: Instant) -> bool {
         let window = self.window;
         if self.hits.len() >= MAX_TRACKED {
-            self.hits.retain(|_, q| {
-                q.back().is_some_and(|t| now.duration_since(*t) < window)
-            });
+            self.hits
+                .retain(|_, q| q.back().is_some_and(|t| now.duration_since(*t) < window));
         }
         let q = self.hits.entry(ip).or_default();
         while q.front().is_some_and(|t| now.duration_since(*t) >= window) {
@@ -70,7 +69,9 @@ impl Limiter {
 }
 
 fn valid_external(v: &str) -> bool {
-    (1..=64).contains(&v.len()) && v.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    (1..=64).contains(&v.len())
+        && v.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
 impl App {
@@ -112,7 +113,14 @@ impl App {
             }
         };
         for (name, v) in [
-            (if platform == "prolific" { "PROLIFIC_PID" } else { "pid" }, Some(&external_id)),
+            (
+                if platform == "prolific" {
+                    "PROLIFIC_PID"
+                } else {
+                    "pid"
+                },
+                Some(&external_id),
+            ),
             ("STUDY_ID", q.STUDY_ID.as_ref()),
             ("SESSION_ID", q.SESSION_ID.as_ref()),
         ] {
@@ -129,6 +137,10 @@ impl App {
         let page = |id: &str| self.page_url(id, kind);
         if let Some(id) = lock(&self.store)?.participant_by_external(platform, &external_id)? {
             return Ok(page(&id));
+        }
+        if kind == Kind::Watch {
+            // A server without the experiment answers before counting the visit.
+            self.watch()?;
         }
         if !lock(&self.joins)?.allow(client, Instant::now()) {
             return Err(ApiError::new(
@@ -151,7 +163,9 @@ impl App {
         match self.create(&id, kind, None, Some(external)) {
             Ok(_) => Ok(page(&id)),
             // Two visits at once: the other one created it.
-            Err(e) if e.status == 409 => Ok(page(&id)),
+            Err(e) if e.status == 409 && lock(&self.store)?.participant(&id)?.is_some() => {
+                Ok(page(&id))
+            }
             Err(e) => Err(e),
         }
     }

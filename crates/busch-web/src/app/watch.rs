@@ -138,7 +138,10 @@ impl App {
                 st.replay.cube(f, 0),
                 st.replay.cube(f, 1),
             ) else {
-                return Err(ApiError::new(500, format!("{}: frame {f} missing", plan.stimulus)));
+                return Err(ApiError::new(
+                    500,
+                    format!("{}: frame {f} missing", plan.stimulus),
+                ));
             };
             links.push(self.arm.link_poses_at(&q, finger, base));
             cubes.push([c0.map(round6), c1.map(round6)]);
@@ -238,15 +241,24 @@ impl App {
         }
         self.watch_prepare(g)?;
         let Some(cur) = g.watching.as_ref() else {
-            return Err(ApiError::new(409, format!("trial {done} has not been shown yet")));
+            return Err(ApiError::new(
+                409,
+                format!("trial {done} has not been shown yet"),
+            ));
         };
         let Some(served_ms) = cur.served_ms else {
-            return Err(ApiError::new(409, format!("trial {done} has not been shown yet")));
+            return Err(ApiError::new(
+                409,
+                format!("trial {done} has not been shown yet"),
+            ));
         };
         if body.pressed > 1 {
             return Err(ApiError::new(
                 422,
-                format!("field `pressed`: {} is not cube 0 (red) or 1 (green)", body.pressed),
+                format!(
+                    "field `pressed`: {} is not cube 0 (red) or 1 (green)",
+                    body.pressed
+                ),
             ));
         }
         if !body.t_subject.is_finite() || body.t_subject < 0.0 {
@@ -331,24 +343,33 @@ impl App {
     ) -> ApiResult<serde_json::Value> {
         let live = self.live(id, key)?;
         let mut g = lock(&live)?;
+        if !(1..=7).contains(&body.rating) {
+            return Err(ApiError::new(
+                422,
+                format!("field `rating`: {} is not in 1-7", body.rating),
+            ));
+        }
         let mut next = watch_of(&g)?.clone();
-        let before = next
-            .records
-            .get(body.trial)
-            .and_then(|r| r.confidence);
+        let before = next.records.get(body.trial).and_then(|r| r.confidence);
         next.rate(body.trial, body.rating).map_err(|e| match e {
-            watch_predict::Error::Answer { field: "rating", .. } if before.is_some() => {
-                ApiError::new(409, e.to_string())
-            }
+            watch_predict::Error::Answer {
+                field: "rating", ..
+            } if before.is_some() => ApiError::new(409, e.to_string()),
             e => ApiError::new(422, e.to_string()),
         })?;
         if before == Some(body.rating) {
-            return Ok(serde_json::json!({"trial": body.trial, "rating": body.rating, "duplicate": true}));
+            return Ok(
+                serde_json::json!({"trial": body.trial, "rating": body.rating, "duplicate": true}),
+            );
         }
         let state_json = serde_json::to_string(&next).map_err(ApiError::internal)?;
-        let stored = lock(&self.store)?.store_rating(id, body.trial, body.rating, now_ms(), &state_json)?;
+        let stored =
+            lock(&self.store)?.store_rating(id, body.trial, body.rating, now_ms(), &state_json)?;
         if !stored {
-            return Err(ApiError::new(409, format!("trial {} is already rated", body.trial)));
+            return Err(ApiError::new(
+                409,
+                format!("trial {} is already rated", body.trial),
+            ));
         }
         g.session = LiveSession::Watch(next);
         Ok(serde_json::json!({"trial": body.trial, "rating": body.rating, "duplicate": false}))

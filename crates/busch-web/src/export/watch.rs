@@ -66,7 +66,10 @@ fn salted(salt: &str, v: &str) -> String {
     h.update(salt.as_bytes());
     h.update(b":");
     h.update(v.as_bytes());
-    h.finalize()[..8].iter().map(|b| format!("{b:02x}")).collect()
+    h.finalize()[..8]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 /// Writes the watch-and-predict export; returns what was written.
@@ -82,7 +85,10 @@ pub(super) fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Va
             ));
         }
         (false, Some(_)) => {
-            return Err(ApiError::new(422, "field `salt`: only with `hash_external_ids`"));
+            return Err(ApiError::new(
+                422,
+                "field `salt`: only with `hash_external_ids`",
+            ));
         }
     };
     let set = app.watch_stimuli()?;
@@ -114,7 +120,10 @@ pub(super) fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Va
         });
         for t in app.with_store(|s| s.trials(&row.id))? {
             let record: TrialRecord = serde_json::from_str(&t.record_json).map_err(|e| {
-                ApiError::internal(format!("participant `{}` trial {}: record: {e}", row.id, t.trial))
+                ApiError::internal(format!(
+                    "participant `{}` trial {}: record: {e}",
+                    row.id, t.trial
+                ))
             })?;
             trials.push(ExportedTrial {
                 participant: t.participant,
@@ -160,9 +169,7 @@ pub(super) fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Va
     std::fs::create_dir_all(&out)
         .map_err(|e| ApiError::internal(format!("{}: {e}", out.display())))?;
     watch_predict::write_outputs(&out, &summary, req.figures).map_err(ApiError::internal)?;
-    let w = |name: &str, v: &dyn erased::Json| -> ApiResult<()> {
-        v.write(&out.join(name))
-    };
+    let w = |name: &str, v: &dyn erased::Json| -> ApiResult<()> { v.write(&out.join(name)) };
     w("participants.json", &participants)?;
     w("trials.json", &trials)?;
     w("ratings.json", &ratings)?;
