@@ -4,7 +4,7 @@
 //! Besides criterion's estimates, each bench prints the p50 / p99 of every press it timed.
 //!
 //! `RAYON_NUM_THREADS=1 cargo bench -p busch-web --bench press` (with
-//! `LEGIBLE_BENCH_RECORD=docs/benches/press_round_trip` it also writes the record PERFORMANCE.md shows).
+//! `LEGIBLE_BENCH_RECORD=$PWD/docs/benches/press_round_trip` it also writes the record PERFORMANCE.md shows).
 
 use std::path::Path;
 use std::sync::Mutex;

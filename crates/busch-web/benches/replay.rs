@@ -3,7 +3,7 @@
 //! and the press-time error (stored press time − the key event's scripted time). One iteration is
 //! one trial: its onset, a key time-stamped 600 ms later, the stored reply.
 //!
-//! `cargo bench -p busch-web --bench replay` (with `LEGIBLE_BENCH_RECORD=docs/benches/replay_frames`
+//! `cargo bench -p busch-web --bench replay` (with `LEGIBLE_BENCH_RECORD=$PWD/docs/benches/replay_frames`
 //! it also writes the record PERFORMANCE.md shows). Needs Debian's chromium, as the browser tests.
 
 use std::path::{Path, PathBuf};
