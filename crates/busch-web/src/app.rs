@@ -202,6 +202,11 @@ impl App {
         Ok(&self.watch()?.set)
     }
 
+    /// The watch-and-predict design (409 when the server runs none).
+    pub(crate) fn watch_design(&self) -> ApiResult<&Design> {
+        Ok(&self.watch()?.design)
+    }
+
     /// The watch-and-predict analysis rules (409 when the server runs none).
     pub(crate) fn watch_analysis(&self) -> ApiResult<watch_predict::AnalysisConfig> {
         self.watch()?;

@@ -778,6 +778,7 @@ fn the_watch_export_writes_the_stored_data_and_hashes_external_ids() {
         "ratings.json",
         "showings.json",
         "participants.json",
+        "design.json",
         "provenance.json",
         "fraction_correct_by_time.svg",
         "fraction_correct_by_time.png",
@@ -1081,4 +1082,42 @@ fn an_out_of_range_rating_is_a_422_also_for_a_rated_trial() {
         assert_eq!(digest(&server), before, "{body}");
     }
     server.stop();
+}
+
+/// A session is never continued under another design than it was created under: after a restart
+/// with another design the participant gets a 409 naming both, and nothing changes; the old design
+/// again resumes it.
+#[test]
+fn a_session_is_not_continued_under_another_design() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(common::watch_config(dir.path()));
+    let c = Client::new(&server);
+    let key = consented(&c, "d1");
+    let (s, v) = press(&c, "d1", &key, 0, 0, 1.0);
+    assert_eq!(s, 409, "not shown yet: {v}");
+    show(&c, "d1", &key);
+    let (s, v) = press(&c, "d1", &key, 0, 0, 1.0);
+    assert_eq!(s, 200, "{v}");
+    drop(c);
+    server.stop();
+    let other = common::watch_config_with(
+        dir.path(),
+        watch_predict::Design {
+            seed: 7,
+            ..common::small_design()
+        },
+    );
+    let server = start(other);
+    let before = digest(&server);
+    let c = Client::new(&server);
+    let (s, v) = c.get("/api/p/d1/status", &key_header(&key));
+    assert_eq!(s, 409, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("design"), "{v}");
+    assert_eq!(digest(&server), before);
+    drop(c);
+    server.stop();
+    let server = start(common::watch_config(dir.path()));
+    let c = Client::new(&server);
+    let (s, v) = c.get("/api/p/d1/status", &key_header(&key));
+    assert_eq!((s, v["n_done"].as_u64()), (200, Some(1)), "{v}");
 }

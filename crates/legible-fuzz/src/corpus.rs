@@ -177,6 +177,46 @@ pub fn make(dir: &Path) -> Result<Vec<PathBuf>> {
         }),
     )?);
 
+    // Replay files: a small one written here (two rollouts of one algorithm).
+    let d = dir.join("replays");
+    std::fs::create_dir_all(&d).map_err(|source| Error::Io {
+        path: d.clone(),
+        source,
+    })?;
+    let frames: Vec<[f64; 22]> = (0..3)
+        .map(|k| std::array::from_fn(|j| (k * 22 + j) as f64 * 0.01))
+        .collect();
+    let p = d.join("small.safetensors");
+    legible_replay::write_replays(
+        &p,
+        0.05,
+        &[legible_replay::AlgorithmFrames {
+            name: "GLMM",
+            prefix: "glmm",
+            rollouts: vec![&frames, &frames[..2]],
+        }],
+    )
+    .map_err(|e| corpus_err(&p, e))?;
+    out.push(p);
+
+    // Watch-and-predict designs
+    let d = dir.join("watch_design");
+    out.push(write(
+        &d,
+        "default.json",
+        &json(&watch_predict::Design::default()),
+    )?);
+    out.push(write(
+        &d,
+        "online.json",
+        &json(&watch_predict::Design {
+            completion_code: Some("C0DE42".into()),
+            completion_url: Some("https://app.prolific.com/submissions/complete?cc=C0DE42".into()),
+            screen_out_url: Some("https://example.org/out".into()),
+            ..Default::default()
+        }),
+    )?);
+
     // Model configs
     let d = dir.join("model_configs");
     use glmm_models as m;

@@ -65,7 +65,73 @@ pub fn all() -> Vec<Box<dyn Target>> {
         Box::new(ModelConfigs),
         Box::new(Checkpoint::default()),
         Box::new(PibbState),
+        Box::new(Replays),
+        Box::new(WatchDesign),
     ]
+}
+
+/// `legible_replay::read_replays` (a study's `replays.safetensors`), then every frame's accessors.
+#[derive(Debug)]
+pub struct Replays;
+
+impl Target for Replays {
+    fn name(&self) -> &'static str {
+        "replays"
+    }
+    fn owner(&self) -> &'static str {
+        "legible-replay"
+    }
+    fn format(&self) -> Format {
+        Format::Safetensors
+    }
+    fn id(&self) -> u64 {
+        8
+    }
+    fn run(&self, _seed: &str, input: &[u8], scratch: &Path) -> Outcome {
+        let p = match write_scratch(scratch, "safetensors", input) {
+            Ok(p) => p,
+            Err(e) => return Outcome::Rejected(e.to_string()),
+        };
+        Outcome::from_result(legible_replay::read_replays(&p).map(|r| {
+            for a in &r.algorithms {
+                for rollout in &a.rollouts {
+                    for k in 0..rollout.len() {
+                        let _ = (
+                            rollout.q(k),
+                            rollout.finger(k),
+                            rollout.cube(k, r.n_cubes - 1),
+                        );
+                    }
+                }
+            }
+        }))
+    }
+}
+
+/// watch-predict's `Design` (the watch-and-predict experiment's design) through serde_json, then
+/// `validate`.
+#[derive(Debug)]
+pub struct WatchDesign;
+
+impl Target for WatchDesign {
+    fn name(&self) -> &'static str {
+        "watch_design"
+    }
+    fn owner(&self) -> &'static str {
+        "watch-predict"
+    }
+    fn format(&self) -> Format {
+        Format::Json
+    }
+    fn id(&self) -> u64 {
+        9
+    }
+    fn run(&self, _seed: &str, input: &[u8], _scratch: &Path) -> Outcome {
+        match serde_json::from_slice::<watch_predict::Design>(input) {
+            Ok(d) => Outcome::from_result(d.validate()),
+            Err(e) => Outcome::Rejected(e.to_string()),
+        }
+    }
 }
 
 /// `glmm_sim::RobotDescription::from_urdf_str` (default options), then the kinematic tree.

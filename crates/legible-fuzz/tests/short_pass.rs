@@ -77,6 +77,16 @@ fn pibb_state() {
     short_pass("pibb_state");
 }
 
+#[test]
+fn replays() {
+    short_pass("replays");
+}
+
+#[test]
+fn watch_design() {
+    short_pass("watch_design");
+}
+
 /// Every seed file is accepted by its target (so mutations start from files that reach the
 /// checks behind the parser), and the counting allocator is the global one.
 #[test]

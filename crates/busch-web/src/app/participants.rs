@@ -246,6 +246,18 @@ impl App {
                     }
                     Kind::Watch => {
                         let s = row.watch_state()?;
+                        // Never continued under another design than it was created under.
+                        let now = self.watch()?.design.hash();
+                        if s.design_hash != now {
+                            return Err(ApiError::new(
+                                409,
+                                format!(
+                                    "this session was created under design {} and the server runs \
+                                     design {now}: restore that design or start a new database",
+                                    s.design_hash
+                                ),
+                            ));
+                        }
                         let n = s.n_done();
                         (LiveSession::Watch(s), n)
                     }

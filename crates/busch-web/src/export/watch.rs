@@ -1,7 +1,8 @@
 //! The watch-and-predict export: every watch-and-predict participant's answers through
 //! watch-predict's analysis ([`watch_predict::analyse`], [`watch_predict::write_outputs`]:
-//! `summary.json`, `tables.txt`, figures), and the data as stored — `trials.json` (the trial
-//! rows), `ratings.json`, `showings.json`, `participants.json` — with `provenance.json`, into
+//! `summary.json`, `tables.txt`, figures), the design (`design.json`) and the data as stored —
+//! `trials.json` (the trial rows), `ratings.json`, `showings.json`, `participants.json` — with
+//! `provenance.json`, into
 //! [`WATCH_EXPORT_DIR`] of the export folder. With `hash_external_ids` every recruitment-platform
 //! id is replaced by a salted hash, so the files can be shared.
 
@@ -170,6 +171,7 @@ pub(super) fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Va
         .map_err(|e| ApiError::internal(format!("{}: {e}", out.display())))?;
     watch_predict::write_outputs(&out, &summary, req.figures).map_err(ApiError::internal)?;
     let w = |name: &str, v: &dyn erased::Json| -> ApiResult<()> { v.write(&out.join(name)) };
+    w("design.json", &app.watch_design()?)?;
     w("participants.json", &participants)?;
     w("trials.json", &trials)?;
     w("ratings.json", &ratings)?;
