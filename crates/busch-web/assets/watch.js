@@ -200,6 +200,13 @@ async function main() {
   const sc = await retry(() => fetch('/api/scene/watch').then((r) => r.json()));
   buildScene(sc);
   renderer.render(scene, camera);
+  // A rating asked for but not given (a reload or a closed page while asking): asked first.
+  const pending = st.json.pending_rating;
+  if (pending !== null && pending !== undefined) {
+    await askRating(pending);
+    const rr = await legible.ratingSent;
+    legible.lastRating = { trial: pending, status: rr.status, json: rr.json };
+  }
   if (st.json.done) { await finish(); return; }
   if (!st.json.consent) {
     const paragraphs = String(st.json.consent_text).split(/\n\s*\n/).map((t) => { const p = document.createElement('p'); p.textContent = t; return p; });

@@ -119,7 +119,9 @@ pub(crate) fn client_addr(
     h: &HeaderMap,
     trusted_proxy: Option<IpAddr>,
 ) -> IpAddr {
-    if trusted_proxy == Some(peer.ip()) {
+    // `::ffff:127.0.0.1` (a dual-stack socket's view of an IPv4 proxy) is the proxy `127.0.0.1`.
+    let peer_ip = peer.ip().to_canonical();
+    if trusted_proxy.map(|p| p.to_canonical()) == Some(peer_ip) {
         // The last entry only: if it is not an address (`ip` or `ip:port`), the client's own
         // earlier claims are not taken instead; the connection's address is.
         let last = h
@@ -134,10 +136,10 @@ pub(crate) fn client_addr(
                 .ok()
                 .or_else(|| a.parse::<SocketAddr>().ok().map(|s| s.ip()))
         }) {
-            return a;
+            return a.to_canonical();
         }
     }
-    peer.ip()
+    peer_ip
 }
 
 async fn join(

@@ -1,10 +1,13 @@
 //! HTTPS served directly (`online.tls`): rustls with the ring provider, given to this server's
-//! config only (no process-wide default provider is installed). Handshakes run concurrently, at
-//! most [`MAX_HANDSHAKES`] at once and each within [`HANDSHAKE_TIMEOUT`], so a client that
-//! connects and says nothing holds up no one.
+//! config only (no process-wide default provider is installed). Handshakes run concurrently, each
+//! within [`HANDSHAKE_TIMEOUT`], at most [`MAX_HANDSHAKES_PER_CLIENT`] from one address and
+//! [`MAX_HANDSHAKES`] in all; a connection over either limit is closed at once, and the accept
+//! loop never waits for a handshake, so clients that connect and say nothing hold up only
+//! themselves (one address cannot take the server's handshake slots).
 
-use std::net::SocketAddr;
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::net::{IpAddr, SocketAddr};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use tokio::net::{TcpListener, TcpStream};
@@ -20,6 +23,8 @@ use crate::error::{Error, Result};
 
 /// Handshakes in progress at most.
 pub(crate) const MAX_HANDSHAKES: usize = 256;
+/// Handshakes in progress at most from one client address.
+pub(crate) const MAX_HANDSHAKES_PER_CLIENT: usize = 8;
 /// The longest a handshake may take.
 pub(crate) const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -67,11 +72,9 @@ impl TlsListener {
         let acceptor = TlsAcceptor::from(cfg);
         let (tx, rx) = mpsc::channel(64);
         let permits = Arc::new(Semaphore::new(MAX_HANDSHAKES));
+        let per_client: Arc<Mutex<HashMap<IpAddr, usize>>> = Arc::default();
         tokio::spawn(async move {
             loop {
-                let Ok(permit) = permits.clone().acquire_owned().await else {
-                    return;
-                };
                 let (stream, addr) = match tcp.accept().await {
                     Ok(c) => c,
                     Err(_) => {
@@ -79,12 +82,33 @@ impl TlsListener {
                         continue;
                     }
                 };
-                let (acceptor, done) = (acceptor.clone(), tx.clone());
+                // Over a limit: closed at once (dropped), the loop goes on accepting.
+                let Ok(permit) = permits.clone().try_acquire_owned() else {
+                    continue;
+                };
+                let ip = addr.ip().to_canonical();
+                {
+                    let Ok(mut m) = per_client.lock() else { return };
+                    let n = m.entry(ip).or_insert(0);
+                    if *n >= MAX_HANDSHAKES_PER_CLIENT {
+                        continue;
+                    }
+                    *n += 1;
+                }
+                let (acceptor, done, per_client) =
+                    (acceptor.clone(), tx.clone(), per_client.clone());
                 tokio::spawn(async move {
                     let _permit = permit;
-                    if let Ok(Ok(s)) =
-                        tokio::time::timeout(HANDSHAKE_TIMEOUT, acceptor.accept(stream)).await
+                    let r = tokio::time::timeout(HANDSHAKE_TIMEOUT, acceptor.accept(stream)).await;
+                    if let Ok(mut m) = per_client.lock()
+                        && let Some(n) = m.get_mut(&ip)
                     {
+                        *n -= 1;
+                        if *n == 0 {
+                            m.remove(&ip);
+                        }
+                    }
+                    if let Ok(Ok(s)) = r {
                         let _ = done.send((s, addr)).await;
                     }
                 });

@@ -129,16 +129,22 @@ fn a_prolific_link_creates_one_participant_per_id_and_a_second_visit_resumes() {
         (&st["kind"], &st["n_trials"]),
         (&"watch".into(), &14.into())
     );
-    // The same PROLIFIC_PID again (a reload, another session id): the same page, no new row.
+    // The same PROLIFIC_PID again with its SESSION_ID (a returning participant): the same page,
+    // no new row; with another SESSION_ID or none (someone who knows the id): refused, no page.
     let before = digest(&server);
-    for again in [
-        link.clone(),
+    for _ in 0..2 {
+        let (s, location, body) = visit(&c, &link, &[]);
+        assert_eq!(s, 303, "{body}");
+        assert_eq!(location.as_deref(), Some(first.as_str()));
+    }
+    for other in [
         format!("{entry}?PROLIFIC_PID={PID}&STUDY_ID={STUDY}&SESSION_ID=another0session"),
         format!("{entry}?PROLIFIC_PID={PID}"),
     ] {
-        let (s, location, body) = visit(&c, &again, &[]);
-        assert_eq!(s, 303, "{again}: {body}");
-        assert_eq!(location.as_deref(), Some(first.as_str()), "{again}");
+        let (s, location, body) = visit(&c, &other, &[]);
+        assert_eq!(s, 409, "{other}: {body}");
+        assert_eq!(location, None, "{other}: no page");
+        assert!(!body.to_string().contains(&key), "{body}");
     }
     assert_eq!(digest(&server), before);
     assert_eq!(n_participants(&server), 1);

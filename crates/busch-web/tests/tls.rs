@@ -90,7 +90,23 @@ async fn read_to_end<S: AsyncRead + Unpin>(s: &mut S) -> std::io::Result<Vec<u8>
 
 /// `GET /api/scene` over TLS to `addr` (server name "localhost"): the whole response.
 async fn tls_get(addr: SocketAddr, cfg: Arc<ClientConfig>) -> std::io::Result<String> {
-    let tcp = tokio::net::TcpStream::connect(addr).await?;
+    tls_get_from(None, addr, cfg).await
+}
+
+/// [`tls_get`] from the local address `from` (another loopback address: 127.0.0.2, …).
+async fn tls_get_from(
+    from: Option<std::net::IpAddr>,
+    addr: SocketAddr,
+    cfg: Arc<ClientConfig>,
+) -> std::io::Result<String> {
+    let tcp = match from {
+        None => tokio::net::TcpStream::connect(addr).await?,
+        Some(ip) => {
+            let s = tokio::net::TcpSocket::new_v4()?;
+            s.bind(SocketAddr::new(ip, 0))?;
+            s.connect(addr).await?
+        }
+    };
     let name = ServerName::try_from("localhost").expect("a server name");
     let mut tls = TlsConnector::from(cfg).connect(name, tcp).await?;
     write_all(&mut tls, REQUEST).await?;
@@ -236,28 +252,57 @@ fn a_key_or_certificate_that_cannot_be_used_is_a_tls_error_naming_its_file() {
 fn a_client_that_connects_and_says_nothing_holds_up_no_one() {
     let dir = tempfile::tempdir().unwrap();
     let (server, cfg) = start_tls(dir.path());
-    // Several silent connections, held open for the whole test.
-    let silent: Vec<std::net::TcpStream> = (0..8)
+    // Silent connections from 127.0.0.1, held open: 7 that say nothing and one that starts a
+    // handshake and stops halfway (a TLS record header, no body) — the address's 8 handshakes.
+    let silent: Vec<std::net::TcpStream> = (0..7)
         .map(|_| std::net::TcpStream::connect(server.addr()).unwrap())
         .collect();
-    // One more that starts a handshake and stops halfway (a TLS record header, no body).
     let mut half = std::net::TcpStream::connect(server.addr()).unwrap();
     half.write_all(&[0x16, 0x03, 0x01, 0x02, 0x00]).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
     let rt = runtime();
+    // A ninth from the same address is closed at once, not queued behind them.
     let t0 = Instant::now();
-    // Well under the server's 10 s handshake timeout: served beside them, not after them.
+    let ninth = rt.block_on(async {
+        tokio::time::timeout(Duration::from_secs(3), tls_get(server.addr(), cfg.clone())).await
+    });
+    assert!(
+        matches!(ninth, Ok(Err(_))),
+        "over the address's limit the connection is closed at once: {ninth:?}"
+    );
+    assert!(t0.elapsed() < Duration::from_secs(2));
+    // Another client (127.0.0.2, also loopback) is served beside them, well within the server's
+    // 10 s handshake timeout.
+    let t0 = Instant::now();
     let response = rt
         .block_on(async {
-            tokio::time::timeout(Duration::from_secs(3), tls_get(server.addr(), cfg)).await
+            tokio::time::timeout(
+                Duration::from_secs(3),
+                tls_get_from(
+                    Some("127.0.0.2".parse().unwrap()),
+                    server.addr(),
+                    cfg.clone(),
+                ),
+            )
+            .await
         })
         .expect("served within 3 s while silent clients are connected")
         .expect("a TLS response");
     assert_eq!(status_and_body(&response).0, 200, "{response}");
     eprintln!(
-        "TLS request beside 9 stalled connections: {:?}",
+        "TLS request beside 8 stalled connections: {:?}",
         t0.elapsed()
     );
+    // Once the silent ones are gone, their address is served again.
     drop(silent);
     drop(half);
+    std::thread::sleep(Duration::from_millis(300));
+    let again = rt
+        .block_on(async {
+            tokio::time::timeout(Duration::from_secs(3), tls_get(server.addr(), cfg)).await
+        })
+        .expect("in time")
+        .expect("a TLS response");
+    assert_eq!(status_and_body(&again).0, 200);
     server.stop();
 }

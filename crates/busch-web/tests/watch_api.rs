@@ -1110,6 +1110,12 @@ fn a_session_is_not_continued_under_another_design() {
     let server = start(other);
     let before = digest(&server);
     let c = Client::new(&server);
+    // Without the key nothing is said about the participant (the same 404 as an unknown id).
+    let (s, v) = c.get("/api/p/d1/status", &[]);
+    assert_eq!(
+        (s, &v["error"]),
+        (404, &"unknown participant or wrong key".into())
+    );
     let (s, v) = c.get("/api/p/d1/status", &key_header(&key));
     assert_eq!(s, 409, "{v}");
     assert!(v["error"].as_str().unwrap().contains("design"), "{v}");
@@ -1120,4 +1126,89 @@ fn a_session_is_not_continued_under_another_design() {
     let c = Client::new(&server);
     let (s, v) = c.get("/api/p/d1/status", &key_header(&key));
     assert_eq!((s, v["n_done"].as_u64()), (200, Some(1)), "{v}");
+}
+
+/// Nor on other stimuli with the same names (a study folder re-run in place): 409 naming both
+/// fingerprints, and the export refuses to mix them.
+#[test]
+fn a_session_is_not_continued_on_other_stimuli() {
+    let dir = tempfile::tempdir().unwrap();
+    let stimuli = dir.path().join("study");
+    std::fs::create_dir_all(&stimuli).unwrap();
+    for f in ["rollouts.json", "summary.json", "replays.safetensors"] {
+        std::fs::copy(common::watch_fixture().join(f), stimuli.join(f)).unwrap();
+    }
+    let cfg = |dir: &std::path::Path| {
+        let mut c = common::watch_config(dir);
+        c.watch.as_mut().unwrap().stimuli = stimuli.clone();
+        c
+    };
+    let server = start(cfg(dir.path()));
+    let c = Client::new(&server);
+    let key = consented(&c, "s1");
+    show(&c, "s1", &key);
+    assert_eq!(press(&c, "s1", &key, 0, 0, 1.0).0, 200);
+    drop(c);
+    server.stop();
+    // The same study, re-run: other bytes under the same names.
+    let sp = stimuli.join("summary.json");
+    let mut text = std::fs::read_to_string(&sp).unwrap();
+    text.push('\n');
+    std::fs::write(&sp, text).unwrap();
+    let server = start(cfg(dir.path()));
+    let c = Client::new(&server);
+    let (s, v) = c.get("/api/p/s1/status", &key_header(&key));
+    assert_eq!(s, 409, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("stimuli"), "{v}");
+    let (s, v) = c.exp_post("/api/exp/export", r#"{"experiment":"W"}"#);
+    assert_eq!(s, 409, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("`s1`"), "{v}");
+}
+
+/// A rating asked for but not given (the page closed while asking) is pending in the status; a
+/// design without ratings refuses one.
+#[test]
+fn a_missing_rating_is_pending_and_a_design_without_ratings_refuses_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(common::watch_config(dir.path()));
+    let c = Client::new(&server);
+    let key = consented(&c, "r1");
+    let (_, st) = c.get("/api/p/r1/status", &key_header(&key));
+    assert_eq!(st["pending_rating"], Value::Null);
+    show(&c, "r1", &key);
+    assert_eq!(press(&c, "r1", &key, 0, 0, 1.0).0, 200);
+    let (_, st) = c.get("/api/p/r1/status", &key_header(&key));
+    assert_eq!(st["pending_rating"], 0);
+    let (s, v) = c.post(
+        "/api/p/r1/rating",
+        &key_header(&key),
+        r#"{"trial":0,"rating":4}"#,
+    );
+    assert_eq!(s, 200, "{v}");
+    let (_, st) = c.get("/api/p/r1/status", &key_header(&key));
+    assert_eq!(st["pending_rating"], Value::Null);
+    drop(c);
+    server.stop();
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(common::watch_config_with(
+        dir.path(),
+        watch_predict::Design {
+            confidence: false,
+            ..common::small_design()
+        },
+    ));
+    let c = Client::new(&server);
+    let key = consented(&c, "r2");
+    show(&c, "r2", &key);
+    assert_eq!(press(&c, "r2", &key, 0, 0, 1.0).0, 200);
+    let (_, st) = c.get("/api/p/r2/status", &key_header(&key));
+    assert_eq!(st["pending_rating"], Value::Null);
+    let before = digest(&server);
+    let (s, v) = c.post(
+        "/api/p/r2/rating",
+        &key_header(&key),
+        r#"{"trial":0,"rating":4}"#,
+    );
+    assert_eq!(s, 409, "{v}");
+    assert_eq!(digest(&server), before);
 }

@@ -161,14 +161,21 @@ fn a_recruited_participant_predicts_at_scripted_delays_and_is_sent_to_the_comple
         let delay_ms = 350.0 + 57.0 * (t % 7) as f64;
         b.key_at(key_of(answer), onset_epoch + delay_ms)?;
         if t == 7 {
-            // Pressed early, reloaded before the rating: the press is stored, the page resumes
-            // at the next trial.
+            // Pressed early, reloaded before the rating: the press is stored, the reloaded page
+            // asks for the missing rating first, then resumes at the next trial.
             b.wait_for("legible.state === 'rating'", Duration::from_secs(10))?;
             b.eval("(window.__before_reload = true, location.reload(), true)")?;
             b.wait_for(
-                "!window.__before_reload && !!(window.legible && legible.trial === 8)",
+                "!window.__before_reload && !!(window.legible && legible.state === 'rating')",
                 Duration::from_secs(30),
             )?;
+            b.key('4')?;
+            b.wait_for(
+                "!!(window.legible && legible.trial === 8)",
+                Duration::from_secs(30),
+            )?;
+            let ratings = server.app().with_store(|s| s.ratings(&id))?;
+            assert_eq!(ratings.last().map(|r| (r.0, r.1)), Some((7, 4)));
             let row = server
                 .app()
                 .with_store(|s| s.trial(&id, 7))?

@@ -30,8 +30,8 @@ pub struct Design {
     pub confidence: bool,
     /// The consent text shown before the first trial (plain text; paragraphs split at blank lines).
     pub consent_text: String,
-    /// Completion code shown at the end (and appended to `completion_url` as `cc=`); `None` =
-    /// none.
+    /// Completion code shown at the end; `None` = none. (Prolific's completion URL already
+    /// carries its code: `completion_url` is used as it is.)
     pub completion_code: Option<String>,
     /// Where a participant goes when the session is complete (e.g. Prolific's
     /// `https://app.prolific.com/submissions/complete?cc=CODE`); `None` = stay on the page.

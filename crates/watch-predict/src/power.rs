@@ -2,19 +2,22 @@
 //! ([`power_table`], committed as `docs/watch_predict/power.md`; a test checks the committed file
 //! against this code).
 //!
-//! The headline comparison of two algorithms is a paired test on one difference per participant
-//! (the by-participant half of the analysis; the by-rollout half needs enough rollouts per
-//! algorithm, which the design's rotation spreads). Its power is that of the paired t-test at
-//! `d_z = Δ / σ_d` — Δ the smallest difference worth finding, σ_d the standard deviation of the
-//! per-participant differences — computed exactly from the noncentral t distribution
-//! (`legible_stats::paired_t_sample_size`). The sign-flip test the analysis uses has about the
-//! same power as the t-test at these n.
+//! A comparison's p is the larger of two tests' (the analysis' rule): by participant, a paired test
+//! on one difference per participant, and by rollout, a permutation test over the rollouts shown.
+//! Its power is therefore **at most the lesser of the two tests' powers**. These tables give the
+//! by-participant test's: the paired t-test at `d_z = Δ / σ_d` — Δ the smallest difference worth
+//! finding, σ_d the standard deviation of the per-participant differences — computed exactly from
+//! the noncentral t distribution (`legible_stats::paired_t_sample_size`; the sign-flip test the
+//! analysis uses has about the same power at these n). More participants do not raise the
+//! by-rollout test's power: that needs more rollouts per algorithm (a sweep folder's runs), and
+//! the simulated records show it is the weaker half with 15–16 rollouts per algorithm.
 //!
 //! σ_d in the experiment's own units is not known before a pilot. The second table therefore
 //! states its assumption and derives σ_d from it: for accuracy, a participant's accuracy on `k`
 //! trials per algorithm at a true accuracy `p` varies by √(2 p (1 − p) / k) between the two
 //! algorithms, plus a between-participant spread `s_b` of the true difference; for the normalised
-//! time to a correct prediction, a per-trial spread `s_w` gives √(2 s_w² / k), plus `s_b`. Replace
+//! time to a correct prediction, over the p·k correct presses only, a per-trial spread `s_w` gives
+//! √(2 s_w² / (p k)), plus `s_b`. Replace
 //! the assumptions by a pilot's estimates and run it again.
 
 use std::fmt::Write;
@@ -66,9 +69,11 @@ pub fn power_table(a: &PowerAssumptions) -> Result<String> {
     let holm = a.alpha / a.comparisons as f64;
     let _ = writeln!(
         s,
-        "Participants for a paired test (two-sided) of one algorithm against another, by standardised \
-         effect d_z = Δ / σ_d, at α = {} (one comparison) and α = {} (the first of {} Holm-adjusted \
-         comparisons, the worst case):\n",
+        "Participants for the by-participant test (paired, two-sided) of one algorithm against \
+         another, by standardised effect d_z = Δ / σ_d, at α = {} (one comparison) and α = {} (the \
+         first of {} Holm-adjusted comparisons, the worst case). A comparison's p is the larger of \
+         this test's and the by-rollout test's, so its power is at most this (the by-rollout test \
+         needs more rollouts, not more participants):\n",
         a.alpha, holm, a.comparisons
     );
     let _ = writeln!(
@@ -93,7 +98,8 @@ pub fn power_table(a: &PowerAssumptions) -> Result<String> {
     }
     let k = a.trials_per_algorithm as f64;
     let acc_sd = (2.0 * a.accuracy * (1.0 - a.accuracy) / k + a.between_sd.powi(2)).sqrt();
-    let time_sd = (2.0 * a.time_sd.powi(2) / k + a.between_sd.powi(2)).sqrt();
+    // Only the correct presses (p·k of them) have a time to a correct prediction.
+    let time_sd = (2.0 * a.time_sd.powi(2) / (a.accuracy * k) + a.between_sd.powi(2)).sqrt();
     let _ = writeln!(
         s,
         "\nIn the experiment's units, **assuming** k = {} test trials per algorithm, accuracy p = {}, \

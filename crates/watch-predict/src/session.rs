@@ -62,6 +62,8 @@ pub fn trial_score(correct: bool, t_press: f64, duration: f64) -> f64 {
 pub struct WatchSession {
     /// The design's hash ([`Design::hash`]) when the session was created.
     pub design_hash: String,
+    /// The stimuli's fingerprint ([`StimulusSet::fingerprint`]) when the session was created.
+    pub stimuli_hash: String,
     /// The participant's index (its seed of the order; the `p` of the rotation).
     pub participant: u64,
     /// Every planned trial.
@@ -75,6 +77,7 @@ impl WatchSession {
     pub fn new(design: &Design, set: &StimulusSet, participant: u64) -> Result<Self> {
         Ok(Self {
             design_hash: design.hash(),
+            stimuli_hash: set.fingerprint.clone(),
             participant,
             plan: schedule(design, set, participant)?,
             records: Vec::new(),

@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use glmm_sim::TwoBlockConfig;
 use legible_replay::{REPLAYS_FILE, Replay, read_replays};
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
 
@@ -113,6 +114,9 @@ pub struct StimulusSet {
     /// `summary.json`'s `diagnostics.posterior_legibility.calibration.beta`), when every run
     /// records the same one: the Dragan observer of that β is the posterior measure's observer.
     pub posterior_beta: Option<f64>,
+    /// SHA-256 (hex) of every run's name and its three files' bytes, in run order: a session
+    /// stores it, so a session is never continued on other stimuli with the same names.
+    pub fingerprint: String,
 }
 
 #[derive(Deserialize)]
@@ -359,7 +363,15 @@ impl StimulusSet {
         let mut algorithms: Vec<String> = Vec::new();
         let mut stimuli = Vec::new();
         let mut betas = Vec::new();
+        let mut fingerprint = Sha256::new();
         for (dir, run) in &runs {
+            fingerprint.update(run.as_bytes());
+            for f in [ROLLOUTS_FILE, SUMMARY_FILE, REPLAYS_FILE] {
+                let p = dir.join(f);
+                let bytes = std::fs::read(&p).map_err(|e| bad(&p, e.to_string()))?;
+                fingerprint.update((bytes.len() as u64).to_le_bytes());
+                fingerprint.update(&bytes);
+            }
             let (s, names, st, beta) = load_run(dir, run)?;
             betas.push(beta);
             match &scene {
@@ -392,6 +404,11 @@ impl StimulusSet {
             stimuli,
             algorithms,
             posterior_beta,
+            fingerprint: fingerprint
+                .finalize()
+                .iter()
+                .map(|b| format!("{b:02x}"))
+                .collect(),
         })
     }
 

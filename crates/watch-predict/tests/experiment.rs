@@ -287,3 +287,34 @@ fn bad_folders_and_designs_are_refused_naming_the_file_or_field() {
         }
     }
 }
+
+#[test]
+fn a_sweep_folder_gives_the_stimuli_of_every_run_named_by_run() {
+    let dir = tempfile::tempdir().unwrap();
+    for run in ["seed=0", "seed=1"] {
+        let d = dir.path().join("runs").join(run);
+        std::fs::create_dir_all(&d).unwrap();
+        for f in ["rollouts.json", "summary.json", "replays.safetensors"] {
+            std::fs::copy(fixture().join(f), d.join(f)).unwrap();
+        }
+    }
+    // A run folder without records (a run not finished) is not a stimulus source.
+    std::fs::create_dir_all(dir.path().join("runs").join("seed=2")).unwrap();
+    let one = StimulusSet::load(&fixture()).unwrap();
+    let sweep = StimulusSet::load(dir.path()).unwrap();
+    assert_eq!(sweep.stimuli.len(), 2 * one.stimuli.len());
+    assert_eq!(sweep.algorithms, one.algorithms);
+    assert_eq!(sweep.posterior_beta, one.posterior_beta);
+    let runs: std::collections::BTreeSet<&str> =
+        sweep.stimuli.iter().map(|s| s.id.run.as_str()).collect();
+    assert_eq!(runs.into_iter().collect::<Vec<_>>(), ["seed=0", "seed=1"]);
+    assert!(sweep.stimuli[0].id.to_string().starts_with("seed=0/VAE/"));
+    // Twice the rollouts per cell: a design one run could not fill is scheduled.
+    let d = Design {
+        trials_per_cell: 10,
+        catch_trials: 0,
+        ..Default::default()
+    };
+    assert!(schedule(&d, &one, 0).is_err());
+    assert_eq!(schedule(&d, &sweep, 0).unwrap().len(), 60);
+}

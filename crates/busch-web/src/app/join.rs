@@ -49,12 +49,19 @@ impl Limiter {
         }
     }
 
-    /// Counts one creation by `ip` if it is within its limit.
+    /// Counts one creation by `ip` if it is within its limit. An IPv6 client counts by its /64
+    /// (one host's share of a network), an IPv4-mapped address as IPv4. When the limiter already
+    /// tracks [`MAX_TRACKED`] addresses inside the window, a new address is refused (the limit
+    /// fails closed under a flood of addresses).
     fn allow(&mut self, ip: IpAddr, now: Instant) -> bool {
+        let ip = limit_key(ip);
         let window = self.window;
-        if self.hits.len() >= MAX_TRACKED {
+        if self.hits.len() >= MAX_TRACKED && !self.hits.contains_key(&ip) {
             self.hits
                 .retain(|_, q| q.back().is_some_and(|t| now.duration_since(*t) < window));
+            if self.hits.len() >= MAX_TRACKED {
+                return false;
+            }
         }
         let q = self.hits.entry(ip).or_default();
         while q.front().is_some_and(|t| now.duration_since(*t) >= window) {
@@ -65,6 +72,19 @@ impl Limiter {
         }
         q.push_back(now);
         true
+    }
+}
+
+/// The address a limit counts: IPv4 as it is (IPv4-mapped IPv6 too), IPv6 by its /64.
+fn limit_key(ip: IpAddr) -> IpAddr {
+    match ip.to_canonical() {
+        IpAddr::V6(v6) => {
+            let b = v6.octets();
+            let mut p = [0u8; 16];
+            p[..8].copy_from_slice(&b[..8]);
+            IpAddr::V6(std::net::Ipv6Addr::from(p))
+        }
+        v4 => v4,
     }
 }
 
@@ -135,7 +155,24 @@ impl App {
         }
         let kind = self.cfg.online.join_experiment;
         let page = |id: &str| self.page_url(id, kind);
-        if let Some(id) = lock(&self.store)?.participant_by_external(platform, &external_id)? {
+        let known = lock(&self.store)?.participant_by_external(platform, &external_id)?;
+        if let Some(id) = known {
+            // A Prolific participant resumes only in the session it started (Prolific sends the
+            // same SESSION_ID when a participant returns): knowing someone's PROLIFIC_PID is not
+            // enough to take over their session. A generic `pid` is the participant's only
+            // credential (the docs say so: give unguessable ids).
+            let stored = lock(&self.store)?
+                .participant(&id)?
+                .and_then(|r| r.external)
+                .and_then(|x| x.session_id);
+            if let Some(s) = stored
+                && q.SESSION_ID.as_deref() != Some(s.as_str())
+            {
+                return Err(ApiError::new(
+                    409,
+                    "this participant id is taking part in another session",
+                ));
+            }
             return Ok(page(&id));
         }
         if kind == Kind::Watch {
@@ -185,5 +222,12 @@ mod tests {
         assert!(!l.allow(a, t0 + Duration::from_secs(10)));
         assert!(l.allow(b, t0));
         assert!(l.allow(a, t0 + Duration::from_secs(3601)));
+        // IPv6 by /64; IPv4-mapped as IPv4.
+        let mut l = Limiter::new(1);
+        assert!(l.allow("2001:db8:1:2::1".parse().unwrap(), t0));
+        assert!(!l.allow("2001:db8:1:2:ffff::9".parse().unwrap(), t0));
+        assert!(l.allow("2001:db8:1:3::1".parse().unwrap(), t0));
+        assert!(l.allow("10.0.0.9".parse().unwrap(), t0));
+        assert!(!l.allow("::ffff:10.0.0.9".parse().unwrap(), t0));
     }
 }

@@ -238,6 +238,10 @@ impl App {
                 let row = lock(&self.store)?
                     .participant(id)?
                     .ok_or_else(unknown_or_wrong_key)?;
+                // The key first: nothing else about a participant is said to someone without it.
+                if !constant_time_eq(key.unwrap_or("").as_bytes(), row.key.as_bytes()) {
+                    return Err(unknown_or_wrong_key());
+                }
                 let (session, done) = match row.experiment {
                     Kind::Busch(_) => {
                         let s = row.state()?;
@@ -246,18 +250,9 @@ impl App {
                     }
                     Kind::Watch => {
                         let s = row.watch_state()?;
-                        // Never continued under another design than it was created under.
-                        let now = self.watch()?.design.hash();
-                        if s.design_hash != now {
-                            return Err(ApiError::new(
-                                409,
-                                format!(
-                                    "this session was created under design {} and the server runs \
-                                     design {now}: restore that design or start a new database",
-                                    s.design_hash
-                                ),
-                            ));
-                        }
+                        // Never continued under another design or other stimuli than it was
+                        // created under.
+                        self.same_experiment(&s)?;
                         let n = s.n_done();
                         (LiveSession::Watch(s), n)
                     }
@@ -289,6 +284,33 @@ impl App {
             return Err(unknown_or_wrong_key());
         }
         Ok(live)
+    }
+
+    /// 409 unless `s` was created under the design and stimuli the server runs.
+    pub(crate) fn same_experiment(&self, s: &watch_predict::WatchSession) -> ApiResult<()> {
+        let w = self.watch()?;
+        let design = w.design.hash();
+        if s.design_hash != design {
+            return Err(ApiError::new(
+                409,
+                format!(
+                    "this session was created under design {} and the server runs design \
+                     {design}: restore that design or start a new database",
+                    s.design_hash
+                ),
+            ));
+        }
+        if s.stimuli_hash != w.set.fingerprint {
+            return Err(ApiError::new(
+                409,
+                format!(
+                    "this session was created on stimuli {} and the server shows stimuli {}: \
+                     restore that study folder or start a new database",
+                    s.stimuli_hash, w.set.fingerprint
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// Records consent.

@@ -343,6 +343,12 @@ impl App {
     ) -> ApiResult<serde_json::Value> {
         let live = self.live(id, key)?;
         let mut g = lock(&live)?;
+        if !self.watch()?.design.confidence {
+            return Err(ApiError::new(
+                409,
+                "this design asks for no confidence ratings",
+            ));
+        }
         if !(1..=7).contains(&body.rating) {
             return Err(ApiError::new(
                 422,
@@ -391,8 +397,16 @@ impl App {
         } else {
             None
         };
+        // The last answered trial's rating, if the design asks for one and it is missing (the
+        // page was reloaded or closed while asking): the page asks for it first.
+        let pending_rating = s
+            .records
+            .last()
+            .filter(|r| w.design.confidence && r.confidence.is_none())
+            .map(|r| r.trial);
         serde_json::json!({
             "kind": "watch",
+            "pending_rating": pending_rating,
             "id": g.row.id,
             "experiment": g.row.experiment,
             "consent": g.row.consent_ms.is_some(),

@@ -101,6 +101,9 @@ pub(super) fn export(app: &App, req: &ExportRequest) -> ApiResult<serde_json::Va
     let mut showings = Vec::new();
     for row in rows.into_iter().filter(|r| r.experiment == Kind::Watch) {
         let session = row.watch_state()?;
+        // One analysis holds one design on one set of stimuli.
+        app.same_experiment(&session)
+            .map_err(|e| ApiError::new(409, format!("participant `{}`: {}", row.id, e.message)))?;
         let hash = |v: &Option<String>| match (&salt, v) {
             (Some(s), Some(v)) => Some(salted(s, v)),
             (_, v) => v.clone(),
