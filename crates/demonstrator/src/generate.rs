@@ -146,6 +146,14 @@ pub fn make_demos_report(
     mut progress: impl FnMut(usize),
 ) -> Result<MakeDemosReport> {
     cfg.validate()?;
+    // The demonstrator drives two cubes (N cubes: issue 30, stage 3); refuse a scene with more
+    // rather than record two of its cubes.
+    if sim.n_cubes() != 2 {
+        return Err(Error::InvalidConfig {
+            field: "layout.n_cubes",
+            reason: format!("the demonstrator drives two cubes, got {}", sim.n_cubes()),
+        });
+    }
     let mut env = TwoBlockEnv::new(sim.clone())?;
     let targets = balanced_targets(n, seed);
     let mut report = MakeDemosReport {
@@ -224,6 +232,29 @@ pub fn to_dataset(
 mod tests {
     use super::*;
     use rand::RngCore;
+
+    #[test]
+    fn a_scene_of_more_than_two_cubes_is_refused_before_any_demo() {
+        let sim = TwoBlockConfig {
+            layout: Some(glmm_sim::CubeLayout::default()),
+            ..Default::default()
+        };
+        let mut called = false;
+        let r = make_demos_report(&sim, &DemonstratorConfig::default(), 4, 0, |_| {
+            called = true
+        });
+        assert!(
+            matches!(
+                r,
+                Err(Error::InvalidConfig {
+                    field: "layout.n_cubes",
+                    ..
+                })
+            ),
+            "{r:?}"
+        );
+        assert!(!called);
+    }
 
     #[test]
     fn streams_are_the_ones_the_demo_sets_were_made_with() {

@@ -2,7 +2,8 @@
 //! (a scripted pick, physics running every step), `env_reset`, `fk`, `ik`; issue 17: the same
 //! steps on the example-robot-data Panda with mesh colliders (`env_step_mesh`,
 //! `env_step_contact_mesh`, `…_vhacd` with convex decompositions) and with the stricter grasp
-//! and table rules (`…_strict`).
+//! and table rules (`…_strict`); issue 30: `env_step_n5` and `env_step_contact_n5`, the same
+//! with five cubes in a row.
 //! Peer figures (robosuite 1.5.2 Lift, OSC_POSITION): 169 steps/s, soft reset 1.55 ms.
 //! Targets: ≥ 17 000 steps/s and reset ≤ 50 µs.
 //!
@@ -13,8 +14,8 @@ use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glmm_sim::{
-    Cube, GraspConfig, GraspRule, MeshColliders, RobotConfig, TableContact, TableContactConfig,
-    TwoBlockConfig, TwoBlockEnv, UrdfLoadOptions, VisualMeshes,
+    Cube, CubeLayout, GraspConfig, GraspRule, MeshColliders, Placement, RobotConfig, TableContact,
+    TableContactConfig, TwoBlockConfig, TwoBlockEnv, UrdfLoadOptions, VisualMeshes,
 };
 use glmm_sim::{IkConfig, ik_position};
 use glmm_sim::{PANDA_FRAMES, Q_MAX, Q_MIN, READY_POSE, panda_chain, tcp_position};
@@ -96,8 +97,27 @@ fn bench_contact_steps(c: &mut Criterion, name: &str, cfg: TwoBlockConfig) {
     });
 }
 
+/// Issue 30's five-cube scene: a row at x = 0, 0.15 m apart (the widest row of five that fits
+/// the 0.8 m table with the placement noise).
+fn five_cubes() -> TwoBlockConfig {
+    TwoBlockConfig {
+        layout: Some(CubeLayout {
+            n_cubes: 5,
+            placement: Placement::Row {
+                x: 0.0,
+                spacing: 0.15,
+            },
+            min_spacing: 0.1,
+        }),
+        ..Default::default()
+    }
+}
+
 fn env_step(c: &mut Criterion) {
     bench_random_steps(c, "env_step", TwoBlockConfig::default());
+    // Issue 30: the same random steps with five cubes (target ≥ 17 000 steps/s, as for two).
+    bench_random_steps(c, "env_step_n5", five_cubes());
+    bench_contact_steps(c, "env_step_contact_n5", five_cubes());
     bench_contact_steps(c, "env_step_contact", TwoBlockConfig::default());
     // The same with the example-robot-data Panda's mesh colliders (convex hulls).
     let mesh = TwoBlockConfig {

@@ -167,6 +167,33 @@ pub enum Error {
         /// Why it is invalid.
         reason: String,
     },
+    /// A number of cubes outside the supported range.
+    #[error("`{field}`: {found} cubes, the scene holds {min} ..= {max}")]
+    CubeCount {
+        /// The field (e.g. `layout.n_cubes`).
+        field: &'static str,
+        /// Fewest cubes supported.
+        min: usize,
+        /// Most cubes supported.
+        max: usize,
+        /// The count asked for.
+        found: usize,
+    },
+    /// A cube layout whose cubes cannot be placed at the minimum spacing, or on the table,
+    /// with the placement noise at its worst.
+    #[error("`{field}`: {n_cubes} cubes do not fit: {what} is {available_m} m, needs {needed_m} m")]
+    PlacementDoesNotFit {
+        /// The field that would have to change (`layout.min_spacing`, `table_size`, …).
+        field: &'static str,
+        /// The number of cubes.
+        n_cubes: usize,
+        /// Which distance (e.g. "the closest pair of cube centres, noise included").
+        what: &'static str,
+        /// The distance needed (m).
+        needed_m: f64,
+        /// The distance the layout gives (m).
+        available_m: f64,
+    },
     /// A saved environment state does not fit this environment.
     #[error("invalid environment state: {reason}")]
     InvalidState {

@@ -30,8 +30,8 @@ pub use kinematics::{
     tcp_position,
 };
 pub use kinematics::{HAND_FRAME, PANDA_DOF, TCP_FRAME, within_limits};
-pub use obs::obs_range;
-pub use obs::{Cube, CubeObs, OBS_DIM, OBS_LAYOUT, Obs};
+pub use obs::{Cube, CubeObs, CubeObsSet, OBS_DIM, OBS_LAYOUT, Obs};
+pub use obs::{MAX_CUBES, MIN_CUBES, obs_dim, obs_layout, obs_range};
 pub use osc_position::OscPositionConfig;
 pub use osc_position::{
     ACTION_DIM, ControlPlan, check_action, plan_step, plan_step_for, tcp_world,
@@ -42,6 +42,7 @@ pub use robot::{Robot, RobotConfig, RobotSource};
 pub use robot_description::ResolvedMesh;
 pub use robot_description::{BUNDLED_ORIGIN, MAX_URDF_BYTES, MAX_URDF_DEPTH, PANDA_URDF};
 pub use robot_description::{RobotDescription, UrdfLoadOptions, VisualMeshes};
+pub use two_block::{CubeLayout, Placement};
 pub use two_block::{
     EnvState, FailureReason, GraspConfig, GraspRule, Held, StepInfo, StepResult, TableContact,
     TableContactConfig, TablePenetration, TwoBlockConfig, TwoBlockEnv,

@@ -162,7 +162,9 @@ pub fn from_dataset(
         }
         .into());
     }
-    let n_goals = glmm_sim::Cube::ALL.len();
+    // The study's scene has two cubes (`sim_layout` is the two-cube `OBS_LAYOUT`; `Cube::ALL`
+    // lists all five colours of the N-cube scene, so it is not the goal count).
+    let n_goals = 2;
     let action_dim = dataset.demos[0].actions.dim();
     let mut model_demos = Vec::with_capacity(dataset.demos.len());
     let (mut paths, mut goals, mut targets, mut raw) = (vec![], vec![], vec![], vec![]);

@@ -111,6 +111,12 @@ pub type Runs = BTreeMap<Algorithm, Vec<Rollout>>;
 /// the study (a model's evaluation rollouts, an algorithm's test rollouts) runs in its own: a reset
 /// restores the world completely, so which environment a batch runs in never changes its result.
 pub(crate) fn env(scene: &TwoBlockConfig, horizon: usize) -> Result<TwoBlockEnv> {
+    if scene.n_cubes() != 2 {
+        return Err(crate::error::Error::InvalidConfig {
+            field: "scene.layout.n_cubes".into(),
+            reason: format!("the study runs two cubes, got {}", scene.n_cubes()),
+        });
+    }
     Ok(TwoBlockEnv::new(TwoBlockConfig {
         horizon,
         ..scene.clone()
@@ -169,7 +175,13 @@ pub fn run_episode(
     horizon: usize,
 ) -> Result<Rollout> {
     let mut obs = env.reset(env_seed);
-    let goals = env.cube_start_positions();
+    let goals: [[f64; 3]; 2] =
+        env.cube_start_positions()
+            .try_into()
+            .map_err(|_| crate::error::Error::InvalidConfig {
+                field: "scene.layout.n_cubes".into(),
+                reason: format!("the study runs two cubes, the scene has {}", env.n_cubes()),
+            })?;
     policy.begin(commanded, policy_seed)?;
     let mut tcp = Vec::with_capacity(horizon);
     let mut frames = Vec::with_capacity(horizon + 1);
@@ -261,4 +273,25 @@ pub fn success_rate(rollouts: &[Rollout]) -> f64 {
         return 0.0;
     }
     rollouts.iter().filter(|r| r.success).count() as f64 / rollouts.len() as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scene_of_more_than_two_cubes_is_refused() {
+        let scene = TwoBlockConfig {
+            layout: Some(glmm_sim::CubeLayout::default()),
+            ..Default::default()
+        };
+        match env(&scene, 10) {
+            Err(crate::error::Error::InvalidConfig { field, reason }) => {
+                assert_eq!(field, "scene.layout.n_cubes");
+                assert!(reason.contains('3'), "{reason}");
+            }
+            other => panic!("{:?}", other.map(|_| ())),
+        }
+        assert!(env(&TwoBlockConfig::default(), 10).is_ok());
+    }
 }

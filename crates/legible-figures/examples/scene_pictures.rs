@@ -1,7 +1,7 @@
 //! Draws both scenes with a few TCP paths: `cargo run -p glmm-sim --release --example
 //! scene_pictures -- <out_dir>` writes `two_block.{svg,png}` and `buttons.{svg,png}`.
 
-use glmm_sim::{Button, ButtonScene, ButtonSceneConfig, Cube, TwoBlockConfig, TwoBlockEnv};
+use glmm_sim::{Button, ButtonScene, ButtonSceneConfig, TwoBlockConfig, TwoBlockEnv};
 use legible_figures::pictures::{PathStyle, SceneSketch, StyledPath, draw_scene};
 
 fn main() -> anyhow::Result<()> {
@@ -9,7 +9,7 @@ fn main() -> anyhow::Result<()> {
     std::fs::create_dir_all(&out)?;
     let mut env = TwoBlockEnv::new(TwoBlockConfig::default())?;
     let mut paths = Vec::new();
-    for cube in Cube::ALL {
+    for &cube in env.cubes() {
         let mut obs = env.reset(3);
         let c = obs.cubes[cube.index()].pos;
         let mut path = vec![obs.robot0_eef_pos];

@@ -88,7 +88,8 @@ impl SceneSketch {
     pub fn two_block(env: &TwoBlockEnv) -> Self {
         let cfg = env.config();
         let h = cfg.cube_half_size;
-        let objects = Cube::ALL
+        let objects = env
+            .cubes()
             .iter()
             .map(|&c| {
                 let p = env.cube_pose(c).translation.vector;
@@ -96,6 +97,9 @@ impl SceneSketch {
                     label: match c {
                         Cube::Red => "red cube".into(),
                         Cube::Green => "green cube".into(),
+                        Cube::Blue => "blue cube".into(),
+                        Cube::Yellow => "yellow cube".into(),
+                        Cube::Purple => "purple cube".into(),
                     },
                     center: [p.x, p.y, p.z],
                     half_extents: [h, h, h],
@@ -103,6 +107,9 @@ impl SceneSketch {
                     color: match c {
                         Cube::Red => [220, 40, 40],
                         Cube::Green => [40, 170, 60],
+                        Cube::Blue => [40, 90, 220],
+                        Cube::Yellow => [230, 190, 30],
+                        Cube::Purple => [140, 60, 180],
                     },
                 }
             })

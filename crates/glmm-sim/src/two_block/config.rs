@@ -2,13 +2,14 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{GraspConfig, TableContactConfig};
+use super::{CubeLayout, GraspConfig, TableContactConfig};
 use crate::error::{Error, Result};
 use crate::kinematics::{FINGER_MAX, Q_MAX, Q_MIN, ROBOSUITE_INIT_POSE};
 use crate::osc_position::OscPositionConfig;
 use crate::robot::{RobotConfig, RobotSource};
 
-/// Settings of the two-block task. `Default` = robosuite-like values.
+/// Settings of the pick task (two cubes, or two to five with a [`CubeLayout`]). `Default` =
+/// robosuite-like values, two cubes.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct TwoBlockConfig {
@@ -26,8 +27,14 @@ pub struct TwoBlockConfig {
     pub robot_base: [f64; 3],
     /// Cube half-size (m).
     pub cube_half_size: f64,
-    /// Nominal cube centres x, y (world) before noise: `[red, green]`.
+    /// Nominal cube centres x, y (world) before noise: `[red, green]` (the default two-cube
+    /// scene; ignored when [`Self::layout`] is set).
     pub cube_xy: [[f64; 2]; 2],
+    /// The N-cube scene: how many cubes (2 ..= 5) and where ([`CubeLayout`]). `None` (the
+    /// default) is the two cubes at [`Self::cube_xy`]; it is left out of the JSON then, so a
+    /// default config serialises as it did before this field existed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub layout: Option<CubeLayout>,
     /// Uniform placement noise half-range in x and y (m).
     pub placement_noise: f64,
     /// Uniform yaw noise half-range (rad); 0 keeps the cubes square to the gripper.
@@ -75,6 +82,7 @@ impl Default for TwoBlockConfig {
             robot_base: [-0.56, 0.0, 0.912],
             cube_half_size: 0.02,
             cube_xy: [[0.0, 0.10], [0.0, -0.10]],
+            layout: None,
             placement_noise: 0.02,
             yaw_noise: 0.0,
             joint_noise: 0.02,
@@ -93,6 +101,20 @@ impl Default for TwoBlockConfig {
 }
 
 impl TwoBlockConfig {
+    /// The number of cubes: [`CubeLayout::n_cubes`], or 2 without a layout.
+    pub fn n_cubes(&self) -> usize {
+        self.layout.as_ref().map_or(2, |l| l.n_cubes)
+    }
+
+    /// The nominal cube centres x, y (world, before the noise), cube 0 first:
+    /// [`CubeLayout::nominal_xy`], or [`Self::cube_xy`] without a layout.
+    pub fn nominal_cube_xy(&self) -> Vec<[f64; 2]> {
+        match &self.layout {
+            Some(l) => l.nominal_xy(),
+            None => self.cube_xy.to_vec(),
+        }
+    }
+
     /// Checks every field, naming the bad one. The joint limits and finger range of a robot loaded
     /// from a URDF are checked by [`TwoBlockEnv::new`](super::TwoBlockEnv::new), which reads it.
     pub fn validate(&self) -> Result<()> {
@@ -172,6 +194,14 @@ impl TwoBlockConfig {
             if !(v.is_finite() && (!bundled || (*v >= Q_MIN[i] && *v <= Q_MAX[i]))) {
                 return bad("init_q", format!("joint {i} = {v} outside the limits"));
             }
+        }
+        if let Some(l) = &self.layout {
+            l.validate(
+                self.table_size,
+                self.cube_half_size,
+                self.placement_noise,
+                self.yaw_noise,
+            )?;
         }
         self.robot.validate()?;
         self.grasp.validate()?;

@@ -13,7 +13,7 @@ use rapier3d::prelude::{
 use super::{Held, TwoBlockConfig};
 use crate::error::{Error, Result};
 use crate::kinematics::{FINGER_MAX, ROBOSUITE_INIT_POSE};
-use crate::obs::{Cube, CubeObs, Obs};
+use crate::obs::{Cube, CubeObs, CubeObsSet, Obs};
 use crate::physics::{KinematicRobotHandles, PhysicsSets, PhysicsWorld, to_pose};
 use crate::robot::Robot;
 
@@ -24,8 +24,9 @@ pub(super) struct ArmCollider {
     pub(super) shape: SharedShape,
 }
 
-/// The two-block pick environment (GLMM §5.1): a 7-DOF arm with a two-finger gripper on a table in
-/// front of a red and a green cube, stepped at the control rate by [`Self::step`], restarted by
+/// The pick environment (GLMM §5.1): a 7-DOF arm with a two-finger gripper on a table in
+/// front of a red and a green cube (or of the two to five cubes of
+/// [`TwoBlockConfig::layout`]), stepped at the control rate by [`Self::step`], restarted by
 /// [`Self::reset`], snapshotted by [`Self::state`]. Its settings are a [`TwoBlockConfig`].
 pub struct TwoBlockEnv {
     pub(super) cfg: TwoBlockConfig,
@@ -42,7 +43,12 @@ pub struct TwoBlockEnv {
     pub(super) table: (Pose, SharedShape),
     pub(super) coords: Vec<f64>,
     pub(super) boxes: Vec<Option<Aabb>>,
-    pub(super) cubes: [(RigidBodyHandle, ColliderHandle); 2],
+    /// The cubes' bodies and colliders, in index order.
+    pub(super) cubes: Vec<(RigidBodyHandle, ColliderHandle)>,
+    /// Nominal cube centres x, y (before the noise), in index order.
+    pub(super) nominal: Vec<[f64; 2]>,
+    /// Scratch for the quiet-step check: one AABB per cube (no allocation per step).
+    pub(super) cube_boxes: Vec<Aabb>,
     pub(super) left_pads: Vec<ColliderHandle>,
     pub(super) right_pads: Vec<ColliderHandle>,
     pub(super) arm_colliders: Vec<ArmCollider>,
@@ -50,7 +56,7 @@ pub struct TwoBlockEnv {
     pub(super) finger: f64,
     pub(super) held: Option<Held>,
     pub(super) step: usize,
-    pub(super) cube_start: [[f64; 3]; 2],
+    pub(super) cube_start: Vec<[f64; 3]>,
     pub(super) synced: bool,
     pub(super) poses: Vec<Isometry3<f64>>,
 }
@@ -129,10 +135,11 @@ impl TwoBlockEnv {
             Vector3::new(5.0, 5.0, 0.05),
         );
         let h = cfg.cube_half_size;
-        let mut cubes = [(RigidBodyHandle::invalid(), ColliderHandle::invalid()); 2];
-        for (i, c) in cubes.iter_mut().enumerate() {
-            let p =
-                Isometry3::translation(cfg.cube_xy[i][0], cfg.cube_xy[i][1], cfg.table_height + h);
+        let nominal = cfg.nominal_cube_xy();
+        let n_cubes = nominal.len();
+        let mut cubes = vec![(RigidBodyHandle::invalid(), ColliderHandle::invalid()); n_cubes];
+        for (c, xy) in cubes.iter_mut().zip(&nominal) {
+            let p = Isometry3::translation(xy[0], xy[1], cfg.table_height + h);
             *c = world.add_dynamic_box(&p, Vector3::new(h, h, h), cfg.cube_density, cfg.friction);
         }
         let left_pads = robot.colliders(&cfg.robot.finger_links[0]).to_vec();
@@ -186,6 +193,8 @@ impl TwoBlockEnv {
             coords: vec![0.0; n_coords],
             boxes: vec![None; n_colliders],
             cubes,
+            nominal,
+            cube_boxes: vec![Aabb::new_invalid(); n_cubes],
             left_pads,
             right_pads,
             arm_colliders,
@@ -193,7 +202,7 @@ impl TwoBlockEnv {
             finger: FINGER_MAX,
             held: None,
             step: 0,
-            cube_start: [[0.0; 3]; 2],
+            cube_start: vec![[0.0; 3]; n_cubes],
             synced: false,
         };
         env.reset(0);
@@ -222,7 +231,9 @@ impl TwoBlockEnv {
     }
 
     /// Starts an episode: robosuite's init pose with seeded joint noise, cubes at their
-    /// nominal places with seeded placement noise, resting (asleep) on the table.
+    /// nominal places with seeded placement noise, resting (asleep) on the table. The draws:
+    /// the joint noise, then per cube in index order dx, dy, yaw (no rejection: the layout's
+    /// check guarantees the spacing for any draw).
     pub fn reset(&mut self, seed: u64) -> Obs {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut q = self.cfg.init_q;
@@ -235,7 +246,7 @@ impl TwoBlockEnv {
         }
         self.world.sets.clone_from(&self.pristine);
         let h = self.cfg.cube_half_size;
-        for i in 0..2 {
+        for i in 0..self.cubes.len() {
             let r = self.cfg.placement_noise;
             let (dx, dy) = if r > 0.0 {
                 (rng.random_range(-r..=r), rng.random_range(-r..=r))
@@ -248,8 +259,8 @@ impl TwoBlockEnv {
                 0.0
             };
             let p = [
-                self.cfg.cube_xy[i][0] + dx,
-                self.cfg.cube_xy[i][1] + dy,
+                self.nominal[i][0] + dx,
+                self.nominal[i][1] + dy,
                 self.cfg.table_height + h,
             ];
             self.cube_start[i] = p;
@@ -305,12 +316,25 @@ impl TwoBlockEnv {
         self.step
     }
 
-    /// Cube centres at the last reset: the goals for Eq. 8 (`[red, green]`).
-    pub fn cube_start_positions(&self) -> [[f64; 3]; 2] {
-        self.cube_start
+    /// Cube centres at the last reset, in index order: the goals for Eq. 8 (`[red, green, …]`).
+    pub fn cube_start_positions(&self) -> &[[f64; 3]] {
+        &self.cube_start
+    }
+
+    /// The number of cubes ([`TwoBlockConfig::n_cubes`]).
+    pub fn n_cubes(&self) -> usize {
+        self.cubes.len()
+    }
+
+    /// The scene's cubes in index order ([`Cube::first`]`(self.n_cubes())`).
+    pub fn cubes(&self) -> &'static [Cube] {
+        Cube::first(self.cubes.len())
     }
 
     /// Current world pose of a cube.
+    ///
+    /// # Panics
+    /// If the scene has no such cube (`cube.index() >= self.n_cubes()`).
     pub fn cube_pose(&self, cube: Cube) -> Isometry3<f64> {
         self.world.body_pose(self.cubes[cube.index()].0)
     }
@@ -330,7 +354,8 @@ impl TwoBlockEnv {
         let p = tcp.translation.vector;
         let r = tcp.rotation.quaternion();
         let eef = [p.x, p.y, p.z];
-        let mut cubes = [CubeObs::default(); 2];
+        let mut cubes = CubeObsSet::zeroed(self.cubes.len())
+            .unwrap_or_else(|_| unreachable!("validate checks the cube count"));
         for (i, c) in cubes.iter_mut().enumerate() {
             let pose = self.world.body_pose(self.cubes[i].0);
             let cp = pose.translation.vector;

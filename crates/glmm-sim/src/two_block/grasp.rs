@@ -121,7 +121,7 @@ impl TwoBlockEnv {
             let finger = self.root * self.poses[g.links[k]];
             finger.rotation * g.axes[k].into_inner()
         });
-        Cube::ALL.into_iter().find(|cube| {
+        self.cubes().iter().copied().find(|cube| {
             let cc = &colliders[self.cubes[cube.index()].1];
             let cube_z = z_range(&in_hand, cc.position(), cc.shape());
             [&self.left_pads, &self.right_pads]
@@ -153,7 +153,7 @@ impl TwoBlockEnv {
     /// A cube both finger colliders touch, if any.
     fn touching_cube(&self) -> Option<Cube> {
         let tol = self.cfg.touch_tolerance;
-        for cube in Cube::ALL {
+        for &cube in self.cubes() {
             let ch = self.cubes[cube.index()].1;
             let l = self
                 .left_pads

@@ -1,6 +1,7 @@
 //! The GLMM two-block pick task (GLMM §5.1, robosuite-like): a Panda on a table in front of a
-//! red and a green cube, OSC_POSITION-like control at 20 Hz, contact-based grasping,
-//! success = a cube lifted more than 0.04 m above the table.
+//! red and a green cube (or two to five cubes placed by a [`CubeLayout`]), OSC_POSITION-like
+//! control at 20 Hz, contact-based grasping, success = a cube lifted more than 0.04 m above the
+//! table.
 //!
 //! The robot is the bundled Panda or any URDF with a 7-DOF arm and a two-finger prismatic
 //! gripper ([`TwoBlockConfig::robot`]); how a closing gripper grasps ([`GraspConfig`]) and what
@@ -10,6 +11,8 @@
 //! One concept per file, all of them `impl`s of the one [`TwoBlockEnv`] or types it uses:
 //!
 //! * `config`: [`TwoBlockConfig`] (the task's settings, `validate`);
+//! * `layout`: the N-cube scene ([`CubeLayout`], [`Placement`]: how many cubes, where, and the
+//!   check that they fit);
 //! * `env`: the environment itself: building the scene, `reset`, the observation and the poses;
 //! * `step`: one control step (interpolated substeps, grasp and release, the quiet-step skip,
 //!   success and failure), [`StepResult`], [`StepInfo`], [`FailureReason`];
@@ -22,6 +25,7 @@
 mod config;
 mod env;
 mod grasp;
+mod layout;
 mod state;
 mod step;
 mod table_contact;
@@ -29,6 +33,7 @@ mod table_contact;
 pub use config::TwoBlockConfig;
 pub use env::TwoBlockEnv;
 pub use grasp::{GraspConfig, GraspRule, Held};
+pub use layout::{CubeLayout, Placement};
 pub use state::EnvState;
 pub use step::{FailureReason, StepInfo, StepResult};
 pub use table_contact::{TableContact, TableContactConfig, TablePenetration};

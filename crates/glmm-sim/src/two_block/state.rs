@@ -27,14 +27,14 @@ pub struct EnvState {
     pub held: Option<Held>,
     /// Control steps taken.
     pub step: usize,
-    /// Cube poses `[x, y, z, qx, qy, qz, qw]` (world).
-    pub cube_poses: [[f64; 7]; 2],
+    /// Cube poses `[x, y, z, qx, qy, qz, qw]` (world), one per cube in index order.
+    pub cube_poses: Vec<[f64; 7]>,
     /// Cube linear and angular velocities.
-    pub cube_velocities: [[f64; 6]; 2],
+    pub cube_velocities: Vec<[f64; 6]>,
     /// Cube sleeping flags.
-    pub cube_sleeping: [bool; 2],
+    pub cube_sleeping: Vec<bool>,
     /// Cube positions at reset.
-    pub cube_start: [[f64; 3]; 2],
+    pub cube_start: Vec<[f64; 3]>,
     /// Whether rapier's arm pose was in sync with `q`.
     pub synced: bool,
     #[serde(skip)]
@@ -57,10 +57,11 @@ impl std::fmt::Debug for EnvState {
 impl TwoBlockEnv {
     /// Snapshot for exact replay (see [`EnvState`]).
     pub fn state(&self) -> EnvState {
-        let mut cube_poses = [[0.0; 7]; 2];
-        let mut cube_velocities = [[0.0; 6]; 2];
-        let mut cube_sleeping = [false; 2];
-        for i in 0..2 {
+        let n = self.cubes.len();
+        let mut cube_poses = vec![[0.0; 7]; n];
+        let mut cube_velocities = vec![[0.0; 6]; n];
+        let mut cube_sleeping = vec![false; n];
+        for i in 0..n {
             let b = &self.world.sets.bodies[self.cubes[i].0];
             let p = crate::physics::from_pose(b.position());
             let t = p.translation.vector;
@@ -79,16 +80,32 @@ impl TwoBlockEnv {
             cube_poses,
             cube_velocities,
             cube_sleeping,
-            cube_start: self.cube_start,
+            cube_start: self.cube_start.clone(),
             synced: self.synced,
             physics: Some(Arc::new(self.world.sets.clone())),
         }
     }
 
-    /// Restores a snapshot from [`Self::state`]. Checks joint limits, finger range and
-    /// finiteness first; on error the environment is unchanged.
+    /// Restores a snapshot from [`Self::state`]. Checks the cube count, joint limits, finger
+    /// range and finiteness first; on error the environment is unchanged.
     pub fn set_state(&mut self, s: &EnvState) -> Result<()> {
         let bad = |reason: String| Err(Error::InvalidState { reason });
+        let n = self.cubes.len();
+        for (what, len) in [
+            ("cube_poses", s.cube_poses.len()),
+            ("cube_velocities", s.cube_velocities.len()),
+            ("cube_sleeping", s.cube_sleeping.len()),
+            ("cube_start", s.cube_start.len()),
+        ] {
+            if len != n {
+                return bad(format!("{what} has {len} cubes, the scene {n}"));
+            }
+        }
+        if let Some(h) = s.held
+            && h.cube.index() >= n
+        {
+            return bad(format!("held cube {:?} is not in a scene of {n}", h.cube));
+        }
         let (lo, hi) = (self.arm.lower_limits(), self.arm.upper_limits());
         for (i, v) in s.q.iter().enumerate() {
             if !(v.is_finite() && *v >= lo[i] - 1e-9 && *v <= hi[i] + 1e-9) {
@@ -112,14 +129,14 @@ impl TwoBlockEnv {
         self.finger = s.finger;
         self.held = s.held;
         self.step = s.step;
-        self.cube_start = s.cube_start;
+        self.cube_start.clone_from(&s.cube_start);
         if let Some(snap) = &s.physics {
             self.world.sets.clone_from(snap);
             self.synced = s.synced;
             return Ok(());
         }
         self.world.sets.clone_from(&self.pristine);
-        for i in 0..2 {
+        for i in 0..n {
             let p = s.cube_poses[i];
             let iso = Isometry3::from_parts(
                 Translation3::new(p[0], p[1], p[2]),

@@ -4,7 +4,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::parry::bounding_volume::BoundingVolume;
-use rapier3d::prelude::{Aabb, RigidBodyType, Vector as RVector};
+use rapier3d::prelude::{RigidBodyType, Vector as RVector};
 use serde::{Deserialize, Serialize};
 
 use super::{Held, TableContact, TablePenetration, TwoBlockEnv};
@@ -64,7 +64,8 @@ pub struct StepResult {
     /// [`TwoBlockConfig::success_height`](super::TwoBlockConfig::success_height)) and the step did
     /// not fail ([`StepInfo::failure`]).
     pub success: bool,
-    /// Which cube is lifted (the higher one if both), failure or not.
+    /// Which cube is lifted (the highest one if several; on a tie the lowest index), failure or
+    /// not.
     pub lifted: Option<Cube>,
     /// `success || truncated || info.failure.is_some()`.
     pub done: bool,
@@ -218,27 +219,28 @@ impl TwoBlockEnv {
         })
     }
 
-    /// The lifted cube (higher one if both), by the success criterion.
+    /// The lifted cube by the success criterion: the highest above the threshold, the lowest
+    /// index on a tie (as the two-cube rule `z0 >= z1` did).
     fn lifted(&self) -> Option<Cube> {
         let thr = self.cfg.table_height + self.cfg.success_height;
-        let z0 = self.cube_pose(Cube::Red).translation.vector.z;
-        let z1 = self.cube_pose(Cube::Green).translation.vector.z;
-        match (z0 > thr, z1 > thr) {
-            (true, true) => Some(if z0 >= z1 { Cube::Red } else { Cube::Green }),
-            (true, false) => Some(Cube::Red),
-            (false, true) => Some(Cube::Green),
-            _ => None,
+        let mut best: Option<(Cube, f64)> = None;
+        for &cube in self.cubes() {
+            let z = self.cube_pose(cube).translation.vector.z;
+            if z > thr && best.is_none_or(|(_, zb)| z > zb) {
+                best = Some((cube, z));
+            }
         }
+        best.map(|(c, _)| c)
     }
 
     /// Whether any arm collider's swept AABB (between the two configurations) comes within
     /// 2 cm of a cube's AABB.
     fn arm_near_cubes(&mut self, q0: &[f64; 7], w0: f64, q1: &[f64; 7], w1: f64) -> bool {
         let margin = 0.02f32;
-        let mut cube_boxes = [Aabb::new_invalid(); 2];
-        for (i, c) in self.cubes.iter().enumerate() {
-            let a = self.world.sets.colliders[c.1].compute_aabb();
-            cube_boxes[i] = a.loosened(margin);
+        for (b, c) in self.cube_boxes.iter_mut().zip(&self.cubes) {
+            *b = self.world.sets.colliders[c.1]
+                .compute_aabb()
+                .loosened(margin);
         }
         self.boxes.fill(None);
         for (q, w) in [(q0, w0), (q1, w1)] {
@@ -255,6 +257,6 @@ impl TwoBlockEnv {
         self.boxes
             .iter()
             .flatten()
-            .any(|b| cube_boxes.iter().any(|c| c.intersects(b)))
+            .any(|b| self.cube_boxes.iter().any(|c| c.intersects(b)))
     }
 }
