@@ -293,13 +293,45 @@ pub fn load_trained_expecting<M: TrainableModel>(
         return Err(Error::CheckpointMismatch {
             path: path.to_path_buf(),
             reason: format!(
-                "model config differs: checkpoint {:?}, expected {:?}",
+                "model config differs{}: checkpoint {:?}, expected {:?}",
+                first_difference(t.model.config(), expected),
                 t.model.config(),
                 expected
             ),
         });
     }
     Ok(t)
+}
+
+/// `" in `field` (checkpoint X, requested Y)"` for the first field (dotted path, in
+/// serialisation order) where two configs differ, so that e.g. a goal count that differs is named
+/// with both numbers; empty when none is found.
+pub(crate) fn first_difference<C: Serialize>(checkpoint: &C, requested: &C) -> String {
+    fn walk(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Option<String> {
+        use serde_json::Value::Object;
+        match (a, b) {
+            (Object(ma), Object(mb)) => ma.iter().find_map(|(k, va)| {
+                let field = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                match mb.get(k) {
+                    Some(vb) => walk(va, vb, &field),
+                    None => Some(format!(" in `{field}` (checkpoint {va}, requested absent)")),
+                }
+            }),
+            _ if a != b => Some(format!(" in `{at}` (checkpoint {a}, requested {b})")),
+            _ => None,
+        }
+    }
+    match (
+        serde_json::to_value(checkpoint),
+        serde_json::to_value(requested),
+    ) {
+        (Ok(a), Ok(b)) => walk(&a, &b, "").unwrap_or_default(),
+        _ => String::new(),
+    }
 }
 
 pub(crate) fn load_trainer<M: TrainableModel>(path: &Path) -> Result<Trainer<M>> {
@@ -332,4 +364,36 @@ pub(crate) fn load_trainer<M: TrainableModel>(path: &Path) -> Result<Trainer<M>>
         scratch: Default::default(),
         ema,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_difference;
+    use crate::vae::VaeConfig;
+
+    #[test]
+    fn the_first_differing_config_field_is_named_with_both_values() {
+        let five = VaeConfig {
+            goal_dim: 5,
+            ..Default::default()
+        };
+        let three = VaeConfig {
+            goal_dim: 3,
+            ..five.clone()
+        };
+        assert_eq!(
+            first_difference(&five, &three),
+            " in `goal_dim` (checkpoint 5, requested 3)"
+        );
+        let mut modes = five.clone();
+        modes.prior.n_modes += 1;
+        assert_eq!(
+            first_difference(&five, &modes),
+            format!(
+                " in `prior.n_modes` (checkpoint {}, requested {})",
+                five.prior.n_modes, modes.prior.n_modes
+            )
+        );
+        assert_eq!(first_difference(&five, &five.clone()), "");
+    }
 }

@@ -308,11 +308,22 @@ mod tests {
 
     #[test]
     fn host_gradient_matches_candle_autograd() {
+        host_gradient_matches_candle_autograd_at(3);
+    }
+
+    /// The same check with five classes (the N-goal study's largest task), glmm-sim's width
+    /// 9 + 10·5 observation.
+    #[test]
+    fn host_gradient_matches_candle_autograd_with_five_goals() {
+        host_gradient_matches_candle_autograd_at(5);
+    }
+
+    fn host_gradient_matches_candle_autograd_at(n_goals: usize) {
         let cfg = ClassifierConfig {
-            obs_dim: 5,
+            obs_dim: if n_goals == 3 { 5 } else { 9 + 10 * n_goals },
             action_dim: 2,
             horizon: 3,
-            n_goals: 3,
+            n_goals,
             hidden: vec![9, 7],
         };
         let mut rng = ChaCha8Rng::seed_from_u64(8);
@@ -322,7 +333,7 @@ mod tests {
             |n: usize, s: f32| -> Vec<f32> { (0..n).map(|_| rng.random_range(-s..s)).collect() };
         let obs = draw(b * cfg.obs_dim, 2.0);
         let act = draw(b * 6, 1.0);
-        let targets: Vec<u32> = (0..b as u32).map(|r| r % 3).collect();
+        let targets: Vec<u32> = (0..b as u32).map(|r| r % n_goals as u32).collect();
         let dev = Device::Cpu;
         let loss = clf
             .loss(
@@ -364,7 +375,7 @@ mod tests {
                 clf.params(),
                 &obs,
                 &act,
-                &[7; 11],
+                &[n_goals as u32; 11],
                 b,
                 true,
                 &mut scratch

@@ -248,7 +248,7 @@ mod tests {
         let act = draw(b * cfg.window_dim(), 0.9);
         let eps = draw(b * cfg.latent_dim, 1.5);
         let goal: Vec<f32> = (0..b)
-            .flat_map(|r| (0..cfg.goal_dim).map(move |g| ((r % 2) == g) as u8 as f32))
+            .flat_map(|r| (0..cfg.goal_dim).map(move |g| ((r % cfg.goal_dim) == g) as u8 as f32))
             .collect();
         let dev = Device::Cpu;
         let t = |v: &Vec<f32>, c: usize| Tensor::from_vec(v.clone(), (b, c), &dev).unwrap();
@@ -338,9 +338,8 @@ mod tests {
         assert!(ieee > 0, "no subnormal in IEEE either: test too weak");
     }
 
-    #[test]
-    fn backprop_matches_candle_autograd() {
-        let small = |goal_dim, reconstruction, logvar_min| VaeConfig {
+    fn small(goal_dim: usize, reconstruction: Reconstruction, logvar_min: f64) -> VaeConfig {
+        VaeConfig {
             obs_dim: 5,
             action_dim: 2,
             horizon: 3,
@@ -357,7 +356,11 @@ mod tests {
             },
             kl_weight: 0.7,
             reconstruction,
-        };
+        }
+    }
+
+    #[test]
+    fn backprop_matches_candle_autograd() {
         check(small(0, Reconstruction::MeanOverElements, -8.0), true);
         // The observation-independent prior, plain and goal-conditioned.
         for goal_dim in [0, 2] {
@@ -369,5 +372,21 @@ mod tests {
         check(small(2, Reconstruction::SumOverElements, -8.0), true);
         // A clamp that binds for many log-variances exercises the clamp's zero gradient.
         check(small(0, Reconstruction::MeanOverElements, -0.05), true);
+    }
+
+    /// The G-VAE with a goal one-hot of five (every goal present in the batch of 7), glmm-sim's
+    /// width 9 + 10·5 observation, both priors.
+    #[test]
+    fn backprop_matches_candle_autograd_with_a_goal_one_hot_of_five() {
+        for conditioning in [
+            crate::gmm_prior::PriorConditioning::Observation,
+            crate::gmm_prior::PriorConditioning::None,
+        ] {
+            let mut cfg = small(5, Reconstruction::SumOverElements, -8.0);
+            cfg.obs_dim = 9 + 10 * 5;
+            cfg.prior.conditioning = conditioning;
+            check(cfg.clone(), true);
+            check(cfg, false);
+        }
     }
 }

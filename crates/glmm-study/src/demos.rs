@@ -184,6 +184,18 @@ pub fn from_dataset(
         // the path, the cubes' start positions and the target (checked to be a cube index)
         let episode = demo.eq8_episode()?;
         let target = episode.target;
+        // Two cubes until the study takes N goals (issue 30, stage 5).
+        let two: [[f64; 3]; 2] =
+            episode
+                .goals
+                .as_slice()
+                .try_into()
+                .map_err(|_| robomimic::Error::CubeCount {
+                    file: PathBuf::new(),
+                    demo: demo.name.clone(),
+                    expected: n_goals,
+                    found: episode.goals.len(),
+                })?;
         let mut obs = Vec::with_capacity(t_len * layout.dim());
         for t in 0..t_len {
             for (key, width) in &layout.fields {
@@ -197,7 +209,7 @@ pub fn from_dataset(
         });
         raw.push(distance_legibility(&episode.path, &episode.goals, target)?);
         paths.push(episode.path);
-        goals.push(episode.goals);
+        goals.push(two);
         targets.push(target);
     }
     let normaliser = Eq8Normaliser::fit(&raw, &targets, n_goals, NormaliserMode::Global)?;

@@ -75,8 +75,27 @@ impl Dataset {
         Ok(())
     }
 
-    /// Checks the dataset is writable: every demo valid ([`Demo::validate`]), unique names, masks
-    /// naming existing demos with ASCII split names.
+    /// The number of cubes of the dataset's demos ([`Demo::n_cubes`]; 0 without demos or for a
+    /// file of another task).
+    ///
+    /// # Errors
+    /// [`Error::InconsistentCubeCount`] naming the first demo whose count differs from the first
+    /// demo's, both counts; [`Error::BadValue`] for a gap in a demo's cube keys.
+    pub fn n_cubes(&self) -> Result<usize> {
+        self.n_cubes_in(Path::new(""))
+    }
+
+    fn n_cubes_in(&self, file: &Path) -> Result<usize> {
+        let counts = self
+            .demos
+            .iter()
+            .map(|d| Ok((d.name.as_str(), d.n_cubes_in(file)?)));
+        consistent_cubes(file, counts)
+    }
+
+    /// Checks the dataset is writable: every demo valid ([`Demo::validate`]), unique names, the
+    /// same number of cubes in every demo ([`Self::n_cubes`]), masks naming existing demos with
+    /// ASCII split names.
     pub fn validate(&self) -> Result<()> {
         self.validate_in(Path::new(""))
     }
@@ -94,6 +113,7 @@ impl Dataset {
                 ));
             }
         }
+        self.n_cubes_in(file)?;
         for (split, names) in &self.masks {
             let key = format!("mask/{split}");
             if split.is_empty() || split.contains(['/', '.']) || !split.is_ascii() {
@@ -115,6 +135,32 @@ impl Dataset {
         }
         Ok(())
     }
+}
+
+/// The common cube count of `(demo, count)` pairs, in order; [`Error::InconsistentCubeCount`]
+/// at the first that differs from the first.
+pub(crate) fn consistent_cubes<'a>(
+    file: &Path,
+    counts: impl IntoIterator<Item = Result<(&'a str, usize)>>,
+) -> Result<usize> {
+    let mut first: Option<(&str, usize)> = None;
+    for c in counts {
+        let (demo, n) = c?;
+        match first {
+            None => first = Some((demo, n)),
+            Some((first_demo, first_n)) if first_n != n => {
+                return Err(Error::InconsistentCubeCount {
+                    file: file.to_path_buf(),
+                    demo: demo.to_string(),
+                    found: n,
+                    first_demo: first_demo.to_string(),
+                    first: first_n,
+                });
+            }
+            Some(_) => {}
+        }
+    }
+    Ok(first.map_or(0, |(_, n)| n))
 }
 
 #[cfg(test)]

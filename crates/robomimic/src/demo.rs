@@ -12,17 +12,55 @@ use crate::matrix::Matrix;
 pub const EEF_POS_KEY: &str = "robot0_eef_pos";
 
 /// The observation keys holding the two cubes' positions (robosuite Stack's names): index 0 is
-/// cubeA (red), index 1 cubeB (green), the same indices as [`Demo::target`].
+/// cubeA (red), index 1 cubeB (green), the same indices as [`Demo::target`]. The first two of
+/// [`cube_pos_key`]'s keys.
 pub const CUBE_POS_KEYS: [&str; 2] = ["cubeA_pos", "cubeB_pos"];
+
+/// The most cubes a dataset's observation keys name (`cubeA` … `cubeE`, as glmm-sim's scene).
+pub const MAX_CUBES: usize = 5;
+
+/// `cube{L}_pos` for L = A … E: glmm-sim's `obs_layout(n)` names (robosuite Stack's, with the
+/// letters continued past cubeB).
+const ALL_CUBE_POS_KEYS: [&str; MAX_CUBES] = [
+    "cubeA_pos",
+    "cubeB_pos",
+    "cubeC_pos",
+    "cubeD_pos",
+    "cubeE_pos",
+];
+
+/// The observation key of cube `k`'s position: `cubeA_pos` for 0 (red), `cubeB_pos` for 1
+/// (green), then `cubeC_pos` … `cubeE_pos` (glmm-sim's names); `None` for `k ≥` [`MAX_CUBES`].
+/// Index `k` is also the value of [`Demo::target`] that commands that cube.
+pub fn cube_pos_key(k: usize) -> Option<&'static str> {
+    ALL_CUBE_POS_KEYS.get(k).copied()
+}
+
+/// The number of cubes a set of obs keys names: how many of `cubeA_pos`, `cubeB_pos`, … are
+/// present from the first on. A gap (`cubeC_pos` without `cubeB_pos`) is `Err((k, key))`: the
+/// first missing index and a key present after it.
+pub(crate) fn count_cubes<'a>(
+    keys: impl IntoIterator<Item = &'a str> + Clone,
+) -> std::result::Result<usize, (usize, &'static str)> {
+    let has = |key: &str| keys.clone().into_iter().any(|k| k == key);
+    let n = ALL_CUBE_POS_KEYS.iter().take_while(|k| has(k)).count();
+    match ALL_CUBE_POS_KEYS[n.min(MAX_CUBES)..]
+        .iter()
+        .find(|k| has(k))
+    {
+        Some(k) => Err((n, k)),
+        None => Ok(n),
+    }
+}
 
 /// What GLMM Eq. 8 scores in a demo ([`Demo::eq8_episode`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Eq8Episode {
     /// The end-effector path: every `obs/robot0_eef_pos` row.
     pub path: Vec<[f64; 3]>,
-    /// The goals: the cubes' start positions ([`Demo::cube_starts`]).
-    pub goals: [[f64; 3]; 2],
-    /// g*: the commanded target cube (0 or 1).
+    /// The goals: the cubes' start positions ([`Demo::cube_starts`]), one per cube.
+    pub goals: Vec<[f64; 3]>,
+    /// g*: the commanded target cube (`0 .. goals.len()`).
     pub target: usize,
 }
 
@@ -42,7 +80,8 @@ pub struct Demo {
     pub rewards: Vec<f64>,
     /// `T` done flags.
     pub dones: Vec<bool>,
-    /// The commanded target cube (0 = red = cubeA, 1 = green = cubeB), attribute `target`.
+    /// The commanded target cube (0 = red = cubeA, 1 = green = cubeB, `k` = [`cube_pos_key`]`(k)`),
+    /// attribute `target`.
     pub target: Option<usize>,
     /// The seed passed to the simulator's `reset` for this demo, attribute `reset_seed`.
     pub reset_seed: Option<u64>,
@@ -62,35 +101,58 @@ impl Demo {
         (m.dim() == 3).then(|| m.rows().map(|r| [r[0], r[1], r[2]]).collect())
     }
 
-    /// The cubes' start positions: row 0 of `obs/cubeA_pos` and `obs/cubeB_pos`
-    /// ([`CUBE_POS_KEYS`]), the goals of the demo's Eq. 8 score.
+    /// The number of cubes the demo's obs keys name ([`cube_pos_key`]: `cubeA_pos`, `cubeB_pos`,
+    /// … present from the first on; 0 for a file of another task).
     ///
     /// # Errors
-    /// [`Error::MissingKey`] for an absent key, [`Error::LengthMismatch`] if it is not 3 wide,
-    /// [`Error::BadValue`] if it has no rows.
-    pub fn cube_starts(&self) -> Result<[[f64; 3]; 2]> {
-        let mut out = [[0.0; 3]; 2];
-        for (o, key) in out.iter_mut().zip(CUBE_POS_KEYS) {
-            let r = self.obs_3(key)?.row(0).ok_or_else(|| {
-                bad_value(
-                    Path::new(""),
-                    Some(self.name.clone()),
-                    &self.key(&format!("obs/{key}")),
-                    "no rows".into(),
-                )
-            })?;
-            *o = [r[0], r[1], r[2]];
+    /// [`Error::BadValue`] naming the key for a gap (`cubeC_pos` without `cubeB_pos`).
+    pub fn n_cubes(&self) -> Result<usize> {
+        self.n_cubes_in(Path::new(""))
+    }
+
+    pub(crate) fn n_cubes_in(&self, file: &Path) -> Result<usize> {
+        count_cubes(self.obs.keys().map(String::as_str))
+            .map_err(|(k, key)| cube_gap(file, &self.name, k, key))
+    }
+
+    /// The cubes' start positions: row 0 of `obs/cubeA_pos`, `obs/cubeB_pos`, … for each of the
+    /// demo's [`Self::n_cubes`] cubes (at least two), the goals of the demo's Eq. 8 score.
+    ///
+    /// # Errors
+    /// [`Error::MissingKey`] for an absent `cubeA_pos` or `cubeB_pos`, [`Error::LengthMismatch`]
+    /// if a key is not 3 wide, [`Error::BadValue`] if it has no rows or the keys have a gap.
+    pub fn cube_starts(&self) -> Result<Vec<[f64; 3]>> {
+        let n = self.n_cubes()?;
+        if n < 2 {
+            return Err(Error::MissingKey {
+                file: PathBuf::new(),
+                demo: Some(self.name.clone()),
+                key: self.key(&format!("obs/{}", ALL_CUBE_POS_KEYS[n])),
+            });
         }
-        Ok(out)
+        ALL_CUBE_POS_KEYS[..n]
+            .iter()
+            .map(|key| {
+                let r = self.obs_3(key)?.row(0).ok_or_else(|| {
+                    bad_value(
+                        Path::new(""),
+                        Some(self.name.clone()),
+                        &self.key(&format!("obs/{key}")),
+                        "no rows".into(),
+                    )
+                })?;
+                Ok([r[0], r[1], r[2]])
+            })
+            .collect()
     }
 
     /// The demo as an Eq. 8 episode ([`Eq8Episode`]): every `obs/robot0_eef_pos` row (the
     /// observation before each action), the cubes' start positions ([`Self::cube_starts`]) and
-    /// the commanded target (the `target` attribute, 0 or 1).
+    /// the commanded target (the `target` attribute, below the number of cubes).
     ///
     /// # Errors
     /// As [`Self::cube_starts`] for `obs/robot0_eef_pos` too; [`Error::MissingKey`] without a
-    /// `target` attribute, [`Error::BadValue`] for a target other than 0 or 1.
+    /// `target` attribute, [`Error::TargetOutOfRange`] for a target that is not a cube index.
     pub fn eq8_episode(&self) -> Result<Eq8Episode> {
         let path = self
             .obs_3(EEF_POS_KEY)?
@@ -103,14 +165,7 @@ impl Demo {
             demo: Some(self.name.clone()),
             key: self.key("target"),
         })?;
-        if target >= goals.len() {
-            return Err(bad_value(
-                Path::new(""),
-                Some(self.name.clone()),
-                &self.key("target"),
-                format!("{target} is not a cube index (0 or 1)"),
-            ));
-        }
+        check_target(Path::new(""), &self.name, target, goals.len())?;
         Ok(Eq8Episode {
             path,
             goals,
@@ -251,6 +306,32 @@ impl Demo {
     }
 }
 
+/// [`Error::TargetOutOfRange`] unless `target < n_cubes`.
+pub(crate) fn check_target(file: &Path, demo: &str, target: usize, n_cubes: usize) -> Result<()> {
+    if target < n_cubes {
+        return Ok(());
+    }
+    Err(Error::TargetOutOfRange {
+        file: file.to_path_buf(),
+        demo: demo.to_string(),
+        target,
+        n_cubes,
+    })
+}
+
+/// The error of a gap in the cube keys: cube `k`'s key missing, `present` (a later one) there.
+pub(crate) fn cube_gap(file: &Path, demo: &str, k: usize, present: &str) -> Error {
+    bad_value(
+        file,
+        Some(demo.to_string()),
+        &format!("data/{demo}/obs/{present}"),
+        format!(
+            "present without `{}`: cube keys must be cubeA_pos, cubeB_pos, ... from the first on",
+            ALL_CUBE_POS_KEYS[k]
+        ),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -288,9 +369,10 @@ mod tests {
         let d = demo();
         let goals = [[0.5, 0.1, 0.8], [0.5, -0.1, 0.8]];
         assert_eq!(d.cube_starts().unwrap(), goals);
+        assert_eq!(d.n_cubes().unwrap(), 2);
         let e = d.eq8_episode().unwrap();
         assert_eq!(e.path, d.eef_path().unwrap());
-        assert_eq!((e.goals, e.target), (goals, 1));
+        assert_eq!((e.goals, e.target), (goals.to_vec(), 1));
     }
 
     #[test]
@@ -301,9 +383,10 @@ mod tests {
             matches!(d.eq8_episode(), Err(Error::MissingKey { key, .. }) if key == "data/demo_4/target")
         );
         d.target = Some(2);
-        assert!(
-            matches!(d.eq8_episode(), Err(Error::BadValue { key, .. }) if key == "data/demo_4/target")
-        );
+        assert!(matches!(
+            d.eq8_episode(),
+            Err(Error::TargetOutOfRange { demo, target: 2, n_cubes: 2, .. }) if demo == "demo_4"
+        ));
         let mut d = demo();
         d.obs.remove("cubeB_pos");
         assert!(

@@ -81,6 +81,57 @@ pub enum Error {
         reason: String,
     },
 
+    /// A file's demo has another number of cubes (`cubeA_pos`, `cubeB_pos`, … obs keys) than the
+    /// reader was asked for ([`crate::Dataset::read_n_cubes`]).
+    #[error(
+        "{}: demo `{demo}` has {found} cubes (obs keys cubeA_pos ...), expected {expected}",
+        file.display()
+    )]
+    CubeCount {
+        /// The file involved.
+        file: PathBuf,
+        /// The first demo whose count differs.
+        demo: String,
+        /// The count asked for.
+        expected: usize,
+        /// The demo's count.
+        found: usize,
+    },
+
+    /// Two demos of one file (or dataset) have different numbers of cubes.
+    #[error(
+        "{}: demo `{demo}` has {found} cubes (obs keys cubeA_pos ...), but demo `{first_demo}` has {first}",
+        file.display()
+    )]
+    InconsistentCubeCount {
+        /// The file involved (empty when validating an in-memory dataset).
+        file: PathBuf,
+        /// The first demo whose count differs from the first demo's.
+        demo: String,
+        /// Its count.
+        found: usize,
+        /// The first demo (in robomimic's order).
+        first_demo: String,
+        /// The first demo's count.
+        first: usize,
+    },
+
+    /// A demo's `target` attribute is not the index of one of its cubes.
+    #[error(
+        "{}: `data/{demo}/target` (demo `{demo}`): target {target} is not below the number of cubes ({n_cubes})",
+        file.display()
+    )]
+    TargetOutOfRange {
+        /// The file involved (empty for an in-memory demo).
+        file: PathBuf,
+        /// The demo.
+        demo: String,
+        /// Its target.
+        target: usize,
+        /// Its number of cubes.
+        n_cubes: usize,
+    },
+
     /// A configuration field is out of range.
     #[error("invalid config: field `{field}`: {reason}")]
     InvalidConfig {

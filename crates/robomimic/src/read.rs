@@ -5,8 +5,8 @@ use std::path::Path;
 
 use rust_hdf5::{H5File, H5Group, Hdf5Error};
 
-use crate::dataset::Dataset;
-use crate::demo::Demo;
+use crate::dataset::{Dataset, consistent_cubes};
+use crate::demo::{Demo, check_target, count_cubes, cube_gap};
 use crate::error::{Error, Result, bad_value, check_finite};
 use crate::matrix::Matrix;
 
@@ -17,8 +17,27 @@ impl Dataset {
     /// by name). Errors: [`Error::Io`] if the file cannot be opened, [`Error::Hdf5`] if it is
     /// not (or no longer, e.g. truncated) valid HDF5, [`Error::MissingKey`],
     /// [`Error::LengthMismatch`] and [`Error::BadValue`] naming the demo and key.
+    ///
+    /// Before anything else is read, the demos' cube counts (their `obs/cubeA_pos`,
+    /// `obs/cubeB_pos`, … keys) are checked to agree: [`Error::InconsistentCubeCount`] otherwise.
     pub fn read(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
+        Self::read_checked(path.as_ref(), None)
+    }
+
+    /// Reads a dataset of `n_cubes` cubes: as [`Self::read`], and before anything but the demos'
+    /// obs key names is read, every demo must name `n_cubes` cubes ([`Demo::n_cubes`]); after
+    /// reading, every demo's `target` (when present) must be below `n_cubes`.
+    ///
+    /// # Errors
+    /// As [`Self::read`]; [`Error::CubeCount`] naming the file, the first demo of another count
+    /// and both counts (checked after [`Error::InconsistentCubeCount`], so a file whose demos
+    /// agree on another count is a `CubeCount` naming its first demo);
+    /// [`Error::TargetOutOfRange`] naming the demo, its target and `n_cubes`.
+    pub fn read_n_cubes(path: impl AsRef<Path>, n_cubes: usize) -> Result<Self> {
+        Self::read_checked(path.as_ref(), Some(n_cubes))
+    }
+
+    fn read_checked(path: &Path, expect_cubes: Option<usize>) -> Result<Self> {
         let file_len = std::fs::metadata(path)
             .map_err(|source| Error::Io {
                 file: path.to_path_buf(),
@@ -33,6 +52,9 @@ impl Dataset {
         let f = H5File::open(path).map_err(|e| r.hdf5("/", None, e))?;
         let root = f.root_group();
         let data = r.group(&root, "data", None)?;
+        let mut names = data.group_names().map_err(|e| r.hdf5("data", None, e))?;
+        names.sort_by(|a, b| demo_index(a).cmp(&demo_index(b)).then_with(|| a.cmp(b)));
+        r.check_cube_counts(&data, &names, expect_cubes)?;
         let env_args_str = r
             .attr_string(&data, "data", "env_args", None)?
             .ok_or_else(|| r.missing("data.env_args", None))?;
@@ -40,11 +62,13 @@ impl Dataset {
             .map_err(|e| bad_value(path, None, "data.env_args", format!("not valid JSON: {e}")))?;
         let total = r.attr_i64(&data, "data", "total", None)?;
 
-        let mut names = data.group_names().map_err(|e| r.hdf5("data", None, e))?;
-        names.sort_by(|a, b| demo_index(a).cmp(&demo_index(b)).then_with(|| a.cmp(b)));
         let mut demos = Vec::with_capacity(names.len());
         for name in &names {
-            demos.push(r.demo(&f, &data, name)?);
+            let demo = r.demo(&f, &data, name)?;
+            if let (Some(n), Some(target)) = (expect_cubes, demo.target) {
+                check_target(path, name, target, n)?;
+            }
+            demos.push(demo);
         }
         let sum: usize = demos.iter().map(Demo::num_samples).sum();
         if let Some(total) = total
@@ -155,6 +179,47 @@ impl Reader<'_> {
                     }
                 ),
             ));
+        }
+        Ok(())
+    }
+
+    /// The demos' cube counts from their obs key names only (nothing else is read): they must
+    /// agree, and equal `expect` when given. A demo without an `obs` group is skipped (reading
+    /// it reports the missing key).
+    fn check_cube_counts(
+        &self,
+        data: &H5Group,
+        names: &[String],
+        expect: Option<usize>,
+    ) -> Result<()> {
+        let mut counts = Vec::with_capacity(names.len());
+        for name in names {
+            let d = Some(name.as_str());
+            let gkey = format!("data/{name}");
+            let g = self.group(data, name, d)?;
+            let groups = g.group_names().map_err(|e| self.hdf5(&gkey, d, e))?;
+            if !groups.iter().any(|s| s == "obs") {
+                continue;
+            }
+            let okey = format!("{gkey}/obs");
+            let keys = g
+                .group("obs")
+                .and_then(|o| o.dataset_names())
+                .map_err(|e| self.hdf5(&okey, d, e))?;
+            let n = count_cubes(keys.iter().map(String::as_str))
+                .map_err(|(k, key)| cube_gap(self.file, name, k, key))?;
+            counts.push((name.as_str(), n));
+        }
+        consistent_cubes(self.file, counts.iter().map(|&c| Ok(c)))?;
+        if let (Some(expected), Some(&(demo, found))) = (expect, counts.first())
+            && found != expected
+        {
+            return Err(Error::CubeCount {
+                file: self.file.to_path_buf(),
+                demo: demo.to_string(),
+                expected,
+                found,
+            });
         }
         Ok(())
     }

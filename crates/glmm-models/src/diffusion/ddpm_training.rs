@@ -214,11 +214,21 @@ mod tests {
 
     #[test]
     fn hand_gradient_matches_candle_autograd() {
+        hand_gradient_matches_candle_autograd_at(2);
+    }
+
+    /// Five goals: the goal input is a one-hot of 6 (the last the "no goal" token).
+    #[test]
+    fn hand_gradient_matches_candle_autograd_with_five_goals() {
+        hand_gradient_matches_candle_autograd_at(5);
+    }
+
+    fn hand_gradient_matches_candle_autograd_at(n_goals: usize) {
         let cfg = DenoiserConfig {
             obs_dim: 3,
             action_dim: 2,
             horizon: 3,
-            n_goals: 2,
+            n_goals,
             hidden: vec![9, 7],
             time_embedding_dim: 8,
             p_uncond: 0.5,
@@ -229,12 +239,12 @@ mod tests {
         let rows = 13;
         let obs: Vec<f32> = (0..rows * 3).map(|_| rng.random_range(-2.0..2.0)).collect();
         let act: Vec<f32> = (0..rows * 6).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let targets: Vec<u32> = (0..rows as u32).map(|r| r % 2).collect();
+        let targets: Vec<u32> = (0..rows as u32).map(|r| r % n_goals as u32).collect();
         let dev = Device::Cpu;
         let batch = Batch {
             obs: Tensor::from_vec(obs.clone(), (rows, 3), &dev).unwrap(),
             actions: Tensor::from_vec(act.clone(), (rows, 6), &dev).unwrap(),
-            goal_one_hot: crate::vae::one_hot(&targets, 2).unwrap(),
+            goal_one_hot: crate::vae::one_hot(&targets, n_goals).unwrap(),
             targets: Tensor::from_vec(targets.clone(), rows, &dev).unwrap(),
         };
         let draw_state = rng.clone();

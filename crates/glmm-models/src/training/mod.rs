@@ -296,7 +296,8 @@ impl<M: TrainableModel> Trainer<M> {
         };
         if t.model.config() != &model_cfg {
             return Err(mismatch(format!(
-                "model config differs: checkpoint {:?}, requested {:?}",
+                "model config differs{}: checkpoint {:?}, requested {:?}",
+                crate::checkpoint::first_difference(t.model.config(), &model_cfg),
                 t.model.config(),
                 model_cfg
             )));
