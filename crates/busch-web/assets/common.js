@@ -51,6 +51,27 @@ export function shapeMesh(s, material) {
   return m;
 }
 
+// The page's 3-D view on the #view canvas: renderer, scene (lights, z up), camera of `fov`
+// degrees, kept at the window's size.
+export function createView(fov) {
+  const renderer = new THREE.WebGLRenderer({ canvas: $('view'), antialias: true, preserveDrawingBuffer: true });
+  const scene = new THREE.Scene();
+  scene.background = new THREE.Color(0x20242b);
+  const camera = new THREE.PerspectiveCamera(fov, 1, 0.05, 20);
+  camera.up.set(0, 0, 1);
+  scene.add(new THREE.HemisphereLight(0xffffff, 0x444444, 2.0));
+  const sun = new THREE.DirectionalLight(0xffffff, 1.5);
+  sun.position.set(2, 1, 3);
+  scene.add(sun);
+  const resize = () => {
+    renderer.setSize(innerWidth, innerHeight, false);
+    camera.aspect = innerWidth / innerHeight;
+    camera.updateProjectionMatrix();
+  };
+  addEventListener('resize', () => { resize(); renderer.render(scene, camera); });
+  return { renderer, scene, camera, resize };
+}
+
 // Poses `groups[i]` at `frame[i]` = [x, y, z, qx, qy, qz, qw].
 export function pose(groups, frame) {
   for (let i = 0; i < groups.length; i++) {

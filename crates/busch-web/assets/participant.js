@@ -5,7 +5,7 @@
 // The press is sent the moment it is made (the motion plays on): a reload or a closed page after
 // it loses nothing. No server text or stored value is parsed as HTML: messages are text nodes.
 import * as THREE from '/assets/three/three.module.js';
-import { $, api, retry, sleep, message, errorText, clearMessage, shapeMesh, pose as poseGroups, id } from '/assets/common.js';
+import { $, createView, api, retry, sleep, message, errorText, clearMessage, shapeMesh, pose as poseGroups, id } from '/assets/common.js';
 
 const FIXATION_MS = 800, FEEDBACK_MS = 700;
 
@@ -19,25 +19,11 @@ const legible = {
 window.legible = legible;
 
 // ---- the scene ----
-const renderer = new THREE.WebGLRenderer({ canvas: $('view'), antialias: true, preserveDrawingBuffer: true });
-const scene = new THREE.Scene();
-scene.background = new THREE.Color(0x20242b);
-const camera = new THREE.PerspectiveCamera(45, 1, 0.05, 20);
-camera.up.set(0, 0, 1);
-scene.add(new THREE.HemisphereLight(0xffffff, 0x444444, 2.0));
-const sun = new THREE.DirectionalLight(0xffffff, 1.5);
-sun.position.set(2, 1, 3);
-scene.add(sun);
+const { renderer, scene, camera, resize } = createView(45);
 const arm = new THREE.Group();
 scene.add(arm);
 let links = [], buttons = [];
 
-function resize() {
-  renderer.setSize(innerWidth, innerHeight, false);
-  camera.aspect = innerWidth / innerHeight;
-  camera.updateProjectionMatrix();
-}
-addEventListener('resize', () => { resize(); renderer.render(scene, camera); });
 
 function buildScene(sc) {
   const white = new THREE.MeshStandardMaterial({ color: 0xe6e6e6, roughness: 0.5 });

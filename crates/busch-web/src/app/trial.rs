@@ -61,6 +61,49 @@ pub struct PressBody {
     pub source: Option<String>,
 }
 
+impl PressBody {
+    /// The values of a press checked (either experiment: `answers` names its two answers in the
+    /// message): the answer 0 or 1, a press time after onset and at most `max_t_subject`, a
+    /// plausible onset, the source "key" (the default) or "click", which it returns. 422 naming
+    /// the field otherwise.
+    pub(crate) fn checked(&self, max_t_subject: f64, answers: &str) -> ApiResult<String> {
+        if self.pressed > 1 {
+            return Err(ApiError::new(
+                422,
+                format!("field `pressed`: {} is not {answers}", self.pressed),
+            ));
+        }
+        if !self.t_subject.is_finite() || self.t_subject < 0.0 {
+            return Err(ApiError::new(
+                422,
+                format!(
+                    "field `t_subject`: {} s: a press before motion onset or not a time",
+                    self.t_subject
+                ),
+            ));
+        }
+        if self.t_subject > max_t_subject {
+            return Err(ApiError::new(
+                422,
+                format!(
+                    "field `t_subject`: {} s exceeds {max_t_subject} s",
+                    self.t_subject
+                ),
+            ));
+        }
+        if let Some(o) = self.onset_epoch_ms
+            && !(o.is_finite() && o > 0.0 && o < 1e14)
+        {
+            return Err(ApiError::new(422, format!("field `onset_epoch_ms`: {o}")));
+        }
+        let source = self.source.clone().unwrap_or_else(|| "key".into());
+        if source != "key" && source != "click" {
+            return Err(ApiError::new(422, "field `source`: \"key\" or \"click\""));
+        }
+        Ok(source)
+    }
+}
+
 /// The answer to a press.
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct PressReply {
@@ -264,42 +307,7 @@ impl App {
                 format!("trial {done} has not been shown yet"),
             ));
         };
-        if body.pressed > 1 {
-            return Err(ApiError::new(
-                422,
-                format!(
-                    "field `pressed`: {} is not 0 (red) or 1 (yellow)",
-                    body.pressed
-                ),
-            ));
-        }
-        if !body.t_subject.is_finite() || body.t_subject < 0.0 {
-            return Err(ApiError::new(
-                422,
-                format!(
-                    "field `t_subject`: {} s: a press before motion onset or not a time",
-                    body.t_subject
-                ),
-            ));
-        }
-        if body.t_subject > self.cfg.max_t_subject {
-            return Err(ApiError::new(
-                422,
-                format!(
-                    "field `t_subject`: {} s exceeds {} s",
-                    body.t_subject, self.cfg.max_t_subject
-                ),
-            ));
-        }
-        if let Some(o) = body.onset_epoch_ms
-            && !(o.is_finite() && o > 0.0 && o < 1e14)
-        {
-            return Err(ApiError::new(422, format!("field `onset_epoch_ms`: {o}")));
-        }
-        let source = body.source.clone().unwrap_or_else(|| "key".into());
-        if source != "key" && source != "click" {
-            return Err(ApiError::new(422, "field `source`: \"key\" or \"click\""));
-        }
+        let source = body.checked(self.cfg.max_t_subject, "0 (red) or 1 (yellow)")?;
         let mut next = g.busch()?.clone();
         let mut press = BrowserPress {
             trial: body.trial,

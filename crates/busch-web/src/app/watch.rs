@@ -252,42 +252,7 @@ impl App {
                 format!("trial {done} has not been shown yet"),
             ));
         };
-        if body.pressed > 1 {
-            return Err(ApiError::new(
-                422,
-                format!(
-                    "field `pressed`: {} is not cube 0 (red) or 1 (green)",
-                    body.pressed
-                ),
-            ));
-        }
-        if !body.t_subject.is_finite() || body.t_subject < 0.0 {
-            return Err(ApiError::new(
-                422,
-                format!(
-                    "field `t_subject`: {} s: a press before motion onset or not a time",
-                    body.t_subject
-                ),
-            ));
-        }
-        if body.t_subject > self.cfg.max_t_subject {
-            return Err(ApiError::new(
-                422,
-                format!(
-                    "field `t_subject`: {} s exceeds {} s",
-                    body.t_subject, self.cfg.max_t_subject
-                ),
-            ));
-        }
-        if let Some(o) = body.onset_epoch_ms
-            && !(o.is_finite() && o > 0.0 && o < 1e14)
-        {
-            return Err(ApiError::new(422, format!("field `onset_epoch_ms`: {o}")));
-        }
-        let source = body.source.clone().unwrap_or_else(|| "key".into());
-        if source != "key" && source != "click" {
-            return Err(ApiError::new(422, "field `source`: \"key\" or \"click\""));
-        }
+        let source = body.checked(self.cfg.max_t_subject, "cube 0 (red) or 1 (green)")?;
         let mut next = watch_of(g)?.clone();
         let record = next
             .answer(
