@@ -3,13 +3,13 @@
 
 use std::collections::BTreeMap;
 
-use glmm_sim::{OBS_LAYOUT, Obs, TwoBlockEnv};
+use glmm_sim::{Obs, TwoBlockEnv, obs_layout};
 use nalgebra::Vector3;
 use rand::Rng;
 use robomimic::{Demo, Matrix};
 use viapoint::min_jerk_scaling;
 
-use crate::config::DemonstratorConfig;
+use crate::config::{ApproachMode, DemonstratorConfig};
 use crate::error::Result;
 use crate::plan::{Ar1, DemoPlan, bump, warped_phase};
 
@@ -61,11 +61,11 @@ struct Recorder {
 }
 
 impl Recorder {
-    fn into_demo(self, plan: &DemoPlan) -> Result<Demo> {
+    fn into_demo(self, plan: &DemoPlan, n_cubes: usize) -> Result<Demo> {
         let t = self.actions.len();
         let mut obs = BTreeMap::new();
         let mut next_obs = BTreeMap::new();
-        for (key, range) in OBS_LAYOUT.iter() {
+        for (key, range) in obs_layout(n_cubes).iter() {
             let dim = range.len();
             let (mut m, mut next) = (Matrix::with_dim(dim), Matrix::with_dim(dim));
             for row in &self.obs {
@@ -91,6 +91,60 @@ impl Recorder {
     }
 }
 
+/// The horizontal unit vector a plan's sideways offset is along (a positive amplitude moves the
+/// hand along it, a negative one against it).
+///
+/// - Every mode but the deceptive one: from the centroid of the other cubes towards the target, so
+///   a legible swerve exaggerates the side the target is on. With two cubes this is today's "from
+///   the other cube" exactly (the centroid of one cube is that cube: the sum of one term divided
+///   by 1). Where the others' centroid lies on the target (the middle cube of an odd row) it has
+///   no side; the direction is then radial, from the robot's base towards the target, so a
+///   legible swerve bows out past the row's line, where no other cube is.
+/// - Deceptive: from the *nearest* other cube towards the target, so its negative amplitude heads
+///   for that cube first (at two cubes, the other cube: the same vector).
+///
+/// No random draw: the demos' RNG streams are today's whatever the count.
+fn swerve_direction(
+    env: &TwoBlockEnv,
+    obs: &Obs,
+    target: usize,
+    mode: ApproachMode,
+) -> Vector3<f64> {
+    let cubes = &obs.cubes[..env.n_cubes()];
+    let at = |k: usize| Vector3::from(cubes[k].pos);
+    let horizontal_unit = |v: Vector3<f64>| {
+        let h = (v.x * v.x + v.y * v.y).sqrt();
+        (h, Vector3::new(v.x / h.max(1e-9), v.y / h.max(1e-9), 0.0))
+    };
+    let t = at(target);
+    let others = (0..cubes.len()).filter(|&k| k != target);
+    let from = if mode == ApproachMode::Deceptive {
+        let mut nearest: Option<(f64, Vector3<f64>)> = None;
+        for k in others {
+            let d = (at(k) - t).norm();
+            if nearest.is_none_or(|(best, _)| d < best) {
+                nearest = Some((d, at(k)));
+            }
+        }
+        nearest.map_or(t, |(_, p)| p)
+    } else {
+        let mut sum = Vector3::zeros();
+        let mut count = 0usize;
+        for k in others {
+            sum += at(k);
+            count += 1;
+        }
+        sum / count.max(1) as f64
+    };
+    let (h, side) = horizontal_unit(t - from);
+    // Less than a centimetre from the target (the middle of a row; at two cubes the cubes are
+    // ≥ `min_spacing` apart, so never there): radial instead.
+    if h < 0.01 && cubes.len() > 2 {
+        return horizontal_unit(t - Vector3::from(env.config().robot_base)).1;
+    }
+    side
+}
+
 /// Runs one scripted attempt of `plan` in `env` (which is reset with `plan.reset_seed`).
 ///
 /// Noise is drawn from `rng`. The recorded demo ends at the step the simulator reports success
@@ -106,19 +160,13 @@ pub fn demonstrate(
     let max_delta = env.config().control.max_delta;
     let mut obs: Obs = env.reset(plan.reset_seed);
     let target = plan.target.index();
-    let other = 1 - target;
     let start = Vector3::from(obs.robot0_eef_pos);
     let mut rec = Recorder::default();
     let mut noise = Ar1::new(cfg.noise_std, cfg.noise_correlation, rng);
     let mut success = false;
     let mut failure = None;
 
-    // Sideways unit vector: horizontal, from the other cube toward the target (a legible swerve
-    // exaggerates the side the target is on; a deceptive one heads for the other cube first).
-    let apart = Vector3::from(obs.cubes[target].pos) - Vector3::from(obs.cubes[other].pos);
-    let h = (apart.x * apart.x + apart.y * apart.y).sqrt().max(1e-9);
-    let side = Vector3::new(apart.x / h, apart.y / h, 0.0);
-
+    let side = swerve_direction(env, &obs, target, plan.mode);
     let n_approach = ((plan.approach_duration / control_dt).round() as usize).max(2);
     let n_descend = ((plan.descend_duration / control_dt).round() as usize).max(2);
     let n_lift = ((plan.lift_duration / control_dt).round() as usize).max(2);
@@ -167,7 +215,7 @@ pub fn demonstrate(
         if let Some(lifted) = step.lifted
             && lifted.index() != target
         {
-            failure = Some(format!("lifted the other cube ({lifted:?})"));
+            failure = Some(format!("lifted another cube ({lifted:?})"));
             break;
         }
         if step.success {
@@ -201,7 +249,7 @@ pub fn demonstrate(
     }
     rec.last_obs = obs.to_flat();
     Ok(Attempt {
-        demo: rec.into_demo(plan)?,
+        demo: rec.into_demo(plan, env.n_cubes())?,
         plan: plan.clone(),
         success,
         failure,

@@ -99,12 +99,12 @@ impl DemoStream {
     }
 }
 
-/// Balanced targets for `n` demos (⌈n/2⌉ red, ⌊n/2⌋ green), shuffled by `seed`.
-pub fn balanced_targets(n: usize, seed: u64) -> Vec<Cube> {
+/// Balanced targets for `n` demos over the first `n_cubes` cubes (demo `i` before the shuffle
+/// targets cube `i % n_cubes`: ⌈n/2⌉ red and ⌊n/2⌋ green for two), shuffled by `seed`.
+pub fn balanced_targets(n: usize, n_cubes: usize, seed: u64) -> Vec<Cube> {
     use rand::seq::SliceRandom;
-    let mut t: Vec<Cube> = (0..n)
-        .map(|i| if i % 2 == 0 { Cube::Red } else { Cube::Green })
-        .collect();
+    let cubes = Cube::first(n_cubes.max(1));
+    let mut t: Vec<Cube> = (0..n).map(|i| cubes[i % cubes.len()]).collect();
     t.shuffle(&mut DemoStream::Targets.rng(seed));
     t
 }
@@ -146,16 +146,8 @@ pub fn make_demos_report(
     mut progress: impl FnMut(usize),
 ) -> Result<MakeDemosReport> {
     cfg.validate()?;
-    // The demonstrator drives two cubes (N cubes: issue 30, stage 3); refuse a scene with more
-    // rather than record two of its cubes.
-    if sim.n_cubes() != 2 {
-        return Err(Error::InvalidConfig {
-            field: "layout.n_cubes",
-            reason: format!("the demonstrator drives two cubes, got {}", sim.n_cubes()),
-        });
-    }
     let mut env = TwoBlockEnv::new(sim.clone())?;
-    let targets = balanced_targets(n, seed);
+    let targets = balanced_targets(n, env.n_cubes(), seed);
     let mut report = MakeDemosReport {
         demos: Vec::with_capacity(n),
         plans: Vec::with_capacity(n),
@@ -234,29 +226,6 @@ mod tests {
     use rand::RngCore;
 
     #[test]
-    fn a_scene_of_more_than_two_cubes_is_refused_before_any_demo() {
-        let sim = TwoBlockConfig {
-            layout: Some(glmm_sim::CubeLayout::default()),
-            ..Default::default()
-        };
-        let mut called = false;
-        let r = make_demos_report(&sim, &DemonstratorConfig::default(), 4, 0, |_| {
-            called = true
-        });
-        assert!(
-            matches!(
-                r,
-                Err(Error::InvalidConfig {
-                    field: "layout.n_cubes",
-                    ..
-                })
-            ),
-            "{r:?}"
-        );
-        assert!(!called);
-    }
-
-    #[test]
     fn streams_are_the_ones_the_demo_sets_were_made_with() {
         // The implicit reservation this names: targets on stream 0, demo i on stream i + 1.
         for (stream, id) in [
@@ -272,9 +241,18 @@ mod tests {
 
     #[test]
     fn balanced_targets_are_balanced_and_seeded() {
-        let t = balanced_targets(281, 5);
+        let t = balanced_targets(281, 2, 5);
         assert_eq!(t.iter().filter(|c| **c == Cube::Red).count(), 141);
-        assert_eq!(t, balanced_targets(281, 5));
-        assert_ne!(t, balanced_targets(281, 6));
+        assert_eq!(t, balanced_targets(281, 2, 5));
+        assert_ne!(t, balanced_targets(281, 2, 6));
+        for n_cubes in [3, 5] {
+            let t = balanced_targets(280, n_cubes, 5);
+            for (k, cube) in Cube::first(n_cubes).iter().enumerate() {
+                let count = t.iter().filter(|c| *c == cube).count();
+                // 280 = q·n + r: the first r cubes get one more.
+                let expected = 280 / n_cubes + usize::from(k < 280 % n_cubes);
+                assert_eq!(count, expected, "{n_cubes} cubes, cube {k}");
+            }
+        }
     }
 }

@@ -257,3 +257,38 @@ fn the_default_config_json_has_no_layout_and_a_layout_round_trips() {
     );
     assert_eq!(serde_json::from_str::<TwoBlockConfig>(&json).unwrap(), cfg);
 }
+
+#[test]
+fn the_n_goal_studys_scene_is_the_preregistered_row_and_two_is_todays() {
+    // N = 2 is the default scene itself (no layout: its config serialises as today's).
+    assert_eq!(
+        TwoBlockConfig::with_goals(2, "goals").unwrap(),
+        TwoBlockConfig::default()
+    );
+    for (n, table_y) in [(3, 0.8), (4, 0.8), (5, 1.0)] {
+        let cfg = TwoBlockConfig::with_goals(n, "goals").unwrap();
+        cfg.validate().unwrap();
+        assert_eq!(cfg.n_cubes(), n);
+        assert!((cfg.table_size[1] - table_y).abs() < 1e-12, "N = {n}");
+        let xy = cfg.nominal_cube_xy();
+        for k in 1..n {
+            assert!(
+                (xy[k - 1][1] - xy[k][1] - 0.2).abs() < 1e-12,
+                "N = {n}: {xy:?}"
+            );
+            assert_eq!(xy[k][0], 0.0);
+        }
+        TwoBlockEnv::new(cfg).unwrap();
+    }
+    for n in [0, 1, 6] {
+        match TwoBlockConfig::with_goals(n, "goals") {
+            Err(Error::CubeCount {
+                field: "goals",
+                min: 2,
+                max: 5,
+                found,
+            }) => assert_eq!(found, n),
+            other => panic!("N = {n}: {other:?}"),
+        }
+    }
+}

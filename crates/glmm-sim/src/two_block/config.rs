@@ -106,6 +106,26 @@ impl TwoBlockConfig {
         self.layout.as_ref().map_or(2, |l| l.n_cubes)
     }
 
+    /// The scene of the N-goal study (docs/GLMM_STUDY.md, "Beyond two blocks", rules fixed before
+    /// any run): today's scene for `n_cubes = 2` (no layout, so its config and results are
+    /// unchanged), otherwise the cubes in a row at x = 0 with 0.2 m between neighbours and the
+    /// table's y extent `max(0.8, (N − 1)·0.2 + 0.2)` m. A count outside 2 ..= 5 is
+    /// [`Error::CubeCount`] naming `field`.
+    pub fn with_goals(n_cubes: usize, field: &'static str) -> Result<Self> {
+        crate::obs::check_cube_count(field, n_cubes)?;
+        let mut cfg = Self::default();
+        if n_cubes != 2 {
+            let spacing = 0.2;
+            cfg.layout = Some(CubeLayout {
+                n_cubes,
+                placement: super::layout::Placement::Row { x: 0.0, spacing },
+                ..CubeLayout::default()
+            });
+            cfg.table_size[1] = cfg.table_size[1].max((n_cubes - 1) as f64 * spacing + 0.2);
+        }
+        Ok(cfg)
+    }
+
     /// The nominal cube centres x, y (world, before the noise), cube 0 first:
     /// [`CubeLayout::nominal_xy`], or [`Self::cube_xy`] without a layout.
     pub fn nominal_cube_xy(&self) -> Vec<[f64; 2]> {
