@@ -3,9 +3,13 @@
 //!
 //! ```text
 //! cargo run --release --example glmm_two_blocks -- [--out DIR] [--profile default|paper]
-//!     [--seed N] [--n-rollouts N] [--proposals N] [--demos PATH] [--config FILE.json] [--jobs N]
-//!     [--quiet]
+//!     [--seed N] [--goals N] [--n-rollouts N] [--proposals N] [--demos PATH] [--config FILE.json]
+//!     [--jobs N] [--quiet]
 //! ```
+//!
+//! `--goals N` (2 ..= 5) runs the study with N cubes (docs/GLMM_STUDY.md, "Beyond two blocks"):
+//! the pre-registered row of N cubes, the classifier over N classes, the G-VAE's one-hot of N, and
+//! the models' observation width `9 + 10 · N`.
 //!
 //! `--config` reads a whole `StudyConfig` as JSON instead of a profile (fields it omits take
 //! `StudyConfig::default()`, the paper's values); the other flags override it. `--help` lists
@@ -41,6 +45,11 @@ struct Args {
     /// Master seed [default: 0, or the config file's].
     #[arg(long)]
     seed: Option<u64>,
+    /// Number of goals (cubes), 2 ..= 5: the scene becomes the pre-registered row of that many
+    /// cubes (unless the config file names a layout) and every model's widths follow
+    /// [default: 2, or the config file's].
+    #[arg(long)]
+    goals: Option<usize>,
     /// Test rollouts per algorithm [default: the profile's (100)].
     #[arg(long)]
     n_rollouts: Option<usize>,
@@ -87,6 +96,10 @@ fn main() -> Result<()> {
     }
     if let Some(n) = args.n_rollouts {
         cfg.n_rollouts = n;
+    }
+    match args.goals {
+        Some(n) => cfg.set_goals(n)?,
+        None => cfg.resolve_goals()?,
     }
     if let Some(n) = args.proposals {
         cfg.n_proposals = n;

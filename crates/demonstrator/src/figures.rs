@@ -34,7 +34,7 @@ pub fn plot_demo_paths(
     title: &str,
 ) -> Result<Vec<PathBuf>> {
     let mut paths = Vec::with_capacity(indices.len());
-    let mut cube_sum = [[0.0; 3]; 2];
+    let mut cube_sum = vec![[0.0; 3]; sim.n_cubes()];
     for &i in indices {
         let d = demos.get(i).ok_or_else(|| legible_figures::Error::Plot {
             file: stem.to_path_buf(),
@@ -87,7 +87,7 @@ pub fn plot_demo_paths(
     sketch.table = None;
     sketch.robot_base = None;
     if !indices.is_empty() {
-        for (obj, c) in sketch.objects.iter_mut().zip(cube_sum) {
+        for (obj, c) in sketch.objects.iter_mut().zip(cube_sum.iter().copied()) {
             obj.center = c;
         }
     }

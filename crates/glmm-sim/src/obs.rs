@@ -55,6 +55,22 @@ impl Cube {
         Self::ALL.get(i).copied()
     }
 
+    /// Its colour's name: `"red"`, `"green"`, `"blue"`, `"yellow"`, `"purple"`.
+    pub fn colour_name(self) -> &'static str {
+        ["red", "green", "blue", "yellow", "purple"][self as usize]
+    }
+
+    /// Its colour as drawn in figures and on the study pages (sRGB).
+    pub fn rgb(self) -> [u8; 3] {
+        [
+            [220, 40, 40],
+            [40, 170, 60],
+            [40, 90, 220],
+            [230, 190, 30],
+            [140, 60, 180],
+        ][self as usize]
+    }
+
     /// The robosuite-style letter of its observation keys: `A` for red, `B` for green, … `E`.
     pub fn letter(self) -> char {
         (b'A' + self as u8) as char

@@ -167,6 +167,7 @@ pub const MAX_PROPOSALS: usize = 4096;
 /// set on its own). The sweep runner uses it to resolve such paths.
 pub fn omitted_when_default() -> Vec<(&'static str, serde_json::Value)> {
     vec![
+        ("goals", serde_json::Value::from(2)),
         (
             "other_proposal_counts",
             serde_json::Value::Array(Vec::new()),
@@ -179,12 +180,23 @@ pub fn omitted_when_default() -> Vec<(&'static str, serde_json::Value)> {
     ]
 }
 
+fn is_two(n: &usize) -> bool {
+    *n == 2
+}
+
 /// Everything the GLMM two-block study needs.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct StudyConfig {
     /// Which profile these values came from (informational; recorded in the summary).
     pub profile: Profile,
+    /// Number of goals: cubes on the table, classes of the classifier, width of the G-VAE's goal
+    /// one-hot (2 ..= 5; the paper's 2). Beyond two (issue 30) the scene needs that many cubes:
+    /// [`StudyConfig::resolve_goals`] gives a scene without a layout the pre-registered row, and
+    /// `vae_model.obs_dim` must be `9 + 10 · goals`. Omitted from the JSON at 2, so folders
+    /// written before it existed keep their fingerprint.
+    #[serde(skip_serializing_if = "is_two")]
+    pub goals: usize,
     /// Master seed: demos, model initialisation, minibatches, rollout resets and policy sampling
     /// all derive from it.
     pub seed: u64,
@@ -252,6 +264,7 @@ impl Default for StudyConfig {
     fn default() -> Self {
         Self {
             profile: Profile::Paper,
+            goals: 2,
             seed: 0,
             n_demos: 280,
             demos_path: None,
@@ -322,6 +335,39 @@ impl StudyConfig {
         }
     }
 
+    /// The N-goal study's scene for [`Self::goals`] when the config names none: a scene without a
+    /// layout (today's two cubes) becomes the pre-registered row of `goals` cubes
+    /// ([`TwoBlockConfig::with_goals`]: x = 0, 0.2 m apart, the table widened to fit), every other
+    /// scene field kept. Nothing changes at 2 goals or when `scene.layout` is set ([`Self::validate`]
+    /// then checks that it holds `goals` cubes). The example and the sweep runner call it before
+    /// validating, so `goals = 3` (with `vae_model.obs_dim = 39`) is the whole change a config
+    /// needs.
+    pub fn resolve_goals(&mut self) -> Result<()> {
+        if self.goals == 2 || self.scene.layout.is_some() {
+            return Ok(());
+        }
+        let row = TwoBlockConfig::with_goals(self.goals, "goals")?;
+        self.scene.layout = row.layout;
+        self.scene.table_size[1] = self.scene.table_size[1].max(row.table_size[1]);
+        Ok(())
+    }
+
+    /// [`Self::resolve_goals`] and the widths of every model set for `goals`: what `--goals N`
+    /// does (`vae_model.obs_dim`, and the diffusion actor's `obs_dim` and `n_goals` when it runs).
+    pub fn set_goals(&mut self, goals: usize) -> Result<()> {
+        self.goals = goals;
+        self.resolve_goals()?;
+        let obs_dim = glmm_sim::obs_dim(goals);
+        self.vae_model.obs_dim = obs_dim;
+        if let Some(d) = &mut self.diffusion {
+            d.denoiser.obs_dim = obs_dim;
+            d.denoiser.n_goals = goals;
+            d.noise_aware_classifier.obs_dim = obs_dim;
+            d.noise_aware_classifier.n_goals = goals;
+        }
+        Ok(())
+    }
+
     /// Check every field, the library configurations' own checks included; the error names the
     /// bad field from the root (e.g. `vae.train.n_epochs`, `vae_model.prior.n_modes`).
     /// `vae_model.obs_dim` and `action_dim` are checked against the demonstrations when training
@@ -333,10 +379,39 @@ impl StudyConfig {
                 reason,
             })
         };
-        if self.demos_path.is_none() && self.n_demos < 2 {
+        if !(glmm_sim::MIN_CUBES..=glmm_sim::MAX_CUBES).contains(&self.goals) {
+            return bad(
+                "goals",
+                format!(
+                    "{} not in {}..={}",
+                    self.goals,
+                    glmm_sim::MIN_CUBES,
+                    glmm_sim::MAX_CUBES
+                ),
+            );
+        }
+        if self.scene.n_cubes() != self.goals {
+            return Err(Error::GoalCount {
+                field: "scene.layout.n_cubes".into(),
+                what: "the scene".into(),
+                goals: self.goals,
+                found: self.scene.n_cubes(),
+            });
+        }
+        let obs_dim = glmm_sim::obs_dim(self.goals);
+        if self.vae_model.obs_dim != obs_dim {
+            return bad(
+                "vae_model.obs_dim",
+                format!(
+                    "{} but {} goals give {obs_dim}-wide observations (9 + 10 per cube)",
+                    self.vae_model.obs_dim, self.goals
+                ),
+            );
+        }
+        if self.demos_path.is_none() && self.n_demos < self.goals {
             return bad(
                 "n_demos",
-                format!("{} < 2 (need both targets)", self.n_demos),
+                format!("{} < {} (need every target)", self.n_demos, self.goals),
             );
         }
         self.vae_model
@@ -365,10 +440,13 @@ impl StudyConfig {
         self.vae.validate("vae")?;
         self.gvae.validate("gvae")?;
         self.classifier.validate("classifier")?;
-        if self.n_rollouts < 2 {
+        if self.n_rollouts < self.goals {
             return bad(
                 "n_rollouts",
-                format!("{} < 2 (need both commanded goals)", self.n_rollouts),
+                format!(
+                    "{} < {} (need every commanded goal)",
+                    self.n_rollouts, self.goals
+                ),
             );
         }
         if self.horizon == 0 {

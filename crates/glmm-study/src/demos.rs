@@ -36,7 +36,7 @@ pub struct DemoSummary {
     pub failed_attempts: usize,
     /// Number of demos.
     pub n_demos: usize,
-    /// Demos per target (red, green).
+    /// Demos per target (cube 0 = red, 1 = green, …).
     pub n_per_target: Vec<usize>,
     /// Mean demo length (control steps).
     pub mean_steps: f64,
@@ -84,8 +84,8 @@ pub struct StudyDemos {
     pub n_goals: usize,
     /// Eq. 8 path of each demo.
     pub paths: Vec<Vec<[f64; 3]>>,
-    /// Goals (cube start positions) of each demo.
-    pub goals: Vec<[[f64; 3]; 2]>,
+    /// Goals (cube start positions, cube 0 first) of each demo.
+    pub goals: Vec<Vec<[f64; 3]>>,
     /// Target of each demo.
     pub targets: Vec<usize>,
     /// Normalised Eq. 8 legibility of each demo.
@@ -103,10 +103,10 @@ impl StudyDemos {
     }
 }
 
-/// The simulator's observation layout as the models see it.
-pub fn sim_layout() -> Result<ObsLayout> {
+/// The simulator's observation layout with `n_cubes` cubes as the models see it.
+pub fn sim_layout(n_cubes: usize) -> Result<ObsLayout> {
     Ok(ObsLayout::new(
-        glmm_sim::OBS_LAYOUT
+        glmm_sim::obs_layout(n_cubes)
             .iter()
             .map(|(k, r)| (k.to_string(), r.len())),
     )?)
@@ -146,13 +146,17 @@ fn obs_row<'a>(demo: &'a Demo, key: &str, width: usize, t: usize) -> Result<&'a 
         .ok_or_else(|| bad(demo, &format!("obs/{key}"), format!("no row {t}")))
 }
 
-/// Convert and score a dataset.
+/// Convert and score a dataset of `n_goals` cubes per demo.
+///
+/// # Errors
+/// [`Error::GoalCount`] naming the first demo of another cube count; a dataset or metrics error.
 pub fn from_dataset(
     dataset: Dataset,
     source: String,
     failed_attempts: usize,
+    n_goals: usize,
 ) -> Result<StudyDemos> {
-    let layout = sim_layout()?;
+    let layout = sim_layout(n_goals)?;
     if dataset.demos.is_empty() {
         return Err(robomimic::Error::BadValue {
             file: PathBuf::new(),
@@ -162,9 +166,6 @@ pub fn from_dataset(
         }
         .into());
     }
-    // The study's scene has two cubes (`sim_layout` is the two-cube `OBS_LAYOUT`; `Cube::ALL`
-    // lists all five colours of the N-cube scene, so it is not the goal count).
-    let n_goals = 2;
     let action_dim = dataset.demos[0].actions.dim();
     let mut model_demos = Vec::with_capacity(dataset.demos.len());
     let (mut paths, mut goals, mut targets, mut raw) = (vec![], vec![], vec![], vec![]);
@@ -184,18 +185,14 @@ pub fn from_dataset(
         // the path, the cubes' start positions and the target (checked to be a cube index)
         let episode = demo.eq8_episode()?;
         let target = episode.target;
-        // Two cubes until the study takes N goals (issue 30, stage 5).
-        let two: [[f64; 3]; 2] =
-            episode
-                .goals
-                .as_slice()
-                .try_into()
-                .map_err(|_| robomimic::Error::CubeCount {
-                    file: PathBuf::new(),
-                    demo: demo.name.clone(),
-                    expected: n_goals,
-                    found: episode.goals.len(),
-                })?;
+        if episode.goals.len() != n_goals {
+            return Err(Error::GoalCount {
+                field: format!("data/{}/obs/cube*_pos", demo.name),
+                what: format!("demonstration {} ({source})", demo.name),
+                goals: n_goals,
+                found: episode.goals.len(),
+            });
+        }
         let mut obs = Vec::with_capacity(t_len * layout.dim());
         for t in 0..t_len {
             for (key, width) in &layout.fields {
@@ -209,7 +206,7 @@ pub fn from_dataset(
         });
         raw.push(distance_legibility(&episode.path, &episode.goals, target)?);
         paths.push(episode.path);
-        goals.push(two);
+        goals.push(episode.goals);
         targets.push(target);
     }
     let normaliser = Eq8Normaliser::fit(&raw, &targets, n_goals, NormaliserMode::Global)?;
@@ -289,6 +286,8 @@ pub struct DemoSource<'a> {
     pub n_demos: usize,
     /// Read them from this robomimic file instead.
     pub demos_path: Option<&'a Path>,
+    /// The number of goals (the scene's cubes; a demos file must hold as many).
+    pub goals: usize,
     /// The scene of the demonstrations.
     pub scene: &'a TwoBlockConfig,
     /// The demonstrator.
@@ -304,6 +303,7 @@ impl<'a> DemoSource<'a> {
             seed: cfg.seed,
             n_demos: cfg.n_demos,
             demos_path: cfg.demos_path.as_deref(),
+            goals: cfg.goals,
             scene: &cfg.scene,
             demonstrator: &cfg.demonstrator,
             out_dir: &cfg.out_dir,
@@ -328,8 +328,8 @@ pub fn obtain_from(
                 source,
             })?;
             resume.check_demos(&bytes)?;
-            let ds = Dataset::read(p)?;
-            from_dataset(ds, p.display().to_string(), 0)
+            let ds = Dataset::read_n_cubes(p, cfg.goals)?;
+            from_dataset(ds, p.display().to_string(), 0, cfg.goals)
         }
         None => {
             let seed = seeds::derive(cfg.seed, Stream::Demos, 0, 0);
@@ -369,6 +369,7 @@ pub fn obtain_from(
                 ds,
                 format!("generated: {} demos, seed {seed}", cfg.n_demos),
                 failed,
+                cfg.goals,
             )
         }
     }

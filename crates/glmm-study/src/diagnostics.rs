@@ -33,7 +33,8 @@ pub struct ProposalDiversity {
     /// Mean over states of the std of P(g* | s, τ) across proposals.
     pub p_target_std: f64,
     /// Mean sideways (y) displacement of the chosen proposal minus the proposals' mean, signed
-    /// so that positive = away from the non-target cube.
+    /// so that positive = away from the non-target cube (with more cubes: from the other cubes'
+    /// centroid; the middle cube of an odd row counts 0).
     pub chosen_lateral_shift_m: f64,
     /// Mean over pairs of proposals of the mean distance between their commanded TCP paths (the
     /// running sum of the window's position actions, 0.05 m per unit), metres: 0 when the VAE's
@@ -65,7 +66,7 @@ pub fn mean_pairwise_path_distance(paths: &[Vec<[f64; 3]>]) -> f64 {
     if pairs == 0 { 0.0 } else { sum / pairs as f64 }
 }
 
-/// Proposal diversity of GLMM at the first `n_states` test start states, both goals.
+/// Proposal diversity of GLMM at the first `n_states` test start states, every goal.
 pub fn proposal_diversity(
     env: &mut TwoBlockEnv,
     vae: &Trained<Vae>,
@@ -83,7 +84,8 @@ pub fn proposal_diversity(
     for i in 0..n_states {
         let obs = env.reset(seeds::derive(master_seed, Stream::TestReset, 0, i as u64));
         let flat = obs.to_flat();
-        for goal in 0..2 {
+        let n_goals = env.n_cubes();
+        for goal in 0..n_goals {
             let plan = policy.plan(&flat, goal, &mut rng)?;
             let w = plan.proposals.len() / n;
             // Each proposal's commanded TCP path relative to the start (running sum).
@@ -120,8 +122,22 @@ pub fn proposal_diversity(
             p_mean += pm;
             p_best += p[plan.chosen];
             p_std += (p.iter().map(|x| (x - pm).powi(2)).sum::<f64>() / n as f64).sqrt();
-            // Sideways direction pointing from the other cube towards the target.
-            let away = (obs.cubes[goal].pos[1] - obs.cubes[1 - goal].pos[1]).signum();
+            // Sideways direction pointing from the other cubes' centroid towards the target
+            // (with two cubes: from the other cube). The middle cube of an odd row has no side
+            // (its others' centroid is within a centimetre of it): it adds 0.
+            let (mut others_y, mut k) = (0.0, 0usize);
+            for (c, cube) in obs.cubes.iter().enumerate() {
+                if c != goal {
+                    others_y += cube.pos[1];
+                    k += 1;
+                }
+            }
+            let dy = obs.cubes[goal].pos[1] - others_y / k as f64;
+            let away = if n_goals > 2 && dy.abs() < 0.01 {
+                0.0
+            } else {
+                dy.signum()
+            };
             shift += away * (disp[plan.chosen][1] - mean[1]);
             count += 1;
         }
@@ -251,9 +267,9 @@ pub struct TargetChoice {
     pub name: Algorithm,
     /// Successful rollouts examined.
     pub n_successes: usize,
-    /// Fraction of them that lifted the cube nearer to the start TCP position.
+    /// Fraction of them that lifted the cube nearest to the start TCP position.
     pub nearer_cube_fraction: Option<f64>,
-    /// Mean d(s_1, non-target cube) − d(s_1, lifted cube) over them (m).
+    /// Mean d(s_1, nearest non-target cube) − d(s_1, lifted cube) over them (m).
     pub start_distance_margin_m: Option<f64>,
     /// Mean of the start term d(s_1, g≠g*) · H_n, normalised like Eq. 8 (the score a path that
     /// never left the start would get for the same length).
@@ -273,7 +289,12 @@ pub fn target_choice(runs: &Runs, normaliser: &Eq8Normaliser) -> Result<Vec<Targ
                 let (Some(t), true, Some(s1)) = (r.lifted, r.success, r.tcp.first()) else {
                     continue;
                 };
-                let (d_t, d_o) = (distance(s1, &r.goals[t]), distance(s1, &r.goals[1 - t]));
+                // The nearest other cube (with two cubes: the other cube).
+                let d_o = (0..r.goals.len())
+                    .filter(|&o| o != t)
+                    .map(|o| distance(s1, &r.goals[o]))
+                    .fold(f64::INFINITY, f64::min);
+                let d_t = distance(s1, &r.goals[t]);
                 n += 1;
                 nearer += usize::from(d_t < d_o);
                 margin += d_o - d_t;
@@ -518,7 +539,7 @@ mod tests {
             lifted,
             steps: tcp.len(),
             tcp,
-            goals,
+            goals: goals.to_vec(),
             legibility_raw,
             failure: lifted
                 .is_none()

@@ -76,6 +76,20 @@ pub enum Error {
         checkpoint: PathBuf,
     },
 
+    /// The number of goals (`goals`) and what the scene, a model or the demonstrations hold
+    /// differ (issue 30); refused before any training or writing.
+    #[error("{what} has {found} cubes (`{field}`), but the study's `goals` is {goals}")]
+    GoalCount {
+        /// The field or file holding the other number (`scene.layout.n_cubes`, a demos file).
+        field: String,
+        /// What it is (`the scene`, `demonstration demo_3 of <file>`).
+        what: String,
+        /// The study's `goals`.
+        goals: usize,
+        /// What `field` holds.
+        found: usize,
+    },
+
     /// A name that is not the display name of an algorithm of the study
     /// ([`crate::Algorithm::name`]).
     #[error("unknown algorithm {found:?}")]

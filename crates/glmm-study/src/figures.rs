@@ -68,11 +68,18 @@ pub fn fig4_box_plot(tables: &Tables, stem: &Path) -> Result<Vec<PathBuf>> {
     Ok(vec![svg, png])
 }
 
-/// Colour and legend label of a rollout: the lifted cube's colour, grey for a failure.
+/// Colour and legend label of a rollout: the lifted cube's colour (`glmm_sim::Cube::rgb`), grey
+/// for a failure.
 fn rollout_style(r: &Rollout) -> ([u8; 3], &'static str) {
-    match (r.success, r.lifted) {
-        (true, Some(0)) => ([220, 40, 40], "lifted red"),
-        (true, Some(_)) => ([40, 170, 60], "lifted green"),
+    const LABELS: [&str; glmm_sim::MAX_CUBES] = [
+        "lifted red",
+        "lifted green",
+        "lifted blue",
+        "lifted yellow",
+        "lifted purple",
+    ];
+    match (r.success, r.lifted.and_then(glmm_sim::Cube::from_index)) {
+        (true, Some(c)) => (c.rgb(), LABELS[c.index()]),
         _ => ([130, 130, 130], "failed"),
     }
 }

@@ -6,10 +6,26 @@
 //!
 //! **Calibration rule (fixed before any rollout is scored, from the demonstrations only):** β is
 //! the value at which the median demonstration, at its last TCP point (at the cube it lifts), gives
-//! its target P(g*) = 0.95. With this V the log-odds of g* at a point Q are linear in β,
-//! β·L with L = V_o(Q) − V_o(S) + V_g*(S) − V_g*(Q) (o the other cube), and the posterior at Q is
-//! increasing in L, so β = logit(0.95) / median(L) in closed form. The times of a path are its
-//! control steps at the simulator's control period.
+//! its target P(g*) = 0.95. With this V the log-odds of g* against another cube o at a point Q are
+//! linear in β, β·L_o with L_o = V_o(Q) − V_o(S) + V_g*(S) − V_g*(Q), and the posterior at Q is
+//! increasing in each L_o, so with two cubes β = logit(0.95) / median(L) in closed form.
+//!
+//! With N goals (issue 30; the rule in docs/GLMM_STUDY.md, amended before any N > 2 run) each
+//! demo's margin is its mean over the other cubes, m = mean_{o ≠ g*} L_o, and
+//! β = ln((N − 1) · 0.95 / 0.05) / median(m): a demo whose rivals all sat at its mean margin would
+//! end with P(g*) = 1 / (1 + (N − 1) e^{−β m}) = 0.95. At N = 2 this is the two-cube rule bit for
+//! bit: the mean of one margin (0 + L, divided by 1), and ln(1 · 0.95 / 0.05).
+//!
+//! Why the mean and not the smallest margin (the rule as first written): with V = ½‖g − X‖²,
+//! L_o = (Q − S) · (g* − o), the net displacement projected on the direction from o to g*. In a
+//! row of cubes a demo to a cube with a neighbour beyond it along its motion has L_o < 0 for that
+//! neighbour whatever its path (Dragan's posterior with this V favours goals farther along), and
+//! one to the middle cube of an odd row has margins ≈ ±y_S · spacing against its neighbours. At
+//! N = 5 those are 3/5 of the demos, so the median smallest margin is ≤ 0 and no β exists. The mean
+//! margin, (Q − S) · (g* − ō) with ō the rivals' centroid, is positive for every cube but a row's
+//! middle one.
+//!
+//! The times of a path are its control steps at the simulator's control period.
 
 use glmm_metrics::{GoalPosterior, GoalPosteriorConfig};
 use legible_stats as stats;
@@ -28,12 +44,23 @@ pub const CALIBRATION_P: f64 = 0.95;
 pub struct PosteriorCalibration {
     /// Rationality β of Eq. 2 (1 / cost units: 1 / (m²/s)).
     pub beta: f64,
-    /// Median over the demos of L (see the module docs), m²/s.
+    /// Median over the demos of the margin m = mean_o L_o (see the module docs), m²/s.
     pub median_final_log_odds_per_beta: f64,
+    /// Goals of the demos (omitted at 2, so two-cube summaries are unchanged).
+    #[serde(default = "two", skip_serializing_if = "is_two")]
+    pub n_goals: usize,
     /// Demonstrations used.
     pub n_demos: usize,
     /// Seconds between path samples (the control period).
     pub dt: f64,
+}
+
+fn two() -> usize {
+    2
+}
+
+fn is_two(n: &usize) -> bool {
+    *n == 2
 }
 
 fn half_d2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -43,11 +70,12 @@ fn half_d2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// β by the calibration rule from the demos' TCP paths, their goals (cube starts) and targets.
 ///
 /// # Errors
-/// No demos, mismatched lengths, an empty path or a target that is not 0 or 1; a median L ≤ 0
-/// (the demos do not end nearer their target than they start: no β makes them confident).
+/// No demos, mismatched lengths, an empty path, fewer than two goals or demos of different goal
+/// counts, a target that is not a goal index; a median margin ≤ 0 (the demos do not end nearer
+/// their target than they start: no β makes them confident).
 pub fn calibrate(
     paths: &[Vec<[f64; 3]>],
-    goals: &[[[f64; 3]; 2]],
+    goals: &[Vec<[f64; 3]>],
     targets: &[usize],
     dt: f64,
 ) -> Result<PosteriorCalibration> {
@@ -66,16 +94,34 @@ pub fn calibrate(
     if !(dt.is_finite() && dt > 0.0) {
         return Err(bad(format!("control period {dt} s")));
     }
+    let n_goals = goals[0].len();
+    if n_goals < 2 {
+        return Err(bad(format!("demo 0 has {n_goals} goals")));
+    }
     let mut l = Vec::with_capacity(paths.len());
     for (i, ((path, g), &t)) in paths.iter().zip(goals).zip(targets).enumerate() {
         let (Some(s), Some(q)) = (path.first(), path.last()) else {
             return Err(bad(format!("demo {i} has an empty path")));
         };
-        if t > 1 {
-            return Err(bad(format!("demo {i} has target {t}")));
+        if g.len() != n_goals {
+            return Err(bad(format!(
+                "demo {i} has {} goals, demo 0 {n_goals}",
+                g.len()
+            )));
         }
-        let (gs, o) = (&g[t], &g[1 - t]);
-        l.push(half_d2(q, o) - half_d2(s, o) + half_d2(s, gs) - half_d2(q, gs));
+        if t >= n_goals {
+            return Err(bad(format!("demo {i} has target {t} of {n_goals} goals")));
+        }
+        let gs = &g[t];
+        // The mean margin over the other cubes: summed from 0 and divided by their number, so
+        // that with two cubes it is the one margin exactly.
+        let mut sum = 0.0;
+        for (o, go) in g.iter().enumerate() {
+            if o != t {
+                sum += half_d2(q, go) - half_d2(s, go) + half_d2(s, gs) - half_d2(q, gs);
+            }
+        }
+        l.push(sum / (n_goals - 1) as f64);
     }
     l.sort_by(f64::total_cmp);
     let n = l.len();
@@ -89,10 +135,12 @@ pub fn calibrate(
             "median final log-odds per unit β is {median}: the demos do not end nearer their target"
         )));
     }
-    let logit = (CALIBRATION_P / (1.0 - CALIBRATION_P)).ln();
+    // ln((N − 1) · p / (1 − p)): at N = 2 the factor is 1.0, an exact multiplication.
+    let logit = ((n_goals - 1) as f64 * (CALIBRATION_P / (1.0 - CALIBRATION_P))).ln();
     Ok(PosteriorCalibration {
         beta: logit / median,
         median_final_log_odds_per_beta: median,
+        n_goals,
         n_demos: n,
         dt,
     })
@@ -256,7 +304,7 @@ mod tests {
             straight(start, GOALS[1], 30),
             straight([0.4, 0.05, 1.0], GOALS[0], 30),
         ];
-        let c = calibrate(&paths, &[GOALS; 3], &[0, 1, 0], 0.05).unwrap();
+        let c = calibrate(&paths, &vec![GOALS.to_vec(); 3], &[0, 1, 0], 0.05).unwrap();
         // The symmetric demos have the median L; at their end P(g*) must be 0.95.
         let post = GoalPosterior::uniform(
             GOALS.to_vec(),
@@ -268,16 +316,96 @@ mod tests {
         .unwrap();
         let p = post.posterior(start, GOALS[1]).unwrap();
         assert_relative_eq!(p[1], CALIBRATION_P, epsilon = 1e-12);
-        assert!(c.beta > 0.0 && c.n_demos == 3);
+        assert!(c.beta > 0.0 && c.n_demos == 3 && c.n_goals == 2);
+        // Two goals: the summary's JSON is the two-cube one (no `n_goals`).
+        assert!(!serde_json::to_string(&c).unwrap().contains("n_goals"));
+    }
+
+    #[test]
+    fn with_more_goals_a_median_demo_with_tied_rivals_ends_at_the_target_probability() {
+        // Target cube 0 on the x axis, two rivals mirrored about it: a demo that starts and ends
+        // on the axis has equal margins against both, so the median demo's P(g*) is
+        // 1 / (1 + 2 e^{−β m}) = 0.95 exactly.
+        let goals = vec![[0.0, 0.0, 0.82], [-0.1, 0.2, 0.82], [-0.1, -0.2, 0.82]];
+        let start = [-0.1, 0.0, 1.0];
+        let ends = [
+            [0.0, 0.0, 0.82],
+            [0.02, 0.0, 0.82],
+            [-0.02, 0.0, 0.82],
+            [0.01, 0.0, 0.85],
+            [-0.01, 0.0, 0.83],
+        ];
+        let paths: Vec<_> = ends.iter().map(|&e| straight(start, e, 20)).collect();
+        let c = calibrate(&paths, &vec![goals.clone(); 5], &[0; 5], 0.05).unwrap();
+        assert_eq!(c.n_goals, 3);
+        // β = ln(2 · 19) / median margin
+        assert_relative_eq!(
+            c.beta * c.median_final_log_odds_per_beta,
+            (2.0f64 * 19.0).ln(),
+            epsilon = 1e-12
+        );
+        let post = GoalPosterior::uniform(
+            goals.clone(),
+            GoalPosteriorConfig {
+                beta: c.beta,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let p_end: Vec<f64> = ends
+            .iter()
+            .map(|&e| post.posterior(start, e).unwrap()[0])
+            .collect();
+        let mut sorted = p_end.clone();
+        sorted.sort_by(f64::total_cmp);
+        assert_relative_eq!(sorted[2], CALIBRATION_P, epsilon = 1e-12);
+        assert!(serde_json::to_string(&c).unwrap().contains("\"n_goals\":3"));
+        // Targets must index a goal; goal counts must agree.
+        assert!(calibrate(&paths, &vec![goals.clone(); 5], &[0, 1, 3, 1, 1], 0.05).is_err());
+        let mut uneven = vec![goals.clone(); 5];
+        uneven[2].pop();
+        assert!(calibrate(&paths, &uneven, &[0; 5], 0.05).is_err());
+    }
+
+    #[test]
+    fn a_row_of_five_calibrates_on_the_mean_margin_where_the_smallest_has_no_beta() {
+        // Straight demos from above the row's middle to each of five cubes 0.2 m apart, the
+        // start a little off the middle (as the robot's is): the smallest margin is ≤ 0 for the
+        // middle cube and the two inner ones (3 of 5), the mean margin only ≈ 0 for the middle.
+        let goals: Vec<[f64; 3]> = (0..5).map(|k| [0.0, 0.4 - 0.2 * k as f64, 0.82]).collect();
+        let start = [-0.1, 0.003, 1.0];
+        let paths: Vec<_> = goals.iter().map(|&g| straight(start, g, 20)).collect();
+        let targets = [0, 1, 2, 3, 4];
+        let l = |i: usize, o: usize| {
+            let (s, q, t) = (start, goals[i], goals[targets[i]]);
+            half_d2(&q, &goals[o]) - half_d2(&s, &goals[o]) + half_d2(&s, &t) - half_d2(&q, &t)
+        };
+        let smallest: Vec<f64> = (0..5)
+            .map(|i| {
+                (0..5)
+                    .filter(|&o| o != i)
+                    .map(|o| l(i, o))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        assert_eq!(
+            smallest.iter().filter(|m| **m <= 0.0).count(),
+            3,
+            "{smallest:?}"
+        );
+        let c = calibrate(&paths, &vec![goals.clone(); 5], &targets, 0.05).unwrap();
+        assert!(c.beta > 0.0 && c.median_final_log_odds_per_beta > 0.0);
     }
 
     #[test]
     fn demos_that_never_approach_their_target_cannot_be_calibrated() {
         let p = vec![vec![[0.5, 0.0, 1.0], [0.5, -0.2, 1.0]]];
-        assert!(calibrate(&p, &[GOALS], &[1], 0.05).is_err());
+        let g = [GOALS.to_vec()];
+        assert!(calibrate(&p, &g, &[1], 0.05).is_err());
         assert!(calibrate(&[], &[], &[], 0.05).is_err());
-        assert!(calibrate(&[vec![]], &[GOALS], &[0], 0.05).is_err());
-        assert!(calibrate(&p, &[GOALS], &[0], 0.0).is_err());
+        assert!(calibrate(&[vec![]], &g, &[0], 0.05).is_err());
+        assert!(calibrate(&p, &g, &[0], 0.0).is_err());
+        assert!(calibrate(&p, &g, &[2], 0.05).is_err());
     }
 
     #[test]
@@ -285,6 +413,7 @@ mod tests {
         let c = PosteriorCalibration {
             beta: 150.0,
             median_final_log_odds_per_beta: 0.02,
+            n_goals: 2,
             n_demos: 1,
             dt: 0.05,
         };
@@ -301,7 +430,7 @@ mod tests {
             lifted: Some(1),
             steps: tcp.len(),
             tcp,
-            goals: GOALS,
+            goals: GOALS.to_vec(),
             legibility_raw: Some(0.0),
             failure: None,
             frames: Vec::new(),

@@ -1,5 +1,5 @@
 //! Rollouts (§5.3): each algorithm runs `n_rollouts` episodes of the two-block task with balanced
-//! commanded goals (episode i commands cube i mod 2). All algorithms see the same start states
+//! commanded goals (episode i commands cube i mod N, N the scene's cubes: 2 in the paper). All algorithms see the same start states
 //! (paired design: episode i of every algorithm is reset with the same seed); each algorithm's own
 //! sampling draws from its own seed stream.
 //!
@@ -20,15 +20,12 @@ use super::policies::{Algorithm, RolloutPolicy};
 use super::seeds::{self, Stream};
 use crate::error::Result;
 
-/// Columns of a replay frame: the joint angles (rad), the finger opening (m), each cube's centre
-/// (m) and orientation quaternion `[x, y, z, w]`.
-pub const REPLAY_COLUMNS: [&str; 22] = [
-    "q0", "q1", "q2", "q3", "q4", "q5", "q6", "finger", "cube0_x", "cube0_y", "cube0_z",
-    "cube0_qx", "cube0_qy", "cube0_qz", "cube0_qw", "cube1_x", "cube1_y", "cube1_z", "cube1_qx",
-    "cube1_qy", "cube1_qz", "cube1_qw",
-];
-/// One frame: [`REPLAY_COLUMNS`] in order.
-pub type ReplayFrame = [f64; 22];
+/// Columns of a replay frame of a scene with `n_cubes` cubes: the joint angles (rad), the finger
+/// opening (m), each cube's centre (m) and orientation quaternion `[x, y, z, w]`
+/// ([`legible_replay::columns`]).
+pub fn replay_columns(n_cubes: usize) -> Vec<String> {
+    legible_replay::columns(n_cubes)
+}
 
 /// Why an episode did not lift a cube.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -61,7 +58,7 @@ pub struct Rollout {
     pub index: usize,
     /// Seed of the environment reset.
     pub env_seed: u64,
-    /// Commanded goal (0 = red, 1 = green). The unconditioned VAE ignores it.
+    /// Commanded goal (0 = red, 1 = green, 2 = blue, …). The unconditioned VAE ignores it.
     pub commanded: usize,
     /// Some cube was lifted (the paper counts either block as a success).
     pub success: bool,
@@ -71,17 +68,18 @@ pub struct Rollout {
     pub steps: usize,
     /// TCP (end-effector) positions, one per executed action (the observation before it).
     pub tcp: Vec<[f64; 3]>,
-    /// Cube start positions (the goals of Eq. 8), red then green.
-    pub goals: [[f64; 3]; 2],
+    /// Cube start positions (the goals of Eq. 8), cube 0 (red) first.
+    pub goals: Vec<[f64; 3]>,
     /// Eq. 8 score with g* = the lifted cube (successful episodes only), before normalisation.
     pub legibility_raw: Option<f64>,
     /// Why the episode failed (`None` exactly when it succeeded).
     #[serde(default)]
     pub failure: Option<Failure>,
-    /// The replay: `steps + 1` frames (the state before each action, then after the last),
-    /// written to `replays.safetensors` (`legible_replay`), not to `rollouts.json`.
+    /// The replay: `steps + 1` frames (the state before each action, then after the last) of
+    /// [`replay_columns`]`(goals.len())` values each, frame after frame; written to
+    /// `replays.safetensors` (`legible_replay`), not to `rollouts.json`.
     #[serde(skip)]
-    pub frames: Vec<ReplayFrame>,
+    pub frames: Vec<f64>,
 }
 
 impl Rollout {
@@ -111,12 +109,6 @@ pub type Runs = BTreeMap<Algorithm, Vec<Rollout>>;
 /// the study (a model's evaluation rollouts, an algorithm's test rollouts) runs in its own: a reset
 /// restores the world completely, so which environment a batch runs in never changes its result.
 pub(crate) fn env(scene: &TwoBlockConfig, horizon: usize) -> Result<TwoBlockEnv> {
-    if scene.n_cubes() != 2 {
-        return Err(crate::error::Error::InvalidConfig {
-            field: "scene.layout.n_cubes".into(),
-            reason: format!("the study runs two cubes, got {}", scene.n_cubes()),
-        });
-    }
     Ok(TwoBlockEnv::new(TwoBlockConfig {
         horizon,
         ..scene.clone()
@@ -175,25 +167,18 @@ pub fn run_episode(
     horizon: usize,
 ) -> Result<Rollout> {
     let mut obs = env.reset(env_seed);
-    let goals: [[f64; 3]; 2] =
-        env.cube_start_positions()
-            .try_into()
-            .map_err(|_| crate::error::Error::InvalidConfig {
-                field: "scene.layout.n_cubes".into(),
-                reason: format!("the study runs two cubes, the scene has {}", env.n_cubes()),
-            })?;
+    let goals = env.cube_start_positions().to_vec();
     policy.begin(commanded, policy_seed)?;
     let mut tcp = Vec::with_capacity(horizon);
-    let mut frames = Vec::with_capacity(horizon + 1);
-    let frame = |env: &TwoBlockEnv, obs: &glmm_sim::Obs| {
-        let mut f = [0.0; 22];
-        f[..7].copy_from_slice(&env.q());
-        f[7] = env.finger_opening();
-        for (k, c) in obs.cubes.iter().enumerate() {
-            f[8 + 7 * k..11 + 7 * k].copy_from_slice(&c.pos);
-            f[11 + 7 * k..15 + 7 * k].copy_from_slice(&c.quat);
+    let width = legible_replay::FRAME_ARM_COLUMNS + 7 * goals.len();
+    let mut frames = Vec::with_capacity((horizon + 1) * width);
+    let frame = |frames: &mut Vec<f64>, env: &TwoBlockEnv, obs: &glmm_sim::Obs| {
+        frames.extend_from_slice(&env.q());
+        frames.push(env.finger_opening());
+        for c in obs.cubes.iter() {
+            frames.extend_from_slice(&c.pos);
+            frames.extend_from_slice(&c.quat);
         }
-        f
     };
     let mut success = false;
     let mut lifted = None;
@@ -201,7 +186,7 @@ pub fn run_episode(
     for _ in 0..horizon {
         let flat = obs.to_flat();
         tcp.push(obs.robot0_eef_pos);
-        frames.push(frame(env, &obs));
+        frame(&mut frames, env, &obs);
         let action = policy.act(&flat)?;
         let step = env.step(&action)?;
         obs = step.obs;
@@ -218,7 +203,7 @@ pub fn run_episode(
             break;
         }
     }
-    frames.push(frame(env, &obs));
+    frame(&mut frames, env, &obs);
     let legibility_raw = match lifted {
         Some(target) if success => Some(glmm_metrics::distance_legibility(&tcp, &goals, target)?),
         _ => None,
@@ -238,7 +223,8 @@ pub fn run_episode(
     })
 }
 
-/// Run `n` episodes with balanced commanded goals (episode i commands cube `i % 2`).
+/// Run `n` episodes with balanced commanded goals (episode i commands cube `i % N`, N the
+/// scene's cubes).
 pub fn run_rollouts(
     env: &mut TwoBlockEnv,
     policy: &mut dyn RolloutPolicy,
@@ -248,6 +234,7 @@ pub fn run_rollouts(
     progress: Option<&ProgressBar>,
 ) -> Result<Vec<Rollout>> {
     let mut out = Vec::with_capacity(n);
+    let n_goals = env.n_cubes();
     for i in 0..n {
         let env_seed = seeds::derive(seeds.master, seeds.reset, 0, i as u64);
         let policy_seed = seeds::derive(seeds.master, seeds.policy, seeds.policy_sub, i as u64);
@@ -256,7 +243,7 @@ pub fn run_rollouts(
             policy,
             i,
             env_seed,
-            i % 2,
+            i % n_goals,
             policy_seed,
             horizon,
         )?);
@@ -273,25 +260,4 @@ pub fn success_rate(rollouts: &[Rollout]) -> f64 {
         return 0.0;
     }
     rollouts.iter().filter(|r| r.success).count() as f64 / rollouts.len() as f64
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_scene_of_more_than_two_cubes_is_refused() {
-        let scene = TwoBlockConfig {
-            layout: Some(glmm_sim::CubeLayout::default()),
-            ..Default::default()
-        };
-        match env(&scene, 10) {
-            Err(crate::error::Error::InvalidConfig { field, reason }) => {
-                assert_eq!(field, "scene.layout.n_cubes");
-                assert!(reason.contains('3'), "{reason}");
-            }
-            other => panic!("{:?}", other.map(|_| ())),
-        }
-        assert!(env(&TwoBlockConfig::default(), 10).is_ok());
-    }
 }

@@ -193,6 +193,11 @@ pub(crate) fn open_output(cfg: &StudyConfig) -> Result<Resume> {
     cfg.validate()?;
     // A bad `LEGIBLE_ISA` stops the run here, before any work (the kernels would ignore it).
     kernels::isa::from_env()?;
+    // A demos file of another cube count than `goals` is refused before the folder is touched
+    // (robomimic's `CubeCount` names the file, the first demo of another count and both counts).
+    if let Some(p) = &cfg.demos_path {
+        robomimic::Dataset::read_n_cubes(p, cfg.goals)?;
+    }
     let resume = Resume::open(cfg)?;
     create_dir(&cfg.out_dir, "create output folder")?;
     // What a killed run left mid-write (its destinations are whole: the writes are atomic).
@@ -651,7 +656,12 @@ pub(crate) fn write_outputs(
         .map(|(&name, rollouts)| AlgorithmRollouts { name, rollouts })
         .collect();
     study_kit::fs::write_json_atomic(&out.out_dir.join("rollouts.json"), &all)?;
-    write_replays(out.out_dir, runs, 1.0 / out.scene.control.control_hz)?;
+    write_replays(
+        out.out_dir,
+        runs,
+        1.0 / out.scene.control.control_hz,
+        out.scene.n_cubes(),
+    )?;
     let mut env = rollouts::env(out.scene, out.horizon)?;
     env.reset(seeds::derive(out.seed, Stream::TestReset, 0, 0));
     let sketch = legible_figures::pictures::SceneSketch {
@@ -686,16 +696,17 @@ struct AlgorithmRollouts<'a> {
 
 /// `replays.safetensors` in `out_dir` (`legible_replay`): every rollout's frames, `steps + 1` of
 /// them, under the algorithm's file-name slug.
-fn write_replays(out_dir: &std::path::Path, runs: &Runs, dt: f64) -> Result<()> {
+fn write_replays(out_dir: &std::path::Path, runs: &Runs, dt: f64, n_cubes: usize) -> Result<()> {
+    let width = legible_replay::columns(n_cubes).len();
     let names: Vec<(String, String)> = runs.keys().map(|a| (a.name(), slug(&a.name()))).collect();
     let mut algorithms = Vec::new();
     for ((alg, rollouts), (name, prefix)) in runs.iter().zip(&names) {
         for r in rollouts {
-            if r.frames.len() != r.steps + 1 {
+            if r.frames.len() != (r.steps + 1) * width {
                 return Err(Error::ReplayFrames {
                     algorithm: alg.name(),
                     index: r.index,
-                    frames: r.frames.len(),
+                    frames: r.frames.len() / width,
                     steps: r.steps,
                 });
             }
@@ -709,6 +720,7 @@ fn write_replays(out_dir: &std::path::Path, runs: &Runs, dt: f64) -> Result<()> 
     Ok(legible_replay::write_replays(
         &out_dir.join(legible_replay::REPLAYS_FILE),
         dt,
+        n_cubes,
         &algorithms,
     )?)
 }

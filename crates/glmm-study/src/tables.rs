@@ -38,6 +38,11 @@ pub struct AlgorithmResult {
     pub goal_accuracy: f64,
     /// n_goal_correct / n_successes (None without successes).
     pub goal_accuracy_of_successes: Option<f64>,
+    /// With more than two goals (issue 30): per commanded cube (`cube0` = red, `cube1` = green,
+    /// `cube2` …), the fraction of its rollouts that lifted it. Empty, and omitted from the JSON,
+    /// with two goals (whose summaries are unchanged).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub goal_accuracy_by_goal: BTreeMap<String, f64>,
     /// Table 2: mean normalised legibility over the successful rollouts (None without successes).
     pub legibility_mean: Option<f64>,
     /// Population standard deviation (ddof = 0, numpy's `np.std`) of the same.
@@ -151,6 +156,21 @@ pub(crate) fn algorithm_result(
                 / s.n_successful as f64,
         )
     };
+    let n_goals = rollouts.first().map_or(2, |r| r.goals.len());
+    let goal_accuracy_by_goal = if n_goals == 2 {
+        BTreeMap::new()
+    } else {
+        (0..n_goals)
+            .filter_map(|g| {
+                let commanded: Vec<&Rollout> =
+                    rollouts.iter().filter(|r| r.commanded == g).collect();
+                (!commanded.is_empty()).then(|| {
+                    let correct = commanded.iter().filter(|r| r.goal_correct()).count();
+                    (format!("cube{g}"), correct as f64 / commanded.len() as f64)
+                })
+            })
+            .collect()
+    };
     Ok(AlgorithmResult {
         name: algorithm,
         n_rollouts: s.n_rollouts,
@@ -159,6 +179,7 @@ pub(crate) fn algorithm_result(
         n_goal_correct: s.n_goal_correct,
         goal_accuracy: s.commanded_success_rate.unwrap_or(0.0),
         goal_accuracy_of_successes: s.goal_accuracy,
+        goal_accuracy_by_goal,
         legibility_mean,
         legibility_std,
         legibility_raw_mean,
@@ -293,6 +314,25 @@ impl Tables {
                 opt(a.mean_steps_success, |x| format!("{x:.1}")),
             );
         }
+        if let Some(first) = self
+            .algorithms
+            .iter()
+            .find(|a| !a.goal_accuracy_by_goal.is_empty())
+        {
+            let _ = writeln!(s, "\nGoal accuracy by commanded cube:\n");
+            let _ = write!(s, "{:<30}", "ALGORITHM");
+            for k in first.goal_accuracy_by_goal.keys() {
+                let _ = write!(s, "{:>8}", k.to_uppercase());
+            }
+            let _ = writeln!(s);
+            for a in &self.algorithms {
+                let _ = write!(s, "{:<30}", a.name);
+                for v in a.goal_accuracy_by_goal.values() {
+                    let _ = write!(s, "{:>8}", paper_number(*v));
+                }
+                let _ = writeln!(s);
+            }
+        }
         let _ = writeln!(s, "\nFailed rollouts by reason:\n");
         let _ = write!(s, "{:<30}", "ALGORITHM");
         for f in Failure::ALL {
@@ -329,7 +369,7 @@ mod tests {
     /// A rollout whose Eq. 8 score is exactly `raw`: its path is one point `raw` metres from the
     /// cube it did not lift (Eq. 8 of a one-point path is that distance).
     fn rollout(index: usize, commanded: usize, lifted: Option<usize>, raw: Option<f64>) -> Rollout {
-        let goals = [[0.5, -0.1, 0.82], [0.5, 0.1, 0.82]];
+        let goals = vec![[0.5, -0.1, 0.82], [0.5, 0.1, 0.82]];
         let tcp = match (lifted, raw) {
             (Some(t), Some(d)) => {
                 let g = goals[1 - t];
@@ -385,6 +425,47 @@ mod tests {
         assert_relative_eq!(a.mean_steps_success.unwrap(), (10.0 + 11.0 + 13.0) / 3.0);
         assert_eq!(a.failures["timeout"], 1);
         assert_eq!(a.failures["table_penetration"], 0);
+        // Two goals: no per-goal accuracy (the summary stays the two-cube one).
+        assert!(a.goal_accuracy_by_goal.is_empty());
+        assert!(
+            !serde_json::to_string(&a)
+                .unwrap()
+                .contains("goal_accuracy_by_goal")
+        );
+    }
+
+    #[test]
+    fn with_three_goals_accuracy_is_reported_per_commanded_cube() {
+        let norm = Eq8Normaliser::fit_global(&[1.0, 3.0, 2.0]).unwrap();
+        let three = |mut r: Rollout| {
+            r.goals.push([0.5, 0.3, 0.82]);
+            r
+        };
+        let rs: Vec<Rollout> = [
+            rollout(0, 0, Some(0), Some(2.0)), // cube 0: correct
+            rollout(1, 1, Some(0), Some(3.0)), // cube 1: wrong cube
+            rollout(2, 2, None, None),         // cube 2: failed
+            rollout(3, 0, Some(1), Some(1.0)), // cube 0: wrong cube
+            rollout(4, 1, Some(1), Some(1.0)), // cube 1: correct
+            rollout(5, 2, Some(2), None),      // cube 2: correct
+        ]
+        .into_iter()
+        .map(three)
+        .collect();
+        let a = algorithm_result(Algorithm::Vae, &rs, &norm).unwrap();
+        let by: Vec<(&str, f64)> = a
+            .goal_accuracy_by_goal
+            .iter()
+            .map(|(k, v)| (k.as_str(), *v))
+            .collect();
+        assert_eq!(by, [("cube0", 0.5), ("cube1", 0.5), ("cube2", 0.5)]);
+        let t = Tables {
+            algorithms: vec![a],
+            comparisons: Vec::new(),
+        };
+        let text = t.extras();
+        assert!(text.contains("Goal accuracy by commanded cube"), "{text}");
+        assert!(text.contains("CUBE2"), "{text}");
     }
 
     #[test]

@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use glmm_sim::{Button, ButtonScene, Cube, TwoBlockEnv};
+use glmm_sim::{Button, ButtonScene, TwoBlockEnv};
 
 use crate::error::{Error, Result};
 use crate::svg_png::{Draw, write_svg_png};
@@ -94,23 +94,11 @@ impl SceneSketch {
             .map(|&c| {
                 let p = env.cube_pose(c).translation.vector;
                 SketchObject {
-                    label: match c {
-                        Cube::Red => "red cube".into(),
-                        Cube::Green => "green cube".into(),
-                        Cube::Blue => "blue cube".into(),
-                        Cube::Yellow => "yellow cube".into(),
-                        Cube::Purple => "purple cube".into(),
-                    },
+                    label: format!("{} cube", c.colour_name()),
                     center: [p.x, p.y, p.z],
                     half_extents: [h, h, h],
                     shape: SketchShape::Box,
-                    color: match c {
-                        Cube::Red => [220, 40, 40],
-                        Cube::Green => [40, 170, 60],
-                        Cube::Blue => [40, 90, 220],
-                        Cube::Yellow => [230, 190, 30],
-                        Cube::Purple => [140, 60, 180],
-                    },
+                    color: c.rgb(),
                 }
             })
             .collect();

@@ -183,17 +183,16 @@ pub fn make(dir: &Path) -> Result<Vec<PathBuf>> {
         path: d.clone(),
         source,
     })?;
-    let frames: Vec<[f64; 22]> = (0..3)
-        .map(|k| std::array::from_fn(|j| (k * 22 + j) as f64 * 0.01))
-        .collect();
+    let frames: Vec<f64> = (0..3 * 22).map(|j| j as f64 * 0.01).collect();
     let p = d.join("small.safetensors");
     legible_replay::write_replays(
         &p,
         0.05,
+        2,
         &[legible_replay::AlgorithmFrames {
             name: "GLMM",
             prefix: "glmm",
-            rollouts: vec![&frames, &frames[..2]],
+            rollouts: vec![&frames, &frames[..2 * 22]],
         }],
     )
     .map_err(|e| corpus_err(&p, e))?;

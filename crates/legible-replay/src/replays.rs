@@ -42,15 +42,16 @@ struct Meta {
 }
 
 /// What [`write_replays`] writes for one algorithm: every rollout's frames, each frame the
-/// [`columns`] of the file in order (all frames of a file have the same width).
+/// [`columns`] of the file in order, one after the other (all frames of a file have the same
+/// width, `columns(n_cubes).len()`).
 #[derive(Clone, Debug)]
 pub struct AlgorithmFrames<'a> {
     /// The algorithm's name (as in `rollouts.json`).
     pub name: &'a str,
     /// The tensor prefix (unique in the file; the study uses its file-name slug).
     pub prefix: &'a str,
-    /// One slice of frames per rollout, in rollout order.
-    pub rollouts: Vec<&'a [[f64; 22]]>,
+    /// One slice of frames per rollout, in rollout order: its frames' values, frame after frame.
+    pub rollouts: Vec<&'a [f64]>,
 }
 
 /// One rollout's frames, as read back: `len()` rows of `width` f32.
@@ -137,15 +138,28 @@ fn malformed(path: &Path, reason: impl Into<String>) -> Error {
     }
 }
 
-/// Writes every algorithm's frames to `path` (atomically), with control period `dt` (s).
+/// Writes every algorithm's frames of a scene with `n_cubes` cubes to `path` (atomically), with
+/// control period `dt` (s).
 ///
 /// # Errors
-/// Two algorithms with one prefix, a non-finite or non-positive `dt`, or the write.
-pub fn write_replays(path: &Path, dt: f64, algorithms: &[AlgorithmFrames<'_>]) -> Result<()> {
+/// Two algorithms with one prefix, a non-finite or non-positive `dt`, a cube count outside
+/// 1 ..= 16, a rollout whose length is not a whole number of frames, or the write.
+pub fn write_replays(
+    path: &Path,
+    dt: f64,
+    n_cubes: usize,
+    algorithms: &[AlgorithmFrames<'_>],
+) -> Result<()> {
     if !(dt.is_finite() && dt > 0.0) {
         return Err(malformed(path, format!("dt {dt}: must be finite and > 0")));
     }
-    let cols = columns(2);
+    if !(1..=MAX_CUBES).contains(&n_cubes) {
+        return Err(malformed(
+            path,
+            format!("n_cubes {n_cubes}: must be in 1..={MAX_CUBES}"),
+        ));
+    }
+    let cols = columns(n_cubes);
     let width = cols.len();
     let mut owned: Vec<(String, Vec<usize>, safetensors::Dtype, Vec<u8>)> = Vec::new();
     let mut names = Vec::new();
@@ -156,11 +170,20 @@ pub fn write_replays(path: &Path, dt: f64, algorithms: &[AlgorithmFrames<'_>]) -
         }
         let mut frames = Vec::new();
         let mut offsets: Vec<i64> = vec![0];
-        for r in &a.rollouts {
-            for f in r.iter() {
-                frames.extend(f.iter().flat_map(|v| (*v as f32).to_le_bytes()));
+        for (i, r) in a.rollouts.iter().enumerate() {
+            if r.len() % width != 0 {
+                return Err(malformed(
+                    path,
+                    format!(
+                        "{} rollout {i}: {} values is not a whole number of {width}-value frames \
+                         ({n_cubes} cubes)",
+                        a.name,
+                        r.len()
+                    ),
+                ));
             }
-            offsets.push(offsets[offsets.len() - 1] + r.len() as i64);
+            frames.extend(r.iter().flat_map(|v| (*v as f32).to_le_bytes()));
+            offsets.push(offsets[offsets.len() - 1] + (r.len() / width) as i64);
         }
         let n = *offsets.last().unwrap_or(&0) as usize;
         owned.push((
@@ -321,15 +344,20 @@ mod tests {
         std::array::from_fn(|j| (k * 100 + j) as f64 * 0.001)
     }
 
+    fn flat(frames: &[[f64; 22]]) -> Vec<f64> {
+        frames.iter().flatten().copied().collect()
+    }
+
     #[test]
     fn round_trip_keeps_every_frame_and_its_columns() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join(REPLAYS_FILE);
-        let a: Vec<[f64; 22]> = (0..4).map(frame).collect();
-        let b: Vec<[f64; 22]> = (10..12).map(frame).collect();
+        let a = flat(&(0..4).map(frame).collect::<Vec<_>>());
+        let b = flat(&(10..12).map(frame).collect::<Vec<_>>());
         write_replays(
             &p,
             0.05,
+            2,
             &[
                 AlgorithmFrames {
                     name: "VAE",
@@ -365,15 +393,22 @@ mod tests {
     fn bad_files_and_arguments_are_refused_naming_the_file() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("x.safetensors");
-        let a: Vec<[f64; 22]> = (0..3).map(frame).collect();
+        let a = flat(&(0..3).map(frame).collect::<Vec<_>>());
         let one = |prefix| AlgorithmFrames {
             name: "A",
             prefix,
             rollouts: vec![&a],
         };
-        assert!(write_replays(&p, 0.0, &[one("a")]).is_err());
-        assert!(write_replays(&p, 0.05, &[one("a"), one("a")]).is_err());
-        write_replays(&p, 0.05, &[one("a")]).unwrap();
+        assert!(write_replays(&p, 0.0, 2, &[one("a")]).is_err());
+        assert!(write_replays(&p, 0.05, 2, &[one("a"), one("a")]).is_err());
+        assert!(write_replays(&p, 0.05, 0, &[one("a")]).is_err());
+        // 66 values are not a whole number of 5-cube (43-value) frames
+        match write_replays(&p, 0.05, 5, &[one("a")]) {
+            Err(Error::Malformed { reason, .. }) => assert!(reason.contains("43"), "{reason}"),
+            other => panic!("{other:?}"),
+        }
+        assert!(!p.exists(), "nothing written on a refusal");
+        write_replays(&p, 0.05, 2, &[one("a")]).unwrap();
         let good = std::fs::read(&p).unwrap();
         let cut = good[..good.len() / 2].to_vec();
         for bad in [b"not safetensors".to_vec(), cut] {
@@ -384,6 +419,35 @@ mod tests {
             }
         }
         assert!(read_replays(&dir.path().join("missing")).is_err());
+    }
+
+    #[test]
+    fn five_cubes_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(REPLAYS_FILE);
+        let w = columns(5).len();
+        let a: Vec<f64> = (0..3 * w).map(|j| j as f64 * 0.001).collect();
+        write_replays(
+            &p,
+            0.05,
+            5,
+            &[AlgorithmFrames {
+                name: "GLMM",
+                prefix: "glmm",
+                rollouts: vec![&a],
+            }],
+        )
+        .unwrap();
+        let r = read_replays(&p).unwrap();
+        assert_eq!((r.n_cubes, r.columns.len()), (5, 43));
+        let g = &r.algorithm("GLMM").unwrap().rollouts[0];
+        assert_eq!(g.len(), 3);
+        // frame 2, cube 4's qw: value 2·43 + 8 + 4·7 + 6
+        assert_eq!(
+            g.cube(2, 4).unwrap()[6],
+            f64::from(((2 * 43 + 42) as f64 * 0.001) as f32)
+        );
+        assert!(g.cube(2, 5).is_none());
     }
 
     #[test]

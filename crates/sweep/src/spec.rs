@@ -388,8 +388,10 @@ impl Sweep {
                 let cfg = match self.spec.study {
                     StudyKind::Glmm => {
                         v["out_dir"] = out_json;
-                        let c: glmm_study::StudyConfig =
+                        let mut c: glmm_study::StudyConfig =
                             serde_json::from_value(v).map_err(|e| bad(e.to_string()))?;
+                        // `goals = N` alone gives the pre-registered N-cube scene.
+                        c.resolve_goals().map_err(|e| bad(e.to_string()))?;
                         c.validate().map_err(|e| bad(e.to_string()))?;
                         StudyConfig::Glmm(Box::new(c))
                     }

@@ -146,6 +146,13 @@ struct SummaryFile {
 #[derive(Deserialize)]
 struct SummaryConfig {
     scene: TwoBlockConfig,
+    /// The study's number of goals (omitted at 2).
+    #[serde(default = "two_goals")]
+    goals: usize,
+}
+
+fn two_goals() -> usize {
+    2
 }
 
 fn bad(path: &Path, reason: impl Into<String>) -> Error {
@@ -190,8 +197,19 @@ type Run = (SceneGeometry, Vec<String>, Vec<Stimulus>, Option<f64>);
 fn load_run(dir: &Path, run: &str) -> Result<Run> {
     let rpath = dir.join(ROLLOUTS_FILE);
     let spath = dir.join(SUMMARY_FILE);
-    let records: Vec<AlgorithmRecord> = read_json(&rpath)?;
     let summary: SummaryFile = read_json(&spath)?;
+    // The experiment asks "red or green?": a study of more goals (issue 30) is not its stimulus.
+    if summary.config.goals != 2 || summary.config.scene.n_cubes() != 2 {
+        return Err(bad(
+            &spath,
+            format!(
+                "`config.goals`: {} goals ({} cubes in the scene); this experiment shows two",
+                summary.config.goals,
+                summary.config.scene.n_cubes()
+            ),
+        ));
+    }
+    let records: Vec<AlgorithmRecord> = read_json(&rpath)?;
     let scene_cfg = &summary.config.scene;
     if scene_cfg.robot != glmm_sim::RobotConfig::default() {
         return Err(bad(

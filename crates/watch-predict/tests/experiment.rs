@@ -246,6 +246,18 @@ fn bad_folders_and_designs_are_refused_naming_the_file_or_field() {
         }
         other => panic!("{other:?}"),
     }
+    // A study of three goals is not a red-or-green stimulus.
+    let mut s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(fixture().join("summary.json")).unwrap()).unwrap();
+    s["config"]["goals"] = 3.into();
+    std::fs::write(&sp, serde_json::to_vec(&s).unwrap()).unwrap();
+    match StimulusSet::load(dir.path()) {
+        Err(Error::Stimuli { path, reason }) => {
+            assert_eq!(path, sp);
+            assert!(reason.contains("3 goals"), "{reason}");
+        }
+        other => panic!("{other:?}"),
+    }
     std::fs::write(&sp, b"{").unwrap();
     assert!(
         matches!(StimulusSet::load(dir.path()), Err(Error::Stimuli { path, .. }) if path == sp)
