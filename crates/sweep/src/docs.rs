@@ -26,7 +26,11 @@
 //!   metric of `sweep_summary.json`, e.g. `algorithms.GLMM.legibility_mean`: `.664 ± .177` or
 //!   `.664`) and `test sweep=DIR config=ID a=GLMM b=VAE metric=M show=difference|positive|
 //!   wilcoxon|wilcoxon-holm|welch|welch-holm` (one test across seeds: `+.159 ± .111`, `5 of 5`,
-//!   `.0625`, `1.9e-21`).
+//!   `.0625`, `1.9e-21`);
+//! * `trend sweep=DIR axis=PATH hold=METRIC:BAND,… [cost=METRIC,…]`: the slope of every test's
+//!   per-seed difference along the numeric override `axis`, per group of the other overrides,
+//!   with its 95 % interval and the grows / shrinks / holds / unresolved reading
+//!   ([`crate::trend`]).
 //!
 //! A sweep folder's records are read as: every run committed (`runs.json` and every run's marker)
 //! → aggregated again in memory by this code; otherwise its `sweep_summary.json`, rendered by this
@@ -343,12 +347,13 @@ impl Renderer {
             "file" => &["path"],
             "value" => &["sweep", "config", "metric", "show"],
             "test" => &["sweep", "config", "a", "b", "metric", "show"],
+            "trend" => &["sweep", "axis", "hold", "cost"],
             other => {
                 return Err(bad(
                     file,
                     spec,
                     format!(
-                        "no generator `{other}` (there are: table, glmm-headline, file, value, test)"
+                        "no generator `{other}` (there are: table, glmm-headline, file, value, test, trend)"
                     ),
                 ));
             }
@@ -471,6 +476,30 @@ impl Renderer {
                         ),
                     )),
                 }
+            }
+            "trend" => {
+                let (rel, axis) = (need("sweep")?, need("axis")?);
+                let mut hold = BTreeMap::new();
+                for pair in need("hold")?.split(',') {
+                    let parsed = pair
+                        .split_once(':')
+                        .and_then(|(m, d)| Some((m.to_string(), d.parse::<f64>().ok()?)))
+                        .filter(|(_, d)| d.is_finite() && *d >= 0.0);
+                    let (m, d) = parsed.ok_or_else(|| {
+                        bad(file, spec, format!("hold: `{pair}` is not metric:band"))
+                    })?;
+                    hold.insert(m, d);
+                }
+                let cost: Vec<String> = args
+                    .get("cost")
+                    .map(|c| c.split(',').map(str::to_string).collect())
+                    .unwrap_or_default();
+                let (summary, _) = self.sweep(&rel)?;
+                let rows = crate::trend::trends(summary, &axis, &hold, &cost)
+                    .map_err(|why| bad(file, spec, why))?;
+                Ok(crate::trend::trend_md(&rows, &axis)
+                    .trim_end_matches('\n')
+                    .to_string())
             }
             _ => unreachable!("checked above"),
         }

@@ -17,6 +17,7 @@ mod plan;
 pub mod provenance;
 pub mod slurm;
 mod spec;
+pub mod trend;
 
 pub use error::{Error, Result};
 pub use plan::{DoneMarker, Lock, Plan, RECORD_FILES};
