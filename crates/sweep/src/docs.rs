@@ -27,9 +27,10 @@
 //!   `.664`) and `test sweep=DIR config=ID a=GLMM b=VAE metric=M show=difference|positive|
 //!   wilcoxon|wilcoxon-holm|welch|welch-holm` (one test across seeds: `+.159 ± .111`, `5 of 5`,
 //!   `.0625`, `1.9e-21`);
-//! * `trend sweep=DIR axis=PATH hold=METRIC:BAND,… [cost=METRIC,…]`: the slope of every test's
+//! * `trend sweep=DIR axis=PATH hold=METRIC:BAND,… [cost=METRIC,…] [tied=PATH,…]`: the slope of every test's
 //!   per-seed difference along the numeric override `axis`, per group of the other overrides,
-//!   with its 95 % interval and the grows / shrinks / holds / unresolved reading
+//!   (`tied` overrides change with the axis and do not split groups), with its 95 % interval and
+//!   the grows / shrinks / holds / unresolved reading
 //!   ([`crate::trend`]).
 //!
 //! A sweep folder's records are read as: every run committed (`runs.json` and every run's marker)
@@ -347,7 +348,7 @@ impl Renderer {
             "file" => &["path"],
             "value" => &["sweep", "config", "metric", "show"],
             "test" => &["sweep", "config", "a", "b", "metric", "show"],
-            "trend" => &["sweep", "axis", "hold", "cost"],
+            "trend" => &["sweep", "axis", "hold", "cost", "tied"],
             other => {
                 return Err(bad(
                     file,
@@ -494,8 +495,12 @@ impl Renderer {
                     .get("cost")
                     .map(|c| c.split(',').map(str::to_string).collect())
                     .unwrap_or_default();
+                let tied: Vec<String> = args
+                    .get("tied")
+                    .map(|c| c.split(',').map(str::to_string).collect())
+                    .unwrap_or_default();
                 let (summary, _) = self.sweep(&rel)?;
-                let rows = crate::trend::trends(summary, &axis, &hold, &cost)
+                let rows = crate::trend::trends(summary, &axis, &hold, &cost, &tied)
                     .map_err(|why| bad(file, spec, why))?;
                 Ok(crate::trend::trend_md(&rows, &axis)
                     .trim_end_matches('\n')

@@ -90,7 +90,9 @@ pub struct TrendRow {
 }
 
 /// The trend of every test of `summary` whose metric has a band in `hold`, along the override
-/// `axis` (its values must be numbers); metrics in `cost` are read as `b − a`.
+/// `axis` (its values must be numbers); metrics in `cost` are read as `b − a`. Overrides in
+/// `tied` change with the axis (e.g. the models' input width with the number of goals) and do not
+/// split groups.
 ///
 /// # Errors
 /// A configuration whose `axis` value is not a number; a group with fewer than two axis values
@@ -100,6 +102,7 @@ pub fn trends(
     axis: &str,
     hold: &BTreeMap<String, f64>,
     cost: &[String],
+    tied: &[String],
 ) -> Result<Vec<TrendRow>, String> {
     // configuration id → (group, axis value)
     let mut placed: BTreeMap<&str, (String, f64)> = BTreeMap::new();
@@ -113,7 +116,7 @@ pub fn trends(
         let rest: Vec<String> = c
             .overrides
             .iter()
-            .filter(|(k, _)| k.as_str() != axis)
+            .filter(|(k, _)| k.as_str() != axis && !tied.contains(k))
             .map(|(k, v)| match v {
                 Value::String(s) => format!("{k}={s}"),
                 other => format!("{k}={other}"),
@@ -217,7 +220,10 @@ mod tests {
             let id = format!("demonstrator.speed_profile=constant,goals={goals}");
             configurations.push(serde_json::json!({
                 "id": id, "seeds": [0, 1, 2], "metrics": {},
-                "overrides": {"goals": goals, "demonstrator.speed_profile": "constant"},
+                "overrides": {
+                    "goals": goals, "demonstrator.speed_profile": "constant",
+                    "vae_model.obs_dim": 9 + 10 * goals,
+                },
             }));
             let d = &y[3 * k..3 * k + 3];
             for metric in ["legibility_mean", "success_rate"] {
@@ -251,7 +257,11 @@ mod tests {
             ("legibility_mean".to_string(), 0.03),
             ("success_rate".to_string(), 0.03),
         ]);
-        let rows = trends(&summary(&y), "goals", &hold, &["success_rate".into()]).unwrap();
+        let tied = ["vae_model.obs_dim".to_string()];
+        let cost = ["success_rate".to_string()];
+        // Without `tied` every configuration is its own group: one x each, no slope.
+        assert!(trends(&summary(&y), "goals", &hold, &cost, &[]).is_err());
+        let rows = trends(&summary(&y), "goals", &hold, &cost, &tied).unwrap();
         assert_eq!(rows.len(), 2);
         let leg = rows.iter().find(|r| r.metric == "legibility_mean").unwrap();
         assert_eq!(leg.group, "demonstrator.speed_profile=constant");
@@ -276,8 +286,13 @@ mod tests {
         );
         // Metrics without a band are not read; an axis nobody overrides is an error.
         let only = BTreeMap::from([("legibility_mean".to_string(), 0.03)]);
-        assert_eq!(trends(&summary(&y), "goals", &only, &[]).unwrap().len(), 1);
-        assert!(trends(&summary(&y), "n_proposals", &hold, &[]).is_err());
+        assert_eq!(
+            trends(&summary(&y), "goals", &only, &[], &tied)
+                .unwrap()
+                .len(),
+            1
+        );
+        assert!(trends(&summary(&y), "n_proposals", &hold, &[], &tied).is_err());
     }
 
     #[test]
