@@ -2,10 +2,10 @@
 //! over a baseline grow, hold or shrink with the number of goals?).
 //!
 //! Per group of configurations that differ only in the axis (the other overrides alike), and per
-//! test across seeds of that group ([`SeedTest`]: `a − b` on a metric, one value per seed), the
-//! least-squares line of the per-seed difference on the axis value over every (configuration,
-//! seed) point, with the 95 % Student-t interval of its slope (n − 2 degrees of freedom). The
-//! verdict, with a band ±δ per unit of the axis for the metric:
+//! test across seeds of that group ([`SeedTest`](crate::aggregate::SeedTest): `a − b` on a
+//! metric, one value per seed), the least-squares line of the per-seed difference on the axis
+//! value over every (configuration, seed) point, with the 95 % Student-t interval of its slope
+//! (n − 2 degrees of freedom). The verdict, with a band ±δ per unit of the axis for the metric:
 //! * **grows**: the interval lies above 0;
 //! * **shrinks**: it lies below 0;
 //! * **holds**: it lies within ±δ;

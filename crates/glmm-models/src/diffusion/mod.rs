@@ -16,6 +16,8 @@
 //! * [`shape`] — what the denoiser and its guide share ([`DiffusionShape`]), checked when a policy
 //!   is built;
 //! * [`diffusion_policy`] — the [`crate::Policy`]: unguided, CG(w), CFG(γ), best-of-N.
+//! * [`unet`] — (issue 31, in progress) diffusion_policy's conditional 1-D U-Net: so far its
+//!   host kernels.
 
 pub(crate) mod action_scaling;
 pub(crate) mod classifier_guidance;
@@ -26,6 +28,9 @@ pub(crate) mod diffusion_policy;
 pub(crate) mod noise_aware_classifier;
 pub(crate) mod noise_schedule;
 pub(crate) mod shape;
+// The U-Net's host kernels (issue 31); the network that uses them comes in a later stage.
+#[cfg_attr(not(test), allow(dead_code))]
+pub(crate) mod unet;
 
 pub use action_scaling::ActionScaling;
 pub use ddim_sampler::DdimConfig;
