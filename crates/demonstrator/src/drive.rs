@@ -97,9 +97,10 @@ impl Recorder {
 /// - Every mode but the deceptive one: from the centroid of the other cubes towards the target, so
 ///   a legible swerve exaggerates the side the target is on. With two cubes this is today's "from
 ///   the other cube" exactly (the centroid of one cube is that cube: the sum of one term divided
-///   by 1). Where the others' centroid lies on the target (the middle cube of an odd row) it has
-///   no side; the direction is then radial, from the robot's base towards the target, so a
-///   legible swerve bows out past the row's line, where no other cube is.
+///   by 1). Where the others' nominal centroid lies on the target (the middle cube of an odd row,
+///   [`glmm_sim::TwoBlockConfig::cube_has_side`]) it has no side; the direction is then radial,
+///   from the robot's base towards the target, so a legible swerve bows out past the row's line,
+///   where no other cube is.
 /// - Deceptive: from the *nearest* other cube towards the target, so its negative amplitude heads
 ///   for that cube first (at two cubes, the other cube: the same vector).
 ///
@@ -136,13 +137,13 @@ fn swerve_direction(
         }
         sum / count.max(1) as f64
     };
-    let (h, side) = horizontal_unit(t - from);
-    // Less than a centimetre from the target (the middle of a row; at two cubes the cubes are
-    // ≥ `min_spacing` apart, so never there): radial instead.
-    if h < 0.01 && cubes.len() > 2 {
+    // The middle cube of an odd row has no side: decided on the nominal layout, not on the
+    // observed (noisy) positions, whose centroid misses the middle cube by the placement noise.
+    // With two cubes every cube has a side, so this never applies.
+    if mode != ApproachMode::Deceptive && cubes.len() > 2 && !env.config().cube_has_side(target) {
         return horizontal_unit(t - Vector3::from(env.config().robot_base)).1;
     }
-    side
+    horizontal_unit(t - from).1
 }
 
 /// Runs one scripted attempt of `plan` in `env` (which is reset with `plan.reset_seed`).
@@ -260,6 +261,34 @@ pub fn demonstrate(
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    #[test]
+    fn the_middle_cube_of_an_odd_row_swerves_radially_whatever_the_noise() {
+        let mut env =
+            TwoBlockEnv::new(glmm_sim::TwoBlockConfig::with_goals(3, "goals").unwrap()).unwrap();
+        let base = Vector3::from(env.config().robot_base);
+        for seed in 0..50 {
+            let obs = env.reset(seed);
+            let t = Vector3::from(obs.cubes[1].pos);
+            let radial = t - base;
+            let radial = Vector3::new(radial.x, radial.y, 0.0).normalize();
+            let legible = swerve_direction(&env, &obs, 1, ApproachMode::Legible);
+            assert!(
+                (legible - radial).norm() < 1e-12,
+                "reset {seed}: {legible:?} vs radial {radial:?}"
+            );
+            // The end cubes keep the side away from the others (±y), and the deceptive swerve
+            // of the middle cube still aims at its nearest neighbour.
+            assert!(swerve_direction(&env, &obs, 0, ApproachMode::Legible).y > 0.9);
+            assert!(swerve_direction(&env, &obs, 2, ApproachMode::Legible).y < -0.9);
+            assert!(
+                swerve_direction(&env, &obs, 1, ApproachMode::Deceptive)
+                    .y
+                    .abs()
+                    > 0.9
+            );
+        }
+    }
 
     #[test]
     fn action_is_clipped_and_scaled() {

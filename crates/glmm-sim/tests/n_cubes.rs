@@ -292,3 +292,15 @@ fn the_n_goal_studys_scene_is_the_preregistered_row_and_two_is_todays() {
         }
     }
 }
+
+#[test]
+fn only_the_middle_cube_of_an_odd_row_has_no_side() {
+    assert!((0..2).all(|k| TwoBlockConfig::default().cube_has_side(k)));
+    for n in [3, 4, 5] {
+        let cfg = TwoBlockConfig::with_goals(n, "goals").unwrap();
+        let sideless: Vec<usize> = (0..n).filter(|&k| !cfg.cube_has_side(k)).collect();
+        let expected: Vec<usize> = if n % 2 == 1 { vec![n / 2] } else { vec![] };
+        assert_eq!(sideless, expected, "N = {n}");
+        assert!(!cfg.cube_has_side(n), "out of range");
+    }
+}

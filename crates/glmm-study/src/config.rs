@@ -495,6 +495,15 @@ impl StudyConfig {
         }
         if let Some(d) = &self.diffusion {
             d.validate(&self.vae_model)?;
+            if d.denoiser.n_goals != self.goals {
+                return bad(
+                    "diffusion.denoiser.n_goals",
+                    format!(
+                        "{} but the study has {} goals",
+                        d.denoiser.n_goals, self.goals
+                    ),
+                );
+            }
         }
         if let Err(e) = self.demonstrator.validate() {
             return match e {

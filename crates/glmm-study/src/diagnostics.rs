@@ -124,7 +124,7 @@ pub fn proposal_diversity(
             p_std += (p.iter().map(|x| (x - pm).powi(2)).sum::<f64>() / n as f64).sqrt();
             // Sideways direction pointing from the other cubes' centroid towards the target
             // (with two cubes: from the other cube). The middle cube of an odd row has no side
-            // (its others' centroid is within a centimetre of it): it adds 0.
+            // (`TwoBlockConfig::cube_has_side`, on the nominal layout): it adds 0.
             let (mut others_y, mut k) = (0.0, 0usize);
             for (c, cube) in obs.cubes.iter().enumerate() {
                 if c != goal {
@@ -133,7 +133,7 @@ pub fn proposal_diversity(
                 }
             }
             let dy = obs.cubes[goal].pos[1] - others_y / k as f64;
-            let away = if n_goals > 2 && dy.abs() < 0.01 {
+            let away = if n_goals > 2 && !env.config().cube_has_side(goal) {
                 0.0
             } else {
                 dy.signum()

@@ -135,6 +135,30 @@ impl TwoBlockConfig {
         }
     }
 
+    /// Whether cube `k`'s nominal position has a side: the nominal centroid of the other cubes
+    /// lies more than 1e-6 m (horizontally) from it. `false` only for the middle cube of an odd
+    /// row (and for `k` out of range); with two cubes always `true`. Decided on the noise-free
+    /// layout, so the placement noise of a reset never changes it.
+    pub fn cube_has_side(&self, k: usize) -> bool {
+        let xy = self.nominal_cube_xy();
+        let Some(t) = xy.get(k) else {
+            return false;
+        };
+        let others = xy.len() - 1;
+        if others == 0 {
+            return false;
+        }
+        let (mut cx, mut cy) = (0.0, 0.0);
+        for (o, p) in xy.iter().enumerate() {
+            if o != k {
+                cx += p[0];
+                cy += p[1];
+            }
+        }
+        let (dx, dy) = (t[0] - cx / others as f64, t[1] - cy / others as f64);
+        (dx * dx + dy * dy).sqrt() > 1e-6
+    }
+
     /// Checks every field, naming the bad one. The joint limits and finger range of a robot loaded
     /// from a URDF are checked by [`TwoBlockEnv::new`](super::TwoBlockEnv::new), which reads it.
     pub fn validate(&self) -> Result<()> {
