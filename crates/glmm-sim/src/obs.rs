@@ -206,17 +206,7 @@ pub const fn obs_dim(n_cubes: usize) -> usize {
 
 /// Key → index range of the flat observation of the default two-cube scene (robosuite
 /// Stack-style keys; = [`obs_layout`]`(2)`).
-pub const OBS_LAYOUT: &[(&str, Range<usize>)] = &[
-    ("robot0_eef_pos", 0..3),
-    ("robot0_eef_quat", 3..7),
-    ("robot0_gripper_qpos", 7..9),
-    ("cubeA_pos", 9..12),
-    ("cubeA_quat", 12..16),
-    ("gripper_to_cubeA", 16..19),
-    ("cubeB_pos", 19..22),
-    ("cubeB_quat", 22..26),
-    ("gripper_to_cubeB", 26..29),
-];
+pub const OBS_LAYOUT: &[(&str, Range<usize>)] = OBS_LAYOUT_MAX.split_at(3 + 3 * 2).0;
 
 /// The layout of [`MAX_CUBES`] cubes: [`OBS_LAYOUT`] with `cubeC` … `cubeE` appended.
 const OBS_LAYOUT_MAX: &[(&str, Range<usize>)] = &[

@@ -2,12 +2,14 @@
 //! README): its FK equals the bundled URDF's, its collision meshes become colliders, and the
 //! two-block task and the button scene run on it.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use glmm_sim::physics::PhysicsWorld;
 use glmm_sim::{
-    Button, ButtonScene, ButtonSceneConfig, Cube, MeshColliders, Obs, RobotConfig,
-    RobotDescription, RobotSource, TwoBlockConfig, TwoBlockEnv, UrdfLoadOptions, VisualMeshes,
+    Button, ButtonScene, ButtonSceneConfig, Cube, MeshColliders, RobotConfig, RobotDescription,
+    RobotSource, TwoBlockConfig, TwoBlockEnv, UrdfLoadOptions, VisualMeshes,
 };
 use nalgebra::Isometry3;
 use rand::{Rng, SeedableRng};
@@ -182,35 +184,6 @@ fn visual_meshes_are_checked_by_default() {
     }
 }
 
-/// P-controller towards `target` (world), gripper command `grip`.
-fn towards(obs: &Obs, target: [f64; 3], grip: f64) -> [f64; 4] {
-    let mut a = [0.0, 0.0, 0.0, grip];
-    for i in 0..3 {
-        a[i] = ((target[i] - obs.robot0_eef_pos[i]) / 0.05).clamp(-1.0, 1.0);
-    }
-    a
-}
-
-fn scripted_pick(env: &mut TwoBlockEnv, seed: u64, cube: Cube) -> Option<Cube> {
-    let mut obs = env.reset(seed);
-    let c = obs.cubes[cube.index()].pos;
-    for (target, grip, n) in [
-        ([c[0], c[1], c[2] + 0.12], -1.0, 40),
-        ([c[0], c[1], c[2] + 0.005], -1.0, 30),
-        ([c[0], c[1], c[2] + 0.005], 1.0, 10),
-        ([c[0], c[1], c[2] + 0.20], 1.0, 30),
-    ] {
-        for _ in 0..n {
-            let r = env.step(&towards(&obs, target, grip)).unwrap();
-            obs = r.obs;
-            if r.success {
-                return r.lifted;
-            }
-        }
-    }
-    None
-}
-
 #[test]
 fn two_block_task_runs_on_the_fixture_robot() {
     let cfg = TwoBlockConfig {
@@ -222,8 +195,14 @@ fn two_block_task_runs_on_the_fixture_robot() {
     let mut bundled = TwoBlockEnv::new(TwoBlockConfig::default()).unwrap();
     // Same kinematics: identical observations right after reset.
     assert_eq!(env.reset(3), bundled.reset(3));
-    assert_eq!(scripted_pick(&mut env, 7, Cube::Red), Some(Cube::Red));
-    assert_eq!(scripted_pick(&mut env, 11, Cube::Green), Some(Cube::Green));
+    assert_eq!(
+        common::scripted_pick(&mut env, 7, Cube::Red, 30),
+        Some(Cube::Red)
+    );
+    assert_eq!(
+        common::scripted_pick(&mut env, 11, Cube::Green, 30),
+        Some(Cube::Green)
+    );
     // Random actions: no panic, deterministic.
     let run = |env: &mut TwoBlockEnv| -> Vec<u64> {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -297,7 +276,10 @@ fn a_base_link_below_the_urdf_root_is_placed_by_robot_base() {
     for i in 0..3 {
         assert!((a.robot0_eef_pos[i] - b.robot0_eef_pos[i]).abs() < 1e-12);
     }
-    assert_eq!(scripted_pick(&mut env, 7, Cube::Red), Some(Cube::Red));
+    assert_eq!(
+        common::scripted_pick(&mut env, 7, Cube::Red, 30),
+        Some(Cube::Red)
+    );
 }
 
 #[test]

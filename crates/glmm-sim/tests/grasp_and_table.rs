@@ -2,10 +2,12 @@
 //! grasp lifts it under both, with primitive and mesh fingers) and link–table penetration
 //! (`TableContact::{Ignore, Report, EndEpisode}`).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use glmm_sim::{
-    Cube, FailureReason, GraspConfig, GraspRule, Obs, RobotConfig, StepResult, TableContact,
+    Cube, FailureReason, GraspConfig, GraspRule, RobotConfig, StepResult, TableContact,
     TableContactConfig, TwoBlockConfig, TwoBlockEnv, UrdfLoadOptions, VisualMeshes,
 };
 
@@ -81,15 +83,6 @@ fn with_rule(robot: RobotConfig, rule: GraspRule) -> TwoBlockConfig {
     }
 }
 
-/// P-controller towards `target` (world), gripper command `grip`.
-fn towards(obs: &Obs, target: [f64; 3], grip: f64) -> [f64; 4] {
-    let mut a = [0.0, 0.0, 0.0, grip];
-    for i in 0..3 {
-        a[i] = ((target[i] - obs.robot0_eef_pos[i]) / 0.05).clamp(-1.0, 1.0);
-    }
-    a
-}
-
 /// Runs phases `(target offset from the cube centre, grip, steps)`; returns the cube lifted
 /// (first success) and the last step.
 fn run(
@@ -105,7 +98,7 @@ fn run(
     for &(d, grip, n) in phases {
         for _ in 0..n {
             let r = env
-                .step(&towards(
+                .step(&common::towards(
                     &obs,
                     [c[0] + d[0], c[1] + d[1], c[2] + d[2]],
                     grip,
@@ -298,7 +291,7 @@ fn into_the_table(env: &mut TwoBlockEnv) -> Vec<StepResult> {
         ([0.0, 0.0, 0.95], 20),
     ] {
         for _ in 0..n {
-            let r = env.step(&towards(&obs, target, -1.0)).unwrap();
+            let r = env.step(&common::towards(&obs, target, -1.0)).unwrap();
             obs = r.obs;
             out.push(r);
         }

@@ -2,6 +2,8 @@
 //! seeded random-action episodes and a scripted pick, recorded at commit 681f8d1 (before the
 //! N-cube scene). Any change to the default task's bits fails here.
 
+mod common;
+
 use glmm_sim::{Obs, TwoBlockConfig, TwoBlockEnv};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -12,14 +14,6 @@ fn fnv(h: &mut u64, bytes: &[u8]) {
         *h ^= *b as u64;
         *h = h.wrapping_mul(0x0100_0000_01b3);
     }
-}
-
-fn towards(obs: &Obs, target: [f64; 3], grip: f64) -> [f64; 4] {
-    let mut a = [0.0, 0.0, 0.0, grip];
-    for i in 0..3 {
-        a[i] = ((target[i] - obs.robot0_eef_pos[i]) / 0.05).clamp(-1.0, 1.0);
-    }
-    a
 }
 
 /// `[obs bits, step-result JSON, state JSON]` hashes.
@@ -59,14 +53,9 @@ fn hashes() -> [u64; 3] {
         let mut obs = env.reset(seed);
         record(&mut h, &env, &obs, None);
         let c = obs.cubes[k].pos;
-        for (target, grip, n) in [
-            ([c[0], c[1], c[2] + 0.12], -1.0, 40),
-            ([c[0], c[1], c[2] + 0.005], -1.0, 30),
-            ([c[0], c[1], c[2] + 0.005], 1.0, 10),
-            ([c[0], c[1], c[2] + 0.20], 1.0, 35),
-        ] {
+        for (target, grip, n) in common::pick_phases(c, 35) {
             for _ in 0..n {
-                let r = env.step(&towards(&obs, target, grip)).unwrap();
+                let r = env.step(&common::towards(&obs, target, grip)).unwrap();
                 let json = serde_json::to_string(&r).unwrap();
                 obs = r.obs;
                 record(&mut h, &env, &obs, Some(json));

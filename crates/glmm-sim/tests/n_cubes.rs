@@ -2,6 +2,8 @@
 //! anything runs, a scripted pick of each commanded cube at N = 3 and 5, ties in `lifted`, the
 //! wider observation and snapshots over N cubes.
 
+mod common;
+
 use glmm_sim::{
     Cube, CubeLayout, EnvState, Error, Obs, Placement, TwoBlockConfig, TwoBlockEnv, obs_dim,
     obs_layout,
@@ -16,37 +18,6 @@ fn row_config(n_cubes: usize, spacing: f64) -> TwoBlockConfig {
         }),
         ..Default::default()
     }
-}
-
-/// P-controller towards `target` (world), gripper command `grip`.
-fn towards(obs: &Obs, target: [f64; 3], grip: f64) -> [f64; 4] {
-    let mut a = [0.0, 0.0, 0.0, grip];
-    for i in 0..3 {
-        a[i] = ((target[i] - obs.robot0_eef_pos[i]) / 0.05).clamp(-1.0, 1.0);
-    }
-    a
-}
-
-/// The scripted pick of `tests/two_block.rs`: above the cube, descend, close, lift. Returns the
-/// first lifted cube on success.
-fn scripted_pick(env: &mut TwoBlockEnv, seed: u64, cube: Cube) -> Option<Cube> {
-    let mut obs = env.reset(seed);
-    let c = obs.cubes[cube.index()].pos;
-    for (target, grip, n) in [
-        ([c[0], c[1], c[2] + 0.12], -1.0, 40),
-        ([c[0], c[1], c[2] + 0.005], -1.0, 30),
-        ([c[0], c[1], c[2] + 0.005], 1.0, 10),
-        ([c[0], c[1], c[2] + 0.20], 1.0, 35),
-    ] {
-        for _ in 0..n {
-            let r = env.step(&towards(&obs, target, grip)).unwrap();
-            obs = r.obs;
-            if r.success {
-                return r.lifted;
-            }
-        }
-    }
-    None
 }
 
 #[test]
@@ -108,7 +79,7 @@ fn the_commanded_cube_is_picked_and_named_at_3_and_5_cubes() {
     for (n, spacing) in [(3, 0.2), (5, 0.15)] {
         let mut env = TwoBlockEnv::new(row_config(n, spacing)).unwrap();
         for (k, &cube) in Cube::first(n).iter().enumerate() {
-            let lifted = scripted_pick(&mut env, 20 + k as u64, cube);
+            let lifted = common::scripted_pick(&mut env, 20 + k as u64, cube, 35);
             assert_eq!(lifted, Some(cube), "n {n}: commanded {cube:?}");
             assert_eq!(env.held(), Some(cube));
             // The others stayed where they were put.
@@ -220,7 +191,7 @@ fn five_cube_snapshots_replay_exactly_and_refuse_another_count() {
         ([c[0], c[1], c[2] + 0.005], 30),
     ] {
         for _ in 0..n {
-            obs = env.step(&towards(&obs, target, -1.0)).unwrap().obs;
+            obs = env.step(&common::towards(&obs, target, -1.0)).unwrap().obs;
         }
     }
     let s = env.state();

@@ -1,18 +1,11 @@
 //! Behaviour of the two-block task across modules: scripted grasp, pushing, determinism,
 //! replay, and action validation.
 
-use glmm_sim::{Cube, Obs, TwoBlockConfig, TwoBlockEnv};
+mod common;
+
+use glmm_sim::{Cube, TwoBlockConfig, TwoBlockEnv};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-/// P-controller towards `target` (world), gripper command `grip`.
-fn towards(obs: &Obs, target: [f64; 3], grip: f64) -> [f64; 4] {
-    let mut a = [0.0, 0.0, 0.0, grip];
-    for i in 0..3 {
-        a[i] = ((target[i] - obs.robot0_eef_pos[i]) / 0.05).clamp(-1.0, 1.0);
-    }
-    a
-}
 
 /// Scripted pick of `cube`: returns the actions used and whether/which cube was lifted.
 fn scripted_pick(env: &mut TwoBlockEnv, seed: u64, cube: Cube) -> (Vec<[f64; 4]>, Option<Cube>) {
@@ -20,16 +13,11 @@ fn scripted_pick(env: &mut TwoBlockEnv, seed: u64, cube: Cube) -> (Vec<[f64; 4]>
     let c = obs.cubes[cube.index()].pos;
     let mut actions = Vec::new();
     let mut lifted = None;
-    let phases: [([f64; 3], f64, usize); 5] = [
-        ([c[0], c[1], c[2] + 0.12], -1.0, 40),  // above the cube, open
-        ([c[0], c[1], c[2] + 0.005], -1.0, 30), // descend
-        ([c[0], c[1], c[2] + 0.005], 1.0, 10),  // close
-        ([c[0], c[1], c[2] + 0.20], 1.0, 30),   // lift
-        ([c[0], c[1], c[2] + 0.20], 1.0, 5),
-    ];
+    // the lift's 35 steps run past the first success (the tests look at the held cube)
+    let phases = common::pick_phases(c, 35);
     for (target, grip, n) in phases {
         for _ in 0..n {
-            let a = towards(&obs, target, grip);
+            let a = common::towards(&obs, target, grip);
             actions.push(a);
             let r = env.step(&a).unwrap();
             obs = r.obs;
@@ -93,7 +81,7 @@ fn sweeping_the_closed_hand_through_a_cube_pushes_it() {
         ([c0[0] + 0.10, c0[1], c0[2] + 0.0], 40),
     ] {
         for _ in 0..n {
-            obs = env.step(&towards(&obs, target, 1.0)).unwrap().obs;
+            obs = env.step(&common::towards(&obs, target, 1.0)).unwrap().obs;
         }
     }
     let c1 = obs.cubes[0].pos;
@@ -126,7 +114,7 @@ fn scripted_rollout(env: &mut TwoBlockEnv, seed: u64) -> Vec<Vec<f64>> {
         ([c[0] + 0.2, c[1], c[2] + 0.1], 1.0, 30),
     ] {
         for _ in 0..n {
-            obs = env.step(&towards(&obs, t, g)).unwrap().obs;
+            obs = env.step(&common::towards(&obs, t, g)).unwrap().obs;
             out.push(obs.to_flat());
         }
     }
@@ -166,7 +154,7 @@ fn set_state_replays_exactly() {
     let c = obs.cubes[0].pos;
     for _ in 0..45 {
         obs = env
-            .step(&towards(&obs, [c[0], c[1], c[2]], -1.0))
+            .step(&common::towards(&obs, [c[0], c[1], c[2]], -1.0))
             .unwrap()
             .obs;
     }

@@ -354,9 +354,12 @@ impl StudyConfig {
 
     /// [`Self::resolve_goals`] and the widths of every model set for `goals`: what `--goals N`
     /// does (`vae_model.obs_dim`, and the diffusion actor's `obs_dim` and `n_goals` when it runs).
+    /// On an error (a count outside 2 ..= 5) the config is left as it was.
     pub fn set_goals(&mut self, goals: usize) -> Result<()> {
-        self.goals = goals;
-        self.resolve_goals()?;
+        let mut next = self.clone();
+        next.goals = goals;
+        next.resolve_goals()?;
+        *self = next;
         let obs_dim = glmm_sim::obs_dim(goals);
         self.vae_model.obs_dim = obs_dim;
         if let Some(d) = &mut self.diffusion {

@@ -42,8 +42,7 @@ pub use resume::{
     Resume, config_differences,
 };
 pub use rollouts::{
-    Failure, Rollout, RolloutSeeds, Runs, replay_columns, run_episode, run_rollouts, study_env,
-    success_rate,
+    Failure, Rollout, RolloutSeeds, Runs, run_episode, run_rollouts, study_env, success_rate,
 };
 pub use study::{StudyModels, Timings, run_study, train_all};
 pub use summary::{Orderings, PaperNumbers, Summary};

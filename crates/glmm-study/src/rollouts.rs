@@ -20,13 +20,6 @@ use super::policies::{Algorithm, RolloutPolicy};
 use super::seeds::{self, Stream};
 use crate::error::Result;
 
-/// Columns of a replay frame of a scene with `n_cubes` cubes: the joint angles (rad), the finger
-/// opening (m), each cube's centre (m) and orientation quaternion `[x, y, z, w]`
-/// ([`legible_replay::columns`]).
-pub fn replay_columns(n_cubes: usize) -> Vec<String> {
-    legible_replay::columns(n_cubes)
-}
-
 /// Why an episode did not lift a cube.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 #[serde(rename_all = "snake_case")]
@@ -76,7 +69,7 @@ pub struct Rollout {
     #[serde(default)]
     pub failure: Option<Failure>,
     /// The replay: `steps + 1` frames (the state before each action, then after the last) of
-    /// [`replay_columns`]`(goals.len())` values each, frame after frame; written to
+    /// [`legible_replay::columns`]`(goals.len())` values each, frame after frame; written to
     /// `replays.safetensors` (`legible_replay`), not to `rollouts.json`.
     #[serde(skip)]
     pub frames: Vec<f64>,

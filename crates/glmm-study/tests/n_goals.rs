@@ -117,12 +117,14 @@ fn disagreeing_goal_counts_are_refused_before_anything_is_written() {
     // Out of range.
     for n in [0, 1, 6] {
         let mut c = common::tiny(&out);
+        let before = c.clone();
         match c.set_goals(n) {
             Err(Error::Sim(glmm_sim::Error::CubeCount { field, found, .. })) => {
                 assert_eq!((field, found), ("goals", n));
             }
             other => panic!("goals {n}: {other:?}"),
         }
+        assert_eq!(c, before, "a refused set_goals leaves the config as it was");
         c.goals = n;
         match glmm_study::run(&c) {
             Err(Error::InvalidConfig { field, reason }) => {
