@@ -266,7 +266,14 @@ impl TrainableModel for LegibilityClassifier {
     const KIND: &'static str = "legibility_classifier";
     forward_to_inherent!();
     fn check_set(cfg: &ClassifierConfig, set: &TrainingSet) -> Result<()> {
-        check_window("classifier", cfg.obs_dim, cfg.action_dim, cfg.horizon, set)?;
+        check_window(
+            "classifier",
+            cfg.obs_dim,
+            cfg.action_dim,
+            cfg.horizon,
+            1,
+            set,
+        )?;
         dim_check(
             "classifier.n_goals vs training set",
             cfg.n_goals,

@@ -319,7 +319,7 @@ impl TrainableModel for Vae {
     const KIND: &'static str = "vae";
     forward_to_inherent!();
     fn check_set(cfg: &VaeConfig, set: &TrainingSet) -> Result<()> {
-        check_window("vae", cfg.obs_dim, cfg.action_dim, cfg.horizon, set)?;
+        check_window("vae", cfg.obs_dim, cfg.action_dim, cfg.horizon, 1, set)?;
         if cfg.goal_dim != 0 {
             dim_check(
                 "vae.goal_dim vs training set n_goals",

@@ -1,11 +1,20 @@
-//! Training windows: (s_t, a_t … a_{t+T_p−1}, target) triples cut from demonstrations, with the
-//! observation normalisation statistics of the training set.
+//! Training windows: (s_{t−T_o+1} … s_t, a_{t−T_o+1} … a_{t−T_o+T_p}, target) triples cut from
+//! demonstrations, with the observation normalisation statistics of the training set.
+//!
+//! T_o is the observation horizon ([`WindowConfig::obs_horizon`], diffusion_policy's
+//! `n_obs_steps`, Chi et al. 2023) and T_p the prediction horizon ([`WindowConfig::horizon`],
+//! their H); the action window starts with the oldest observed step, as theirs does. With the
+//! default T_o = 1 a window is (s_t, a_t … a_{t+T_p−1}, target). One window is cut per time step
+//! t of every demo.
 //!
 //! Demos arrive as in-memory arrays (the robomimic HDF5 file format is handled by the root
 //! package). A window that runs past a demo's end repeats the demo's last action (robomimic's
-//! sequence padding). Observations are normalised with the training set's per-dimension mean and
-//! standard deviation (std floored at [`ObsNormaliser::STD_FLOOR`]); actions are not normalised
-//! (they already live in [−1, 1], matching the decoder's tanh).
+//! sequence padding); with T_o > 1 one that starts before the demo repeats its first observation
+//! and its first action (diffusion_policy's edge padding): every index is clamped to [0, T−1].
+//! Observations are normalised with the training set's per-dimension mean and standard deviation
+//! (std floored at [`ObsNormaliser::STD_FLOOR`]) and the T_o rows of a window concatenated, oldest
+//! first, into one row T_o · obs_dim wide ([`TrainingSet::obs_row_dim`]); actions are not
+//! normalised (they already live in [−1, 1], matching the decoder's tanh).
 
 use serde::{Deserialize, Serialize};
 
@@ -93,6 +102,14 @@ pub struct WindowConfig {
     pub action_dim: usize,
     /// Number of goals (one-hot width for G-VAE and classifier output width). Paper: 2.
     pub n_goals: usize,
+    /// Observation horizon T_o (observations per window, s_{t−T_o+1} … s_t; module docs).
+    /// diffusion_policy: 2. Default 1, and then left out of the JSON, so configs, fingerprints
+    /// and checkpoints from before it existed are unchanged.
+    #[serde(
+        default = "WindowConfig::default_obs_horizon",
+        skip_serializing_if = "WindowConfig::is_default_obs_horizon"
+    )]
+    pub obs_horizon: usize,
 }
 
 impl Default for WindowConfig {
@@ -101,11 +118,20 @@ impl Default for WindowConfig {
             horizon: 10,
             action_dim: 4,
             n_goals: 2,
+            obs_horizon: Self::default_obs_horizon(),
         }
     }
 }
 
 impl WindowConfig {
+    fn default_obs_horizon() -> usize {
+        1
+    }
+
+    fn is_default_obs_horizon(v: &usize) -> bool {
+        *v == Self::default_obs_horizon()
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         if self.horizon == 0 {
@@ -116,6 +142,9 @@ impl WindowConfig {
         }
         if self.n_goals < 2 {
             return Err(invalid_config("windows.n_goals", "must be ≥ 2"));
+        }
+        if self.obs_horizon == 0 {
+            return Err(invalid_config("windows.obs_horizon", "must be ≥ 1"));
         }
         Ok(())
     }
@@ -271,18 +300,28 @@ impl TrainingSet {
         let d = normaliser.dim();
         let a = windows.action_dim;
         let hp = windows.horizon;
+        // the window at t starts at step t − (T_o − 1) (clamped at 0 by saturating_sub)
+        let back = windows.obs_horizon - 1;
         let mut obs = Vec::new();
         let mut actions = Vec::new();
         let mut targets = Vec::new();
         let mut row = Vec::with_capacity(d);
+        let mut demo_rows = Vec::new();
         for (i, demo) in demos.iter().enumerate() {
             Self::check_demo(i, demo, d, windows)?;
             let t_len = demo.obs.len() / d;
+            demo_rows.clear();
             for t in 0..t_len {
                 normaliser.normalise_into(&demo.obs[t * d..(t + 1) * d], &mut row)?;
-                obs.extend_from_slice(&row);
-                for k in 0..hp {
-                    let tk = (t + k).min(t_len - 1);
+                demo_rows.extend_from_slice(&row);
+            }
+            for t in 0..t_len {
+                for j in t..=t + back {
+                    let tj = j.saturating_sub(back);
+                    obs.extend_from_slice(&demo_rows[tj * d..(tj + 1) * d]);
+                }
+                for k in t..t + hp {
+                    let tk = k.saturating_sub(back).min(t_len - 1);
                     actions.extend(demo.actions[tk * a..(tk + 1) * a].iter().map(|&v| v as f32));
                 }
                 targets.push(demo.target as u32);
@@ -343,9 +382,15 @@ impl TrainingSet {
         self.targets.is_empty()
     }
 
-    /// Observation width.
+    /// Width of one observation (the normaliser's; a window holds
+    /// [`WindowConfig::obs_horizon`] of them).
     pub fn obs_dim(&self) -> usize {
         self.normaliser.dim()
+    }
+
+    /// Width of a window's observation row: obs_horizon × obs_dim (= obs_dim with T_o = 1).
+    pub fn obs_row_dim(&self) -> usize {
+        self.windows.obs_horizon * self.obs_dim()
     }
 
     /// The window configuration.
@@ -363,9 +408,11 @@ impl TrainingSet {
         &self.normaliser
     }
 
-    /// Window `i`: (normalised s_t, flattened a_t…a_{t+T_p−1}, target).
+    /// Window `i`: (normalised s_{t−T_o+1}…s_t concatenated, [`TrainingSet::obs_row_dim`]
+    /// wide; flattened a_{t−T_o+1}…a_{t−T_o+T_p}; target). With T_o = 1: (s_t, a_t…a_{t+T_p−1},
+    /// target).
     pub fn window(&self, i: usize) -> (&[f32], &[f32], usize) {
-        let d = self.obs_dim();
+        let d = self.obs_row_dim();
         let w = self.windows.window_dim();
         (
             &self.obs[i * d..(i + 1) * d],
@@ -374,9 +421,10 @@ impl TrainingSet {
         )
     }
 
-    /// Gathers the rows `idx` into flat (obs, actions, targets) buffers.
+    /// Gathers the rows `idx` into flat (obs, actions, targets) buffers (obs rows
+    /// [`TrainingSet::obs_row_dim`] wide).
     pub(crate) fn gather(&self, idx: &[usize]) -> (Vec<f32>, Vec<f32>, Vec<u32>) {
-        let d = self.obs_dim();
+        let d = self.obs_row_dim();
         let w = self.windows.window_dim();
         let mut o = Vec::with_capacity(idx.len() * d);
         let mut a = Vec::with_capacity(idx.len() * w);
@@ -409,6 +457,7 @@ mod tests {
             horizon: 3,
             action_dim: 2,
             n_goals: 2,
+            ..Default::default()
         };
         let set = TrainingSet::from_demos(&[demo], &layout(), &w).unwrap();
         assert_eq!(set.len(), 3);
@@ -454,5 +503,248 @@ mod tests {
             layout().ensure_same(&other),
             Err(Error::LayoutMismatch { .. })
         ));
+    }
+
+    /// The demo of `windows_repeat_last_action_and_normalise`: s_0, s_1, s_2 normalise to
+    /// (−z, −z, 0), (0, 0, 0), (z, z, 0) with z = √1.5.
+    fn three_step_demo() -> Demo {
+        Demo {
+            obs: vec![0.0, 0.0, 5.0, 2.0, 4.0, 5.0, 4.0, 8.0, 5.0],
+            actions: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+            target: 1,
+        }
+    }
+
+    fn config(horizon: usize, obs_horizon: usize) -> WindowConfig {
+        WindowConfig {
+            horizon,
+            action_dim: 2,
+            n_goals: 2,
+            obs_horizon,
+        }
+    }
+
+    /// The normalised rows of `three_step_demo`, computed as the normaliser does.
+    fn three_step_rows() -> [[f32; 3]; 3] {
+        let z0 = (2.0 / (8.0f64 / 3.0).sqrt()) as f32;
+        let z1 = (4.0 / (32.0f64 / 3.0).sqrt()) as f32;
+        [[-z0, -z1, 0.0], [0.0, 0.0, 0.0], [z0, z1, 0.0]]
+    }
+
+    #[test]
+    fn obs_horizon_one_is_the_old_window() {
+        let set = TrainingSet::from_demos(&[three_step_demo()], &layout(), &config(3, 1)).unwrap();
+        assert_eq!(
+            config(3, 1),
+            WindowConfig {
+                horizon: 3,
+                action_dim: 2,
+                n_goals: 2,
+                ..Default::default()
+            }
+        );
+        assert_eq!((set.obs_dim(), set.obs_row_dim()), (3, 3));
+        let [s0, s1, s2] = three_step_rows();
+        let (o, a, t) = set.gather(&[0, 1, 2]);
+        assert_eq!(o, [s0, s1, s2].concat());
+        // a_t, a_{t+1}, a_{t+2}, clamped at a_2
+        assert_eq!(
+            a,
+            [
+                [0.1f32, 0.2, 0.3, 0.4, 0.5, 0.6],
+                [0.3, 0.4, 0.5, 0.6, 0.5, 0.6],
+                [0.5, 0.6, 0.5, 0.6, 0.5, 0.6]
+            ]
+            .concat()
+        );
+        assert_eq!(t, [1, 1, 1]);
+    }
+
+    #[test]
+    fn obs_horizon_two_repeats_the_first_observation_and_starts_one_step_back() {
+        let set = TrainingSet::from_demos(&[three_step_demo()], &layout(), &config(3, 2)).unwrap();
+        assert_eq!(set.len(), 3);
+        assert_eq!((set.obs_dim(), set.obs_row_dim()), (3, 6));
+        let [s0, s1, s2] = three_step_rows();
+        // s_{t−1} (s_0 repeated at t = 0), s_t
+        let obs = [[s0, s0].concat(), [s0, s1].concat(), [s1, s2].concat()];
+        // a_{t−1} (a_0 at t = 0), a_t, a_{t+1} (a_2 at t = 2)
+        let actions = [
+            [0.1f32, 0.2, 0.1, 0.2, 0.3, 0.4],
+            [0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+            [0.3, 0.4, 0.5, 0.6, 0.5, 0.6],
+        ];
+        for t in 0..3 {
+            let (o, a, target) = set.window(t);
+            assert_eq!(o, obs[t].as_slice(), "obs of window {t}");
+            assert_eq!(a, actions[t].as_slice(), "actions of window {t}");
+            assert_eq!(target, 1);
+        }
+        let (o, a, _) = set.gather(&[2, 0]);
+        assert_eq!(o, [obs[2].clone(), obs[0].clone()].concat());
+        assert_eq!(a, [actions[2], actions[0]].concat());
+        let batch = crate::Batch::gather(&set, &[2, 0]).unwrap();
+        assert_eq!(batch.obs.dims(), &[2, 6]);
+        assert_eq!(batch.actions.dims(), &[2, 6]);
+        // the statistics do not depend on T_o
+        let one = TrainingSet::from_demos(&[three_step_demo()], &layout(), &config(3, 1)).unwrap();
+        assert_eq!(set.normaliser(), one.normaliser());
+    }
+
+    #[test]
+    fn default_json_is_unchanged_and_old_json_parses() {
+        let json = serde_json::to_string(&WindowConfig::default()).unwrap();
+        assert_eq!(json, r#"{"horizon":10,"action_dim":4,"n_goals":2}"#);
+        let old: WindowConfig =
+            serde_json::from_str(r#"{"horizon":3,"action_dim":2,"n_goals":2}"#).unwrap();
+        assert_eq!(old, config(3, 1));
+        let two = serde_json::to_string(&config(3, 2)).unwrap();
+        assert_eq!(
+            two,
+            r#"{"horizon":3,"action_dim":2,"n_goals":2,"obs_horizon":2}"#
+        );
+        assert_eq!(
+            serde_json::from_str::<WindowConfig>(&two).unwrap(),
+            config(3, 2)
+        );
+        assert!(serde_json::from_str::<WindowConfig>(r#"{"obs_horizn":2}"#).is_err());
+    }
+
+    #[test]
+    fn zero_obs_horizon_is_a_named_error() {
+        let e = config(3, 0).validate().unwrap_err();
+        assert!(
+            matches!(&e, Error::InvalidConfig { field, .. } if field == "windows.obs_horizon"),
+            "{e}"
+        );
+        let e =
+            TrainingSet::from_demos(&[three_step_demo()], &layout(), &config(3, 0)).unwrap_err();
+        assert!(e.to_string().contains("windows.obs_horizon"), "{e}");
+    }
+
+    #[test]
+    fn the_four_models_refuse_an_obs_horizon_above_one() {
+        use crate::TrainableModel;
+        let set = TrainingSet::from_demos(&[three_step_demo()], &layout(), &config(3, 2)).unwrap();
+        let one = TrainingSet::from_demos(&[three_step_demo()], &layout(), &config(3, 1)).unwrap();
+        fn refuses<M: TrainableModel>(
+            cfg: M::Config,
+            one: &TrainingSet,
+            set: &TrainingSet,
+            name: &str,
+        ) {
+            M::check_set(&cfg, one).unwrap();
+            let e = M::check_set(&cfg, set).unwrap_err();
+            assert!(
+                matches!(&e, Error::DimensionMismatch { what, expected: 1, found: 2 }
+                    if what == &format!("{name}.obs_horizon vs training set")),
+                "{e}"
+            );
+        }
+        refuses::<crate::Vae>(
+            crate::VaeConfig {
+                obs_dim: 3,
+                action_dim: 2,
+                horizon: 3,
+                goal_dim: 2,
+                ..Default::default()
+            },
+            &one,
+            &set,
+            "vae",
+        );
+        refuses::<crate::LegibilityClassifier>(
+            crate::ClassifierConfig {
+                obs_dim: 3,
+                action_dim: 2,
+                horizon: 3,
+                n_goals: 2,
+                ..Default::default()
+            },
+            &one,
+            &set,
+            "classifier",
+        );
+        refuses::<crate::Denoiser>(
+            crate::DenoiserConfig {
+                obs_dim: 3,
+                action_dim: 2,
+                horizon: 3,
+                n_goals: 2,
+                ..Default::default()
+            },
+            &one,
+            &set,
+            "denoiser",
+        );
+        refuses::<crate::NoiseAwareClassifier>(
+            crate::NoiseAwareClassifierConfig {
+                obs_dim: 3,
+                action_dim: 2,
+                horizon: 3,
+                n_goals: 2,
+                ..Default::default()
+            },
+            &one,
+            &set,
+            "noise_aware_classifier",
+        );
+    }
+
+    mod proptests {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// Demos of lengths `lens` over `layout()` with distinct values, two actions wide.
+        fn demos(lens: &[usize]) -> Vec<Demo> {
+            lens.iter()
+                .enumerate()
+                .map(|(i, &len)| Demo {
+                    obs: (0..len * 3).map(|k| (i * 100 + k) as f64 * 0.37).collect(),
+                    actions: (0..len * 2).map(|k| (i * 100 + k) as f64 * 0.01).collect(),
+                    target: i % 2,
+                })
+                .collect()
+        }
+
+        proptest! {
+            #[test]
+            fn windows_hold_the_clamped_steps(
+                lens in prop::collection::vec(1usize..7, 1..4),
+                horizon in 1usize..5,
+                obs_horizon in 1usize..4,
+            ) {
+                let demos = demos(&lens);
+                let set = TrainingSet::from_demos(&demos, &layout(), &config(horizon, obs_horizon))
+                    .unwrap();
+                let one = TrainingSet::from_demos(&demos, &layout(), &config(horizon, 1)).unwrap();
+                prop_assert_eq!(set.len(), lens.iter().sum::<usize>());
+                prop_assert_eq!(set.normaliser(), one.normaliser());
+                let (d, back) = (3, obs_horizon - 1);
+                let mut i = 0;
+                for (demo, &len) in demos.iter().zip(&lens) {
+                    for t in 0..len {
+                        let (o, a, target) = set.window(i);
+                        prop_assert_eq!(o.len(), obs_horizon * d);
+                        prop_assert_eq!(a.len(), horizon * 2);
+                        prop_assert_eq!(target, demo.target);
+                        // observation block j is the To = 1 row of step max(t − back + j, 0)
+                        for j in 0..obs_horizon {
+                            let s = (t + j).saturating_sub(back);
+                            prop_assert_eq!(&o[j * d..(j + 1) * d], one.window(i - t + s).0);
+                        }
+                        // the last block is s_t
+                        prop_assert_eq!(&o[back * d..], one.window(i).0);
+                        for k in 0..horizon {
+                            let s = (t + k).saturating_sub(back).min(len - 1);
+                            let want: Vec<f32> =
+                                demo.actions[s * 2..s * 2 + 2].iter().map(|&v| v as f32).collect();
+                            prop_assert_eq!(&a[k * 2..k * 2 + 2], want.as_slice());
+                        }
+                        i += 1;
+                    }
+                }
+            }
+        }
     }
 }

@@ -24,6 +24,7 @@ fn windows() -> WindowConfig {
         horizon: 1,
         action_dim: 2,
         n_goals: 2,
+        ..Default::default()
     }
 }
 

@@ -46,6 +46,7 @@ fn windows(n: usize) -> WindowConfig {
         horizon: HORIZON,
         action_dim: ACTION_DIM,
         n_goals: n,
+        ..Default::default()
     }
 }
 

@@ -9,7 +9,7 @@
 
 use std::collections::BTreeMap;
 
-use glmm_models::{LegibilityClassifier, Trained, TrainingSet};
+use glmm_models::{LegibilityClassifier, TrainableModel, Trained, TrainingSet};
 use robomimic::Dataset;
 use serde::{Deserialize, Serialize};
 
@@ -239,7 +239,8 @@ fn demo_thirds(demo_lengths: &[usize]) -> Vec<usize> {
 /// `demo_lengths` are the demos' step counts and `modes` their demonstrator modes, in that order).
 ///
 /// # Errors
-/// An empty set, or demo lengths or modes that do not match the set.
+/// An empty set, demo lengths or modes that do not match the set, or a set the classifier does
+/// not fit (widths, horizon, one observation per window).
 pub fn measure(
     clf: &Trained<LegibilityClassifier>,
     set: &TrainingSet,
@@ -258,6 +259,7 @@ pub fn measure(
         }
         .into());
     }
+    <LegibilityClassifier as TrainableModel>::check_set(clf.model.config(), set)?;
     let window_mode: Vec<Option<&str>> = demo_lengths
         .iter()
         .zip(modes)

@@ -222,6 +222,7 @@ pub(crate) fn windows(demos: &StudyDemos, horizon: usize) -> WindowConfig {
         horizon,
         action_dim: demos.action_dim,
         n_goals: demos.n_goals,
+        ..Default::default()
     }
 }
 

@@ -321,6 +321,7 @@ pub mod checkpoint_fixture {
             horizon: 2,
             action_dim: 2,
             n_goals: 2,
+            ..Default::default()
         }
     }
 

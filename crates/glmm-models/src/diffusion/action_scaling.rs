@@ -36,7 +36,8 @@ impl ActionScaling {
     pub const RANGE_EPS: f64 = 1e-4;
 
     /// The range of every action of `set`'s windows (one row per time step and window offset,
-    /// so the padded ends of demos count as the demos' last actions, as in training).
+    /// so the padded ends of demos count as the demos' last actions and, with
+    /// [`crate::WindowConfig::obs_horizon`] > 1, the padded starts as their first, as in training).
     pub fn fit(set: &TrainingSet) -> Result<Self> {
         let a = set.windows().action_dim;
         let mut min = vec![f64::INFINITY; a];
@@ -152,6 +153,7 @@ mod tests {
             action_dim: 2,
             horizon: 3,
             n_goals: 2,
+            ..Default::default()
         };
         TrainingSet::from_demos(&[demo], &layout, &windows).unwrap()
     }

@@ -167,7 +167,7 @@ impl TrainableModel for Denoiser {
     const KIND: &'static str = "diffusion_denoiser";
     forward_to_inherent!();
     fn check_set(cfg: &DenoiserConfig, set: &TrainingSet) -> Result<()> {
-        check_window("denoiser", cfg.obs_dim, cfg.action_dim, cfg.horizon, set)?;
+        check_window("denoiser", cfg.obs_dim, cfg.action_dim, cfg.horizon, 1, set)?;
         dim_check(
             "denoiser.n_goals vs training set",
             cfg.n_goals,

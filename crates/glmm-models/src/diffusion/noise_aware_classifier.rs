@@ -207,7 +207,7 @@ impl TrainableModel for NoiseAwareClassifier {
     forward_to_inherent!();
     fn check_set(cfg: &NoiseAwareClassifierConfig, set: &TrainingSet) -> Result<()> {
         let model = "noise_aware_classifier";
-        check_window(model, cfg.obs_dim, cfg.action_dim, cfg.horizon, set)?;
+        check_window(model, cfg.obs_dim, cfg.action_dim, cfg.horizon, 1, set)?;
         dim_check(
             &format!("{model}.n_goals vs training set"),
             cfg.n_goals,

@@ -13,7 +13,8 @@ use crate::windows::TrainingSet;
 /// A minibatch as candle tensors.
 #[derive(Clone, Debug)]
 pub struct Batch {
-    /// (B, obs_dim) normalised observations.
+    /// (B, obs_row_dim) normalised observations ([`TrainingSet::obs_row_dim`]: obs_horizon
+    /// of them per row).
     pub obs: Tensor,
     /// (B, window_dim) action windows.
     pub actions: Tensor,
@@ -30,7 +31,7 @@ impl Batch {
         let b = idx.len();
         let dev = Device::Cpu;
         Ok(Self {
-            obs: Tensor::from_vec(o, (b, set.obs_dim()), &dev)?,
+            obs: Tensor::from_vec(o, (b, set.obs_row_dim()), &dev)?,
             actions: Tensor::from_vec(a, (b, set.windows().window_dim()), &dev)?,
             goal_one_hot: one_hot(&t, set.windows().n_goals)?,
             targets: Tensor::from_vec(t, b, &dev)?,
@@ -115,13 +116,15 @@ macro_rules! forward_to_inherent {
 }
 pub(crate) use forward_to_inherent;
 
-/// Checks a model's observation width, action width and T_p against a training set; errors
-/// name `{model}.{field} vs training set`.
+/// Checks a model's observation width (per step), action width, T_p and T_o (observations per
+/// window) against a training set; errors name `{model}.{field} vs training set`. The crate's
+/// four models take one observation (T_o = 1).
 pub(crate) fn check_window(
     model: &str,
     obs_dim: usize,
     action_dim: usize,
     horizon: usize,
+    obs_horizon: usize,
     set: &TrainingSet,
 ) -> Result<()> {
     let w = set.windows();
@@ -129,6 +132,7 @@ pub(crate) fn check_window(
         ("obs_dim", obs_dim, set.obs_dim()),
         ("action_dim", action_dim, w.action_dim),
         ("horizon", horizon, w.horizon),
+        ("obs_horizon", obs_horizon, w.obs_horizon),
     ] {
         dim_check(&format!("{model}.{f} vs training set"), expected, found)?;
     }

@@ -14,6 +14,7 @@ pub(crate) fn windows() -> WindowConfig {
         horizon: 3,
         action_dim: 2,
         n_goals: 2,
+        ..Default::default()
     }
 }
 
