@@ -200,13 +200,6 @@ pub(crate) fn host_xent_and_grads(
     flush_subnormals: bool,
     scratch: &mut ClassifierScratch,
 ) -> Result<f64> {
-    let ex = |x: f32| {
-        if flush_subnormals {
-            exp_or_zero(x)
-        } else {
-            x.exp()
-        }
-    };
     let (od, w, n) = (cfg.obs_dim, cfg.horizon * cfg.action_dim, cfg.n_goals);
     if obs.len() != rows * od || actions.len() != rows * w || targets.len() != rows {
         return Err(invalid_input(
@@ -231,11 +224,53 @@ pub(crate) fn host_xent_and_grads(
         x.extend_from_slice(&actions[r * w..(r + 1) * w]);
     }
     mlp_forward(&layers, rows, tape);
+    let mut dy = Vec::new();
     let inv_rows = 1.0 / rows as f32;
+    let loss = xent_logit_grads(&tape.out, targets, n, flush_subnormals, inv_rows, &mut dy)?;
+    grads.resize_with(host.len(), Vec::new);
+    let (mut gw, mut gb) = split_wb(grads);
+    mlp_backward(&layers, tape, rows, dy, &mut gw, &mut gb, false);
+    Ok(loss)
+}
+
+/// The mean softmax cross-entropy of `logits` (B × n) against `targets`, and `scale` times its
+/// per-row gradient with respect to the logits, `(p − onehot(t))·scale`, into `dy`
+/// (overwritten): `scale = 1/B` is the mean loss's gradient, `scale = −1` the gradient of
+/// `log p_t` (guidance). With
+/// `flush_subnormals`, probabilities below [`TINY`] count as 0 and gradient entries below it are
+/// zeroed; without, plain IEEE. The one softmax cross-entropy of the crate's classifiers.
+pub(crate) fn xent_logit_grads(
+    logits: &[f32],
+    targets: &[u32],
+    n: usize,
+    flush_subnormals: bool,
+    scale: f32,
+    dy: &mut Vec<f32>,
+) -> Result<f64> {
+    let ex = |x: f32| {
+        if flush_subnormals {
+            exp_or_zero(x)
+        } else {
+            x.exp()
+        }
+    };
+    let rows = targets.len();
+    if n == 0 || logits.len() != rows * n {
+        return Err(invalid_input(
+            "classifier logits",
+            format!("{} values for {rows} rows of {n} goals", logits.len()),
+        ));
+    }
+    if let Some(t) = targets.iter().find(|&&t| t as usize >= n) {
+        return Err(invalid_input(
+            "classifier targets",
+            format!("goal {t} ≥ n_goals {n}"),
+        ));
+    }
     let mut loss = 0f64;
-    let mut dy = vec![0f32; rows * n];
-    for ((logits, d), &t) in tape
-        .out
+    dy.clear();
+    dy.resize(rows * n, 0.0);
+    for ((logits, d), &t) in logits
         .chunks_exact(n)
         .zip(dy.chunks_exact_mut(n))
         .zip(targets)
@@ -246,7 +281,7 @@ pub(crate) fn host_xent_and_grads(
         loss += (lse - logits[t as usize]) as f64;
         for (c, (dc, &x)) in d.iter_mut().zip(logits).enumerate() {
             let p = ex(x - lse);
-            let g = (p - if c == t as usize { 1.0 } else { 0.0 }) * inv_rows;
+            let g = (p - if c == t as usize { 1.0 } else { 0.0 }) * scale;
             *dc = if flush_subnormals {
                 flush_below(g, TINY)
             } else {
@@ -254,9 +289,6 @@ pub(crate) fn host_xent_and_grads(
             };
         }
     }
-    grads.resize_with(host.len(), Vec::new);
-    let (mut gw, mut gb) = split_wb(grads);
-    mlp_backward(&layers, tape, rows, dy, &mut gw, &mut gb, false);
     Ok(loss / rows as f64)
 }
 

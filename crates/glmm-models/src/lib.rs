@@ -24,9 +24,11 @@ pub use adam::{Adam, AdamConfig};
 pub use bf16::{Bf16Backend, Bf16Mlp, Bf16MlpScratch, bf16_backend};
 pub use checkpoint::{load_trained, load_trained_expecting};
 pub use diffusion::{
-    ActionScaling, DdimConfig, Denoiser, DenoiserConfig, DenoiserScratch, DiffusionPlan,
-    DiffusionPolicy, DiffusionPolicyConfig, DiffusionShape, Guidance, NoiseAwareClassifier,
-    NoiseAwareClassifierConfig, NoiseSchedule, NoiseScheduleConfig,
+    ActionScaling, DdimConfig, Denoiser, DenoiserConfig, DenoiserScratch, DenoiserSource,
+    DiffusionPlan, DiffusionPolicy, DiffusionPolicyConfig, DiffusionShape, Guidance, GuideSource,
+    HostEps, HostGuide, NoiseAwareClassifier, NoiseAwareClassifierConfig, NoiseSchedule,
+    NoiseScheduleConfig, UnetClassifierConfig, UnetClassifierScratch, UnetConfig, UnetDenoiser,
+    UnetDenoiserConfig, UnetDenoiserScratch, UnetNoiseAwareClassifier,
 };
 pub use error::{Error, Result};
 /// The old name of [`Error`], kept for one release.

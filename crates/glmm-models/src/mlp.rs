@@ -24,6 +24,36 @@ pub struct ParamSpec {
     pub shape: Vec<usize>,
     /// Fan-in used by the PyTorch-default initialisation bound `1/sqrt(fan_in)`.
     pub fan_in: usize,
+    /// `Some(v)`: every entry is `v` and nothing is drawn from the RNG (GroupNorm's γ = 1,
+    /// β = 0); `None`: the uniform draw of [`ParamSet::init`].
+    pub constant: Option<f32>,
+}
+
+impl ParamSpec {
+    /// A tensor drawn from U(−1/√fan_in, 1/√fan_in).
+    pub fn uniform(name: impl Into<String>, shape: Vec<usize>, fan_in: usize) -> Self {
+        Self {
+            name: name.into(),
+            shape,
+            fan_in,
+            constant: None,
+        }
+    }
+
+    /// A tensor of `value` everywhere (draws nothing).
+    pub fn constant(name: impl Into<String>, shape: Vec<usize>, value: f32) -> Self {
+        Self {
+            name: name.into(),
+            shape,
+            fan_in: 0,
+            constant: Some(value),
+        }
+    }
+
+    /// Number of scalars (the product of the shape).
+    pub fn numel(&self) -> usize {
+        self.shape.iter().product()
+    }
 }
 
 /// Parameter specs of an MLP `in_dim → hidden… → out_dim` named under `prefix`.
@@ -36,16 +66,8 @@ pub(crate) fn mlp_specs(
     let mut specs = Vec::new();
     let mut d = in_dim;
     let mut push = |name: String, i: usize, o: usize| {
-        specs.push(ParamSpec {
-            name: format!("{name}.weight"),
-            shape: vec![o, i],
-            fan_in: i,
-        });
-        specs.push(ParamSpec {
-            name: format!("{name}.bias"),
-            shape: vec![o],
-            fan_in: i,
-        });
+        specs.push(ParamSpec::uniform(format!("{name}.weight"), vec![o, i], i));
+        specs.push(ParamSpec::uniform(format!("{name}.bias"), vec![o], i));
     };
     for (l, &h) in hidden.iter().enumerate() {
         push(format!("{prefix}.l{l}"), d, h);
@@ -66,17 +88,23 @@ pub struct ParamSet {
 }
 
 impl ParamSet {
-    /// Draws every parameter from U(−1/√fan_in, 1/√fan_in) (PyTorch's default `nn.Linear` init:
-    /// `kaiming_uniform_(a=√5)` for weights, the same bound for biases), in spec order, from `rng`.
+    /// Draws every parameter from U(−1/√fan_in, 1/√fan_in) (PyTorch's default `nn.Linear` and
+    /// `nn.Conv1d` init: `kaiming_uniform_(a=√5)` for weights, the same bound for biases), in
+    /// spec order, from `rng`; a [`ParamSpec::constant`] is filled and draws nothing.
     pub fn init(specs: &[ParamSpec], rng: &mut ChaCha8Rng) -> Result<Self> {
         let mut names = Vec::with_capacity(specs.len());
         let mut vars = Vec::with_capacity(specs.len());
         for s in specs {
-            let n: usize = s.shape.iter().product();
-            let bound = 1.0 / (s.fan_in.max(1) as f64).sqrt();
-            let data: Vec<f32> = (0..n)
-                .map(|_| rng.random_range(-bound..bound) as f32)
-                .collect();
+            let n = s.numel();
+            let data: Vec<f32> = match s.constant {
+                Some(v) => vec![v; n],
+                None => {
+                    let bound = 1.0 / (s.fan_in.max(1) as f64).sqrt();
+                    (0..n)
+                        .map(|_| rng.random_range(-bound..bound) as f32)
+                        .collect()
+                }
+            };
             vars.push(Var::from_vec(data, s.shape.as_slice(), &Device::Cpu)?);
             names.push(s.name.clone());
         }

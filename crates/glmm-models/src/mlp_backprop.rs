@@ -74,7 +74,7 @@ impl<'a> HostParams<'a> {
     }
 
     /// The data of parameter `i`.
-    fn slice(&self, i: usize) -> Result<&[f32]> {
+    pub(crate) fn slice(&self, i: usize) -> Result<&[f32]> {
         f32_slice(&self.guards[i], &self.vars[i])
     }
 

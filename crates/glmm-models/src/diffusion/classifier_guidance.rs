@@ -5,10 +5,10 @@
 //! for DDIM (and any ε-parameterised sampler) Dhariwal & Nichol's Algorithm 2 shifts the
 //! predicted noise instead, since `∇ log p(x_k) = −ε / √(1 − ᾱ_k)`:
 //! `ε̂ = ε − √(1 − ᾱ_k) · w · ∇_x log P(g* | s, x_k, k)`. This module applies that shift with
-//! the gradient of the [`HostNoiseAwareClassifier`] (hand-written backward pass, checked against
-//! candle's autograd and finite differences in its module).
+//! the gradient of the noise-aware classifier ([`HostGuide`]: the MLP or the U-Net one; each
+//! hand-written backward pass is checked against candle's autograd in its module).
 
-use super::noise_aware_classifier::{GuidanceWork, HostNoiseAwareClassifier};
+use super::eps_model::HostGuide;
 use super::noise_schedule::NoiseSchedule;
 use crate::error::Result;
 
@@ -29,25 +29,23 @@ pub(crate) fn guide_eps(
 /// A noise-aware classifier and its guidance weight w, with reusable buffers.
 #[derive(Clone, Debug)]
 pub(crate) struct ClassifierGuidance {
-    classifier: HostNoiseAwareClassifier,
+    classifier: HostGuide,
     weight: f64,
-    work: GuidanceWork,
     grad: Vec<f32>,
 }
 
 impl ClassifierGuidance {
     /// Guidance by `classifier` with weight `weight` (finite, ≥ 0; checked by the policy).
-    pub(crate) fn new(classifier: HostNoiseAwareClassifier, weight: f64) -> Self {
+    pub(crate) fn new(classifier: HostGuide, weight: f64) -> Self {
         Self {
             classifier,
             weight,
-            work: GuidanceWork::default(),
             grad: Vec::new(),
         }
     }
 
     /// Shifts `eps` (rows × window) of the windows `x` at step `k` towards `goal`, given the
-    /// classifier's normalised observation `obs`; returns log P(goal | s, x_k, k) per row.
+    /// classifier's normalised observation history `obs`; returns log P(goal | s, x_k, k) per row.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn apply(
         &mut self,
@@ -59,15 +57,9 @@ impl ClassifierGuidance {
         goal: usize,
         eps: &mut [f32],
     ) -> Result<Vec<f32>> {
-        let logp = self.classifier.log_prob_and_grad(
-            obs,
-            x,
-            rows,
-            k,
-            goal,
-            &mut self.work,
-            &mut self.grad,
-        )?;
+        let logp = self
+            .classifier
+            .log_prob_and_grad(obs, x, rows, k, goal, &mut self.grad)?;
         guide_eps(schedule, k, self.weight, &self.grad, eps);
         Ok(logp)
     }

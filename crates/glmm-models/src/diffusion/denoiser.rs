@@ -85,6 +85,7 @@ impl DenoiserConfig {
     pub fn shape(&self) -> DiffusionShape {
         DiffusionShape {
             obs_dim: self.obs_dim,
+            obs_horizon: 1,
             action_dim: self.action_dim,
             horizon: self.horizon,
             n_goals: self.n_goals,

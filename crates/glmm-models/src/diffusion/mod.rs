@@ -16,8 +16,9 @@
 //! * [`shape`] — what the denoiser and its guide share ([`DiffusionShape`]), checked when a policy
 //!   is built;
 //! * [`diffusion_policy`] — the [`crate::Policy`]: unguided, CG(w), CFG(γ), best-of-N.
-//! * [`unet`] — (issue 31, in progress) diffusion_policy's conditional 1-D U-Net: so far its
-//!   host kernels.
+//! * [`eps_model`] — the denoiser and guide traits the policy takes ([`DenoiserSource`],
+//!   [`GuideSource`]), for either network;
+//! * [`unet`] — diffusion_policy's conditional 1-D U-Net denoiser and its noise-aware classifier.
 
 pub(crate) mod action_scaling;
 pub(crate) mod classifier_guidance;
@@ -25,11 +26,10 @@ pub(crate) mod ddim_sampler;
 pub(crate) mod ddpm_training;
 pub(crate) mod denoiser;
 pub(crate) mod diffusion_policy;
+pub(crate) mod eps_model;
 pub(crate) mod noise_aware_classifier;
 pub(crate) mod noise_schedule;
 pub(crate) mod shape;
-// The U-Net's host kernels (issue 31); the network that uses them comes in a later stage.
-#[cfg_attr(not(test), allow(dead_code))]
 pub(crate) mod unet;
 
 pub use action_scaling::ActionScaling;
@@ -37,6 +37,11 @@ pub use ddim_sampler::DdimConfig;
 pub use ddpm_training::DenoiserScratch;
 pub use denoiser::{Denoiser, DenoiserConfig};
 pub use diffusion_policy::{DiffusionPlan, DiffusionPolicy, DiffusionPolicyConfig, Guidance};
+pub use eps_model::{DenoiserSource, GuideSource, HostEps, HostGuide};
 pub use noise_aware_classifier::{NoiseAwareClassifier, NoiseAwareClassifierConfig};
 pub use noise_schedule::{NoiseSchedule, NoiseScheduleConfig};
 pub use shape::DiffusionShape;
+pub use unet::{
+    UnetClassifierConfig, UnetClassifierScratch, UnetConfig, UnetDenoiser, UnetDenoiserConfig,
+    UnetDenoiserScratch, UnetNoiseAwareClassifier,
+};

@@ -93,6 +93,7 @@ impl NoiseAwareClassifierConfig {
     pub fn shape(&self) -> DiffusionShape {
         DiffusionShape {
             obs_dim: self.obs_dim,
+            obs_horizon: 1,
             action_dim: self.action_dim,
             horizon: self.horizon,
             n_goals: self.n_goals,

@@ -20,8 +20,11 @@ use crate::error::{Error, Result, invalid_config};
 /// The fields a denoiser and its guide must agree on (module docs).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DiffusionShape {
-    /// Observation width.
+    /// Observation width (one time step).
     pub obs_dim: usize,
+    /// Observations the model is conditioned on, `s_{t−To+1} … s_t` (1 for the MLP models,
+    /// 2 for the U-Net's defaults).
+    pub obs_horizon: usize,
     /// Action width.
     pub action_dim: usize,
     /// Window length T_p.
@@ -44,6 +47,7 @@ impl DiffusionShape {
     pub fn validate_as(&self, model: &str) -> Result<()> {
         for (f, v) in [
             ("obs_dim", self.obs_dim),
+            ("obs_horizon", self.obs_horizon),
             ("action_dim", self.action_dim),
             ("horizon", self.horizon),
         ] {
@@ -73,6 +77,7 @@ impl DiffusionShape {
         };
         for (f, mine, theirs) in [
             ("obs_dim", self.obs_dim, other.obs_dim),
+            ("obs_horizon", self.obs_horizon, other.obs_horizon),
             ("action_dim", self.action_dim, other.action_dim),
             ("horizon", self.horizon, other.horizon),
             ("n_goals", self.n_goals, other.n_goals),

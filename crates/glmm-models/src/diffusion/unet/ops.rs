@@ -918,7 +918,7 @@ impl Film {
 mod tests {
     use super::*;
     use crate::Error;
-    use candle_core::{DType, Device, Module as _, Tensor, Var};
+    use candle_core::{Device, Module as _, Tensor, Var};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -1060,48 +1060,8 @@ mod tests {
         padding > 0 || batch == 1
     }
 
-    /// Conv1d from differentiable candle primitives (pad, narrow, reshape, matmul): one
-    /// `(C_out, C_in) · (B, C_in, L_out)` product per tap. The autograd oracle for the weight
-    /// gradient: candle 0.11.1's own `Conv1D` backward gets dW wrong, because its CPU conv1d
-    /// with a non-contiguous kernel (the backward passes `grad.transpose(0, 1)`) copies the
-    /// kernel into a contiguous buffer and then multiplies with the original storage
-    /// (`cpu_backend/mod.rs`, `conv1d`, the `else` branch). `(B, C_in, L)` in, `(B, C_out, L_out)` out.
     fn conv1d_by_taps(x: &Tensor, w: &Tensor, padding: usize, stride: usize) -> Tensor {
-        let (b, c, l) = x.dims3().unwrap();
-        let k = w.dim(2).unwrap();
-        let lo = (l + 2 * padding - k) / stride + 1;
-        // Room for every tap's `lo·s` window after the padding.
-        let extra = (k - 1 + lo * stride).saturating_sub(l + 2 * padding);
-        let xp = x.pad_with_zeros(2, padding, padding + extra).unwrap();
-        let mut y: Option<Tensor> = None;
-        for j in 0..k {
-            let xj = xp
-                .narrow(2, j, lo * stride)
-                .unwrap()
-                .contiguous()
-                .unwrap()
-                .reshape((b, c, lo, stride))
-                .unwrap()
-                .narrow(3, 0, 1)
-                .unwrap()
-                .squeeze(3)
-                .unwrap()
-                .contiguous()
-                .unwrap();
-            let wj = w
-                .narrow(2, j, 1)
-                .unwrap()
-                .squeeze(2)
-                .unwrap()
-                .contiguous()
-                .unwrap();
-            let t = wj.broadcast_matmul(&xj).unwrap();
-            y = Some(match y {
-                None => t,
-                Some(acc) => (acc + t).unwrap(),
-            });
-        }
-        y.unwrap()
+        super::super::reference::conv1d_by_taps(x, w, padding, stride).unwrap()
     }
 
     fn check_conv1d(cv: Conv1d, batch: usize, len: usize, seed: u64) {
@@ -1300,36 +1260,8 @@ mod tests {
 
     // ---------------------------------------------------------------- conv_transpose1d
 
-    /// ConvTranspose1d from differentiable candle ops: insert `s − 1` zeros between the input
-    /// steps, pad `k − 1 − p` on both sides, and convolve (stride 1) with the kernel transposed
-    /// to `(C_out, C_in, k)` and flipped along `k` (by [`conv1d_by_taps`], whose weight gradient
-    /// is right). Needs `p ≤ k − 1`. `(B, C_in, L)` in,
-    /// `(B, C_out, L_out)` out.
     fn conv_t_by_conv(ct: &ConvTranspose1d, x: &Tensor, w: &Tensor) -> Tensor {
-        let (b, c, l) = x.dims3().unwrap();
-        let (s, k) = (ct.stride, ct.kernel);
-        let up = if s > 1 {
-            let z = Tensor::zeros((b, c, l, s - 1), DType::F32, &CPU).unwrap();
-            Tensor::cat(&[&x.unsqueeze(3).unwrap(), &z], 3)
-                .unwrap()
-                .reshape((b, c, l * s))
-                .unwrap()
-                .narrow(2, 0, (l - 1) * s + 1)
-                .unwrap()
-        } else {
-            x.clone()
-        };
-        let q = k - 1 - ct.padding;
-        let up = up.pad_with_zeros(2, q, q).unwrap();
-        let flip = Tensor::new((0..k as u32).rev().collect::<Vec<_>>(), &CPU).unwrap();
-        let wf = w
-            .transpose(0, 1)
-            .unwrap()
-            .contiguous()
-            .unwrap()
-            .index_select(&flip, 2)
-            .unwrap();
-        conv1d_by_taps(&up.contiguous().unwrap(), &wf, 0, 1)
+        super::super::reference::conv_t_by_conv(ct, x, w).unwrap()
     }
 
     fn check_conv_t(ct: ConvTranspose1d, batch: usize, len: usize, seed: u64) {
