@@ -10,6 +10,16 @@
 //!   classifier's forward and input gradient included), `best_of_64` (64 unguided samples scored
 //!   by the legibility classifier).
 //!
+//! The U-Net (issue 31; diffusion_policy's `ConditionalUnet1D`, To = 2, H = 16, K = 20, kernel
+//! 5, 8 groups, FiLM with scale — the shapes of `docs/scripts/unet_peer_bench.py`, the PyTorch
+//! peer), at the default widths `[32, 64]` (E 32) and at `[32, 64, 128]` (E 32):
+//!
+//! * `unet_train_step/{widths}` — one Adam step, batch 100, with the EMA update and min–max
+//!   action scaling (as the study trains it); `unet_classifier_train_step/{widths}` — the
+//!   noise-aware U-Net classifier's;
+//! * `unet_act/{widths}/{unguided_1, cg_1, cfg_1}` — one planning step (DDIM 10, N = 1), CG with
+//!   the U-Net classifier's forward and input gradient at every step.
+//!
 //! Run: `RAYON_NUM_THREADS=1 cargo bench -p glmm-models --bench diffusion` (untrained weights:
 //! the cost does not depend on them).
 
@@ -19,7 +29,9 @@ use criterion::{Criterion, Throughput};
 use glmm_models::{
     ActionScaling, ClassifierConfig, Demo, Denoiser, DenoiserConfig, DiffusionPolicy,
     DiffusionPolicyConfig, EmaConfig, Guidance, LegibilityClassifier, NoiseAwareClassifier,
-    NoiseAwareClassifierConfig, ObsLayout, TrainConfig, Trainer, TrainingSet, WindowConfig,
+    NoiseAwareClassifierConfig, NoiseScheduleConfig, ObsLayout, TrainConfig, Trainer, TrainingSet,
+    UnetClassifierConfig, UnetConfig, UnetDenoiser, UnetDenoiserConfig, UnetNoiseAwareClassifier,
+    WindowConfig,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -28,6 +40,10 @@ const OBS_DIM: usize = 29;
 
 /// 40 seeded random demos of 150 steps in a 29-d observation space (as the models bench).
 fn training_set() -> TrainingSet {
+    training_set_with(&WindowConfig::default())
+}
+
+fn training_set_with(windows: &WindowConfig) -> TrainingSet {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let demos: Vec<Demo> = (0..40)
         .map(|i| Demo {
@@ -39,7 +55,83 @@ fn training_set() -> TrainingSet {
         })
         .collect();
     let layout = ObsLayout::new((0..OBS_DIM).map(|i| (format!("obs{i}"), 1))).expect("layout");
-    TrainingSet::from_demos(&demos, &layout, &WindowConfig::default()).expect("training set")
+    TrainingSet::from_demos(&demos, &layout, windows).expect("training set")
+}
+
+fn unet_benches(c: &mut Criterion) {
+    let set = training_set_with(&WindowConfig {
+        horizon: 16,
+        obs_horizon: 2,
+        ..Default::default()
+    });
+    let scaling = ActionScaling::fit(&set).expect("scaling");
+    let schedule = NoiseScheduleConfig {
+        steps: 20,
+        ..Default::default()
+    };
+    let train = TrainConfig {
+        ema: Some(EmaConfig::default()),
+        ..TrainConfig::default()
+    };
+    let obs: Vec<f64> = (0..OBS_DIM).map(|i| (i as f64 * 0.3).sin() * 0.5).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for (label, dims) in [("32-64", vec![32, 64]), ("32-64-128", vec![32, 64, 128])] {
+        let net = UnetConfig {
+            down_dims: dims,
+            ..UnetConfig::default()
+        };
+        let dcfg = UnetDenoiserConfig {
+            net: net.clone(),
+            schedule: schedule.clone(),
+            action_scaling: Some(scaling.clone()),
+            ..UnetDenoiserConfig::default()
+        };
+        let gcfg = UnetClassifierConfig {
+            net,
+            schedule: schedule.clone(),
+            action_scaling: Some(scaling.clone()),
+            ..UnetClassifierConfig::default()
+        };
+        let mut den = Trainer::<UnetDenoiser>::new(dcfg, train.clone(), &set).expect("unet");
+        let mut guide =
+            Trainer::<UnetNoiseAwareClassifier>::new(gcfg, train.clone(), &set).expect("guide");
+        let mut g = c.benchmark_group("unet_train_step");
+        g.throughput(Throughput::Elements(1));
+        g.bench_function(label, |b| {
+            b.iter(|| black_box(den.train_step(&set).expect("step")))
+        });
+        g.finish();
+        let mut g = c.benchmark_group("unet_classifier_train_step");
+        g.throughput(Throughput::Elements(1));
+        g.bench_function(label, |b| {
+            b.iter(|| black_box(guide.train_step(&set).expect("step")))
+        });
+        g.finish();
+        let (d, gd) = (den.trained().expect("d"), guide.trained().expect("g"));
+        let mut g = c.benchmark_group("unet_act");
+        g.throughput(Throughput::Elements(1));
+        for (name, guidance) in [
+            ("unguided_1", Guidance::None),
+            ("cg_1", Guidance::Classifier { weight: 1.0 }),
+            ("cfg_1", Guidance::ClassifierFree { scale: 2.0 }),
+        ] {
+            let mut p = DiffusionPolicy::new(
+                &d,
+                Some(&gd),
+                None,
+                DiffusionPolicyConfig {
+                    guidance,
+                    action_horizon: 8,
+                    ..Default::default()
+                },
+            )
+            .expect("policy");
+            g.bench_function(format!("{label}/{name}"), |b| {
+                b.iter(|| black_box(p.plan(&obs, 1, &mut rng).expect("plan")))
+            });
+        }
+        g.finish();
+    }
 }
 
 fn benches(c: &mut Criterion) {
@@ -114,5 +206,6 @@ fn main() {
     unsafe { glmm_models::set_single_compute_thread() };
     let mut c = Criterion::default().without_plots().configure_from_args();
     benches(&mut c);
+    unet_benches(&mut c);
     c.final_summary();
 }

@@ -528,7 +528,7 @@ mod tests {
                 .unwrap();
             let scale = want.iter().fold(1e-3f32, |m, v| m.max(v.abs()));
             for (a, b) in grad.iter().zip(&want) {
-                assert!((a - b).abs() <= 2e-5 * scale, "{a} vs {b}");
+                assert!((a - b).abs() <= 1e-4 * scale, "{a} vs {b}");
             }
         }
         let mut grad = Vec::new();

@@ -14,17 +14,23 @@
 //! # Order of operations (the same bits on every CPU)
 //! * Every product is one [`matmul_strided`] call, i.e. [`kernels::matmul()`]: each output
 //!   element is a sequential chain of fused multiply-adds over the inner dimension, whatever
-//!   the SIMD width. Conv1d is im2col (`col[(b·L_out + t)·C_in·k + c·k + j] = x[b, t·s + j − p, c]`,
-//!   zero in the padding) and `Y = bias + col · Wᵀ` (bias preloaded into the destination, then
-//!   accumulated, as `mlp_forward` does); `dW = dYᵀ · col`, `dcol = dY · W`, then col2im.
+//!   the SIMD width. Conv1d is im2col, tap-major (`col[(b·L_out + t)·k·C_in + j·C_in + c] =
+//!   x[b, t·s + j − p, c]`, zero in the padding: one contiguous copy per tap), and
+//!   `Y = bias + col · Wₚᵀ` (bias preloaded into the destination, then accumulated, as
+//!   `mlp_forward` does) with `Wₚ[o][j·C_in + c] = W[o][c][j]` packed once per call;
+//!   `dWₚ = dYᵀ · col` (unpacked into PyTorch's layout), `dcol = dY · Wₚ`, then col2im.
 //!   The transposed conv is the adjoint: `Z = X · W` (`W` as `C_in × C_out·k`), then col2im
 //!   into the bias-preloaded output; backward `dZ = im2col(dY)`, `dX = dZ · Wᵀ`, `dW = Xᵀ · dZ`.
+//! * The transposed conv packs its weight the same way (`Wₚ[c][j·C_out + o] = W[c][o][j]`), so
+//!   that `Z` is tap-major too.
 //! * col2im adds into each destination element in increasing window position `t`, then tap
 //!   `j` (loops `b`, `t`, `j`, `c`), so the order is fixed by the shapes alone.
 //! * Every other reduction (bias gradients, GroupNorm statistics and its backward means,
 //!   γ/β gradients, FiLM's scale/bias gradients) accumulates in f64 in increasing row order
-//!   (then channel order inside a group) and is rounded to f32 once.
-//! * Mish and its derivative are evaluated in f64 from one `exp` (libm) and rounded once.
+//!   (a GroupNorm group: per channel in increasing row, then over its channels in increasing
+//!   channel) and is rounded to f32 once.
+//! * Mish and its derivative are evaluated in f32 from one exponential of the module's own
+//!   (plain arithmetic, so its loops vectorise with the same bits at any width).
 //!
 //! Shapes the caller gives are checked: bad geometry is [`crate::Error::InvalidConfig`], a
 //! sequence too short for the kernel [`crate::Error::InvalidInput`], and a buffer of the wrong
@@ -78,43 +84,72 @@ impl Unfold {
         self.kernel == 1 && self.stride == 1 && self.padding == 0 && self.len == self.positions
     }
 
-    /// im2col: `col[(b·P + t)·C·k + c·k + j] = x[(b·L + pos)·C + c]` (0 in the padding).
+    /// im2col, tap-major: `col[(b·P + t)·k·C + j·C + c] = x[(b·L + pos)·C + c]` (0 in the
+    /// padding).
     fn gather(&self, x: &[f32], col: &mut Vec<f32>) {
-        let (c_n, k, w) = (self.channels, self.kernel, self.width());
+        let c_n = self.channels;
         col.clear();
-        col.resize(self.batch * self.positions * w, 0.0);
+        col.reserve(self.batch * self.positions * self.width());
         for b in 0..self.batch {
             for t in 0..self.positions {
-                let row = &mut col[(b * self.positions + t) * w..][..w];
-                for j in 0..k {
-                    if let Some(pos) = self.source(t, j) {
-                        let src = &x[(b * self.len + pos) * c_n..][..c_n];
-                        for (c, &v) in src.iter().enumerate() {
-                            row[c * k + j] = v;
-                        }
+                for j in 0..self.kernel {
+                    match self.source(t, j) {
+                        Some(pos) => col.extend_from_slice(&x[(b * self.len + pos) * c_n..][..c_n]),
+                        None => col.resize(col.len() + c_n, 0.0),
                     }
                 }
             }
         }
     }
 
-    /// col2im: `dst[(b·L + pos)·C + c] += col[(b·P + t)·C·k + c·k + j]`, loops `b`, `t`, `j`,
+    /// col2im: `dst[(b·L + pos)·C + c] += col[(b·P + t)·k·C + j·C + c]`, loops `b`, `t`, `j`,
     /// `c` (each destination element receives its terms in increasing `t`).
     fn scatter_add(&self, col: &[f32], dst: &mut [f32]) {
-        let (c_n, k, w) = (self.channels, self.kernel, self.width());
+        let (c_n, w) = (self.channels, self.width());
         for b in 0..self.batch {
             for t in 0..self.positions {
                 let row = &col[(b * self.positions + t) * w..][..w];
-                for j in 0..k {
+                for j in 0..self.kernel {
                     if let Some(pos) = self.source(t, j) {
                         let d = &mut dst[(b * self.len + pos) * c_n..][..c_n];
-                        for (c, v) in d.iter_mut().enumerate() {
-                            *v += row[c * k + j];
-                        }
+                        d.iter_mut()
+                            .zip(&row[j * c_n..][..c_n])
+                            .for_each(|(v, &g)| *v += g);
                     }
                 }
             }
         }
+    }
+}
+
+/// `dst[r][j·n + c] = src[r][c·k + j]` for `rows` rows of `n·k`: a weight `(·, n, k)` tap-major.
+fn pack_taps(src: &[f32], rows: usize, n: usize, k: usize, dst: &mut Vec<f32>) {
+    dst.clear();
+    dst.reserve(rows * n * k);
+    for r in src.chunks_exact(n * k).take(rows) {
+        for j in 0..k {
+            dst.extend((0..n).map(|c| r[c * k + j]));
+        }
+    }
+}
+
+/// The inverse of [`pack_taps`]: `dst[r][c·k + j] = src[r][j·n + c]`.
+fn unpack_taps(src: &[f32], rows: usize, n: usize, k: usize, dst: &mut Vec<f32>) {
+    dst.clear();
+    dst.reserve(rows * n * k);
+    for r in src.chunks_exact(n * k).take(rows) {
+        for c in 0..n {
+            dst.extend((0..k).map(|j| r[j * n + c]));
+        }
+    }
+}
+
+/// Makes `v` hold `n` values without clearing them when it already does: for the destination of
+/// a product that overwrites every element (`accumulate = false`).
+fn sized(v: &mut Vec<f32>, n: usize) {
+    if v.len() != n {
+        v.clear();
+        v.resize(n, 0.0);
     }
 }
 
@@ -155,14 +190,23 @@ pub(crate) struct ConvGrads<'a> {
 pub(crate) struct ConvScratch {
     col: Vec<f32>,
     dcol: Vec<f32>,
+    /// The weight packed tap-major, and its gradient before unpacking.
+    wp: Vec<f32>,
+    dwp: Vec<f32>,
 }
 
 impl ConvScratch {
-    /// The last im2col matrix (conv forward: `(B·L_out) × C_in·k`; transposed conv forward:
-    /// `Z`, `(B·L_in) × C_out·k`).
+    /// The last im2col matrix (conv forward: `(B·L_out) × k·C_in`; transposed conv forward:
+    /// `Z`, `(B·L_in) × k·C_out`).
     #[cfg(test)]
     pub(crate) fn col(&self) -> &[f32] {
         &self.col
+    }
+
+    /// The last packed weight (`C_out × k·C_in` for a conv).
+    #[cfg(test)]
+    pub(crate) fn packed_weight(&self) -> &[f32] {
+        &self.wp
     }
 }
 
@@ -292,14 +336,21 @@ impl Conv1d {
         let rows = batch * u.positions;
         let kw = u.width();
         preload_bias(y, bias, rows);
+        let ConvScratch { col, wp, .. } = scratch;
         let col: &[f32] = if u.is_identity() {
             x
         } else {
-            u.gather(x, &mut scratch.col);
-            &scratch.col
+            u.gather(x, col);
+            col
         };
-        // Y (rows × C_out) += col (rows × C_in·k) · Wᵀ, W (C_out × C_in·k) read in place.
-        matmul_strided(y, col, kw, 1, w, 1, kw, rows, kw, self.c_out, true);
+        // Y (rows × C_out) += col (rows × k·C_in) · Wₚᵀ, Wₚ (C_out × k·C_in).
+        let wp: &[f32] = if self.kernel == 1 {
+            w
+        } else {
+            pack_taps(w, self.c_out, self.c_in, self.kernel, wp);
+            wp
+        };
+        matmul_strided(y, col, kw, 1, wp, 1, kw, rows, kw, self.c_out, true);
         Ok(u.positions)
     }
 
@@ -324,7 +375,8 @@ impl Conv1d {
         if let Some(db) = grads.db {
             bias_grad(dy, c_out, db);
         }
-        let ConvScratch { col, dcol } = scratch;
+        let ConvScratch { col, dcol, wp, dwp } = scratch;
+        let k = self.kernel;
         if let Some(dw) = grads.dw {
             let col: &[f32] = if u.is_identity() {
                 x
@@ -332,22 +384,31 @@ impl Conv1d {
                 u.gather(x, col);
                 col
             };
-            // dW (C_out × C_in·k) = dYᵀ · col
-            dw.clear();
-            dw.resize(c_out * kw, 0.0);
-            matmul_strided(dw, dy, 1, c_out, col, kw, 1, c_out, rows, kw, false);
+            // dWₚ (C_out × k·C_in) = dYᵀ · col, then into PyTorch's (C_out, C_in, k).
+            let target = if k == 1 { &mut *dw } else { &mut *dwp };
+            sized(target, c_out * kw);
+            matmul_strided(target, dy, 1, c_out, col, kw, 1, c_out, rows, kw, false);
+            if k != 1 {
+                unpack_taps(dwp, c_out, self.c_in, k, dw);
+            }
         }
         if let Some(dx) = grads.dx {
-            dx.clear();
-            dx.resize(batch * len_in * self.c_in, 0.0);
-            // dcol (rows × C_in·k) = dY · W, then col2im; straight into dx when im2col is the
+            let wp: &[f32] = if k == 1 {
+                w
+            } else {
+                pack_taps(w, c_out, self.c_in, k, wp);
+                wp
+            };
+            // dcol (rows × k·C_in) = dY · Wₚ, then col2im; straight into dx when im2col is the
             // identity.
             if u.is_identity() {
-                matmul_strided(dx, dy, c_out, 1, w, kw, 1, rows, c_out, kw, false);
+                sized(dx, batch * len_in * self.c_in);
+                matmul_strided(dx, dy, c_out, 1, wp, kw, 1, rows, c_out, kw, false);
             } else {
-                dcol.clear();
-                dcol.resize(rows * kw, 0.0);
-                matmul_strided(dcol, dy, c_out, 1, w, kw, 1, rows, c_out, kw, false);
+                dx.clear();
+                dx.resize(batch * len_in * self.c_in, 0.0);
+                sized(dcol, rows * kw);
+                matmul_strided(dcol, dy, c_out, 1, wp, kw, 1, rows, c_out, kw, false);
                 u.scatter_add(dcol, dx);
             }
         }
@@ -465,11 +526,11 @@ impl ConvTranspose1d {
         dim_check("conv_transpose1d bias", self.c_out, bias.len())?;
         let rows = batch * len_in;
         let kw = u.width();
-        // Z (rows × C_out·k) = X (rows × C_in) · W (C_in × C_out·k, row-major in place).
-        let z = &mut scratch.col;
-        z.clear();
-        z.resize(rows * kw, 0.0);
-        matmul_strided(z, x, self.c_in, 1, w, kw, 1, rows, self.c_in, kw, false);
+        // Z (rows × k·C_out) = X (rows × C_in) · Wₚ (C_in × k·C_out, tap-major).
+        let ConvScratch { col: z, wp, .. } = scratch;
+        pack_taps(w, self.c_in, self.c_out, self.kernel, wp);
+        sized(z, rows * kw);
+        matmul_strided(z, x, self.c_in, 1, wp, kw, 1, rows, self.c_in, kw, false);
         preload_bias(y, bias, batch * u.len);
         u.scatter_add(z, y);
         Ok(u.len)
@@ -501,20 +562,22 @@ impl ConvTranspose1d {
         if grads.dw.is_none() && grads.dx.is_none() {
             return Ok(());
         }
-        // dZ (rows × C_out·k) = im2col(dY) at the positions the forward scattered to.
-        let dz = &mut scratch.col;
+        // dZ (rows × k·C_out) = im2col(dY) at the positions the forward scattered to.
+        let ConvScratch {
+            col: dz, wp, dwp, ..
+        } = scratch;
         u.gather(dy, dz);
         if let Some(dw) = grads.dw {
-            // dW (C_in × C_out·k) = Xᵀ · dZ
-            dw.clear();
-            dw.resize(self.c_in * kw, 0.0);
-            matmul_strided(dw, x, 1, self.c_in, dz, kw, 1, self.c_in, rows, kw, false);
+            // dWₚ (C_in × k·C_out) = Xᵀ · dZ, then into PyTorch's (C_in, C_out, k).
+            sized(dwp, self.c_in * kw);
+            matmul_strided(dwp, x, 1, self.c_in, dz, kw, 1, self.c_in, rows, kw, false);
+            unpack_taps(dwp, self.c_in, self.c_out, self.kernel, dw);
         }
         if let Some(dx) = grads.dx {
-            // dX (rows × C_in) = dZ · Wᵀ
-            dx.clear();
-            dx.resize(rows * self.c_in, 0.0);
-            matmul_strided(dx, dz, kw, 1, w, 1, kw, rows, kw, self.c_in, false);
+            // dX (rows × C_in) = dZ · Wₚᵀ
+            pack_taps(w, self.c_in, self.c_out, self.kernel, wp);
+            sized(dx, rows * self.c_in);
+            matmul_strided(dx, dz, kw, 1, wp, 1, kw, rows, kw, self.c_in, false);
         }
         Ok(())
     }
@@ -583,7 +646,8 @@ impl GroupNorm {
     }
 
     /// `y = γ·x̂ + β`, statistics per (sample, group) in f64 (mean, then the mean squared
-    /// deviation; biased variance as PyTorch), accumulated in increasing time, then channel.
+    /// deviation; biased variance as PyTorch), each accumulated per channel in increasing time,
+    /// then over the group's channels in increasing channel; `x̂ = (x − μ)·rstd` in f32.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn forward(
         &self,
@@ -601,36 +665,50 @@ impl GroupNorm {
         let cg = c_n / g_n;
         let n = (len * cg) as f64;
         tape.rstd.clear();
-        tape.xhat.clear();
-        tape.xhat.resize(x.len(), 0.0);
-        y.clear();
-        y.resize(x.len(), 0.0);
+        sized(&mut tape.xhat, x.len());
+        sized(y, x.len());
+        let mut acc = vec![0f64; c_n];
         let mut mean = vec![0f64; g_n];
         let mut m2 = vec![0f64; g_n];
+        // Per channel, expanded from the groups, so that the elementwise passes vectorise.
+        let (mut mean_c, mut rstd_c) = (vec![0f64; c_n], vec![0f64; c_n]);
+        let (mut mean32, mut rstd32) = (vec![0f32; c_n], vec![0f32; c_n]);
         for b in 0..batch {
             let xs = &x[b * len * c_n..][..len * c_n];
-            mean.iter_mut().for_each(|m| *m = 0.0);
-            m2.iter_mut().for_each(|m| *m = 0.0);
+            // Σ_t per channel (increasing t), then Σ over a group's channels (increasing c).
+            acc.iter_mut().for_each(|a| *a = 0.0);
             for row in xs.chunks_exact(c_n) {
-                for (m, grp) in mean.iter_mut().zip(row.chunks_exact(cg)) {
-                    for &v in grp {
-                        *m += f64::from(v);
-                    }
+                acc.iter_mut()
+                    .zip(row)
+                    .for_each(|(a, &v)| *a += f64::from(v));
+            }
+            for (m, grp) in mean.iter_mut().zip(acc.chunks_exact(cg)) {
+                *m = grp.iter().sum::<f64>() / n;
+            }
+            for (mc, grp) in mean_c.chunks_exact_mut(cg).zip(&mean) {
+                mc.iter_mut().for_each(|v| *v = *grp);
+            }
+            acc.iter_mut().for_each(|a| *a = 0.0);
+            for row in xs.chunks_exact(c_n) {
+                for ((a, &v), &m) in acc.iter_mut().zip(row).zip(&mean_c) {
+                    let d = f64::from(v) - m;
+                    *a += d * d;
                 }
             }
-            mean.iter_mut().for_each(|m| *m /= n);
-            for row in xs.chunks_exact(c_n) {
-                for ((s, &m), grp) in m2.iter_mut().zip(&mean).zip(row.chunks_exact(cg)) {
-                    for &v in grp {
-                        let d = f64::from(v) - m;
-                        *s += d * d;
-                    }
-                }
+            for (s2, grp) in m2.iter_mut().zip(acc.chunks_exact(cg)) {
+                *s2 = grp.iter().sum::<f64>();
             }
             let first = tape.rstd.len();
             tape.rstd
                 .extend(m2.iter().map(|&s| 1.0 / (s / n + self.eps).sqrt()));
-            let rstd = &tape.rstd[first..];
+            for (rc, &r) in rstd_c.chunks_exact_mut(cg).zip(&tape.rstd[first..]) {
+                rc.iter_mut().for_each(|v| *v = r);
+            }
+            // The elementwise pass in f32 (the statistics stay f64), as PyTorch's.
+            for c in 0..c_n {
+                mean32[c] = mean_c[c] as f32;
+                rstd32[c] = rstd_c[c] as f32;
+            }
             let xh = &mut tape.xhat[b * len * c_n..][..len * c_n];
             let ys = &mut y[b * len * c_n..][..len * c_n];
             for ((row, xr), yr) in xs
@@ -639,8 +717,7 @@ impl GroupNorm {
                 .zip(ys.chunks_exact_mut(c_n))
             {
                 for c in 0..c_n {
-                    let g = c / cg;
-                    let h = ((f64::from(row[c]) - mean[g]) * rstd[g]) as f32;
+                    let h = (row[c] - mean32[c]) * rstd32[c];
                     xr[c] = h;
                     yr[c] = h * gamma[c] + beta[c];
                 }
@@ -651,7 +728,8 @@ impl GroupNorm {
 
     /// Backward of [`GroupNorm::forward`] given `dy` `(B·L) × C`:
     /// `dx = rstd·(ĝ − mean(ĝ) − x̂·mean(ĝ·x̂))` with `ĝ = dy·γ` (means per (sample, group)),
-    /// `dγ = Σ dy·x̂`, `dβ = Σ dy` (sums over samples and time) — all in f64. `dgamma`/`dbeta`
+    /// `dγ = Σ dy·x̂`, `dβ = Σ dy` (sums over samples and time) — the sums in f64, the
+    /// elementwise `dx` in f32. `dgamma`/`dbeta`
     /// are skipped when `None`; each requested buffer is overwritten.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn backward(
@@ -671,26 +749,39 @@ impl GroupNorm {
         let (c_n, g_n) = (self.channels, self.groups);
         let cg = c_n / g_n;
         let n = (len * cg) as f64;
-        dx.clear();
-        dx.resize(dy.len(), 0.0);
-        let mut m1 = vec![0f64; g_n];
-        let mut m2 = vec![0f64; g_n];
+        sized(dx, dy.len());
+        let (mut a1, mut a2) = (vec![0f64; c_n], vec![0f64; c_n]);
+        let (mut m1, mut m2) = (vec![0f64; c_n], vec![0f64; c_n]);
+        let mut rstd_c = vec![0f64; c_n];
+        let (mut m1_32, mut m2_32, mut r32) = (vec![0f32; c_n], vec![0f32; c_n], vec![0f32; c_n]);
+        let gam: Vec<f64> = gamma.iter().map(|&g| f64::from(g)).collect();
         for b in 0..batch {
             let span = b * len * c_n..(b + 1) * len * c_n;
             let (dys, xh) = (&dy[span.clone()], &tape.xhat[span.clone()]);
-            m1.iter_mut().for_each(|m| *m = 0.0);
-            m2.iter_mut().for_each(|m| *m = 0.0);
+            // Σ_t per channel (increasing t), then over a group's channels (increasing c).
+            a1.iter_mut().for_each(|m| *m = 0.0);
+            a2.iter_mut().for_each(|m| *m = 0.0);
             for (dr, xr) in dys.chunks_exact(c_n).zip(xh.chunks_exact(c_n)) {
                 for c in 0..c_n {
-                    let g = c / cg;
-                    let gh = f64::from(dr[c]) * f64::from(gamma[c]);
-                    m1[g] += gh;
-                    m2[g] += gh * f64::from(xr[c]);
+                    let gh = f64::from(dr[c]) * gam[c];
+                    a1[c] += gh;
+                    a2[c] += gh * f64::from(xr[c]);
                 }
             }
-            m1.iter_mut().for_each(|m| *m /= n);
-            m2.iter_mut().for_each(|m| *m /= n);
             let rstd = &tape.rstd[b * g_n..][..g_n];
+            for g in 0..g_n {
+                let s1 = a1[g * cg..][..cg].iter().sum::<f64>() / n;
+                let s2 = a2[g * cg..][..cg].iter().sum::<f64>() / n;
+                m1[g * cg..][..cg].iter_mut().for_each(|v| *v = s1);
+                m2[g * cg..][..cg].iter_mut().for_each(|v| *v = s2);
+                rstd_c[g * cg..][..cg].iter_mut().for_each(|v| *v = rstd[g]);
+            }
+            // The elementwise pass in f32 (the means stay f64).
+            for c in 0..c_n {
+                m1_32[c] = m1[c] as f32;
+                m2_32[c] = m2[c] as f32;
+                r32[c] = rstd_c[c] as f32;
+            }
             let dxs = &mut dx[span];
             for ((dr, xr), out) in dys
                 .chunks_exact(c_n)
@@ -698,9 +789,8 @@ impl GroupNorm {
                 .zip(dxs.chunks_exact_mut(c_n))
             {
                 for c in 0..c_n {
-                    let g = c / cg;
-                    let gh = f64::from(dr[c]) * f64::from(gamma[c]);
-                    out[c] = (rstd[g] * (gh - m1[g] - f64::from(xr[c]) * m2[g])) as f32;
+                    let gh = dr[c] * gamma[c];
+                    out[c] = r32[c] * ((gh - m1_32[c]) - xr[c] * m2_32[c]);
                 }
             }
         }
@@ -726,27 +816,55 @@ impl GroupNorm {
     }
 }
 
-/// Mish and its derivative at `x`, in f64 from one `exp`: with `n = eˣ(eˣ + 2)`,
-/// `tanh(softplus x) = n / (n + 2)`, `mish = x·n/(n + 2)` and
-/// `mish' = t + x·σ(x)·(1 − t²)` with `1 − t = 2/(n + 2)`, `σ = eˣ/(1 + eˣ)`. For `x > 20`
-/// both are exact in f32 as `(x, 1)`; for very negative `x` `eˣ` underflows to 0 and they
-/// tend to `(−0, 0)` without overflow or NaN (`−∞` included).
-#[inline]
+/// `eˣ` in f32 for `x ∈ [−87, 20]` from `+`, `−`, `×` and bit operations only, so that a loop
+/// of it vectorises and every element has the same bits whatever the SIMD width (no libm call,
+/// no fused multiply-add: Rust never contracts): `x = k·ln 2 + r` with `k` the nearest integer
+/// to `x·log₂e` (the 1.5·2²³ rounding trick), `|r| ≤ ln 2 / 2`, `e^r` by its Taylor polynomial
+/// of degree 8 in Horner form (truncation below 3e-9 relative), times `2^k` built from its bits.
+/// Within 2 units of f32's last place of libm's `exp` (tested).
+#[inline(always)]
+fn exp_bounded(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    // Cephes' split of ln 2: the high part has 9 significant bits, so k·LN2_HI is exact.
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const ROUND: f32 = 12_582_912.0; // 1.5·2²³: the ulp of x·log₂e + ROUND is 1
+    let t = x * LOG2E + ROUND;
+    let k = t - ROUND;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let mut p = 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // k = bits(t) − bits(ROUND) for |k| < 2²²; 2^k = bits (k + 127) << 23 for k ∈ [−126, 127].
+    let k_int = (t.to_bits() as i32).wrapping_sub(ROUND.to_bits() as i32);
+    p * f32::from_bits(((k_int + 127) as u32) << 23)
+}
+
+/// Mish and its derivative at `x`, in f32 from one [`exp_bounded`] (PyTorch's and candle's
+/// Mish are f32 too): with `n = eˣ(eˣ + 2)`, `tanh(softplus x) = n / (n + 2)`,
+/// `mish = x·n/(n + 2)` and `mish' = t + x·σ(x)·(1 − t²)` with `1 − t = 2/(n + 2)`,
+/// `σ = eˣ/(1 + eˣ)`. For `x > 20` both are exact in f32 as `(x, 1)`; below −87, where both
+/// are below 2e-36 in magnitude, they are `(−0, −0)`, without overflow or NaN (`−∞` included);
+/// NaN propagates. Branch-free (selects), so that its loops vectorise.
+#[inline(always)]
 fn mish_and_grad(x: f32) -> (f32, f32) {
-    if x > 20.0 {
-        return (x, 1.0);
-    }
-    if x == f32::NEG_INFINITY {
-        return (-0.0, 0.0);
-    }
-    let xd = f64::from(x);
-    let e = xd.exp();
+    // `if` rather than `max`/`min`, which would drop a NaN.
+    let xc = if x < -87.0 { -87.0 } else { x };
+    let xc = if xc > 20.0 { 20.0 } else { xc };
+    let e = exp_bounded(xc);
     let n = e * (e + 2.0);
     let inv = 1.0 / (n + 2.0);
     let t = n * inv;
     let sigma = e / (1.0 + e);
-    let grad = t + xd * sigma * (2.0 * inv) * (1.0 + t);
-    ((xd * t) as f32, grad as f32)
+    let grad = t + xc * sigma * (2.0 * inv) * (1.0 + t);
+    let (m, g) = if x > 20.0 { (x, 1.0) } else { (xc * t, grad) };
+    if x < -87.0 { (-0.0, -0.0) } else { (m, g) }
 }
 
 /// `mish(x) = x·tanh(softplus(x))`.
@@ -758,6 +876,26 @@ pub(crate) fn mish(x: f32) -> f32 {
 pub(crate) fn mish_forward(x: &[f32], y: &mut Vec<f32>) {
     y.clear();
     y.extend(x.iter().map(|&v| mish(v)));
+}
+
+/// `y = mish(x)` and `dydx = mish'(x)` elementwise, from one `exp` per element (both
+/// overwritten): the derivative kept for [`mish_backward_with`], so the backward needs no `exp`.
+pub(crate) fn mish_forward_with_grad(x: &[f32], y: &mut Vec<f32>, dydx: &mut Vec<f32>) {
+    sized(y, x.len());
+    sized(dydx, x.len());
+    for ((yo, go), &v) in y.iter_mut().zip(dydx.iter_mut()).zip(x) {
+        let (m, g) = mish_and_grad(v);
+        *yo = m;
+        *go = g;
+    }
+}
+
+/// Backward of Mish given its derivative at the input (from [`mish_forward_with_grad`]):
+/// `grad` holds `dy` and becomes `dy·mish'(x)`, the same bits as [`mish_backward`].
+pub(crate) fn mish_backward_with(dydx: &[f32], grad: &mut [f32]) -> Result<()> {
+    dim_check("mish gradient", dydx.len(), grad.len())?;
+    grad.iter_mut().zip(dydx).for_each(|(g, &d)| *g *= d);
+    Ok(())
 }
 
 /// `mish` in place.
@@ -831,8 +969,7 @@ impl Film {
     ) -> Result<()> {
         self.check(batch, len, h.len(), e)?;
         let (c_n, w) = (self.channels, self.cond_width());
-        out.clear();
-        out.resize(h.len(), 0.0);
+        sized(out, h.len());
         if len == 0 {
             return Ok(());
         }
@@ -875,10 +1012,8 @@ impl Film {
         self.check(batch, len, h.len(), e)?;
         dim_check("film output gradient", h.len(), dout.len())?;
         let (c_n, w) = (self.channels, self.cond_width());
-        dh.clear();
-        dh.resize(h.len(), 0.0);
-        de.clear();
-        de.resize(e.len(), 0.0);
+        sized(dh, h.len());
+        sized(de, e.len());
         if len == 0 {
             return Ok(());
         }
@@ -1632,6 +1767,20 @@ mod tests {
     }
 
     #[test]
+    fn exp_bounded_matches_libm() {
+        let mut worst = 0f64;
+        for i in 0..=107_000 {
+            let x = -87.0 + i as f32 * 0.001;
+            let (got, want) = (f64::from(exp_bounded(x)), f64::from(x).exp());
+            worst = worst.max(((got - want) / want).abs());
+        }
+        assert!(
+            worst <= 2.0 * f64::from(f32::EPSILON),
+            "worst relative error {worst:e}"
+        );
+    }
+
+    #[test]
     fn mish_matches_candle_and_its_f64_definition() {
         let moderate: Vec<f32> = (0..161).map(|i| -8.0 + 0.1 * i as f32).collect();
         let mut y = Vec::new();
@@ -1655,8 +1804,9 @@ mod tests {
             let xd = f64::from(x);
             let (m, d) = mish_and_grad(x);
             let want = mish_f64(xd);
+            // f32 arithmetic throughout: within 8 units of the last place.
             assert!(
-                (f64::from(m) - want).abs() <= 2e-7 * want.abs().max(1e-30),
+                (f64::from(m) - want).abs() <= 1e-6 * want.abs().max(1e-30),
                 "mish({x}) = {m}, want {want}"
             );
             let fd = (mish_f64(xd + 1e-5) - mish_f64(xd - 1e-5)) / 2e-5;
@@ -2023,7 +2173,7 @@ mod tests {
                 &mut want,
                 24,
                 kernels::MatRef::row_major(s.col(), kw),
-                kernels::MatRef::transposed(&w, kw),
+                kernels::MatRef::transposed(s.packed_weight(), kw),
                 batch * len,
                 kw,
                 24,
