@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{UnetConfig, UnetHead, UnetPlan, unet_plan};
 use super::denoiser::check_obs_horizon;
-use super::net::{self, UnetScratch, UnetTape, Want};
+use super::net::{self, UnetScratch, UnetTape, Want, Weights};
 use super::reference;
 use crate::diffusion::action_scaling::{ActionScaling, scaled};
 use crate::diffusion::ddpm_training::NoiseDraws;
@@ -184,10 +184,13 @@ impl UnetNoiseAwareClassifier {
     /// An f32 host snapshot for guidance.
     pub(crate) fn host(&self) -> Result<HostUnetClassifier> {
         let host = HostParams::lock(&self.params)?;
-        let params = (0..host.len())
+        let params: Vec<Vec<f32>> = (0..host.len())
             .map(|i| host.slice(i).map(<[f32]>::to_vec))
             .collect::<Result<_>>()?;
+        let views: Vec<&[f32]> = params.iter().map(Vec::as_slice).collect();
+        let packed = net::pack_weights(&self.plan, &views)?;
         Ok(HostUnetClassifier {
+            packed,
             cfg: self.cfg.clone(),
             plan: self.plan.clone(),
             params,
@@ -305,6 +308,7 @@ fn host_xent_and_grads(
     let p: Vec<&[f32]> = (0..host.len())
         .map(|i| host.slice(i))
         .collect::<Result<_>>()?;
+    let p = Weights::raw(&p);
     let rows = steps.len();
     let UnetClassifierScratch {
         tape,
@@ -334,6 +338,8 @@ fn host_xent_and_grads(
 /// Host (f32) snapshot of a U-Net noise-aware classifier.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct HostUnetClassifier {
+    /// The conv weights packed once ([`net::pack_weights`]).
+    packed: Vec<Vec<f32>>,
     pub(crate) cfg: UnetClassifierConfig,
     plan: UnetPlan,
     params: Vec<Vec<f32>>,
@@ -382,6 +388,7 @@ impl HostUnetClassifier {
             ));
         }
         let p: Vec<&[f32]> = self.params.iter().map(Vec::as_slice).collect();
+        let p = Weights::with_packed(&p, &self.packed);
         let UnetGuidanceWork {
             tape,
             scratch,

@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::config::{UnetConfig, UnetHead, UnetPlan, unet_plan};
-use super::net::{self, UnetScratch, UnetTape, Want};
+use super::net::{self, UnetScratch, UnetTape, Want, Weights};
 use super::reference;
 use crate::diffusion::action_scaling::{ActionScaling, scaled};
 use crate::diffusion::ddpm_training::NoiseDraws;
@@ -217,10 +217,13 @@ impl UnetDenoiser {
     /// An f32 host snapshot for sampling.
     pub(crate) fn host(&self) -> Result<HostUnet> {
         let host = HostParams::lock(&self.params)?;
-        let params = (0..host.len())
+        let params: Vec<Vec<f32>> = (0..host.len())
             .map(|i| host.slice(i).map(<[f32]>::to_vec))
             .collect::<Result<_>>()?;
+        let views: Vec<&[f32]> = params.iter().map(Vec::as_slice).collect();
+        let packed = net::pack_weights(&self.plan, &views)?;
         Ok(HostUnet {
+            packed,
             cfg: self.cfg.clone(),
             plan: self.plan.clone(),
             params,
@@ -232,6 +235,8 @@ impl UnetDenoiser {
 /// Host (f32, single-threaded) snapshot of a U-Net denoiser.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct HostUnet {
+    /// The conv weights packed once ([`net::pack_weights`]).
+    packed: Vec<Vec<f32>>,
     pub(crate) cfg: UnetDenoiserConfig,
     plan: UnetPlan,
     params: Vec<Vec<f32>>,
@@ -269,6 +274,7 @@ impl HostUnet {
         w.global.clear();
         push_global(obs, goal, self.cfg.n_goals, &mut w.global);
         let p: Vec<&[f32]> = self.params.iter().map(Vec::as_slice).collect();
+        let p = Weights::with_packed(&p, &self.packed);
         net::forward(
             &self.plan,
             &p,
@@ -346,6 +352,7 @@ fn host_mse_and_grads(
     let p: Vec<&[f32]> = (0..host.len())
         .map(|i| host.slice(i))
         .collect::<Result<_>>()?;
+    let p = Weights::raw(&p);
     let rows = steps.len();
     let UnetDenoiserScratch {
         tape,

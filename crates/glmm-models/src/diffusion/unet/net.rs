@@ -30,6 +30,85 @@ fn linear(n_in: usize, n_out: usize) -> Result<Conv1d> {
     Conv1d::new(n_in, n_out, 1, 1, 0)
 }
 
+/// The parameters of one forward or backward, in spec order, read in place; optionally with the
+/// conv weights packed once ([`pack_weights`]; sampling, where the weights do not change).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Weights<'a> {
+    raw: &'a [&'a [f32]],
+    packed: &'a [Vec<f32>],
+}
+
+impl<'a> Weights<'a> {
+    /// The parameters as they are (PyTorch's layouts).
+    pub(crate) fn raw(raw: &'a [&'a [f32]]) -> Self {
+        Self { raw, packed: &[] }
+    }
+
+    /// With `packed[i]` the packed form of conv weight `i` (empty for the other tensors).
+    pub(crate) fn with_packed(raw: &'a [&'a [f32]], packed: &'a [Vec<f32>]) -> Self {
+        Self { raw, packed }
+    }
+
+    fn len(&self) -> usize {
+        self.raw.len()
+    }
+
+    /// Parameter tensor `i` (PyTorch's layout).
+    fn at(&self, i: usize) -> &'a [f32] {
+        self.raw[i]
+    }
+
+    fn packed_at(&self, i: usize) -> Option<&'a [f32]> {
+        self.packed
+            .get(i)
+            .filter(|v| !v.is_empty())
+            .map(Vec::as_slice)
+    }
+}
+
+/// The packed form of every conv weight of `plan` with a kernel wider than 1 (empty elsewhere),
+/// for [`Weights::with_packed`].
+pub(crate) fn pack_weights(plan: &UnetPlan, p: &[&[f32]]) -> Result<Vec<Vec<f32>>> {
+    check_params(plan, &Weights::raw(p))?;
+    let mut packed = vec![Vec::new(); p.len()];
+    let mut convs: Vec<(Conv1d, usize)> = Vec::new();
+    for r in plan.res_blocks() {
+        convs.push((r.block0.conv, r.block0.p));
+        convs.push((r.block1.conv, r.block1.p));
+    }
+    convs.extend(plan.downsample.iter().copied());
+    if let Some((fb, _, _)) = plan.final_block {
+        convs.push((fb.conv, fb.p));
+    }
+    for (cv, i) in convs {
+        if cv.kernel > 1 {
+            cv.pack(p[i], &mut packed[i])?;
+        }
+    }
+    for &(ct, i) in &plan.upsample {
+        ct.pack(p[i], &mut packed[i])?;
+    }
+    Ok(packed)
+}
+
+/// A conv's forward with weight `i` (bias `i + 1`), packed when `p` has it so.
+#[allow(clippy::too_many_arguments)]
+fn conv_forward(
+    cv: &Conv1d,
+    p: &Weights<'_>,
+    i: usize,
+    batch: usize,
+    len: usize,
+    x: &[f32],
+    s: &mut ConvScratch,
+    y: &mut Vec<f32>,
+) -> Result<usize> {
+    match p.packed_at(i) {
+        Some(wp) => cv.forward_packed(batch, len, x, wp, p.at(i + 1), s, y),
+        None => cv.forward(batch, len, x, p.at(i), p.at(i + 1), s, y),
+    }
+}
+
 /// What a conv-block forward keeps.
 #[derive(Clone, Debug, Default)]
 struct ConvBlockTape {
@@ -102,7 +181,7 @@ pub(crate) struct Want {
 #[allow(clippy::too_many_arguments)]
 fn conv_block_forward(
     blk: &ConvBlockPlan,
-    p: &[&[f32]],
+    p: &Weights<'_>,
     batch: usize,
     len: usize,
     x: &[f32],
@@ -113,14 +192,13 @@ fn conv_block_forward(
 ) -> Result<()> {
     tape.x.clear();
     tape.x.extend_from_slice(x);
-    blk.conv
-        .forward(batch, len, x, p[blk.p], p[blk.p + 1], s, a)?;
+    conv_forward(&blk.conv, p, blk.p, batch, len, x, s, a)?;
     blk.norm.forward(
         batch,
         len,
         a,
-        p[blk.p + 2],
-        p[blk.p + 3],
+        p.at(blk.p + 2),
+        p.at(blk.p + 3),
         &mut tape.norm,
         &mut tape.y,
     )?;
@@ -133,7 +211,7 @@ fn conv_block_forward(
 #[allow(clippy::too_many_arguments)]
 fn conv_block_backward(
     blk: &ConvBlockPlan,
-    p: &[&[f32]],
+    p: &Weights<'_>,
     batch: usize,
     len: usize,
     tape: &ConvBlockTape,
@@ -154,7 +232,7 @@ fn conv_block_backward(
         (None, None)
     };
     blk.norm
-        .backward(batch, len, &tape.norm, p[blk.p + 2], dh, da, dg, dbe)?;
+        .backward(batch, len, &tape.norm, p.at(blk.p + 2), dh, da, dg, dbe)?;
     let g = if want.params {
         ConvGrads {
             dw: Some(&mut dw[0]),
@@ -168,7 +246,8 @@ fn conv_block_backward(
             dx,
         }
     };
-    blk.conv.backward(batch, len, &tape.x, p[blk.p], da, s, g)
+    blk.conv
+        .backward(batch, len, &tape.x, p.at(blk.p), da, s, g)
 }
 
 /// Repeats `rows` of width `w` to `batch` rows when `rows == 1`.
@@ -186,7 +265,7 @@ fn per_sample(src: &[f32], rows: usize, batch: usize, w: usize, dst: &mut Vec<f3
 #[allow(clippy::too_many_arguments)]
 fn res_forward(
     r: &ResBlockPlan,
-    p: &[&[f32]],
+    p: &Weights<'_>,
     batch: usize,
     cond_rows: usize,
     len: usize,
@@ -202,8 +281,8 @@ fn res_forward(
         cond_rows,
         1,
         m,
-        p[r.cond_p],
-        p[r.cond_p + 1],
+        p.at(r.cond_p),
+        p.at(r.cond_p + 1),
         &mut s.conv,
         &mut s.cond_tmp,
     )?;
@@ -239,7 +318,7 @@ fn res_forward(
     )?;
     match r.residual {
         Some((cv, rp)) => {
-            cv.forward(batch, len, x, p[rp], p[rp + 1], &mut s.conv, &mut s.c)?;
+            cv.forward(batch, len, x, p.at(rp), p.at(rp + 1), &mut s.conv, &mut s.c)?;
             out.iter_mut().zip(&s.c).for_each(|(o, &v)| *o += v);
         }
         None => out.iter_mut().zip(x).for_each(|(o, &v)| *o += v),
@@ -253,7 +332,7 @@ fn res_forward(
 #[allow(clippy::too_many_arguments)]
 fn res_backward(
     r: &ResBlockPlan,
-    p: &[&[f32]],
+    p: &Weights<'_>,
     batch: usize,
     len: usize,
     m: &[f32],
@@ -300,7 +379,7 @@ fn res_backward(
             batch,
             1,
             m,
-            p[r.cond_p],
+            p.at(r.cond_p),
             e,
             conv,
             ConvGrads {
@@ -341,7 +420,7 @@ fn res_backward(
                     dx: Some(c),
                 }
             };
-            cv.backward(batch, len, &tape.b0.x, p[rp], dout, conv, g)?;
+            cv.backward(batch, len, &tape.b0.x, p.at(rp), dout, conv, g)?;
             dx.iter_mut().zip(c.iter()).for_each(|(a, &v)| *a += v);
         }
         None => dx.iter_mut().zip(dout).for_each(|(a, &v)| *a += v),
@@ -350,7 +429,7 @@ fn res_backward(
 }
 
 /// Checks the parameter slices against the plan's count.
-fn check_params(plan: &UnetPlan, p: &[&[f32]]) -> Result<()> {
+fn check_params(plan: &UnetPlan, p: &Weights<'_>) -> Result<()> {
     dim_check("unet parameter tensors", plan.n_params, p.len())
 }
 
@@ -361,7 +440,7 @@ fn check_params(plan: &UnetPlan, p: &[&[f32]]) -> Result<()> {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn forward(
     plan: &UnetPlan,
-    p: &[&[f32]],
+    p: &Weights<'_>,
     batch: usize,
     x: &[f32],
     steps: &[usize],
@@ -398,8 +477,8 @@ pub(crate) fn forward(
         cond_rows,
         1,
         &tape.emb,
-        p[sp],
-        p[sp + 1],
+        p.at(sp),
+        p.at(sp + 1),
         &mut s.conv,
         &mut tape.step_h,
     )?;
@@ -408,8 +487,8 @@ pub(crate) fn forward(
         cond_rows,
         1,
         &tape.step_hm,
-        p[sp + 2],
-        p[sp + 3],
+        p.at(sp + 2),
+        p.at(sp + 3),
         &mut s.conv,
         &mut s.a,
     )?;
@@ -452,15 +531,7 @@ pub(crate) fn forward(
         tape.skips[l].clear();
         tape.skips[l].extend_from_slice(&cur);
         if let Some(&(cv, dp)) = plan.downsample.get(l) {
-            cv.forward(
-                batch,
-                lvl.len,
-                &cur,
-                p[dp],
-                p[dp + 1],
-                &mut s.conv,
-                &mut next,
-            )?;
+            conv_forward(&cv, p, dp, batch, lvl.len, &cur, &mut s.conv, &mut next)?;
             std::mem::swap(&mut cur, &mut next);
         }
     }
@@ -516,15 +587,26 @@ pub(crate) fn forward(
                 let (ct, up) = plan.upsample[i];
                 tape.up_in[i].clear();
                 tape.up_in[i].extend_from_slice(&cur);
-                ct.forward(
-                    batch,
-                    lvl.len,
-                    &cur,
-                    p[up],
-                    p[up + 1],
-                    &mut s.conv,
-                    &mut next,
-                )?;
+                match p.packed_at(up) {
+                    Some(wp) => ct.forward_packed(
+                        batch,
+                        lvl.len,
+                        &cur,
+                        wp,
+                        p.at(up + 1),
+                        &mut s.conv,
+                        &mut next,
+                    )?,
+                    None => ct.forward(
+                        batch,
+                        lvl.len,
+                        &cur,
+                        p.at(up),
+                        p.at(up + 1),
+                        &mut s.conv,
+                        &mut next,
+                    )?,
+                };
                 std::mem::swap(&mut cur, &mut next);
             }
             let h = plan.horizon;
@@ -539,7 +621,15 @@ pub(crate) fn forward(
                 &mut s.a,
                 &mut tape.final_in,
             )?;
-            fc.forward(batch, h, &tape.final_in, p[fp], p[fp + 1], &mut s.conv, out)?;
+            fc.forward(
+                batch,
+                h,
+                &tape.final_in,
+                p.at(fp),
+                p.at(fp + 1),
+                &mut s.conv,
+                out,
+            )?;
         }
         (None, Some((hp, classes))) => {
             let c = plan.mid[1].c_out;
@@ -561,8 +651,8 @@ pub(crate) fn forward(
                 batch,
                 1,
                 &tape.pooled,
-                p[hp],
-                p[hp + 1],
+                p.at(hp),
+                p.at(hp + 1),
                 &mut s.conv,
                 out,
             )?;
@@ -580,7 +670,7 @@ pub(crate) fn forward(
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn backward(
     plan: &UnetPlan,
-    p: &[&[f32]],
+    p: &Weights<'_>,
     tape: &UnetTape,
     dout: &[f32],
     want: Want,
@@ -629,7 +719,7 @@ pub(crate) fn backward(
                     dx: Some(&mut next),
                 }
             };
-            fc.backward(batch, h, &tape.final_in, p[fp], dout, &mut s.conv, g)?;
+            fc.backward(batch, h, &tape.final_in, p.at(fp), dout, &mut s.conv, g)?;
             conv_block_backward(
                 &fb,
                 p,
@@ -659,7 +749,15 @@ pub(crate) fn backward(
                         dx: Some(&mut next),
                     }
                 };
-                ct.backward(batch, lvl.len, &tape.up_in[i], p[up], &cur, &mut s.conv, g)?;
+                ct.backward(
+                    batch,
+                    lvl.len,
+                    &tape.up_in[i],
+                    p.at(up),
+                    &cur,
+                    &mut s.conv,
+                    g,
+                )?;
                 std::mem::swap(&mut cur, &mut next);
                 for r in lvl.res.iter().rev() {
                     ri -= 1;
@@ -711,7 +809,7 @@ pub(crate) fn backward(
                     dx: Some(&mut dpool),
                 }
             };
-            linear(c, classes)?.backward(batch, 1, &tape.pooled, p[hp], dout, &mut s.conv, g)?;
+            linear(c, classes)?.backward(batch, 1, &tape.pooled, p.at(hp), dout, &mut s.conv, g)?;
             cur.clear();
             let inv = (1.0 / mid_len as f64) as f32;
             for b in 0..batch {
@@ -756,7 +854,15 @@ pub(crate) fn backward(
                     dx: Some(&mut next),
                 }
             };
-            cv.backward(batch, lvl.len, &tape.skips[l], p[dp], &cur, &mut s.conv, g)?;
+            cv.backward(
+                batch,
+                lvl.len,
+                &tape.skips[l],
+                p.at(dp),
+                &cur,
+                &mut s.conv,
+                g,
+            )?;
             std::mem::swap(&mut cur, &mut next);
         }
         if let Some(ds) = &dskips[l] {
@@ -802,7 +908,7 @@ pub(crate) fn backward(
                 batch,
                 1,
                 &tape.step_hm,
-                p[sp + 2],
+                p.at(sp + 2),
                 &dfeat,
                 &mut s.conv,
                 ConvGrads {
@@ -818,7 +924,7 @@ pub(crate) fn backward(
             batch,
             1,
             &tape.emb,
-            p[sp],
+            p.at(sp),
             &dh,
             &mut s.conv,
             ConvGrads {
@@ -967,7 +1073,15 @@ mod tests {
         let p: Vec<&[f32]> = (0..host.len()).map(|i| host.slice(i).unwrap()).collect();
         let (mut tape, mut s, mut out) = (UnetTape::default(), UnetScratch::default(), Vec::new());
         forward(
-            &plan, &p, batch, &x, &steps, &global, &mut tape, &mut s, &mut out,
+            &plan,
+            &Weights::raw(&p),
+            batch,
+            &x,
+            &steps,
+            &global,
+            &mut tape,
+            &mut s,
+            &mut out,
         )
         .unwrap();
 
@@ -993,7 +1107,17 @@ mod tests {
             params: true,
             input: true,
         };
-        backward(&plan, &p, &tape, &r, all, &mut grads, &mut s, &mut dx).unwrap();
+        backward(
+            &plan,
+            &Weights::raw(&p),
+            &tape,
+            &r,
+            all,
+            &mut grads,
+            &mut s,
+            &mut dx,
+        )
+        .unwrap();
         drop(host);
         assert_param_grads(&params, &g, &grads, 1e-4);
         let want_dx = flat(g.get(xv.as_tensor()).unwrap());
@@ -1008,7 +1132,14 @@ mod tests {
             input: true,
         };
         backward(
-            &plan, &p, &tape, &r, input_only, &mut grads, &mut s, &mut dx2,
+            &plan,
+            &Weights::raw(&p),
+            &tape,
+            &r,
+            input_only,
+            &mut grads,
+            &mut s,
+            &mut dx2,
         )
         .unwrap();
         assert_eq!(dx, dx2);
@@ -1058,14 +1189,90 @@ mod tests {
         let g1: Vec<f32> = (0..5).map(|_| rng.random_range(-1.0..1.0)).collect();
         let (mut t, mut s) = (UnetTape::default(), UnetScratch::default());
         let (mut a, mut b) = (Vec::new(), Vec::new());
-        forward(&plan, &p, batch, &x, &[7], &g1, &mut t, &mut s, &mut a).unwrap();
+        forward(
+            &plan,
+            &Weights::raw(&p),
+            batch,
+            &x,
+            &[7],
+            &g1,
+            &mut t,
+            &mut s,
+            &mut a,
+        )
+        .unwrap();
         let g4: Vec<f32> = g1.iter().copied().cycle().take(20).collect();
-        forward(&plan, &p, batch, &x, &[7; 4], &g4, &mut t, &mut s, &mut b).unwrap();
+        forward(
+            &plan,
+            &Weights::raw(&p),
+            batch,
+            &x,
+            &[7; 4],
+            &g4,
+            &mut t,
+            &mut s,
+            &mut b,
+        )
+        .unwrap();
         assert_eq!(a, b);
         // and a batch of one sample gives that sample's bits
         let mut one = Vec::new();
-        forward(&plan, &p, 1, &x[8..16], &[7], &g1, &mut t, &mut s, &mut one).unwrap();
+        forward(
+            &plan,
+            &Weights::raw(&p),
+            1,
+            &x[8..16],
+            &[7],
+            &g1,
+            &mut t,
+            &mut s,
+            &mut one,
+        )
+        .unwrap();
         assert_eq!(one, b[8..16]);
+    }
+
+    /// The weights packed once give the same bits as packing on every call.
+    #[test]
+    fn packed_weights_give_the_same_bits() {
+        for c in [
+            small(UnetHead::Denoiser),
+            three_levels(),
+            small(UnetHead::Classifier { classes: 3 }),
+        ] {
+            let (specs, plan) =
+                unet_plan("t", &c.cfg, c.input_dim, c.horizon, c.global, c.head).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(13);
+            let params = random_params(&specs, &mut rng);
+            let host = HostParams::lock(&params).unwrap();
+            let p: Vec<&[f32]> = (0..host.len()).map(|i| host.slice(i).unwrap()).collect();
+            let packed = pack_weights(&plan, &p).unwrap();
+            let batch = 3;
+            let x: Vec<f32> = (0..batch * c.horizon * c.input_dim)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            let g: Vec<f32> = (0..c.global).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let (mut t, mut s) = (UnetTape::default(), UnetScratch::default());
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            forward(
+                &plan,
+                &Weights::raw(&p),
+                batch,
+                &x,
+                &[4],
+                &g,
+                &mut t,
+                &mut s,
+                &mut a,
+            )
+            .unwrap();
+            let w = Weights::with_packed(&p, &packed);
+            forward(&plan, &w, batch, &x, &[4], &g, &mut t, &mut s, &mut b).unwrap();
+            assert_eq!(
+                a.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                b.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
     }
 
     #[test]
@@ -1093,13 +1300,24 @@ mod tests {
                 "unet global conditioning",
             ),
         ] {
-            let e = forward(&plan, &p, 2, xs, steps, g, &mut t, &mut s, &mut o).unwrap_err();
+            let e = forward(
+                &plan,
+                &Weights::raw(&p),
+                2,
+                xs,
+                steps,
+                g,
+                &mut t,
+                &mut s,
+                &mut o,
+            )
+            .unwrap_err();
             assert!(format!("{e}").contains(what), "{what}: {e}");
         }
         assert!(
             forward(
                 &plan,
-                &p[1..],
+                &Weights::raw(&p[1..]),
                 2,
                 &x,
                 &[1, 2],
@@ -1110,13 +1328,34 @@ mod tests {
             )
             .is_err()
         );
-        forward(&plan, &p, 2, &x, &[1], &[0.0; 5], &mut t, &mut s, &mut o).unwrap();
+        forward(
+            &plan,
+            &Weights::raw(&p),
+            2,
+            &x,
+            &[1],
+            &[0.0; 5],
+            &mut t,
+            &mut s,
+            &mut o,
+        )
+        .unwrap();
         let mut g = Vec::new();
         let all = Want {
             params: true,
             input: false,
         };
-        let e = backward(&plan, &p, &t, &o, all, &mut g, &mut s, &mut Vec::new()).unwrap_err();
+        let e = backward(
+            &plan,
+            &Weights::raw(&p),
+            &t,
+            &o,
+            all,
+            &mut g,
+            &mut s,
+            &mut Vec::new(),
+        )
+        .unwrap_err();
         assert!(
             format!("{e}").contains("one conditioning row per sample"),
             "{e}"

@@ -122,6 +122,22 @@ impl Unfold {
     }
 }
 
+/// A conv weight as given: PyTorch's layout, or packed tap-major once by the caller.
+#[derive(Clone, Copy, Debug)]
+enum Weight<'a> {
+    Torch(&'a [f32]),
+    Packed(&'a [f32]),
+}
+
+impl Weight<'_> {
+    /// The values (either layout has the same length).
+    fn data(&self) -> &[f32] {
+        match *self {
+            Weight::Torch(w) | Weight::Packed(w) => w,
+        }
+    }
+}
+
 /// `dst[r][j·n + c] = src[r][c·k + j]` for `rows` rows of `n·k`: a weight `(·, n, k)` tap-major.
 fn pack_taps(src: &[f32], rows: usize, n: usize, k: usize, dst: &mut Vec<f32>) {
     dst.clear();
@@ -319,7 +335,8 @@ impl Conv1d {
     }
 
     /// `y = conv1d(x)`: `x` is `(B·L_in) × C_in`, `y` becomes `(B·L_out) × C_out`. Returns
-    /// `L_out`.
+    /// `L_out`. The weight in PyTorch's layout, packed tap-major here (see
+    /// [`Conv1d::forward_packed`] for a weight packed once).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn forward(
         &self,
@@ -331,7 +348,44 @@ impl Conv1d {
         scratch: &mut ConvScratch,
         y: &mut Vec<f32>,
     ) -> Result<usize> {
-        let u = self.check_params(batch, len_in, x, w)?;
+        self.forward_with(batch, len_in, x, Weight::Torch(w), bias, scratch, y)
+    }
+
+    /// [`Conv1d::forward`] with the weight already packed by [`Conv1d::pack`] (sampling, where
+    /// the weights do not change between calls).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn forward_packed(
+        &self,
+        batch: usize,
+        len_in: usize,
+        x: &[f32],
+        wp: &[f32],
+        bias: &[f32],
+        scratch: &mut ConvScratch,
+        y: &mut Vec<f32>,
+    ) -> Result<usize> {
+        self.forward_with(batch, len_in, x, Weight::Packed(wp), bias, scratch, y)
+    }
+
+    /// The weight `(C_out, C_in, k)` packed tap-major, `C_out × k·C_in` (`Wₚ[o][j·C_in + c]`).
+    pub(crate) fn pack(&self, w: &[f32], out: &mut Vec<f32>) -> Result<()> {
+        dim_check("conv1d weight", self.weight_len(), w.len())?;
+        pack_taps(w, self.c_out, self.c_in, self.kernel, out);
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn forward_with(
+        &self,
+        batch: usize,
+        len_in: usize,
+        x: &[f32],
+        w: Weight<'_>,
+        bias: &[f32],
+        scratch: &mut ConvScratch,
+        y: &mut Vec<f32>,
+    ) -> Result<usize> {
+        let u = self.check_params(batch, len_in, x, w.data())?;
         dim_check("conv1d bias", self.c_out, bias.len())?;
         let rows = batch * u.positions;
         let kw = u.width();
@@ -344,11 +398,13 @@ impl Conv1d {
             col
         };
         // Y (rows × C_out) += col (rows × k·C_in) · Wₚᵀ, Wₚ (C_out × k·C_in).
-        let wp: &[f32] = if self.kernel == 1 {
-            w
-        } else {
-            pack_taps(w, self.c_out, self.c_in, self.kernel, wp);
-            wp
+        let wp: &[f32] = match w {
+            Weight::Packed(p) => p,
+            Weight::Torch(w) if self.kernel == 1 => w,
+            Weight::Torch(w) => {
+                pack_taps(w, self.c_out, self.c_in, self.kernel, wp);
+                wp
+            }
         };
         matmul_strided(y, col, kw, 1, wp, 1, kw, rows, kw, self.c_out, true);
         Ok(u.positions)
@@ -510,7 +566,7 @@ impl ConvTranspose1d {
     }
 
     /// `y = conv_transpose1d(x)`: `x` is `(B·L_in) × C_in`, `y` becomes `(B·L_out) × C_out`.
-    /// Returns `L_out`.
+    /// Returns `L_out`. The weight in PyTorch's layout (see [`ConvTranspose1d::forward_packed`]).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn forward(
         &self,
@@ -522,13 +578,55 @@ impl ConvTranspose1d {
         scratch: &mut ConvScratch,
         y: &mut Vec<f32>,
     ) -> Result<usize> {
-        let u = self.check_params(batch, len_in, x, w)?;
+        self.forward_with(batch, len_in, x, Weight::Torch(w), bias, scratch, y)
+    }
+
+    /// [`ConvTranspose1d::forward`] with the weight packed by [`ConvTranspose1d::pack`].
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn forward_packed(
+        &self,
+        batch: usize,
+        len_in: usize,
+        x: &[f32],
+        wp: &[f32],
+        bias: &[f32],
+        scratch: &mut ConvScratch,
+        y: &mut Vec<f32>,
+    ) -> Result<usize> {
+        self.forward_with(batch, len_in, x, Weight::Packed(wp), bias, scratch, y)
+    }
+
+    /// The weight `(C_in, C_out, k)` packed tap-major, `C_in × k·C_out` (`Wₚ[c][j·C_out + o]`).
+    pub(crate) fn pack(&self, w: &[f32], out: &mut Vec<f32>) -> Result<()> {
+        dim_check("conv_transpose1d weight", self.weight_len(), w.len())?;
+        pack_taps(w, self.c_in, self.c_out, self.kernel, out);
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn forward_with(
+        &self,
+        batch: usize,
+        len_in: usize,
+        x: &[f32],
+        w: Weight<'_>,
+        bias: &[f32],
+        scratch: &mut ConvScratch,
+        y: &mut Vec<f32>,
+    ) -> Result<usize> {
+        let u = self.check_params(batch, len_in, x, w.data())?;
         dim_check("conv_transpose1d bias", self.c_out, bias.len())?;
         let rows = batch * len_in;
         let kw = u.width();
         // Z (rows × k·C_out) = X (rows × C_in) · Wₚ (C_in × k·C_out, tap-major).
         let ConvScratch { col: z, wp, .. } = scratch;
-        pack_taps(w, self.c_in, self.c_out, self.kernel, wp);
+        let wp: &[f32] = match w {
+            Weight::Packed(p) => p,
+            Weight::Torch(w) => {
+                pack_taps(w, self.c_in, self.c_out, self.kernel, wp);
+                wp
+            }
+        };
         sized(z, rows * kw);
         matmul_strided(z, x, self.c_in, 1, wp, kw, 1, rows, self.c_in, kw, false);
         preload_bias(y, bias, batch * u.len);
