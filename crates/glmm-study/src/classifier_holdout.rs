@@ -108,6 +108,12 @@ pub struct ClassifierData {
     pub train_modes: Vec<Option<String>>,
     /// The held-out demos (None without hold-out or with an empty `mask/valid`).
     pub held_out: Option<HeldOut>,
+    /// Its training demos, in dataset order (the windows of `train` are cut from them; a model
+    /// with other windows, the U-Net diffusion actor's noise-aware classifier, cuts its own).
+    pub train_demos: Vec<glmm_models::Demo>,
+    /// Every demo, in dataset order (the VAEs' and the denoisers' demos), for the U-Net
+    /// diffusion actor's denoiser, which cuts its own windows.
+    pub every_demo: Vec<glmm_models::Demo>,
 }
 
 /// The classifier's data under `holdout` (module docs).
@@ -139,6 +145,8 @@ pub fn classifier_data(
         train,
         train_lengths,
         train_modes,
+        train_demos,
+        every_demo: demos.model_demos.clone(),
         held_out: valid_idx.map(|v| {
             let (demos, lengths, modes) = pick(&v);
             HeldOut {

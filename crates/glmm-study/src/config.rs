@@ -24,13 +24,21 @@
 //!   the rule of issue 14's question 2 picked (fixed before its sweep ran, reading success and
 //!   proposal diversity only, never legibility: docs/GLMM_STUDY.md); it was 0.001 before
 //!   2026-12-20. `--profile paper` keeps robomimic's setting.
+//!
+//! Beyond the paper, `diffusion` ([`DiffusionStudyConfig`]) adds the diffusion actor: the MLP
+//! denoiser and noise-aware classifier on the study's windows, or, with `diffusion.unet`
+//! ([`UnetActorConfig`], issue 31), glmm-models' U-Net pair ([`UnetDenoiserConfig`],
+//! [`UnetClassifierConfig`], embedded as they are) on windows of its own T_o and H with its own
+//! action horizon; the budgets, sampler and guidance sweep are shared. Without `unet` the JSON
+//! (and so every fingerprint) is what it was before the U-Net existed.
 
 use std::path::PathBuf;
 
 use demonstrator::DemonstratorConfig;
 use glmm_models::{
-    AdamConfig, DdimConfig, DenoiserConfig, DiffusionPolicyConfig, Guidance,
-    NoiseAwareClassifierConfig, Reconstruction, TrainConfig, VaeConfig,
+    AdamConfig, DdimConfig, DenoiserConfig, DiffusionPolicyConfig, DiffusionShape, Guidance,
+    NoiseAwareClassifierConfig, NoiseScheduleConfig, Reconstruction, TrainConfig,
+    UnetClassifierConfig, UnetDenoiserConfig, VaeConfig,
 };
 use glmm_sim::TwoBlockConfig;
 use serde::{Deserialize, Serialize};
@@ -367,6 +375,12 @@ impl StudyConfig {
             d.denoiser.n_goals = goals;
             d.noise_aware_classifier.obs_dim = obs_dim;
             d.noise_aware_classifier.n_goals = goals;
+            if let Some(u) = &mut d.unet {
+                u.denoiser.obs_dim = obs_dim;
+                u.denoiser.n_goals = goals;
+                u.noise_aware_classifier.obs_dim = obs_dim;
+                u.noise_aware_classifier.n_goals = goals;
+            }
         }
         Ok(())
     }
@@ -498,13 +512,14 @@ impl StudyConfig {
         }
         if let Some(d) = &self.diffusion {
             d.validate(&self.vae_model)?;
-            if d.denoiser.n_goals != self.goals {
+            let (f, n_goals) = match &d.unet {
+                None => ("diffusion.denoiser.n_goals", d.denoiser.n_goals),
+                Some(u) => ("diffusion.unet.denoiser.n_goals", u.denoiser.n_goals),
+            };
+            if n_goals != self.goals {
                 return bad(
-                    "diffusion.denoiser.n_goals",
-                    format!(
-                        "{} but the study has {} goals",
-                        d.denoiser.n_goals, self.goals
-                    ),
+                    f,
+                    format!("{n_goals} but the study has {} goals", self.goals),
                 );
             }
         }
@@ -558,6 +573,170 @@ pub struct DiffusionStudyConfig {
     /// windows and give it to both the denoiser and the noise-aware classifier (on, the rule's
     /// choice). With it on, neither may carry a scaling of its own.
     pub fit_action_scaling: bool,
+    /// Issue 31: diffusion_policy's conditional 1-D U-Net and its noise-aware classifier as the
+    /// actor instead of the MLP pair (`denoiser`, `noise_aware_classifier`, which are then not
+    /// trained), on its own windows (T_o observations, H actions) and with its own action
+    /// horizon; the training budgets, the sampler, the guidance sweep, best-of-N and
+    /// `fit_action_scaling` above are shared. None: the MLP actor. Omitted from the JSON when
+    /// None, so folders written before it existed keep their fingerprint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unet: Option<UnetActorConfig>,
+}
+
+/// The U-Net diffusion actor ([`DiffusionStudyConfig::unet`]; [`crate::diffusion_actor`]).
+/// `Default` is glmm-models' defaults (T_o = 2, H = 16, widths [32, 64], p_uncond 0.2) with the
+/// study's K = 20 noise levels (the MLP actor's) for both networks, and diffusion_policy's
+/// `n_action_steps` of 8.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct UnetActorConfig {
+    /// The U-Net denoiser; `obs_dim` and `action_dim` must be the study's (`vae_model`'s) and
+    /// `n_goals` its `goals`.
+    pub denoiser: UnetDenoiserConfig,
+    /// The U-Net noise-aware classifier of classifier guidance: the denoiser's shape (widths,
+    /// T_o, H, goals, schedule, action scaling).
+    pub noise_aware_classifier: UnetClassifierConfig,
+    /// Actions executed per plan, T_a, from window entry T_o − 1 (diffusion_policy's
+    /// `n_action_steps`: 8); in 1..=H − T_o + 1. The study's `action_horizon` is the VAEs' and
+    /// the MLP actor's.
+    pub action_horizon: usize,
+}
+
+impl Default for UnetActorConfig {
+    fn default() -> Self {
+        let schedule = study_schedule();
+        Self {
+            denoiser: UnetDenoiserConfig {
+                schedule: schedule.clone(),
+                ..UnetDenoiserConfig::default()
+            },
+            noise_aware_classifier: UnetClassifierConfig {
+                schedule,
+                ..UnetClassifierConfig::default()
+            },
+            action_horizon: 8,
+        }
+    }
+}
+
+/// The diffusion actor's noise levels: K = 20 (docs/GLMM_STUDY.md's rule), the rest glmm-models'
+/// defaults.
+fn study_schedule() -> NoiseScheduleConfig {
+    NoiseScheduleConfig {
+        steps: 20,
+        ..Default::default()
+    }
+}
+
+/// A U-Net config's validation error, named from the study config's root: the library's
+/// `lib.` prefix (`unet_denoiser.`, `unet_classifier.`) becomes `prefix.`.
+fn nested_unet(prefix: &str, lib: &str, e: glmm_models::Error) -> Error {
+    match e {
+        glmm_models::Error::InvalidConfig { field, reason } => {
+            let field = field
+                .strip_prefix(lib)
+                .and_then(|f| f.strip_prefix('.'))
+                .unwrap_or(&field);
+            Error::InvalidConfig {
+                field: format!("{prefix}.{field}"),
+                reason,
+            }
+        }
+        other => other.into(),
+    }
+}
+
+impl UnetActorConfig {
+    /// The U-Net pair's own checks (named `diffusion.unet.…`): each config's, the widths
+    /// against the study's (`vae_model`), the classifier against the denoiser, the action
+    /// scaling against `fit_action_scaling`, `action_horizon`, and with best-of-N the
+    /// legibility classifier's T_p actions from the first executed one inside the window.
+    fn validate(
+        &self,
+        vae_model: &VaeConfig,
+        fit_action_scaling: bool,
+        best_of_n: usize,
+    ) -> Result<()> {
+        const P: &str = "diffusion.unet";
+        let bad = |f: &str, reason: String| {
+            Err(Error::InvalidConfig {
+                field: format!("{P}.{f}"),
+                reason,
+            })
+        };
+        let (d, g) = (&self.denoiser, &self.noise_aware_classifier);
+        d.validate()
+            .map_err(|e| nested_unet(&format!("{P}.denoiser"), "unet_denoiser", e))?;
+        g.validate().map_err(|e| {
+            nested_unet(&format!("{P}.noise_aware_classifier"), "unet_classifier", e)
+        })?;
+        for (f, found, expected) in [
+            ("denoiser.obs_dim", d.obs_dim, vae_model.obs_dim),
+            ("denoiser.action_dim", d.action_dim, vae_model.action_dim),
+        ] {
+            if found != expected {
+                return bad(
+                    f,
+                    format!("{found}, but the study's observations and actions need {expected}"),
+                );
+            }
+        }
+        if fit_action_scaling {
+            for (f, given) in [
+                ("denoiser.action_scaling", &d.action_scaling),
+                ("noise_aware_classifier.action_scaling", &g.action_scaling),
+            ] {
+                if given.is_some() {
+                    return bad(
+                        f,
+                        "given, and fit_action_scaling is on: set one or the other".into(),
+                    );
+                }
+            }
+        }
+        if let Err(e) = d.shape().check_agrees("noise_aware_classifier", &g.shape()) {
+            return match e {
+                glmm_models::Error::ShapeMismatch {
+                    field,
+                    expected,
+                    found,
+                } => bad(
+                    &field,
+                    format!(
+                        "{found}, but the denoiser's is {expected} (guidance gradients are \
+                         taken in its window, at its steps and in its action space)"
+                    ),
+                ),
+                other => Err(other.into()),
+            };
+        }
+        let (h, to) = (d.horizon, d.obs_horizon);
+        let room = (h + 1).saturating_sub(to);
+        if self.action_horizon == 0 || self.action_horizon > room {
+            return bad(
+                "action_horizon",
+                format!(
+                    "{} not in 1..={room} (H − T_o + 1: the window of {h} from observation step \
+                     T_o − 1 = {})",
+                    self.action_horizon,
+                    to.saturating_sub(1)
+                ),
+            );
+        }
+        let t_p = vae_model.horizon;
+        if best_of_n >= 2 && room < t_p {
+            return bad(
+                "denoiser.horizon",
+                format!(
+                    "{h}: best-of-N scores the legibility classifier's {t_p} actions \
+                     (vae_model.horizon) from the first executed one, so H must be ≥ \
+                     T_o − 1 + {t_p} = {}",
+                    to.saturating_sub(1) + t_p
+                ),
+            );
+        }
+        Ok(())
+    }
 }
 
 impl Default for DiffusionStudyConfig {
@@ -584,10 +763,7 @@ impl Default for DiffusionStudyConfig {
         let mut denoiser_training = quick(1500, 250);
         denoiser_training.train.ema = Some(glmm_models::EmaConfig::default());
         denoiser_training.selection.eval_rollouts = 40;
-        let schedule = glmm_models::NoiseScheduleConfig {
-            steps: 20,
-            ..Default::default()
-        };
+        let schedule = study_schedule();
         Self {
             denoiser: DenoiserConfig {
                 schedule: schedule.clone(),
@@ -604,6 +780,7 @@ impl Default for DiffusionStudyConfig {
             free_scales: weights,
             best_of_n: 64,
             fit_action_scaling: true,
+            unet: None,
         }
     }
 }
@@ -611,7 +788,8 @@ impl Default for DiffusionStudyConfig {
 impl DiffusionStudyConfig {
     /// Checks every field (named from the study config's root, `diffusion.…`), and the widths
     /// against the study's window (`vae_model`'s `obs_dim`, `action_dim` and T_p; the data are
-    /// checked when training starts).
+    /// checked when training starts). With [`Self::unet`] the U-Net pair is checked
+    /// (`diffusion.unet.…`) instead of the MLP pair, whose fields are then unused.
     pub(crate) fn validate(&self, vae_model: &VaeConfig) -> Result<()> {
         let bad = |f: &str, reason: String| {
             Err(Error::InvalidConfig {
@@ -619,12 +797,10 @@ impl DiffusionStudyConfig {
                 reason,
             })
         };
-        self.denoiser
-            .validate()
-            .map_err(|e| nested("diffusion.denoiser", e))?;
-        self.noise_aware_classifier
-            .validate()
-            .map_err(|e| nested("diffusion.noise_aware_classifier", e))?;
+        match &self.unet {
+            None => self.validate_mlp(vae_model)?,
+            Some(u) => u.validate(vae_model, self.fit_action_scaling, self.best_of_n)?,
+        }
         self.denoiser_training
             .validate("diffusion.denoiser_training")?;
         self.noise_aware_classifier_training
@@ -641,9 +817,89 @@ impl DiffusionStudyConfig {
                     .into(),
             );
         }
+        let (shape, p_uncond_field, p_uncond) = self.actor_shape();
         self.sampler
-            .validate(self.denoiser.schedule.steps)
+            .validate(shape.schedule.steps)
             .map_err(|e| nested("diffusion.sampler", e))?;
+        for (f, list) in [
+            ("classifier_weights", &self.classifier_weights),
+            ("free_scales", &self.free_scales),
+        ] {
+            if list.len() > MAX_WEIGHTS {
+                return bad(f, format!("{} values > {MAX_WEIGHTS}", list.len()));
+            }
+            for (i, &w) in list.iter().enumerate() {
+                if !(w.is_finite() && (0.0..=MAX_WEIGHT).contains(&w)) {
+                    return bad(f, format!("{w} not in [0, {MAX_WEIGHT}]"));
+                }
+                if list[..i].iter().any(|&v| v.to_bits() == w.to_bits()) {
+                    return bad(f, format!("{w} appears twice"));
+                }
+            }
+        }
+        if !(self.free_scales.is_empty() || (p_uncond > 0.0 && p_uncond < 1.0)) {
+            return bad(
+                p_uncond_field,
+                format!(
+                    "{p_uncond}: classifier-free guidance needs the conditional and the \
+                     unconditional model (0 < p_uncond < 1)"
+                ),
+            );
+        }
+        if p_uncond == 0.0 {
+            return bad(
+                p_uncond_field,
+                "0: the unguided, classifier-guided and best-of-N algorithms sample the \
+                 unconditional model, which would never be trained"
+                    .into(),
+            );
+        }
+        if self.best_of_n > MAX_PROPOSALS {
+            return bad(
+                "best_of_n",
+                format!("{} > {}", self.best_of_n, MAX_PROPOSALS),
+            );
+        }
+        Ok(())
+    }
+
+    /// The actor's denoiser shape, the name of its `p_uncond` below `diffusion.` and its value.
+    fn actor_shape(&self) -> (DiffusionShape, &'static str, f64) {
+        match &self.unet {
+            None => (
+                self.denoiser.shape(),
+                "denoiser.p_uncond",
+                self.denoiser.p_uncond,
+            ),
+            Some(u) => (
+                u.denoiser.shape(),
+                "unet.denoiser.p_uncond",
+                u.denoiser.p_uncond,
+            ),
+        }
+    }
+
+    /// The action horizon T_a of the actor's policies: the U-Net's own
+    /// ([`UnetActorConfig::action_horizon`]), else the study's (`study`, the MLP's).
+    pub fn actor_action_horizon(&self, study: usize) -> usize {
+        self.unet.as_ref().map_or(study, |u| u.action_horizon)
+    }
+
+    /// The MLP pair's checks: each config's, the widths against the study's window, the
+    /// classifier against the denoiser.
+    fn validate_mlp(&self, vae_model: &VaeConfig) -> Result<()> {
+        let bad = |f: &str, reason: String| {
+            Err(Error::InvalidConfig {
+                field: format!("diffusion.{f}"),
+                reason,
+            })
+        };
+        self.denoiser
+            .validate()
+            .map_err(|e| nested("diffusion.denoiser", e))?;
+        self.noise_aware_classifier
+            .validate()
+            .map_err(|e| nested("diffusion.noise_aware_classifier", e))?;
         let (d, g) = (&self.denoiser, &self.noise_aware_classifier);
         for (f, found, expected) in [
             ("denoiser.obs_dim", d.obs_dim, vae_model.obs_dim),
@@ -688,46 +944,6 @@ impl DiffusionStudyConfig {
                 "noise_aware_classifier.schedule",
                 "must be the denoiser's schedule (guidance gradients are taken at its steps)"
                     .into(),
-            );
-        }
-        for (f, list) in [
-            ("classifier_weights", &self.classifier_weights),
-            ("free_scales", &self.free_scales),
-        ] {
-            if list.len() > MAX_WEIGHTS {
-                return bad(f, format!("{} values > {MAX_WEIGHTS}", list.len()));
-            }
-            for (i, &w) in list.iter().enumerate() {
-                if !(w.is_finite() && (0.0..=MAX_WEIGHT).contains(&w)) {
-                    return bad(f, format!("{w} not in [0, {MAX_WEIGHT}]"));
-                }
-                if list[..i].iter().any(|&v| v.to_bits() == w.to_bits()) {
-                    return bad(f, format!("{w} appears twice"));
-                }
-            }
-        }
-        if !(self.free_scales.is_empty() || (d.p_uncond > 0.0 && d.p_uncond < 1.0)) {
-            return bad(
-                "denoiser.p_uncond",
-                format!(
-                    "{}: classifier-free guidance needs the conditional and the unconditional \
-                     model (0 < p_uncond < 1)",
-                    d.p_uncond
-                ),
-            );
-        }
-        if d.p_uncond == 0.0 {
-            return bad(
-                "denoiser.p_uncond",
-                "0: the unguided, classifier-guided and best-of-N algorithms sample the \
-                 unconditional model, which would never be trained"
-                    .into(),
-            );
-        }
-        if self.best_of_n > MAX_PROPOSALS {
-            return bad(
-                "best_of_n",
-                format!("{} > {}", self.best_of_n, MAX_PROPOSALS),
             );
         }
         Ok(())
@@ -869,6 +1085,171 @@ mod tests {
             ..StudyConfig::for_profile(Profile::Default)
         };
         assert_eq!(c, expected);
+    }
+
+    #[test]
+    fn the_shipped_unet_config_is_the_diffusion_config_with_the_default_unet_actor() {
+        let c: StudyConfig =
+            serde_json::from_str(include_str!("../../../configs/glmm_diffusion_unet.json"))
+                .unwrap();
+        c.validate().unwrap();
+        let expected = StudyConfig {
+            diffusion: Some(DiffusionStudyConfig {
+                unet: Some(UnetActorConfig::default()),
+                ..DiffusionStudyConfig::default()
+            }),
+            out_dir: c.out_dir.clone(),
+            ..StudyConfig::for_profile(Profile::Default)
+        };
+        assert_eq!(c, expected);
+        let u = UnetActorConfig::default();
+        assert_eq!(
+            u.denoiser.schedule,
+            DiffusionStudyConfig::default().denoiser.schedule
+        );
+        assert_eq!(u.noise_aware_classifier.schedule.steps, 20);
+        assert_eq!(
+            (u.denoiser.obs_horizon, u.denoiser.horizon, u.action_horizon),
+            (2, 16, 8)
+        );
+        // `{}` is the default actor; unknown fields are refused.
+        let d: DiffusionStudyConfig = serde_json::from_str(r#"{"unet": {}}"#).unwrap();
+        assert_eq!(d.unet, Some(u));
+        assert!(serde_json::from_str::<DiffusionStudyConfig>(r#"{"unet": {"t_a": 8}}"#).is_err());
+    }
+
+    #[test]
+    fn without_unet_the_json_has_no_unet_key() {
+        for c in [
+            StudyConfig::default(),
+            StudyConfig {
+                diffusion: Some(DiffusionStudyConfig::default()),
+                ..StudyConfig::for_profile(Profile::Default)
+            },
+        ] {
+            let v = serde_json::to_value(&c).unwrap();
+            assert!(v.get("unet").is_none());
+            if let Some(d) = v.get("diffusion") {
+                assert!(d.get("unet").is_none(), "{d}");
+            }
+            assert!(!serde_json::to_string(&c).unwrap().contains("unet"));
+        }
+        let omitted = omitted_when_default();
+        let (_, d) = omitted.iter().find(|(k, _)| *k == "diffusion").unwrap();
+        assert!(d.get("unet").is_none());
+    }
+
+    #[test]
+    fn bad_unet_fields_are_named() {
+        type Edit = fn(&mut UnetActorConfig);
+        let cases: [(Edit, &str); 13] = [
+            (
+                |u| u.denoiser.obs_dim = 30,
+                "diffusion.unet.denoiser.obs_dim",
+            ),
+            (
+                |u| u.denoiser.action_dim = 3,
+                "diffusion.unet.denoiser.action_dim",
+            ),
+            (
+                |u| {
+                    u.denoiser.n_goals = 3;
+                    u.noise_aware_classifier.n_goals = 3;
+                },
+                "diffusion.unet.denoiser.n_goals",
+            ),
+            (
+                |u| u.noise_aware_classifier.n_goals = 3,
+                "diffusion.unet.noise_aware_classifier.n_goals",
+            ),
+            (
+                |u| u.denoiser.net.kernel_size = 4,
+                "diffusion.unet.denoiser.net.kernel_size",
+            ),
+            (
+                |u| u.denoiser.horizon = 15,
+                "diffusion.unet.denoiser.horizon",
+            ),
+            (
+                |u| u.noise_aware_classifier.net.n_groups = 0,
+                "diffusion.unet.noise_aware_classifier.net.n_groups",
+            ),
+            (
+                |u| u.noise_aware_classifier.obs_horizon = 3,
+                "diffusion.unet.noise_aware_classifier.obs_horizon",
+            ),
+            (
+                |u| u.noise_aware_classifier.schedule.steps = 100,
+                "diffusion.unet.noise_aware_classifier.schedule",
+            ),
+            (|u| u.action_horizon = 0, "diffusion.unet.action_horizon"),
+            // H − T_o + 1 = 15
+            (|u| u.action_horizon = 16, "diffusion.unet.action_horizon"),
+            // best-of-N: T_o − 1 + T_p = 11 > 10
+            (
+                |u| {
+                    u.denoiser.horizon = 10;
+                    u.noise_aware_classifier.horizon = 10;
+                    u.action_horizon = 4;
+                },
+                "diffusion.unet.denoiser.horizon",
+            ),
+            (
+                |u| u.denoiser.p_uncond = 0.0,
+                "diffusion.unet.denoiser.p_uncond",
+            ),
+        ];
+        let base = StudyConfig {
+            diffusion: Some(DiffusionStudyConfig {
+                unet: Some(UnetActorConfig::default()),
+                ..DiffusionStudyConfig::default()
+            }),
+            ..StudyConfig::for_profile(Profile::Default)
+        };
+        base.validate().unwrap();
+        for (edit, field) in cases {
+            let mut c = base.clone();
+            edit(c.diffusion.as_mut().unwrap().unet.as_mut().unwrap());
+            assert_eq!(field_of(&c), field);
+        }
+        // Without best-of-N the short window is fine; a given scaling with fit_action_scaling
+        // is refused, as the MLP's.
+        let mut c = base.clone();
+        let d = c.diffusion.as_mut().unwrap();
+        d.best_of_n = 0;
+        let u = d.unet.as_mut().unwrap();
+        (
+            u.denoiser.horizon,
+            u.noise_aware_classifier.horizon,
+            u.action_horizon,
+        ) = (10, 10, 4);
+        c.validate().unwrap();
+        let mut c = base.clone();
+        c.diffusion
+            .as_mut()
+            .unwrap()
+            .unet
+            .as_mut()
+            .unwrap()
+            .denoiser
+            .action_scaling = Some(glmm_models::ActionScaling {
+            min: vec![-1.0; 4],
+            max: vec![1.0; 4],
+        });
+        assert_eq!(field_of(&c), "diffusion.unet.denoiser.action_scaling");
+        // The MLP pair's fields are not checked (nor trained) with the U-Net actor.
+        let mut c = base.clone();
+        c.diffusion.as_mut().unwrap().denoiser.horizon = 5;
+        c.validate().unwrap();
+        // set_goals sets the U-Net's widths too.
+        let mut c = base;
+        c.set_goals(3).unwrap();
+        c.validate().unwrap();
+        let u = c.diffusion.as_ref().unwrap().unet.as_ref().unwrap();
+        assert_eq!(
+            (u.denoiser.obs_dim, u.noise_aware_classifier.n_goals),
+            (39, 3)
+        );
     }
 
     #[test]

@@ -15,6 +15,18 @@
 //! by the range of the denoiser's windows (every demo), fitted once and stored in both configs,
 //! so in both checkpoints.
 //!
+//! With [`DiffusionStudyConfig::unet`] (issue 31) the actor is diffusion_policy's conditional
+//! 1-D U-Net instead ([`glmm_models::UnetDenoiser`] and [`glmm_models::UnetNoiseAwareClassifier`],
+//! [`DiffusionModels::Unet`]): the same two roles, demos, budgets, trainer seeds and selection,
+//! on windows of its own — T_o observations `s_{t−T_o+1..t}` and H actions from `a_{t−T_o+1}`
+//! (2 and 16 by default), cut from the same demos — with the action scaling fitted on the
+//! denoiser's H-step windows, and its own action horizon ([`UnetActorConfig::action_horizon`],
+//! 8 by default, executed from window entry T_o − 1). The policy keeps the observation history
+//! itself (reset with every rollout); best-of-N scores the legibility classifier's T_p actions
+//! from the first executed one. Its checkpoints are `unet_denoiser` and
+//! `unet_noise_aware_classifier`; its algorithms keep their names (`Diffusion …`), the network
+//! is recorded in `config.json`.
+//!
 //! The actor plugs into the study as one more algorithm family: [`train`] trains its networks
 //! (the study calls it after the G-VAE, on the G-VAE's thread with `jobs ≥ 2`), and
 //! [`DiffusionAlgorithms`] gives its algorithms ([`algorithms`]) and their policies through
@@ -27,8 +39,9 @@
 //! no other algorithm's rollouts change either (`tests/diffusion_study.rs`).
 
 use glmm_models::{
-    ActionScaling, Denoiser, DiffusionPolicy, DiffusionPolicyConfig, Guidance,
-    LegibilityClassifier, NoiseAwareClassifier, Trained, TrainingSet,
+    ActionScaling, Denoiser, DenoiserSource, DiffusionPolicy, DiffusionPolicyConfig, Guidance,
+    GuideSource, LegibilityClassifier, NoiseAwareClassifier, Trained, TrainingSet, UnetDenoiser,
+    UnetNoiseAwareClassifier, WindowConfig,
 };
 
 use super::classifier_holdout::ClassifierData;
@@ -38,21 +51,60 @@ use super::policies::{
 };
 use super::resume::CHECKPOINT_STEMS;
 use super::training::{ModelRun, TrainingContext, TrainingSummary, train_model};
-use crate::config::DiffusionStudyConfig;
+use crate::config::{DiffusionStudyConfig, UnetActorConfig};
 use crate::error::{Error, Result};
 
 /// The name the denoiser's training reports under.
 pub const DENOISER: &str = "denoiser";
 /// The name the noise-aware classifier's training reports under.
 pub const NOISE_AWARE_CLASSIFIER: &str = "noise-aware classifier";
+/// The name the U-Net denoiser's training reports under.
+pub const UNET_DENOISER: &str = "U-Net denoiser";
+/// The name the U-Net noise-aware classifier's training reports under.
+pub const UNET_NOISE_AWARE_CLASSIFIER: &str = "U-Net noise-aware classifier";
 
-/// The trained diffusion networks.
+/// The trained diffusion networks: the MLP pair or, with
+/// [`DiffusionStudyConfig::unet`], the U-Net pair.
 #[derive(Debug)]
-pub struct DiffusionModels {
-    /// The denoiser (its selected checkpoint).
-    pub denoiser: Trained<Denoiser>,
-    /// The noise-aware classifier (its last epoch).
-    pub noise_aware_classifier: Trained<NoiseAwareClassifier>,
+pub enum DiffusionModels {
+    /// The MLP denoiser and noise-aware classifier on the study's windows.
+    Mlp {
+        /// The denoiser (its selected checkpoint).
+        denoiser: Trained<Denoiser>,
+        /// The noise-aware classifier (its last epoch).
+        noise_aware_classifier: Trained<NoiseAwareClassifier>,
+    },
+    /// The U-Net denoiser and noise-aware classifier on their own windows (T_o, H).
+    Unet {
+        /// The denoiser (its selected checkpoint).
+        denoiser: Trained<UnetDenoiser>,
+        /// The noise-aware classifier (its last epoch).
+        noise_aware_classifier: Trained<UnetNoiseAwareClassifier>,
+    },
+}
+
+impl DiffusionModels {
+    /// The denoiser, whichever network it is.
+    pub fn denoiser(&self) -> &dyn DenoiserSource {
+        match self {
+            Self::Mlp { denoiser, .. } => denoiser,
+            Self::Unet { denoiser, .. } => denoiser,
+        }
+    }
+
+    /// The noise-aware classifier of classifier guidance, whichever network it is.
+    pub fn guide(&self) -> &dyn GuideSource {
+        match self {
+            Self::Mlp {
+                noise_aware_classifier,
+                ..
+            } => noise_aware_classifier,
+            Self::Unet {
+                noise_aware_classifier,
+                ..
+            } => noise_aware_classifier,
+        }
+    }
 }
 
 /// The diffusion policy of `guidance` and `n_samples` on the trained models (`selector`, the
@@ -63,8 +115,8 @@ pub fn diffusion_rollout(
     cfg: DiffusionPolicyConfig,
 ) -> Result<Seeded<DiffusionPolicy>> {
     Ok(Seeded::new(DiffusionPolicy::new(
-        &models.denoiser,
-        Some(&models.noise_aware_classifier),
+        models.denoiser(),
+        Some(models.guide()),
         Some(selector),
         cfg,
     )?))
@@ -125,7 +177,8 @@ pub struct DiffusionAlgorithms<'a> {
 
 impl<'a> DiffusionAlgorithms<'a> {
     /// The family of `config` ([`algorithms`]) on `models`, with `selector` for best-of-N and
-    /// the study's action horizon.
+    /// the study's action horizon `action_horizon` (the MLP actor's; the U-Net actor has its
+    /// own, [`UnetActorConfig::action_horizon`]).
     ///
     /// # Errors
     /// As [`algorithms`].
@@ -139,7 +192,7 @@ impl<'a> DiffusionAlgorithms<'a> {
             models,
             selector,
             config,
-            action_horizon,
+            action_horizon: config.actor_action_horizon(action_horizon),
             list: algorithms(config)?,
         })
     }
@@ -161,7 +214,7 @@ impl AlgorithmFamily for DiffusionAlgorithms<'_> {
     }
 }
 
-/// `found` (the data's width) against the configured `expected`.
+/// `data` (the data's width) against the `configured` one of `field` (below `diffusion.`).
 fn width(field: &str, configured: usize, data: usize) -> Result<()> {
     if configured == data {
         Ok(())
@@ -173,11 +226,28 @@ fn width(field: &str, configured: usize, data: usize) -> Result<()> {
     }
 }
 
-/// Train the denoiser (on `set`, every demo; selected by the unguided policy's success on the
-/// evaluation rollouts of `eval`, model 3) and the noise-aware classifier (on the legibility
-/// classifier's windows, its last epoch) one after the other. Resumes like the other models
-/// ([`crate::training`]: Resuming).
+/// Train the actor's denoiser (on every demo; selected by the unguided policy's success on the
+/// evaluation rollouts of `eval`, model 3) and noise-aware classifier (on the legibility
+/// classifier's demos, its last epoch, model 4) one after the other: the MLP pair on the
+/// study's windows (`set` and `classifier_data.train`), or with [`DiffusionStudyConfig::unet`]
+/// the U-Net pair on windows of its own T_o and H cut from the same demos. `action_horizon` is
+/// the study's (the MLP actor's T_a). Resumes like the other models ([`crate::training`]:
+/// Resuming).
 pub fn train(
+    ctx: &TrainingContext<'_, '_>,
+    dcfg: &DiffusionStudyConfig,
+    eval: &EvalSettings<'_>,
+    action_horizon: usize,
+    set: &TrainingSet,
+    classifier_data: &ClassifierData,
+) -> Result<(DiffusionModels, Vec<TrainingSummary>)> {
+    match &dcfg.unet {
+        None => train_mlp(ctx, dcfg, eval, action_horizon, set, classifier_data),
+        Some(u) => train_unet(ctx, dcfg, u, eval, set, classifier_data),
+    }
+}
+
+fn train_mlp(
     ctx: &TrainingContext<'_, '_>,
     dcfg: &DiffusionStudyConfig,
     eval: &EvalSettings<'_>,
@@ -235,7 +305,87 @@ pub fn train(
             Ok(None)
         })?;
     Ok((
-        DiffusionModels {
+        DiffusionModels::Mlp {
+            denoiser,
+            noise_aware_classifier,
+        },
+        vec![s_denoiser, s_guide],
+    ))
+}
+
+/// The U-Net pair: as [`train_mlp`], on windows of T_o observations and H actions
+/// (`s_{t−T_o+1..t}`, `a_{t−T_o+1..t−T_o+H}`) cut from the MLP pair's demos (every demo for the
+/// denoiser, the legibility classifier's for the noise-aware classifier), with the same
+/// budgets, trainer seeds (models 3 and 4) and selection, the U-Net's own T_a.
+fn train_unet(
+    ctx: &TrainingContext<'_, '_>,
+    dcfg: &DiffusionStudyConfig,
+    u: &UnetActorConfig,
+    eval: &EvalSettings<'_>,
+    set: &TrainingSet,
+    classifier_data: &ClassifierData,
+) -> Result<(DiffusionModels, Vec<TrainingSummary>)> {
+    let d = &u.denoiser;
+    for (f, configured, data) in [
+        ("unet.denoiser.obs_dim", d.obs_dim, set.obs_dim()),
+        (
+            "unet.denoiser.action_dim",
+            d.action_dim,
+            set.windows().action_dim,
+        ),
+        ("unet.denoiser.n_goals", d.n_goals, set.windows().n_goals),
+    ] {
+        width(f, configured, data)?;
+    }
+    let windows = WindowConfig {
+        horizon: d.horizon,
+        obs_horizon: d.obs_horizon,
+        action_dim: set.windows().action_dim,
+        n_goals: set.windows().n_goals,
+    };
+    let denoiser_set =
+        TrainingSet::from_demos(&classifier_data.every_demo, set.layout(), &windows)?;
+    let (mut denoiser_cfg, mut guide_cfg) = (d.clone(), u.noise_aware_classifier.clone());
+    if dcfg.fit_action_scaling {
+        let scaling = ActionScaling::fit(&denoiser_set)?;
+        denoiser_cfg.action_scaling = Some(scaling.clone());
+        guide_cfg.action_scaling = Some(scaling);
+    }
+    // The denoiser, selected by the unguided policy's success (model 3).
+    let training = &dcfg.denoiser_training;
+    let mut evaluation = eval.for_model(&training.selection, 3)?;
+    let unguided = dcfg.policy_config(Guidance::None, 1, u.action_horizon);
+    let run = ModelRun {
+        name: UNET_DENOISER,
+        stem: CHECKPOINT_STEMS[5],
+        model_idx: 3,
+        training,
+    };
+    let (denoiser, s_denoiser, _) =
+        train_model::<UnetDenoiser>(ctx, run, denoiser_cfg, &denoiser_set, |c| {
+            let model = c.trained()?;
+            let mut policy =
+                Seeded::new(DiffusionPolicy::new(&model, None, None, unguided.clone())?);
+            Ok(Some(evaluation.success_rate(&mut policy)?))
+        })?;
+    drop(denoiser_set);
+
+    // The noise-aware classifier on the legibility classifier's demos, last epoch (model 4).
+    let guide_set = TrainingSet::from_demos(
+        &classifier_data.train_demos,
+        classifier_data.train.layout(),
+        &windows,
+    )?;
+    let run = ModelRun {
+        name: UNET_NOISE_AWARE_CLASSIFIER,
+        stem: CHECKPOINT_STEMS[6],
+        model_idx: 4,
+        training: &dcfg.noise_aware_classifier_training,
+    };
+    let (noise_aware_classifier, s_guide, _) =
+        train_model::<UnetNoiseAwareClassifier>(ctx, run, guide_cfg, &guide_set, |_| Ok(None))?;
+    Ok((
+        DiffusionModels::Unet {
             denoiser,
             noise_aware_classifier,
         },

@@ -30,7 +30,7 @@ pub mod training;
 
 pub use config::{
     DiffusionStudyConfig, MAX_PROPOSALS, MAX_WEIGHT, MAX_WEIGHTS, ModelTraining, Profile,
-    SelectionConfig, StudyConfig, omitted_when_default,
+    SelectionConfig, StudyConfig, UnetActorConfig, omitted_when_default,
 };
 pub use error::{Error, Result};
 pub use policies::{

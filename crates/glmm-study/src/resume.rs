@@ -55,14 +55,17 @@ pub const FILE_NAME: &str = "fingerprint.json";
 pub(crate) const FORMAT_VERSION: u32 = 1;
 
 /// The checkpoint stems of the study's models (`checkpoints/<stem>.{last,best}.safetensors`):
-/// VAE, G-VAE, legibility classifier, and the diffusion actor's denoiser and noise-aware
-/// classifier ([`crate::diffusion_actor`]).
-pub(crate) const CHECKPOINT_STEMS: [&str; 5] = [
+/// VAE, G-VAE, legibility classifier, the diffusion actor's denoiser and noise-aware
+/// classifier, and the U-Net actor's ([`crate::diffusion_actor`]; a checkpoint of one network
+/// under the other's stem is refused by the trainer, by its kind).
+pub(crate) const CHECKPOINT_STEMS: [&str; 7] = [
     "vae",
     "gvae",
     "classifier",
     "denoiser",
     "noise_aware_classifier",
+    "unet_denoiser",
+    "unet_noise_aware_classifier",
 ];
 
 /// The config fields that are not part of the fingerprint.

@@ -143,7 +143,7 @@ impl std::fmt::Debug for TrainingContext<'_, '_> {
 }
 
 /// The trainer configuration of model `model` (0 = VAE, 1 = G-VAE, 2 = classifier, 3 =
-/// denoiser, 4 = noise-aware classifier): the configured one with the seed derived from the
+/// denoiser, 4 = noise-aware classifier, of either diffusion actor): the configured one with the seed derived from the
 /// study's master seed.
 fn train_config(master_seed: u64, training: &ModelTraining, model: u64) -> TrainConfig {
     TrainConfig {
@@ -233,7 +233,8 @@ fn summarise<M: glmm_models::TrainableModel>(
 pub struct ModelRun<'a> {
     /// Display name (what the bar and the observer are given).
     pub name: &'a str,
-    /// Checkpoint stem (one of the study's five: `vae`, `gvae`, `classifier`, the denoiser's and the noise-aware classifier's).
+    /// Checkpoint stem (one of the study's seven: `vae`, `gvae`, `classifier`, and the MLP and
+    /// U-Net diffusion actors' denoiser and noise-aware classifier).
     pub stem: &'a str,
     /// Index among the study's training seeds.
     pub model_idx: u64,
