@@ -551,12 +551,12 @@ pub const MAX_WEIGHT: f64 = 1e3;
 #[serde(default, deny_unknown_fields)]
 pub struct DiffusionStudyConfig {
     /// The denoiser; `obs_dim`, `action_dim` and `n_goals` must be the demonstrations', and
-    /// `horizon` the study's T_p (`vae_model.horizon`).
+    /// `horizon` the study's T_p (`vae_model.horizon`). Unused (and not checked) with `unet`.
     pub denoiser: DenoiserConfig,
     /// Its training and checkpoint selection (by the unguided policy's success).
     pub denoiser_training: ModelTraining,
     /// The noise-aware goal classifier of classifier guidance; the same widths, and the
-    /// denoiser's schedule.
+    /// denoiser's schedule. Unused (and not checked) with `unet`.
     pub noise_aware_classifier: NoiseAwareClassifierConfig,
     /// Its training (`selection.eval_every_epochs` must be 0: it is not a policy to roll out).
     pub noise_aware_classifier_training: ModelTraining,

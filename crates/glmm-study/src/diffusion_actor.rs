@@ -65,6 +65,8 @@ pub const UNET_NOISE_AWARE_CLASSIFIER: &str = "U-Net noise-aware classifier";
 
 /// The trained diffusion networks: the MLP pair or, with
 /// [`DiffusionStudyConfig::unet`], the U-Net pair.
+// One per study, built once: the size difference does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum DiffusionModels {
     /// The MLP denoiser and noise-aware classifier on the study's windows.

@@ -6,9 +6,9 @@
 
 mod common;
 
-use common::{summary_json, tiny, tiny_diffusion};
-use glmm_models::{UnetConfig, UnetDenoiser, UnetNoiseAwareClassifier};
-use glmm_study::{DiffusionStudyConfig, StudyConfig, UnetActorConfig};
+use common::{summary_json, tiny, tiny_diffusion, tiny_unet};
+use glmm_models::{UnetDenoiser, UnetNoiseAwareClassifier};
+use glmm_study::{StudyConfig, UnetActorConfig};
 use serde_json::json;
 
 const DIFFUSION_ROWS: [&str; 5] = [
@@ -18,33 +18,6 @@ const DIFFUSION_ROWS: [&str; 5] = [
     "Diffusion CFG (scale=1)",
     "Diffusion best-of-N (N=4)",
 ];
-
-/// [`tiny_diffusion`] with a U-Net of widths [8, 16], kernel 3, 4 groups, a step embedding of 8
-/// (T_o = 2, H = 16, T_a = 8: the defaults).
-fn tiny_unet() -> DiffusionStudyConfig {
-    let net = UnetConfig {
-        down_dims: vec![8, 16],
-        kernel_size: 3,
-        n_groups: 4,
-        step_embed_dim: 8,
-        cond_predict_scale: true,
-    };
-    let u = UnetActorConfig::default();
-    DiffusionStudyConfig {
-        unet: Some(UnetActorConfig {
-            denoiser: glmm_models::UnetDenoiserConfig {
-                net: net.clone(),
-                ..u.denoiser
-            },
-            noise_aware_classifier: glmm_models::UnetClassifierConfig {
-                net,
-                ..u.noise_aware_classifier
-            },
-            action_horizon: u.action_horizon,
-        }),
-        ..tiny_diffusion()
-    }
-}
 
 #[test]
 fn the_unet_actor_trains_checkpoints_resumes_and_rolls_out() {
@@ -170,6 +143,55 @@ fn the_unet_actor_trains_checkpoints_resumes_and_rolls_out() {
         }
         Ok(_) => panic!("a U-Net checkpoint resumed as the MLP denoiser"),
     }
+}
+
+#[test]
+fn a_unet_checkpoint_without_a_fingerprint_is_refused() {
+    // `first_checkpoint` sees the U-Net's stems: a folder holding only a U-Net checkpoint and
+    // no fingerprint is not adopted.
+    let tmp = tempfile::tempdir().unwrap();
+    let ckpt = tmp.path().join("checkpoints");
+    std::fs::create_dir_all(&ckpt).unwrap();
+    std::fs::write(
+        ckpt.join("unet_noise_aware_classifier.last.safetensors"),
+        b"x",
+    )
+    .unwrap();
+    let cfg = StudyConfig {
+        diffusion: Some(tiny_unet()),
+        ..tiny(tmp.path())
+    };
+    match glmm_study::run(&cfg) {
+        Err(glmm_study::Error::ResumeWithoutFingerprint { checkpoint, .. }) => assert!(
+            checkpoint.ends_with("unet_noise_aware_classifier.last.safetensors"),
+            "{checkpoint:?}"
+        ),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn the_unet_actor_writes_the_same_results_for_one_and_two_jobs() {
+    // With two jobs it trains on the G-VAE's thread.
+    common::require_one_compute_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |jobs: usize| {
+        let out = tmp.path().join(format!("jobs{jobs}"));
+        let cfg = StudyConfig {
+            diffusion: Some(tiny_unet()),
+            ..tiny(&out)
+        };
+        glmm_study::run_with(&cfg, &glmm_study::RunOptions { jobs }, &|_| Box::new(())).unwrap();
+        out
+    };
+    let (one, two) = (run(1), run(2));
+    let (s1, s2) = (summary_json(&one), summary_json(&two));
+    assert!(s1["algorithms"].get("Diffusion CG (w=2)").is_some());
+    assert_eq!(s1, s2);
+    assert_eq!(
+        std::fs::read(one.join("rollouts.json")).unwrap(),
+        std::fs::read(two.join("rollouts.json")).unwrap()
+    );
 }
 
 #[test]

@@ -139,3 +139,30 @@ pub(crate) fn tiny_diffusion() -> glmm_study::DiffusionStudyConfig {
         ..d
     }
 }
+
+/// [`tiny_diffusion`] with a U-Net of widths [8, 16], kernel 3, 4 groups, a step embedding of 8
+/// (T_o = 2, H = 16, T_a = 8: the defaults).
+pub(crate) fn tiny_unet() -> glmm_study::DiffusionStudyConfig {
+    let net = glmm_models::UnetConfig {
+        down_dims: vec![8, 16],
+        kernel_size: 3,
+        n_groups: 4,
+        step_embed_dim: 8,
+        cond_predict_scale: true,
+    };
+    let u = glmm_study::UnetActorConfig::default();
+    glmm_study::DiffusionStudyConfig {
+        unet: Some(glmm_study::UnetActorConfig {
+            denoiser: glmm_models::UnetDenoiserConfig {
+                net: net.clone(),
+                ..u.denoiser
+            },
+            noise_aware_classifier: glmm_models::UnetClassifierConfig {
+                net,
+                ..u.noise_aware_classifier
+            },
+            action_horizon: u.action_horizon,
+        }),
+        ..tiny_diffusion()
+    }
+}
