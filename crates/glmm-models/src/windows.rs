@@ -92,6 +92,9 @@ pub struct Demo {
     pub target: usize,
 }
 
+/// The longest observation history a window may hold (diffusion_policy uses 2).
+pub(crate) const MAX_OBS_HORIZON: usize = 64;
+
 /// How windows are cut.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -143,8 +146,11 @@ impl WindowConfig {
         if self.n_goals < 2 {
             return Err(invalid_config("windows.n_goals", "must be ≥ 2"));
         }
-        if self.obs_horizon == 0 {
-            return Err(invalid_config("windows.obs_horizon", "must be ≥ 1"));
+        if self.obs_horizon == 0 || self.obs_horizon > MAX_OBS_HORIZON {
+            return Err(invalid_config(
+                "windows.obs_horizon",
+                format!("must be in 1..={MAX_OBS_HORIZON}, got {}", self.obs_horizon),
+            ));
         }
         Ok(())
     }

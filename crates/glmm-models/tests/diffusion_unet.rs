@@ -393,6 +393,25 @@ fn guides_selectors_and_horizons_that_do_not_fit_are_named() {
         ),
         "legibility classifier window"
     );
+    // With To = 1 the selector scores a sub-window too (H = 4 actions, the classifier's T_p = 3).
+    let to1 = UnetDenoiserConfig {
+        obs_horizon: 1,
+        ..denoiser_cfg()
+    };
+    let mut d1 = Trainer::<UnetDenoiser>::new(to1, train(0, 1), &s1).unwrap();
+    d1.fit(&s1, &FitOptions::default(), &mut (), |_| {
+        Ok::<_, Error>(None)
+    })
+    .unwrap();
+    let best_of = DiffusionPolicyConfig {
+        n_samples: 4,
+        ..Default::default()
+    };
+    let mut p1 = DiffusionPolicy::new(&d1.trained().unwrap(), None, Some(&m.2), best_of).unwrap();
+    let plan = p1
+        .plan(&[0.1], 0, &mut ChaCha8Rng::seed_from_u64(1))
+        .unwrap();
+    assert_eq!(plan.scores.len(), 4);
     // The U-Net refuses a set cut without the history, naming the field.
     assert_eq!(
         field_of(Trainer::<UnetDenoiser>::new(denoiser_cfg(), train(0, 1), &s1).unwrap_err()),

@@ -216,12 +216,9 @@ impl DiffusionPolicy {
                 dc.action_dim,
                 sc.action_dim,
             )?;
-            // It scores the classifier's T_p actions from the first executed one.
-            let fits = if dc.obs_horizon == 1 {
-                dc.horizon
-            } else {
-                sc.horizon.min(room)
-            };
+            // It scores the classifier's T_p actions from the first executed one (the whole
+            // window when T_p is the denoiser's, as for the MLP denoiser).
+            let fits = sc.horizon.min(room);
             dims(
                 "legibility classifier window",
                 fits * dc.action_dim,

@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::config::{UnetConfig, UnetHead, UnetPlan, unet_plan};
-use super::denoiser::check_obs_horizon;
+use super::denoiser::{check_obs_horizon, check_size};
 use super::net::{self, UnetScratch, UnetTape, Want, Weights};
 use super::reference;
 use crate::diffusion::action_scaling::{ActionScaling, scaled};
@@ -78,7 +78,8 @@ impl UnetClassifierConfig {
     pub fn validate(&self) -> Result<()> {
         self.shape().validate_as("unet_classifier")?;
         check_obs_horizon("unet_classifier.obs_horizon", self.obs_horizon)?;
-        self.net.validate("unet_classifier", self.horizon)
+        self.net.validate("unet_classifier", self.horizon)?;
+        check_size("unet_classifier", self.horizon, &self.plan()?.0)
     }
 
     /// The fields it must share with the denoiser it guides.

@@ -25,7 +25,7 @@ use crate::mlp::{ParamSet, ParamSpec};
 use crate::mlp_backprop::HostParams;
 use crate::training::trainable::{HostStep, check_window, forward_to_inherent};
 use crate::training::{Batch, TrainableModel, dim_check};
-use crate::windows::TrainingSet;
+use crate::windows::{MAX_OBS_HORIZON, TrainingSet};
 
 /// The parameters' name prefix.
 const PREFIX: &str = "unet";
@@ -74,8 +74,38 @@ impl Default for UnetDenoiserConfig {
     }
 }
 
-/// The largest observation history a config may ask for.
-pub(crate) const MAX_OBS_HORIZON: usize = 64;
+/// The longest window a config may ask for.
+pub(crate) const MAX_HORIZON: usize = 1024;
+/// The most parameters a U-Net config may ask for (the peer's robomimic widths have 66 M): a
+/// larger one is a typed error, not an allocation that fails.
+pub(crate) const MAX_PARAMS: usize = 200_000_000;
+
+/// Errors unless the horizon is at most [`MAX_HORIZON`] and the plan's parameters number at most
+/// [`MAX_PARAMS`] (counted with checked arithmetic, before anything is allocated).
+pub(crate) fn check_size(model: &str, horizon: usize, specs: &[ParamSpec]) -> Result<()> {
+    if horizon > MAX_HORIZON {
+        return Err(invalid_config(
+            format!("{model}.horizon"),
+            format!("must be ≤ {MAX_HORIZON}, got {horizon}"),
+        ));
+    }
+    let total = specs.iter().try_fold(0usize, |acc, s| {
+        s.shape
+            .iter()
+            .try_fold(1usize, |n, &d| n.checked_mul(d))
+            .and_then(|n| acc.checked_add(n))
+    });
+    match total {
+        Some(n) if n <= MAX_PARAMS => Ok(()),
+        _ => Err(invalid_config(
+            format!("{model}.net"),
+            format!(
+                "asks for {} parameters, more than {MAX_PARAMS}",
+                total.map_or("more than usize::MAX".to_string(), |n| n.to_string())
+            ),
+        )),
+    }
+}
 
 impl UnetDenoiserConfig {
     /// Checks every field; errors name `unet_denoiser.…`.
@@ -83,6 +113,7 @@ impl UnetDenoiserConfig {
         self.shape().validate_as("unet_denoiser")?;
         check_obs_horizon("unet_denoiser.obs_horizon", self.obs_horizon)?;
         self.net.validate("unet_denoiser", self.horizon)?;
+        check_size("unet_denoiser", self.horizon, &self.plan()?.0)?;
         if !(0.0..=1.0).contains(&self.p_uncond) {
             return Err(invalid_config(
                 "unet_denoiser.p_uncond",

@@ -13,8 +13,10 @@
 //! encoder and each block's FiLM map run once and the FiLM rows are repeated. A backward that
 //! asks for parameter gradients needs one conditioning row per sample.
 //!
-//! The tape keeps each conv's input, each GroupNorm's `x̂` and each Mish's input; everything
-//! else is recomputed or never needed.
+//! The tape keeps each conv's input (im2col is recomputed from it), each GroupNorm's `x̂` and
+//! `rstd`, Mish's derivative from the forward, block 0's output (FiLM's input), each block's FiLM
+//! rows, the skips, the upsamples' inputs, and the conditioning with its Mish and the step
+//! encoder's activations.
 
 use super::config::{ConvBlockPlan, ResBlockPlan, UnetPlan};
 use super::ops::{
