@@ -175,6 +175,11 @@ impl ParamSet {
         &self.vars
     }
 
+    /// The parameters as tensors of the same storage (for a differentiable forward).
+    pub fn tensors(&self) -> Vec<Tensor> {
+        self.vars.iter().map(|v| v.as_tensor().clone()).collect()
+    }
+
     /// Number of scalar parameters.
     pub fn n_scalars(&self) -> usize {
         self.vars.iter().map(|v| v.elem_count()).sum()

@@ -97,6 +97,11 @@ impl<'a> HostParams<'a> {
     pub(crate) fn len(&self) -> usize {
         self.vars.len()
     }
+
+    /// The data of every parameter, in order.
+    pub(crate) fn slices(&self) -> Result<Vec<&[f32]>> {
+        (0..self.len()).map(|i| self.slice(i)).collect()
+    }
 }
 
 /// The layer widths of an MLP: `input`, `hidden`…, `output`.

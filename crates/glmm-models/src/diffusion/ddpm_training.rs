@@ -21,7 +21,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-use super::action_scaling::scaled;
+use super::action_scaling::{ActionScaling, scaled};
 use super::denoiser::{Denoiser, DenoiserConfig, push_input_row};
 use super::noise_schedule::NoiseSchedule;
 use crate::error::{Result, invalid_input};
@@ -77,6 +77,78 @@ impl NoiseDraws {
     }
 }
 
+/// What [`draw_batch`] checks a denoiser batch against: the model's name in errors and the
+/// config values the draws use.
+pub(crate) struct BatchSpec<'a> {
+    /// Names the batch in errors (`denoiser`, `unet_denoiser`).
+    pub(crate) model: &'a str,
+    pub(crate) n_goals: usize,
+    pub(crate) p_uncond: f64,
+    pub(crate) scaling: Option<&'a ActionScaling>,
+    /// Window width (H × action_dim).
+    pub(crate) window: usize,
+    /// Observation row width.
+    pub(crate) obs_row: usize,
+}
+
+/// One conditional DDPM batch: the noised windows, the steps, the target ε and each row's goal
+/// token (`n_goals` where the goal is dropped).
+pub(crate) struct DrawnBatch {
+    pub(crate) xk: Vec<f32>,
+    pub(crate) k: Vec<usize>,
+    pub(crate) eps: Vec<f32>,
+    pub(crate) goals: Vec<usize>,
+}
+
+/// The draws of a denoiser batch (module docs for their order), after checking the buffers'
+/// sizes and the goals against `spec`; both denoisers build their inputs from it.
+pub(crate) fn draw_batch(
+    spec: &BatchSpec<'_>,
+    schedule: &NoiseSchedule,
+    obs: &[f32],
+    actions: &[f32],
+    targets: &[u32],
+    rng: &mut ChaCha8Rng,
+) -> Result<DrawnBatch> {
+    let rows = targets.len();
+    if obs.len() != rows * spec.obs_row || actions.len() != rows * spec.window {
+        return Err(invalid_input(
+            format!("{} batch", spec.model),
+            "buffer sizes do not match the config",
+        ));
+    }
+    if let Some(t) = targets.iter().find(|&&t| t as usize >= spec.n_goals) {
+        return Err(invalid_input(
+            format!("{} batch targets", spec.model),
+            format!("goal {t} ≥ n_goals {}", spec.n_goals),
+        ));
+    }
+    let d = NoiseDraws::draw(
+        rng,
+        rows,
+        schedule.steps(),
+        spec.window,
+        Some(spec.p_uncond),
+    );
+    let x0 = scaled(spec.scaling, actions)?;
+    let xk = d.noised(schedule, &x0);
+    let goals = (0..rows)
+        .map(|r| {
+            if d.drop[r] {
+                spec.n_goals
+            } else {
+                targets[r] as usize
+            }
+        })
+        .collect();
+    Ok(DrawnBatch {
+        xk,
+        k: d.k,
+        eps: d.eps,
+        goals,
+    })
+}
+
 /// The denoiser input rows of a batch and the regression target ε.
 fn batch_inputs(
     cfg: &DenoiserConfig,
@@ -86,39 +158,22 @@ fn batch_inputs(
     targets: &[u32],
     rng: &mut ChaCha8Rng,
 ) -> Result<(Vec<f32>, Vec<f32>)> {
-    let (rows, w, od) = (targets.len(), cfg.window_dim(), cfg.obs_dim);
-    if obs.len() != rows * od || actions.len() != rows * w {
-        return Err(invalid_input(
-            "denoiser batch",
-            "buffer sizes do not match the config",
-        ));
+    let (w, od) = (cfg.window_dim(), cfg.obs_dim);
+    let spec = BatchSpec {
+        model: "denoiser",
+        n_goals: cfg.n_goals,
+        p_uncond: cfg.p_uncond,
+        scaling: cfg.action_scaling.as_ref(),
+        window: w,
+        obs_row: od,
+    };
+    let b = draw_batch(&spec, schedule, obs, actions, targets, rng)?;
+    let mut inputs = Vec::with_capacity(targets.len() * cfg.input_dim());
+    for (r, &goal) in b.goals.iter().enumerate() {
+        let (x, s) = (&b.xk[r * w..(r + 1) * w], &obs[r * od..(r + 1) * od]);
+        push_input_row(cfg, x, b.k[r], s, goal, &mut inputs);
     }
-    if let Some(t) = targets.iter().find(|&&t| t as usize >= cfg.n_goals) {
-        return Err(invalid_input(
-            "denoiser batch targets",
-            format!("goal {t} ≥ n_goals {}", cfg.n_goals),
-        ));
-    }
-    let d = NoiseDraws::draw(rng, rows, schedule.steps(), w, Some(cfg.p_uncond));
-    let x0 = scaled(cfg.action_scaling.as_ref(), actions)?;
-    let xk = d.noised(schedule, &x0);
-    let mut inputs = Vec::with_capacity(rows * cfg.input_dim());
-    for r in 0..rows {
-        let goal = if d.drop[r] {
-            cfg.n_goals
-        } else {
-            targets[r] as usize
-        };
-        push_input_row(
-            cfg,
-            &xk[r * w..(r + 1) * w],
-            d.k[r],
-            &obs[r * od..(r + 1) * od],
-            goal,
-            &mut inputs,
-        );
-    }
-    Ok((inputs, d.eps))
+    Ok((inputs, b.eps))
 }
 
 /// Reusable buffers of the hand-written denoiser step.

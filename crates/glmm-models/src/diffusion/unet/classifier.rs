@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{UnetConfig, UnetHead, UnetPlan, unet_plan};
 use super::denoiser::{check_obs_horizon, check_size};
-use super::net::{self, UnetScratch, UnetTape, Want, Weights};
+use super::net::{self, HostNet, UnetScratch, UnetTape, Want, Weights};
 use super::reference;
 use crate::diffusion::action_scaling::{ActionScaling, scaled};
 use crate::diffusion::ddpm_training::NoiseDraws;
@@ -172,29 +172,16 @@ impl UnetNoiseAwareClassifier {
     /// `steps` with observation histories `obs` `(B, To·obs_dim)`.
     pub fn logits(&self, x: &Tensor, steps: &[usize], obs: &Tensor) -> Result<Tensor> {
         let b = x.dim(0)?;
-        let p: Vec<Tensor> = self
-            .params
-            .vars()
-            .iter()
-            .map(|v| v.as_tensor().clone())
-            .collect();
+        let p = self.params.tensors();
         let x = x.reshape((b, self.cfg.horizon, self.cfg.action_dim))?;
         reference::forward(&self.plan, &p, &x, steps, obs)
     }
 
     /// An f32 host snapshot for guidance.
     pub(crate) fn host(&self) -> Result<HostUnetClassifier> {
-        let host = HostParams::lock(&self.params)?;
-        let params: Vec<Vec<f32>> = (0..host.len())
-            .map(|i| host.slice(i).map(<[f32]>::to_vec))
-            .collect::<Result<_>>()?;
-        let views: Vec<&[f32]> = params.iter().map(Vec::as_slice).collect();
-        let packed = net::pack_weights(&self.plan, &views)?;
         Ok(HostUnetClassifier {
-            packed,
+            net: HostNet::snapshot(&self.plan, &self.params)?,
             cfg: self.cfg.clone(),
-            plan: self.plan.clone(),
-            params,
             schedule: self.schedule.clone(),
         })
     }
@@ -306,9 +293,7 @@ fn host_xent_and_grads(
     scratch: &mut UnetClassifierScratch,
 ) -> Result<f64> {
     let host = HostParams::lock(&model.params)?;
-    let p: Vec<&[f32]> = (0..host.len())
-        .map(|i| host.slice(i))
-        .collect::<Result<_>>()?;
+    let p = host.slices()?;
     let p = Weights::raw(&p);
     let rows = steps.len();
     let UnetClassifierScratch {
@@ -339,11 +324,8 @@ fn host_xent_and_grads(
 /// Host (f32) snapshot of a U-Net noise-aware classifier.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct HostUnetClassifier {
-    /// The conv weights packed once ([`net::pack_weights`]).
-    packed: Vec<Vec<f32>>,
+    net: HostNet,
     pub(crate) cfg: UnetClassifierConfig,
-    plan: UnetPlan,
-    params: Vec<Vec<f32>>,
     pub(crate) schedule: NoiseSchedule,
 }
 
@@ -388,15 +370,14 @@ impl HostUnetClassifier {
                 ),
             ));
         }
-        let p: Vec<&[f32]> = self.params.iter().map(Vec::as_slice).collect();
-        let p = Weights::with_packed(&p, &self.packed);
+        let (plan, p) = (&self.net.plan, self.net.weights());
         let UnetGuidanceWork {
             tape,
             scratch,
             logits,
             dy,
         } = work;
-        net::forward(&self.plan, &p, rows, x, &[k], obs, tape, scratch, logits)?;
+        net::forward(plan, &p, rows, x, &[k], obs, tape, scratch, logits)?;
         // d log p_goal / d logits = onehot(goal) − p: the cross-entropy gradient of a row × −1.
         let targets = vec![goal as u32; rows];
         xent_logit_grads(logits, &targets, n, true, -1.0, dy)?;
@@ -412,16 +393,7 @@ impl HostUnetClassifier {
             params: false,
             input: true,
         };
-        net::backward(
-            &self.plan,
-            &p,
-            tape,
-            dy,
-            want,
-            &mut Vec::new(),
-            scratch,
-            grad,
-        )?;
+        net::backward(plan, &p, tape, dy, want, &mut Vec::new(), scratch, grad)?;
         Ok(logp)
     }
 }

@@ -14,13 +14,13 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::config::{UnetConfig, UnetHead, UnetPlan, unet_plan};
-use super::net::{self, UnetScratch, UnetTape, Want, Weights};
+use super::net::{self, HostNet, UnetScratch, UnetTape, Want, Weights};
 use super::reference;
-use crate::diffusion::action_scaling::{ActionScaling, scaled};
-use crate::diffusion::ddpm_training::NoiseDraws;
+use crate::diffusion::action_scaling::ActionScaling;
+use crate::diffusion::ddpm_training::{BatchSpec, draw_batch};
 use crate::diffusion::noise_schedule::{NoiseSchedule, NoiseScheduleConfig};
 use crate::diffusion::shape::DiffusionShape;
-use crate::error::{Result, invalid_config, invalid_input};
+use crate::error::{Result, invalid_config};
 use crate::mlp::{ParamSet, ParamSpec};
 use crate::mlp_backprop::HostParams;
 use crate::training::trainable::{HostStep, check_window, forward_to_inherent};
@@ -234,12 +234,7 @@ impl UnetDenoiser {
     /// steps (one per row) and global conditioning rows `(B, global_cond_dim)`.
     pub fn forward(&self, x: &Tensor, steps: &[usize], global: &Tensor) -> Result<Tensor> {
         let b = x.dim(0)?;
-        let p: Vec<Tensor> = self
-            .params
-            .vars()
-            .iter()
-            .map(|v| v.as_tensor().clone())
-            .collect();
+        let p = self.params.tensors();
         let x = x.reshape((b, self.cfg.horizon, self.cfg.action_dim))?;
         Ok(reference::forward(&self.plan, &p, &x, steps, global)?
             .reshape((b, self.cfg.window_dim()))?)
@@ -247,17 +242,9 @@ impl UnetDenoiser {
 
     /// An f32 host snapshot for sampling.
     pub(crate) fn host(&self) -> Result<HostUnet> {
-        let host = HostParams::lock(&self.params)?;
-        let params: Vec<Vec<f32>> = (0..host.len())
-            .map(|i| host.slice(i).map(<[f32]>::to_vec))
-            .collect::<Result<_>>()?;
-        let views: Vec<&[f32]> = params.iter().map(Vec::as_slice).collect();
-        let packed = net::pack_weights(&self.plan, &views)?;
         Ok(HostUnet {
-            packed,
+            net: HostNet::snapshot(&self.plan, &self.params)?,
             cfg: self.cfg.clone(),
-            plan: self.plan.clone(),
-            params,
             schedule: self.schedule.clone(),
         })
     }
@@ -266,11 +253,8 @@ impl UnetDenoiser {
 /// Host (f32, single-threaded) snapshot of a U-Net denoiser.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct HostUnet {
-    /// The conv weights packed once ([`net::pack_weights`]).
-    packed: Vec<Vec<f32>>,
+    net: HostNet,
     pub(crate) cfg: UnetDenoiserConfig,
-    plan: UnetPlan,
-    params: Vec<Vec<f32>>,
     pub(crate) schedule: NoiseSchedule,
 }
 
@@ -304,11 +288,9 @@ impl HostUnet {
         )?;
         w.global.clear();
         push_global(obs, goal, self.cfg.n_goals, &mut w.global);
-        let p: Vec<&[f32]> = self.params.iter().map(Vec::as_slice).collect();
-        let p = Weights::with_packed(&p, &self.packed);
         net::forward(
-            &self.plan,
-            &p,
+            &self.net.plan,
+            &self.net.weights(),
             rows,
             x,
             &[k],
@@ -331,32 +313,21 @@ fn batch_inputs(
     targets: &[u32],
     rng: &mut ChaCha8Rng,
 ) -> Result<(Vec<f32>, Vec<usize>, Vec<f32>, Vec<f32>)> {
-    let (rows, w, od) = (targets.len(), cfg.window_dim(), cfg.obs_row_dim());
-    if obs.len() != rows * od || actions.len() != rows * w {
-        return Err(invalid_input(
-            "unet_denoiser batch",
-            "buffer sizes do not match the config",
-        ));
-    }
-    if let Some(t) = targets.iter().find(|&&t| t as usize >= cfg.n_goals) {
-        return Err(invalid_input(
-            "unet_denoiser batch targets",
-            format!("goal {t} ≥ n_goals {}", cfg.n_goals),
-        ));
-    }
-    let d = NoiseDraws::draw(rng, rows, schedule.steps(), w, Some(cfg.p_uncond));
-    let x0 = scaled(cfg.action_scaling.as_ref(), actions)?;
-    let xk = d.noised(schedule, &x0);
-    let mut global = Vec::with_capacity(rows * cfg.global_cond_dim());
-    for r in 0..rows {
-        let goal = if d.drop[r] {
-            cfg.n_goals
-        } else {
-            targets[r] as usize
-        };
+    let od = cfg.obs_row_dim();
+    let spec = BatchSpec {
+        model: "unet_denoiser",
+        n_goals: cfg.n_goals,
+        p_uncond: cfg.p_uncond,
+        scaling: cfg.action_scaling.as_ref(),
+        window: cfg.window_dim(),
+        obs_row: od,
+    };
+    let b = draw_batch(&spec, schedule, obs, actions, targets, rng)?;
+    let mut global = Vec::with_capacity(targets.len() * cfg.global_cond_dim());
+    for (r, &goal) in b.goals.iter().enumerate() {
         push_global(&obs[r * od..(r + 1) * od], goal, cfg.n_goals, &mut global);
     }
-    Ok((xk, d.k, global, d.eps))
+    Ok((b.xk, b.k, global, b.eps))
 }
 
 /// Reusable buffers of the hand-written U-Net step.
@@ -380,9 +351,7 @@ fn host_mse_and_grads(
     scratch: &mut UnetDenoiserScratch,
 ) -> Result<f64> {
     let host = HostParams::lock(&model.params)?;
-    let p: Vec<&[f32]> = (0..host.len())
-        .map(|i| host.slice(i))
-        .collect::<Result<_>>()?;
+    let p = host.slices()?;
     let p = Weights::raw(&p);
     let rows = steps.len();
     let UnetDenoiserScratch {

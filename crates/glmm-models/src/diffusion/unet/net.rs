@@ -20,11 +20,13 @@
 
 use super::config::{ConvBlockPlan, ResBlockPlan, UnetPlan};
 use super::ops::{
-    Conv1d, ConvGrads, ConvScratch, GroupNormTape, mish_backward, mish_backward_with, mish_forward,
-    mish_forward_with_grad, mish_inplace,
+    Conv1d, ConvGrads, ConvScratch, GroupNormTape, Weight, mish_backward, mish_backward_with,
+    mish_forward, mish_forward_with_grad, mish_inplace,
 };
 use crate::diffusion::noise_schedule::timestep_embedding;
 use crate::error::{Result, invalid_input};
+use crate::mlp::ParamSet;
+use crate::mlp_backprop::HostParams;
 use crate::training::dim_check;
 
 /// A linear layer `(out × in)` as a kernel-1 conv over sequences of length 1 (the same layout).
@@ -36,40 +38,93 @@ fn linear(n_in: usize, n_out: usize) -> Result<Conv1d> {
 /// conv weights packed once ([`pack_weights`]; sampling, where the weights do not change).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Weights<'a> {
-    raw: &'a [&'a [f32]],
+    raw: Raw<'a>,
     packed: &'a [Vec<f32>],
+}
+
+/// Where [`Weights`] reads the parameters: views of locked candle storage (training), or a
+/// [`HostNet`]'s own copies (sampling and guidance).
+#[derive(Clone, Copy, Debug)]
+enum Raw<'a> {
+    Slices(&'a [&'a [f32]]),
+    Owned(&'a [Vec<f32>]),
 }
 
 impl<'a> Weights<'a> {
     /// The parameters as they are (PyTorch's layouts).
     pub(crate) fn raw(raw: &'a [&'a [f32]]) -> Self {
-        Self { raw, packed: &[] }
+        Self {
+            raw: Raw::Slices(raw),
+            packed: &[],
+        }
     }
 
     /// With `packed[i]` the packed form of conv weight `i` (empty for the other tensors).
+    #[cfg(test)]
     pub(crate) fn with_packed(raw: &'a [&'a [f32]], packed: &'a [Vec<f32>]) -> Self {
-        Self { raw, packed }
+        Self {
+            raw: Raw::Slices(raw),
+            packed,
+        }
     }
 
     fn len(&self) -> usize {
-        self.raw.len()
+        match self.raw {
+            Raw::Slices(r) => r.len(),
+            Raw::Owned(r) => r.len(),
+        }
     }
 
     /// Parameter tensor `i` (PyTorch's layout).
     fn at(&self, i: usize) -> &'a [f32] {
-        self.raw[i]
+        match self.raw {
+            Raw::Slices(r) => r[i],
+            Raw::Owned(r) => &r[i],
+        }
     }
 
-    fn packed_at(&self, i: usize) -> Option<&'a [f32]> {
-        self.packed
-            .get(i)
-            .filter(|v| !v.is_empty())
-            .map(Vec::as_slice)
+    /// Conv weight `i`: packed when these weights have it so, else as stored.
+    fn weight(&self, i: usize) -> Weight<'a> {
+        match self.packed.get(i).filter(|v| !v.is_empty()) {
+            Some(wp) => Weight::Packed(wp),
+            None => Weight::Torch(self.at(i)),
+        }
+    }
+}
+
+/// An f32 snapshot of a U-Net for sampling and guidance: its plan, its parameters copied once
+/// from the candle `Var`s, and every conv weight packed once ([`pack_weights`]).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct HostNet {
+    pub(crate) plan: UnetPlan,
+    params: Vec<Vec<f32>>,
+    packed: Vec<Vec<f32>>,
+}
+
+impl HostNet {
+    /// Copies `params` (the parameters of `plan`, checked against it) and packs the conv weights.
+    pub(crate) fn snapshot(plan: &UnetPlan, params: &ParamSet) -> Result<Self> {
+        let host = HostParams::lock(params)?;
+        let views = host.slices()?;
+        let packed = pack_weights(plan, &views)?;
+        Ok(Self {
+            plan: plan.clone(),
+            params: views.iter().map(|v| v.to_vec()).collect(),
+            packed,
+        })
+    }
+
+    /// The weights for [`forward`] and [`backward`], packed.
+    pub(crate) fn weights(&self) -> Weights<'_> {
+        Weights {
+            raw: Raw::Owned(&self.params),
+            packed: &self.packed,
+        }
     }
 }
 
 /// The packed form of every conv weight of `plan` with a kernel wider than 1 (empty elsewhere),
-/// for [`Weights::with_packed`].
+/// for [`HostNet`].
 pub(crate) fn pack_weights(plan: &UnetPlan, p: &[&[f32]]) -> Result<Vec<Vec<f32>>> {
     check_params(plan, &Weights::raw(p))?;
     let mut packed = vec![Vec::new(); p.len()];
@@ -105,10 +160,7 @@ fn conv_forward(
     s: &mut ConvScratch,
     y: &mut Vec<f32>,
 ) -> Result<usize> {
-    match p.packed_at(i) {
-        Some(wp) => cv.forward_packed(batch, len, x, wp, p.at(i + 1), s, y),
-        None => cv.forward(batch, len, x, p.at(i), p.at(i + 1), s, y),
-    }
+    cv.forward_with(batch, len, x, p.weight(i), p.at(i + 1), s, y)
 }
 
 /// What a conv-block forward keeps.
@@ -225,29 +277,15 @@ fn conv_block_backward(
     dx: Option<&mut Vec<f32>>,
 ) -> Result<()> {
     mish_backward_with(&tape.dmish, dh)?;
-    let (dw, rest) = grads[blk.p..].split_at_mut(1);
-    let (db, rest) = rest.split_at_mut(1);
-    let (dg, rest) = rest.split_at_mut(1);
     let (dg, dbe) = if want.params {
+        let (dg, rest) = grads[blk.p + 2..].split_at_mut(1);
         (Some(&mut dg[0]), Some(&mut rest[0]))
     } else {
         (None, None)
     };
     blk.norm
         .backward(batch, len, &tape.norm, p.at(blk.p + 2), dh, da, dg, dbe)?;
-    let g = if want.params {
-        ConvGrads {
-            dw: Some(&mut dw[0]),
-            db: Some(&mut db[0]),
-            dx,
-        }
-    } else {
-        ConvGrads {
-            dw: None,
-            db: None,
-            dx,
-        }
-    };
+    let g = ConvGrads::at(grads, blk.p, want.params, dx);
     blk.conv
         .backward(batch, len, &tape.x, p.at(blk.p), da, s, g)
 }
@@ -376,20 +414,8 @@ fn res_backward(
     if want.params {
         let cond_dim = m.len() / batch;
         let lin = linear(cond_dim, r.film.cond_width())?;
-        let (gw, gb) = grads[r.cond_p..].split_at_mut(1);
-        lin.backward(
-            batch,
-            1,
-            m,
-            p.at(r.cond_p),
-            e,
-            conv,
-            ConvGrads {
-                dw: Some(&mut gw[0]),
-                db: Some(&mut gb[0]),
-                dx: Some(c),
-            },
-        )?;
+        let g = ConvGrads::at(grads, r.cond_p, true, Some(c));
+        lin.backward(batch, 1, m, p.at(r.cond_p), e, conv, g)?;
         dm.iter_mut().zip(c.iter()).for_each(|(a, &v)| *a += v);
     }
     // block 0 → dx
@@ -408,20 +434,7 @@ fn res_backward(
     )?;
     match r.residual {
         Some((cv, rp)) => {
-            let (gw, gb) = grads[rp..].split_at_mut(1);
-            let g = if want.params {
-                ConvGrads {
-                    dw: Some(&mut gw[0]),
-                    db: Some(&mut gb[0]),
-                    dx: Some(c),
-                }
-            } else {
-                ConvGrads {
-                    dw: None,
-                    db: None,
-                    dx: Some(c),
-                }
-            };
+            let g = ConvGrads::at(grads, rp, want.params, Some(c));
             cv.backward(batch, len, &tape.b0.x, p.at(rp), dout, conv, g)?;
             dx.iter_mut().zip(c.iter()).for_each(|(a, &v)| *a += v);
         }
@@ -589,26 +602,16 @@ pub(crate) fn forward(
                 let (ct, up) = plan.upsample[i];
                 tape.up_in[i].clear();
                 tape.up_in[i].extend_from_slice(&cur);
-                match p.packed_at(up) {
-                    Some(wp) => ct.forward_packed(
-                        batch,
-                        lvl.len,
-                        &cur,
-                        wp,
-                        p.at(up + 1),
-                        &mut s.conv,
-                        &mut next,
-                    )?,
-                    None => ct.forward(
-                        batch,
-                        lvl.len,
-                        &cur,
-                        p.at(up),
-                        p.at(up + 1),
-                        &mut s.conv,
-                        &mut next,
-                    )?,
-                };
+                let w = p.weight(up);
+                ct.forward(
+                    batch,
+                    lvl.len,
+                    &cur,
+                    w,
+                    p.at(up + 1),
+                    &mut s.conv,
+                    &mut next,
+                )?;
                 std::mem::swap(&mut cur, &mut next);
             }
             let h = plan.horizon;
@@ -707,20 +710,7 @@ pub(crate) fn backward(
                 batch * h * plan.input_dim,
                 dout.len(),
             )?;
-            let (gw, gb) = grads[fp..].split_at_mut(1);
-            let g = if want.params {
-                ConvGrads {
-                    dw: Some(&mut gw[0]),
-                    db: Some(&mut gb[0]),
-                    dx: Some(&mut next),
-                }
-            } else {
-                ConvGrads {
-                    dw: None,
-                    db: None,
-                    dx: Some(&mut next),
-                }
-            };
+            let g = ConvGrads::at(grads, fp, want.params, Some(&mut next));
             fc.backward(batch, h, &tape.final_in, p.at(fp), dout, &mut s.conv, g)?;
             conv_block_backward(
                 &fb,
@@ -737,20 +727,7 @@ pub(crate) fn backward(
             )?;
             for (i, lvl) in plan.up.iter().enumerate().rev() {
                 let (ct, up) = plan.upsample[i];
-                let (gw, gb) = grads[up..].split_at_mut(1);
-                let g = if want.params {
-                    ConvGrads {
-                        dw: Some(&mut gw[0]),
-                        db: Some(&mut gb[0]),
-                        dx: Some(&mut next),
-                    }
-                } else {
-                    ConvGrads {
-                        dw: None,
-                        db: None,
-                        dx: Some(&mut next),
-                    }
-                };
+                let g = ConvGrads::at(grads, up, want.params, Some(&mut next));
                 ct.backward(
                     batch,
                     lvl.len,
@@ -796,21 +773,8 @@ pub(crate) fn backward(
         (None, Some((hp, classes))) => {
             dim_check("unet output gradient", batch * classes, dout.len())?;
             let c = plan.mid[1].c_out;
-            let (gw, gb) = grads[hp..].split_at_mut(1);
             let mut dpool = Vec::new();
-            let g = if want.params {
-                ConvGrads {
-                    dw: Some(&mut gw[0]),
-                    db: Some(&mut gb[0]),
-                    dx: Some(&mut dpool),
-                }
-            } else {
-                ConvGrads {
-                    dw: None,
-                    db: None,
-                    dx: Some(&mut dpool),
-                }
-            };
+            let g = ConvGrads::at(grads, hp, want.params, Some(&mut dpool));
             linear(c, classes)?.backward(batch, 1, &tape.pooled, p.at(hp), dout, &mut s.conv, g)?;
             cur.clear();
             let inv = (1.0 / mid_len as f64) as f32;
@@ -842,20 +806,7 @@ pub(crate) fn backward(
     }
     for (l, lvl) in plan.down.iter().enumerate().rev() {
         if let Some(&(cv, dp)) = plan.downsample.get(l) {
-            let (gw, gb) = grads[dp..].split_at_mut(1);
-            let g = if want.params {
-                ConvGrads {
-                    dw: Some(&mut gw[0]),
-                    db: Some(&mut gb[0]),
-                    dx: Some(&mut next),
-                }
-            } else {
-                ConvGrads {
-                    dw: None,
-                    db: None,
-                    dx: Some(&mut next),
-                }
-            };
+            let g = ConvGrads::at(grads, dp, want.params, Some(&mut next));
             cv.backward(
                 batch,
                 lvl.len,
@@ -904,37 +855,19 @@ pub(crate) fn backward(
         }
         let sp = plan.step_p;
         let mut dh = Vec::new();
-        {
-            let (gw, gb) = grads[sp + 2..].split_at_mut(1);
-            linear(4 * e, e)?.backward(
-                batch,
-                1,
-                &tape.step_hm,
-                p.at(sp + 2),
-                &dfeat,
-                &mut s.conv,
-                ConvGrads {
-                    dw: Some(&mut gw[0]),
-                    db: Some(&mut gb[0]),
-                    dx: Some(&mut dh),
-                },
-            )?;
-        }
-        mish_backward(&tape.step_h, &mut dh)?;
-        let (gw, gb) = grads[sp..].split_at_mut(1);
-        linear(e, 4 * e)?.backward(
+        let g = ConvGrads::at(grads, sp + 2, true, Some(&mut dh));
+        linear(4 * e, e)?.backward(
             batch,
             1,
-            &tape.emb,
-            p.at(sp),
-            &dh,
+            &tape.step_hm,
+            p.at(sp + 2),
+            &dfeat,
             &mut s.conv,
-            ConvGrads {
-                dw: Some(&mut gw[0]),
-                db: Some(&mut gb[0]),
-                dx: None,
-            },
+            g,
         )?;
+        mish_backward(&tape.step_h, &mut dh)?;
+        let g = ConvGrads::at(grads, sp, true, None);
+        linear(e, 4 * e)?.backward(batch, 1, &tape.emb, p.at(sp), &dh, &mut s.conv, g)?;
     }
     Ok(())
 }
@@ -1090,11 +1023,7 @@ mod tests {
         let dev = Device::Cpu;
         let xv = Var::from_vec(x.clone(), (batch, c.horizon, c.input_dim), &dev).unwrap();
         let gt = Tensor::from_vec(global.clone(), (batch, c.global), &dev).unwrap();
-        let pt: Vec<Tensor> = params
-            .vars()
-            .iter()
-            .map(|v| v.as_tensor().clone())
-            .collect();
+        let pt = params.tensors();
         let want = reference::forward(&plan, &pt, xv.as_tensor(), &steps, &gt).unwrap();
         let name = format!("{:?} B{batch}", c.cfg.down_dims);
         assert_close(&format!("{name} forward"), &out, &flat(&want), 1e-5);

@@ -122,9 +122,10 @@ impl Unfold {
     }
 }
 
-/// A conv weight as given: PyTorch's layout, or packed tap-major once by the caller.
+/// A conv weight as given: PyTorch's layout, or packed tap-major once by the caller (the
+/// layer's `pack`; sampling, where the weights do not change between calls).
 #[derive(Clone, Copy, Debug)]
-enum Weight<'a> {
+pub(crate) enum Weight<'a> {
     Torch(&'a [f32]),
     Packed(&'a [f32]),
 }
@@ -198,6 +199,32 @@ pub(crate) struct ConvGrads<'a> {
     pub(crate) db: Option<&'a mut Vec<f32>>,
     /// Input gradient, channels-last like the input.
     pub(crate) dx: Option<&'a mut Vec<f32>>,
+}
+
+impl<'a> ConvGrads<'a> {
+    /// The gradients of the conv (or linear) layer whose weight and bias are `grads[p]` and
+    /// `grads[p + 1]`: those two when `params` is set (else neither), and the input gradient `dx`.
+    pub(crate) fn at(
+        grads: &'a mut [Vec<f32>],
+        p: usize,
+        params: bool,
+        dx: Option<&'a mut Vec<f32>>,
+    ) -> Self {
+        if params {
+            let (dw, rest) = grads[p..].split_at_mut(1);
+            Self {
+                dw: Some(&mut dw[0]),
+                db: Some(&mut rest[0]),
+                dx,
+            }
+        } else {
+            Self {
+                dw: None,
+                db: None,
+                dx,
+            }
+        }
+    }
 }
 
 /// Reusable buffers of the convs (the im2col matrix of the forward, or of `dY` for the
@@ -336,7 +363,7 @@ impl Conv1d {
 
     /// `y = conv1d(x)`: `x` is `(B·L_in) × C_in`, `y` becomes `(B·L_out) × C_out`. Returns
     /// `L_out`. The weight in PyTorch's layout, packed tap-major here (see
-    /// [`Conv1d::forward_packed`] for a weight packed once).
+    /// [`Conv1d::forward_with`] for a weight packed once).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn forward(
         &self,
@@ -351,22 +378,6 @@ impl Conv1d {
         self.forward_with(batch, len_in, x, Weight::Torch(w), bias, scratch, y)
     }
 
-    /// [`Conv1d::forward`] with the weight already packed by [`Conv1d::pack`] (sampling, where
-    /// the weights do not change between calls).
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn forward_packed(
-        &self,
-        batch: usize,
-        len_in: usize,
-        x: &[f32],
-        wp: &[f32],
-        bias: &[f32],
-        scratch: &mut ConvScratch,
-        y: &mut Vec<f32>,
-    ) -> Result<usize> {
-        self.forward_with(batch, len_in, x, Weight::Packed(wp), bias, scratch, y)
-    }
-
     /// The weight `(C_out, C_in, k)` packed tap-major, `C_out × k·C_in` (`Wₚ[o][j·C_in + c]`).
     pub(crate) fn pack(&self, w: &[f32], out: &mut Vec<f32>) -> Result<()> {
         dim_check("conv1d weight", self.weight_len(), w.len())?;
@@ -374,8 +385,9 @@ impl Conv1d {
         Ok(())
     }
 
+    /// `forward` with the weight in either layout ([`Weight`]).
     #[allow(clippy::too_many_arguments)]
-    fn forward_with(
+    pub(crate) fn forward_with(
         &self,
         batch: usize,
         len_in: usize,
@@ -565,37 +577,6 @@ impl ConvTranspose1d {
         Ok(u)
     }
 
-    /// `y = conv_transpose1d(x)`: `x` is `(B·L_in) × C_in`, `y` becomes `(B·L_out) × C_out`.
-    /// Returns `L_out`. The weight in PyTorch's layout (see [`ConvTranspose1d::forward_packed`]).
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn forward(
-        &self,
-        batch: usize,
-        len_in: usize,
-        x: &[f32],
-        w: &[f32],
-        bias: &[f32],
-        scratch: &mut ConvScratch,
-        y: &mut Vec<f32>,
-    ) -> Result<usize> {
-        self.forward_with(batch, len_in, x, Weight::Torch(w), bias, scratch, y)
-    }
-
-    /// [`ConvTranspose1d::forward`] with the weight packed by [`ConvTranspose1d::pack`].
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn forward_packed(
-        &self,
-        batch: usize,
-        len_in: usize,
-        x: &[f32],
-        wp: &[f32],
-        bias: &[f32],
-        scratch: &mut ConvScratch,
-        y: &mut Vec<f32>,
-    ) -> Result<usize> {
-        self.forward_with(batch, len_in, x, Weight::Packed(wp), bias, scratch, y)
-    }
-
     /// The weight `(C_in, C_out, k)` packed tap-major, `C_in × k·C_out` (`Wₚ[c][j·C_out + o]`).
     pub(crate) fn pack(&self, w: &[f32], out: &mut Vec<f32>) -> Result<()> {
         dim_check("conv_transpose1d weight", self.weight_len(), w.len())?;
@@ -603,8 +584,10 @@ impl ConvTranspose1d {
         Ok(())
     }
 
+    /// `y = conv_transpose1d(x)`: `x` is `(B·L_in) × C_in`, `y` becomes `(B·L_out) × C_out`.
+    /// Returns `L_out`. The weight in PyTorch's layout or packed by [`ConvTranspose1d::pack`].
     #[allow(clippy::too_many_arguments)]
-    fn forward_with(
+    pub(crate) fn forward(
         &self,
         batch: usize,
         len_in: usize,
@@ -1509,7 +1492,7 @@ mod tests {
         let mut scratch = ConvScratch::default();
         let mut y = Vec::new();
         assert_eq!(
-            ct.forward(batch, len, &x, &w, &b, &mut scratch, &mut y)
+            ct.forward(batch, len, &x, Weight::Torch(&w), &b, &mut scratch, &mut y)
                 .unwrap(),
             lo
         );
@@ -1617,8 +1600,16 @@ mod tests {
             let r = as_f64(&rand_vec(&mut rng, batch * lo * ct.c_out));
             let (xd, wd, bd) = (as_f64(&x), as_f64(&w), as_f64(&b));
             let mut y = Vec::new();
-            ct.forward(batch, len, &x, &w, &b, &mut ConvScratch::default(), &mut y)
-                .unwrap();
+            ct.forward(
+                batch,
+                len,
+                &x,
+                Weight::Torch(&w),
+                &b,
+                &mut ConvScratch::default(),
+                &mut y,
+            )
+            .unwrap();
             let want = conv_t_ref(&ct, batch, len, &xd, &wd, &bd);
             assert_close("conv_t forward vs literal", &y, &as_f32(&want), 1e-5);
             let (mut dw, mut db, mut dx) = (Vec::new(), Vec::new(), Vec::new());
@@ -1673,8 +1664,16 @@ mod tests {
             let w = rand_vec(&mut rng, ct.weight_len());
             let mut sc = ConvScratch::default();
             let (mut tx, mut cy) = (Vec::new(), Vec::new());
-            ct.forward(batch, len, &x, &w, &vec![0.0; co], &mut sc, &mut tx)
-                .unwrap();
+            ct.forward(
+                batch,
+                len,
+                &x,
+                Weight::Torch(&w),
+                &vec![0.0; co],
+                &mut sc,
+                &mut tx,
+            )
+            .unwrap();
             cv.forward(batch, lo, &yv, &w, &vec![0.0; ci], &mut sc, &mut cy)
                 .unwrap();
             let lhs = dot(&as_f64(&tx), &as_f64(&yv));
@@ -2093,15 +2092,15 @@ mod tests {
         let ct = ConvTranspose1d::upsample(2).unwrap();
         let (x, w) = (vec![0.0; 3 * 2], vec![0.0; ct.weight_len()]);
         is_dim(
-            ct.forward(1, 3, &x[1..], &w, &[0.0; 2], &mut s, &mut y),
+            ct.forward(1, 3, &x[1..], Weight::Torch(&w), &[0.0; 2], &mut s, &mut y),
             "conv_transpose1d input",
         );
         is_dim(
-            ct.forward(1, 3, &x, &w[1..], &[0.0; 2], &mut s, &mut y),
+            ct.forward(1, 3, &x, Weight::Torch(&w[1..]), &[0.0; 2], &mut s, &mut y),
             "conv_transpose1d weight",
         );
         is_dim(
-            ct.forward(1, 3, &x, &w, &[0.0; 3], &mut s, &mut y),
+            ct.forward(1, 3, &x, Weight::Torch(&w), &[0.0; 3], &mut s, &mut y),
             "conv_transpose1d bias",
         );
         is_dim(
@@ -2199,7 +2198,7 @@ mod tests {
             .unwrap();
         let wt = rand_vec(&mut rng, ct.weight_len());
         let mut up = Vec::new();
-        ct.forward(batch, ld, &hd, &wt, &b, &mut s, &mut up)
+        ct.forward(batch, ld, &hd, Weight::Torch(&wt), &b, &mut s, &mut up)
             .unwrap();
         let dup = rand_vec(&mut rng, up.len());
         let (mut dw, mut db, mut dx) = (Vec::new(), Vec::new(), Vec::new());
