@@ -24,7 +24,8 @@
 //!   Busch sweep's `robustness.md`);
 //! * inline, for numbers in prose: `value sweep=DIR config=ID metric=PATH [show=ci|mean]` (a
 //!   metric of `sweep_summary.json`, e.g. `algorithms.GLMM.legibility_mean`: `.664 ± .177` or
-//!   `.664`) and `test sweep=DIR config=ID a=GLMM b=VAE metric=M show=difference|positive|
+//!   `.664`; with `minus=PATH` the per-seed paired difference of the two metrics, over the seeds
+//!   that have both, `show=ci|mean|positive`: `−.025 ± .031`, `−.025`, `1 of 5`) and `test sweep=DIR config=ID a=GLMM b=VAE metric=M show=difference|positive|
 //!   wilcoxon|wilcoxon-holm|welch|welch-holm` (one test across seeds: `+.159 ± .111`, `5 of 5`,
 //!   `.0625`, `1.9e-21`);
 //! * `trend sweep=DIR axis=PATH hold=METRIC:BAND,… [cost=METRIC,…] [tied=PATH,…]`: the slope of every test's
@@ -40,9 +41,9 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::aggregate::{SweepSummary, read_summary_file, summarise, tables_md};
+use crate::aggregate::{Metric, SweepSummary, read_summary_file, summarise, tables_md};
 use crate::error::{Error, Result, io};
-use crate::headline::{dec3, find_config, glmm_headline, mean_cell, p_value, signed_cell};
+use crate::headline::{dec3, find_config, glmm_headline, mean_cell, p_value, signed_cell, signed3};
 use crate::plan::Plan;
 
 const START: &str = "<!-- generated:";
@@ -346,7 +347,7 @@ impl Renderer {
             "table" => &["sweep", "part", "config"],
             "glmm-headline" => &["sweep", "config"],
             "file" => &["path"],
-            "value" => &["sweep", "config", "metric", "show"],
+            "value" => &["sweep", "config", "metric", "minus", "show"],
             "test" => &["sweep", "config", "a", "b", "metric", "show"],
             "trend" => &["sweep", "axis", "hold", "cost", "tied"],
             other => {
@@ -425,20 +426,44 @@ impl Renderer {
                 let (summary, _) = self.sweep(&rel)?;
                 let c = find_config(summary, args.get("config").map(String::as_str))
                     .map_err(|why| bad(file, spec, why))?;
-                let m = c.metrics.get(&metric).ok_or_else(|| {
-                    bad(
+                let get = |name: &str| {
+                    c.metrics.get(name).ok_or_else(|| {
+                        bad(
+                            file,
+                            spec,
+                            format!("configuration `{}` has no metric `{name}`", c.id),
+                        )
+                    })
+                };
+                let m = get(&metric)?;
+                let Some(minus) = args.get("minus") else {
+                    return match args.get("show").map_or("ci", String::as_str) {
+                        "ci" => Ok(mean_cell(Some(m))),
+                        "mean" => m
+                            .mean
+                            .map(dec3)
+                            .ok_or_else(|| bad(file, spec, "the metric has no value on any seed")),
+                        other => Err(bad(file, spec, format!("show={other}: use ci or mean"))),
+                    };
+                };
+                // The per-seed paired difference metric − minus, over the seeds with both.
+                let d = paired_difference(m, get(minus)?);
+                match args.get("show").map_or("ci", String::as_str) {
+                    "ci" => Ok(signed_cell(&d)),
+                    "mean" => d
+                        .mean
+                        .map(signed3)
+                        .ok_or_else(|| bad(file, spec, "no seed has both metrics")),
+                    "positive" => {
+                        let x: Vec<f64> = d.values.iter().flatten().copied().collect();
+                        let up = x.iter().filter(|&&v| v > 0.0).count();
+                        Ok(format!("{up} of {}", x.len()))
+                    }
+                    other => Err(bad(
                         file,
                         spec,
-                        format!("configuration `{}` has no metric `{metric}`", c.id),
-                    )
-                })?;
-                match args.get("show").map_or("ci", String::as_str) {
-                    "ci" => Ok(mean_cell(Some(m))),
-                    "mean" => m
-                        .mean
-                        .map(dec3)
-                        .ok_or_else(|| bad(file, spec, "the metric has no value on any seed")),
-                    other => Err(bad(file, spec, format!("show={other}: use ci or mean"))),
+                        format!("show={other}: with minus=, use ci, mean or positive"),
+                    )),
                 }
             }
             "test" => {
@@ -509,6 +534,17 @@ impl Renderer {
             _ => unreachable!("checked above"),
         }
     }
+}
+
+/// `a − b` seed by seed (None where either has no number), over seeds as any metric.
+fn paired_difference(a: &Metric, b: &Metric) -> Metric {
+    let values = a
+        .values
+        .iter()
+        .zip(&b.values)
+        .map(|(x, y)| Some((*x)? - (*y)?))
+        .collect();
+    Metric::new(values)
 }
 
 /// The docs under `root`: `README.md` and `docs/*.md`, in that order (sorted by name).

@@ -46,7 +46,7 @@ fn records(root: &Path) {
     .unwrap();
 }
 
-const README: &str = "# A study\n\nWhat it gives:\n<!-- generated: glmm-headline sweep=docs/sweeps/s config=n_proposals=4 -->\n- typed by hand: GLMM .99\n<!-- /generated -->\n\nInline: <!-- generated: file path=docs/sweeps/s/one.txt -->x<!-- /generated --> seeds.\nEq. 8 GLMM <!-- generated: value sweep=docs/sweeps/s config=n_proposals=4 metric=algorithms.GLMM.legibility_mean -->?<!-- /generated -->, above the VAE on <!-- generated: test sweep=docs/sweeps/s config=n_proposals=4 a=GLMM b=VAE metric=legibility_mean show=positive -->?<!-- /generated --> seeds (Wilcoxon p <!-- generated: test sweep=docs/sweeps/s config=n_proposals=4 a=GLMM b=VAE metric=legibility_mean show=wilcoxon -->?<!-- /generated -->).\n";
+const README: &str = "# A study\n\nWhat it gives:\n<!-- generated: glmm-headline sweep=docs/sweeps/s config=n_proposals=4 -->\n- typed by hand: GLMM .99\n<!-- /generated -->\n\nInline: <!-- generated: file path=docs/sweeps/s/one.txt -->x<!-- /generated --> seeds.\nEq. 8 GLMM <!-- generated: value sweep=docs/sweeps/s config=n_proposals=4 metric=algorithms.GLMM.legibility_mean -->?<!-- /generated -->, above the VAE on <!-- generated: test sweep=docs/sweeps/s config=n_proposals=4 a=GLMM b=VAE metric=legibility_mean show=positive -->?<!-- /generated --> seeds (Wilcoxon p <!-- generated: test sweep=docs/sweeps/s config=n_proposals=4 a=GLMM b=VAE metric=legibility_mean show=wilcoxon -->?<!-- /generated -->).\nPaired: <!-- generated: value sweep=docs/sweeps/s config=n_proposals=4 metric=algorithms.GLMM.legibility_mean minus=algorithms.VAE.legibility_mean -->?<!-- /generated --> on <!-- generated: value sweep=docs/sweeps/s config=n_proposals=4 metric=algorithms.VAE.legibility_mean minus=algorithms.GLMM.legibility_mean show=positive -->?<!-- /generated -->.\n";
 
 const STUDY: &str = "# Details\n\n<!-- generated: table sweep=docs/sweeps/s part=tests -->\n<!-- /generated -->\n\nPasted:\n\n<!-- generated: file path=docs/sweeps/s/extra.md -->\n<!-- /generated -->\n";
 
@@ -93,7 +93,7 @@ fn docs_regenerate_check_and_name_the_block_that_differs() {
     // regenerate: the blocks get the records' numbers, the text around them stays
     let out = docs(root, false, true);
     assert!(
-        out.contains("7 generated blocks in 2 docs, 7 rewritten"),
+        out.contains("9 generated blocks in 2 docs, 9 rewritten"),
         "{out}"
     );
     let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
@@ -113,6 +113,9 @@ fn docs_regenerate_check_and_name_the_block_that_differs() {
         "metric=algorithms.GLMM.legibility_mean -->.410 ± .090<!-- /generated -->, above the VAE on",
         "show=positive -->3 of 3<!-- /generated --> seeds (Wilcoxon p",
         "show=wilcoxon -->.25<!-- /generated -->).\n",
+        // value … minus=: the per-seed paired difference (the same numbers as the test's)
+        "minus=algorithms.VAE.legibility_mean -->+.160 ± .090<!-- /generated --> on ",
+        "minus=algorithms.GLMM.legibility_mean show=positive -->0 of 3<!-- /generated -->.\n",
     ] {
         assert!(readme.contains(want), "missing {want:?} in\n{readme}");
     }
@@ -123,7 +126,7 @@ fn docs_regenerate_check_and_name_the_block_that_differs() {
     // now the docs are what the records give
     let out = docs(root, true, true);
     assert!(
-        out.contains("7 generated blocks in 2 docs, 0 differ"),
+        out.contains("9 generated blocks in 2 docs, 0 differ"),
         "{out}"
     );
     docs(root, false, true);
