@@ -186,14 +186,24 @@ fn a_recruited_participant_predicts_at_scripted_delays_and_is_sent_to_the_comple
             continue;
         }
         wait_reply(&mut b, t)?;
-        // The replay stops at the press: the frame on screen then is never one after the press's
-        // time (on a loaded machine it can be an earlier one: the display lags, the stored press
-        // time does not), and no frame follows.
+        // The replay stops at the press: the frame on screen then is never one after the time the
+        // page handled the press, and no frame follows. The press's time stamp is the scheduled
+        // one; a loaded machine can run the handler later (`legible.press.handlingMs` after the
+        // stamp), and the frames drawn meanwhile are on screen before the page knows of the
+        // press, so the bound is the handling time's frame (the press's own frame when the
+        // handler runs at once). The display can also lag: an earlier frame is fine.
         let stopped = b.eval("legible.stoppedFrame")?.as_u64().unwrap() as f64;
+        let handling_ms = b
+            .eval("legible.press.handlingMs")?
+            .as_f64()
+            .unwrap()
+            .max(0.0);
         let at_press = (delay_ms / 1000.0 / dt).floor();
+        let at_handling = ((delay_ms + handling_ms) / 1000.0 / dt).floor();
         assert!(
-            stopped <= at_press + 1.0,
-            "trial {t}: stopped at frame {stopped}, after the press's frame {at_press}"
+            stopped <= at_handling + 1.0,
+            "trial {t}: stopped at frame {stopped}, after frame {at_handling} when the press \
+             was handled ({handling_ms:.1} ms after its stamp; the press's own frame {at_press})"
         );
         lag_frames.push(at_press - stopped);
         let frames = b.eval("legible.frames")?.as_u64();
