@@ -1,0 +1,13 @@
+"""Legible robot motion from Python (Rust inside).
+
+Submodules:
+    legible.metrics: GLMM Eq. 8 and its normaliser, Dragan's goal posterior and legibility
+        (Eq. 1-3), Busch's trajectory completion, on numpy arrays.
+
+Bad arguments raise :class:`LegibleError`, a ``ValueError`` carrying the Rust message.
+"""
+
+from legible._native import LegibleError, __version__
+from legible import metrics
+
+__all__ = ["LegibleError", "__version__", "metrics"]

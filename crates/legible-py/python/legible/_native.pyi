@@ -1,0 +1,62 @@
+"""Type stubs of the extension module ``legible._native`` (written by hand; import ``legible``)."""
+
+from typing import Literal, Optional, Sequence, SupportsIndex, Tuple
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class LegibleError(ValueError):
+    """Bad input to a legible function; the message is the Rust crate's."""
+
+_ArrayLike = npt.ArrayLike
+_F64Array = npt.NDArray[np.float64]
+
+def distance_legibility(path: _ArrayLike, goals: _ArrayLike, target: SupportsIndex) -> float:
+    """GLMM Eq. 8 of ``path`` ``(n, 3)`` for ``goals`` ``(G, 3)`` and target index ``target``."""
+
+def start_term(path: _ArrayLike, goals: _ArrayLike, target: SupportsIndex) -> float:
+    """The start term of Eq. 8: what the start state ``path[0]`` fixes of the score."""
+
+def trajectory_completion(t_robot: float, t_subject: float) -> float:
+    """Busch et al.'s trajectory completion at prediction time, in percent."""
+
+class Eq8Normaliser:
+    """Eq. 8 scores mapped linearly to [0, 1] over a fitting set, not clipped."""
+
+    @staticmethod
+    def fit_global(scores: _ArrayLike) -> "Eq8Normaliser": ...
+    @staticmethod
+    def fit_per_target(
+        scores: _ArrayLike, targets: Sequence[SupportsIndex], n_targets: SupportsIndex
+    ) -> "Eq8Normaliser": ...
+    @property
+    def mode(self) -> Literal["global", "per_target"]: ...
+    def range(self, target: SupportsIndex) -> Tuple[float, float]: ...
+    def normalise(self, score: float, target: SupportsIndex) -> float: ...
+
+class GoalPosterior:
+    """Dragan's goal posterior (Eq. 2-3) and legibility (Eq. 1)."""
+
+    def __init__(
+        self,
+        goals: _ArrayLike,
+        prior: Optional[_ArrayLike] = None,
+        *,
+        beta: float = 1.0,
+        duration: Optional[float] = None,
+        speed: Optional[float] = None,
+        weighting: Literal["t_minus_t", "uniform", "exponential"] = "t_minus_t",
+        rate: Optional[float] = None,
+    ) -> None: ...
+    @property
+    def goals(self) -> _F64Array: ...
+    @property
+    def prior(self) -> _F64Array: ...
+    @property
+    def beta(self) -> float: ...
+    def optimal_cost(self, x: _ArrayLike, goal: SupportsIndex) -> float: ...
+    def posterior(self, start: _ArrayLike, q: _ArrayLike) -> _F64Array: ...
+    def curves(self, times: _ArrayLike, positions: _ArrayLike) -> Tuple[_F64Array, _F64Array]: ...
+    def legibility(self, times: _ArrayLike, positions: _ArrayLike, target: SupportsIndex) -> float: ...

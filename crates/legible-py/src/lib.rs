@@ -1,0 +1,19 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
+
+mod error;
+mod metrics;
+
+use pyo3::prelude::*;
+
+pub use error::{Error, Result};
+
+/// The native part of the `legible` Python package (import `legible`, not this module).
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("LegibleError", m.py().get_type::<error::LegibleError>())?;
+    metrics::register(m)?;
+    Ok(())
+}
