@@ -11,8 +11,8 @@
 use std::path::PathBuf;
 
 use glmm_metrics::{
-    Eq8Normaliser, GoalPosterior, GoalPosteriorConfig, OptimalPathModel, Weighting,
-    distance_legibility, start_term, trajectory_completion,
+    Eq8Normaliser, GoalPosterior, GoalPosteriorConfig, NormaliserMode, OptimalPathModel, Rollout,
+    Weighting, distance_legibility, start_term, summarise_rollouts, trajectory_completion,
 };
 use serde_json::{Value, json};
 
@@ -213,6 +213,79 @@ fn posterior_cases(s: &mut Stream) -> Value {
     Value::Array(cases)
 }
 
+/// A path or a goal set.
+type Path = Vec<[f64; 3]>;
+
+/// Rollouts with 3 goals each: successes, failures, commanded or not, right or wrong goal.
+fn rollout_cases(s: &mut Stream) -> Value {
+    let spec: [(Option<usize>, Option<usize>); 8] = [
+        (Some(0), Some(0)),
+        (Some(1), Some(0)),
+        (None, Some(2)),
+        (Some(2), None),
+        (None, None),
+        (Some(1), Some(1)),
+        (Some(0), None),
+        (Some(2), Some(2)),
+    ];
+    let data: Vec<(Path, Path)> = spec
+        .iter()
+        .enumerate()
+        .map(|(k, &(lifted, _))| {
+            let goals: Vec<[f64; 3]> = (0..3).map(|_| s.point()).collect();
+            let path = path_to(s, goals[lifted.unwrap_or(k % 3)], 20 + 7 * k);
+            (path, goals)
+        })
+        .collect();
+    let rollouts: Vec<Rollout<'_>> = data
+        .iter()
+        .zip(spec)
+        .map(|((path, goals), (lifted, commanded))| Rollout {
+            path,
+            goals,
+            lifted,
+            commanded,
+        })
+        .collect();
+    let mut fitted = serde_json::Map::new();
+    for (name, mode) in [
+        ("global", NormaliserMode::Global),
+        ("per_target", NormaliserMode::PerTarget),
+    ] {
+        let n = Eq8Normaliser::fit_rollouts(&rollouts, mode).unwrap();
+        let s = summarise_rollouts(&rollouts, &n).unwrap();
+        fitted.insert(
+            name.into(),
+            json!({
+                "ranges": (0..3).map(|t| {
+                    let (lo, hi) = n.range(t).unwrap();
+                    json!([bits(lo), bits(hi)])
+                }).collect::<Vec<_>>(),
+                "summary": {
+                    "n_rollouts": s.n_rollouts,
+                    "n_successful": s.n_successful,
+                    "success_rate": bits(s.success_rate),
+                    "scored": s.scored,
+                    "raw": bits_all(&s.raw),
+                    "legibility": bits_all(&s.legibility),
+                    "n_commanded": s.n_commanded,
+                    "n_commanded_successful": s.n_commanded_successful,
+                    "n_goal_correct": s.n_goal_correct,
+                    "goal_accuracy": s.goal_accuracy.map(bits),
+                    "commanded_success_rate": s.commanded_success_rate.map(bits),
+                },
+            }),
+        );
+    }
+    json!({
+        "rollouts": rollouts
+            .iter()
+            .map(|r| json!({"path": r.path, "goals": r.goals, "lifted": r.lifted, "commanded": r.commanded}))
+            .collect::<Vec<_>>(),
+        "fitted": fitted,
+    })
+}
+
 fn completion_cases(s: &mut Stream) -> Value {
     let mut pairs = vec![(1.0, 0.5), (2.0, 2.0), (3.0, 4.5), (0.7, 0.0)];
     pairs.extend((0..6).map(|_| (s.uniform(0.5, 5.0), s.uniform(0.0, 6.0))));
@@ -235,6 +308,7 @@ fn python_fixture_is_current() {
         "normaliser": normaliser_cases(&mut s),
         "posterior": posterior_cases(&mut s),
         "completion": completion_cases(&mut s),
+        "rollouts": rollout_cases(&mut s),
     });
     let text = serde_json::to_string_pretty(&fixture).unwrap() + "\n";
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))

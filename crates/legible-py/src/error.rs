@@ -38,6 +38,14 @@ pub enum Error {
         /// Its `repr()`.
         value: String,
     },
+    /// A bad entry of a sequence of rollouts (which one, and what is wrong with it).
+    #[error("`rollouts[{index}]`: {reason}")]
+    Rollout {
+        /// The rollout's index in the sequence.
+        index: usize,
+        /// What is wrong: a missing key or the argument error, formatted.
+        reason: String,
+    },
     /// A string option outside its allowed values, or two options that exclude each other.
     #[error("invalid `{what}` = {value}: {reason}")]
     InvalidOption {

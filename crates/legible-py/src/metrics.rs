@@ -7,7 +7,9 @@ use std::borrow::Cow;
 
 use glmm_metrics as gm;
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLikeDyn, PyArrayMethods};
+use pyo3::exceptions::PyKeyError;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 use crate::error::{Error, Result};
 
@@ -21,6 +23,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(distance_legibility, m)?)?;
     m.add_function(wrap_pyfunction!(start_term, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory_completion, m)?)?;
+    m.add_function(wrap_pyfunction!(summarise_rollouts, m)?)?;
     m.add_class::<Eq8Normaliser>()?;
     m.add_class::<GoalPosterior>()?;
     Ok(())
@@ -183,6 +186,110 @@ fn trajectory_completion(t_robot: f64, t_subject: f64) -> Result<f64> {
     Ok(gm::trajectory_completion(t_robot, t_subject)?)
 }
 
+/// One rollout read from a Python mapping (owned: the arrays are copied).
+#[derive(Debug)]
+struct OwnedRollout {
+    path: Vec<[f64; 3]>,
+    goals: Vec<[f64; 3]>,
+    lifted: Option<usize>,
+    commanded: Option<usize>,
+}
+
+impl OwnedRollout {
+    fn view(&self) -> gm::Rollout<'_> {
+        gm::Rollout {
+            path: &self.path,
+            goals: &self.goals,
+            lifted: self.lifted,
+            commanded: self.commanded,
+        }
+    }
+}
+
+/// A sequence of mappings with keys `path` `(n, 3)`, `goals` `(G, 3)`, `lifted` (an index or
+/// None) and optionally `commanded` (an index or None).
+fn rollouts(seq: &Bound<'_, PyAny>) -> PyResult<Vec<OwnedRollout>> {
+    let py = seq.py();
+    let bad = |index, reason: String| PyErr::from(Error::Rollout { index, reason });
+    let mut out = vec![];
+    for (k, item) in seq.try_iter()?.enumerate() {
+        let item = item?;
+        // a missing key is None here; `need` makes it an error
+        let get = |key: &str| -> PyResult<Option<Bound<'_, PyAny>>> {
+            match item.get_item(key) {
+                Ok(v) => Ok(Some(v)),
+                Err(e) if e.is_instance_of::<PyKeyError>(py) => Ok(None),
+                Err(e) => Err(e),
+            }
+        };
+        let need = |key: &str| -> PyResult<Bound<'_, PyAny>> {
+            get(key)?
+                .ok_or_else(|| bad(k, format!("has no key {key:?} (needs path, goals, lifted)")))
+        };
+        let opt_index = |what, v: Option<Bound<'_, PyAny>>| -> PyResult<Option<usize>> {
+            match v {
+                Some(v) if !v.is_none() => {
+                    Ok(Some(index(what, &v).map_err(|e| bad(k, e.to_string()))?))
+                }
+                _ => Ok(None),
+            }
+        };
+        let arr = |what, v: Bound<'_, PyAny>| -> PyResult<Vec<[f64; 3]>> {
+            let a: ArrayIn<'_> = v.extract()?;
+            Ok(points(what, &a)
+                .map_err(|e| bad(k, e.to_string()))?
+                .into_owned())
+        };
+        out.push(OwnedRollout {
+            path: arr("path", need("path")?)?,
+            goals: arr("goals", need("goals")?)?,
+            lifted: opt_index("lifted", Some(need("lifted")?))?,
+            commanded: opt_index("commanded", get("commanded")?)?,
+        });
+    }
+    Ok(out)
+}
+
+/// Scores and summarises rollouts under Eq. 8 with the paper's rules: failed rollouts
+/// (``lifted`` None) are not scored; a successful one is scored with g* = the goal lifted.
+///
+/// Args:
+///     rollouts: a sequence of dicts with ``path`` ``(n, 3)``, ``goals`` ``(G, 3)``, ``lifted``
+///         (the goal reached, or None) and optionally ``commanded`` (the goal asked for, or None).
+///     normaliser: the :class:`Eq8Normaliser` for the normalised scores.
+///
+/// Returns:
+///     A dict: ``n_rollouts``, ``n_successful``, ``success_rate``, ``scored`` (the indices of the
+///     scored rollouts), ``raw`` and ``legibility`` (float64 arrays, one per scored rollout),
+///     ``n_commanded``, ``n_commanded_successful``, ``n_goal_correct``, ``goal_accuracy`` and
+///     ``commanded_success_rate`` (None without goal-conditioned rollouts).
+///
+/// Raises:
+///     ValueError: no rollouts, a missing key, a bad path or goal set, an index out of range.
+#[pyfunction]
+fn summarise_rollouts<'py>(
+    py: Python<'py>,
+    rollouts: &Bound<'py, PyAny>,
+    normaliser: &Eq8Normaliser,
+) -> PyResult<Bound<'py, PyDict>> {
+    let owned = self::rollouts(rollouts)?;
+    let views: Vec<_> = owned.iter().map(OwnedRollout::view).collect();
+    let s = gm::summarise_rollouts(&views, &normaliser.0).map_err(Error::from)?;
+    let d = PyDict::new(py);
+    d.set_item("n_rollouts", s.n_rollouts)?;
+    d.set_item("n_successful", s.n_successful)?;
+    d.set_item("success_rate", s.success_rate)?;
+    d.set_item("scored", s.scored)?;
+    d.set_item("raw", PyArray1::from_vec(py, s.raw))?;
+    d.set_item("legibility", PyArray1::from_vec(py, s.legibility))?;
+    d.set_item("n_commanded", s.n_commanded)?;
+    d.set_item("n_commanded_successful", s.n_commanded_successful)?;
+    d.set_item("n_goal_correct", s.n_goal_correct)?;
+    d.set_item("goal_accuracy", s.goal_accuracy)?;
+    d.set_item("commanded_success_rate", s.commanded_success_rate)?;
+    Ok(d)
+}
+
 /// Maps Eq. 8 scores linearly so that the fitting set's least legible path scores 0 and its most
 /// legible scores 1: ``(score - min) / (max - min)``, not clipped.
 ///
@@ -222,6 +329,35 @@ impl Eq8Normaliser {
         Ok(Self(gm::Eq8Normaliser::fit_per_target(
             &scores, &targets, n_targets,
         )?))
+    }
+
+    /// Fits on rollouts (dicts as :func:`summarise_rollouts` takes): each successful one is scored
+    /// with g* = the goal lifted, failures are skipped. ``mode`` is ``"global"`` or
+    /// ``"per_target"`` (then every rollout must have the same number of goals).
+    ///
+    /// Raises:
+    ///     ValueError: no successful rollout, a bad rollout, an unknown mode, as ``fit_global`` /
+    ///         ``fit_per_target``.
+    #[staticmethod]
+    #[pyo3(signature = (rollouts, mode="global"))]
+    fn fit_rollouts(rollouts: &Bound<'_, PyAny>, mode: &str) -> PyResult<Self> {
+        let mode = match mode {
+            "global" => gm::NormaliserMode::Global,
+            "per_target" => gm::NormaliserMode::PerTarget,
+            m => {
+                return Err(Error::InvalidOption {
+                    what: "mode",
+                    value: format!("{m:?}"),
+                    reason: "must be \"global\" or \"per_target\"",
+                }
+                .into());
+            }
+        };
+        let owned = self::rollouts(rollouts)?;
+        let views: Vec<_> = owned.iter().map(OwnedRollout::view).collect();
+        Ok(Self(
+            gm::Eq8Normaliser::fit_rollouts(&views, mode).map_err(Error::from)?,
+        ))
     }
 
     /// ``"global"`` or ``"per_target"``.

@@ -98,6 +98,30 @@ def test_completion_fixture():
         assert_bits(metrics.trajectory_completion(c["t_robot"], c["t_subject"]), c["completion"])
 
 
+@pytest.mark.parametrize("mode", ["global", "per_target"])
+def test_rollouts_fixture(mode):
+    r = FIXTURE["rollouts"]
+    want = r["fitted"][mode]
+    norm = metrics.Eq8Normaliser.fit_rollouts(r["rollouts"], mode)
+    assert norm.mode == mode
+    for t, rng in enumerate(want["ranges"]):
+        assert_bits(norm.range(t), rng)
+    # numpy arrays and a missing "commanded" key (= None) give the same summary
+    rollouts = [
+        {k: (np.array(v) if k in ("path", "goals") else v) for k, v in x.items() if not (k == "commanded" and v is None)}
+        for x in r["rollouts"]
+    ]
+    for given in (r["rollouts"], rollouts):
+        got = metrics.summarise_rollouts(given, norm)
+        w = want["summary"]
+        assert set(got) == set(w)
+        for k in ("n_rollouts", "n_successful", "scored", "n_commanded", "n_commanded_successful", "n_goal_correct"):
+            assert got[k] == w[k], k
+        for k in ("success_rate", "raw", "legibility", "goal_accuracy", "commanded_success_rate"):
+            assert_bits(got[k], w[k])
+        assert got["raw"].dtype == np.float64
+
+
 GOALS = [[0.5, 0.1, 0.8], [0.5, -0.1, 0.8]]
 PATH = [[0.3, 0.0, 1.0], [0.4, 0.05, 0.9], [0.5, 0.1, 0.8]]
 TIMES = [0.0, 0.5, 1.0]
@@ -146,6 +170,19 @@ NAN_PATH = [[0.3, 0.0, 1.0], [0.4, math.nan, 0.9]]
         (lambda: metrics.GoalPosterior(GOALS).curves([[0.0, 1.0, 2.0]], PATH), "`times` must have shape (n,)"),
         (lambda: metrics.GoalPosterior(GOALS).curves(TIMES, NAN_PATH + [[0.0, 0.0, 0.0]]), "not finite"),
         (lambda: metrics.GoalPosterior(GOALS).legibility(TIMES, PATH, 2), "`target` = 2 is out of range for 2 goals"),
+        (lambda: metrics.summarise_rollouts([], metrics.Eq8Normaliser.fit_global([0.0, 1.0])), "`rollouts` is empty"),
+        (lambda: metrics.summarise_rollouts([{"path": PATH, "goals": GOALS}], metrics.Eq8Normaliser.fit_global([0.0, 1.0])),
+         '`rollouts[0]`: has no key "lifted"'),
+        (lambda: metrics.summarise_rollouts([{"path": PATH, "goals": GOALS, "lifted": 0}, {"path": NAN_PATH, "goals": GOALS, "lifted": 1}],
+                                            metrics.Eq8Normaliser.fit_global([0.0, 1.0])), "`path` element 4 is not finite (NaN)"),
+        (lambda: metrics.summarise_rollouts([{"path": [[0.0, 1.0]], "goals": GOALS, "lifted": 0}], metrics.Eq8Normaliser.fit_global([0.0, 1.0])),
+         "`rollouts[0]`: `path` must have shape (n, 3), got [1, 2]"),
+        (lambda: metrics.summarise_rollouts([{"path": PATH, "goals": GOALS, "lifted": -2}], metrics.Eq8Normaliser.fit_global([0.0, 1.0])),
+         "`rollouts[0]`: `lifted` must be a non-negative integer, got -2"),
+        (lambda: metrics.summarise_rollouts([{"path": PATH, "goals": GOALS, "lifted": 0, "commanded": 7}], metrics.Eq8Normaliser.fit_global([0.0, 1.0])),
+         "`commanded` = 7 is out of range for 2 goals"),
+        (lambda: metrics.Eq8Normaliser.fit_rollouts([{"path": PATH, "goals": GOALS, "lifted": None}]), "`successful rollouts` is empty"),
+        (lambda: metrics.Eq8Normaliser.fit_rollouts([{"path": PATH, "goals": GOALS, "lifted": 0}], "median"), 'invalid `mode` = "median"'),
         (lambda: metrics.trajectory_completion(0.0, 1.0), "invalid `t_robot` = 0: must be finite and > 0"),
         (lambda: metrics.trajectory_completion(1.0, math.nan), "invalid `t_subject` = NaN"),
     ],

@@ -1,6 +1,6 @@
 """Type stubs of the extension module ``legible._native`` (written by hand; import ``legible``)."""
 
-from typing import Literal, Optional, Sequence, SupportsIndex, Tuple
+from typing import Any, Dict, Literal, Mapping, Optional, Sequence, SupportsIndex, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -22,6 +22,11 @@ def start_term(path: _ArrayLike, goals: _ArrayLike, target: SupportsIndex) -> fl
 def trajectory_completion(t_robot: float, t_subject: float) -> float:
     """Busch et al.'s trajectory completion at prediction time, in percent."""
 
+def summarise_rollouts(
+    rollouts: Sequence[Mapping[str, Any]], normaliser: "Eq8Normaliser"
+) -> Dict[str, Any]:
+    """Eq. 8 summary of rollouts (dicts with path, goals, lifted, optional commanded)."""
+
 class Eq8Normaliser:
     """Eq. 8 scores mapped linearly to [0, 1] over a fitting set, not clipped."""
 
@@ -30,6 +35,10 @@ class Eq8Normaliser:
     @staticmethod
     def fit_per_target(
         scores: _ArrayLike, targets: Sequence[SupportsIndex], n_targets: SupportsIndex
+    ) -> "Eq8Normaliser": ...
+    @staticmethod
+    def fit_rollouts(
+        rollouts: Sequence[Mapping[str, Any]], mode: Literal["global", "per_target"] = "global"
     ) -> "Eq8Normaliser": ...
     @property
     def mode(self) -> Literal["global", "per_target"]: ...

@@ -3,6 +3,7 @@
 - :func:`distance_legibility`: GLMM Eq. 8 of a complete end-effector path; :func:`start_term`,
   the part of it the start state fixes.
 - :class:`Eq8Normaliser`: Eq. 8 scores mapped to [0, 1] over a fitting set (not clipped).
+- :func:`summarise_rollouts`: success rate, goal accuracy, raw and normalised Eq. 8 of rollouts.
 - :class:`GoalPosterior`: Dragan's goal posterior (Eq. 2, 3) and legibility (Eq. 1).
 - :func:`trajectory_completion`: Busch et al.'s completion at prediction time, in percent.
 
@@ -15,6 +16,7 @@ from legible._native import (
     GoalPosterior,
     distance_legibility,
     start_term,
+    summarise_rollouts,
     trajectory_completion,
 )
 
@@ -23,5 +25,6 @@ __all__ = [
     "GoalPosterior",
     "distance_legibility",
     "start_term",
+    "summarise_rollouts",
     "trajectory_completion",
 ]
