@@ -3,7 +3,8 @@
 //! steps on the example-robot-data Panda with mesh colliders (`env_step_mesh`,
 //! `env_step_contact_mesh`, `…_vhacd` with convex decompositions) and with the stricter grasp
 //! and table rules (`…_strict`); issue 30: `env_step_n5` and `env_step_contact_n5`, the same
-//! with five cubes in a row.
+//! with five cubes in a row; issue 32: `env_batch_step_16`, one step of a `TwoBlockBatch` of 16
+//! (random actions, NEXT_STEP autoreset; sequential, so ≈ 16 × `env_step`).
 //! Peer figures (robosuite 1.5.2 Lift, OSC_POSITION): 169 steps/s, soft reset 1.55 ms.
 //! Targets: ≥ 17 000 steps/s and reset ≤ 50 µs.
 //!
@@ -13,6 +14,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use glmm_sim::{BatchOut, TwoBlockBatch, obs_dim};
 use glmm_sim::{
     Cube, CubeLayout, GraspConfig, GraspRule, MeshColliders, Placement, RobotConfig, TableContact,
     TableContactConfig, TwoBlockConfig, TwoBlockEnv, UrdfLoadOptions, VisualMeshes,
@@ -189,6 +191,41 @@ fn fk(c: &mut Criterion) {
     });
 }
 
+/// Issue 32: one step of 16 environments in a batch (random actions as in `env_step`, autoreset
+/// by the batch), into buffers allocated once.
+fn env_batch_step(c: &mut Criterion) {
+    let n = 16;
+    let mut batch = TwoBlockBatch::new(TwoBlockConfig::default(), n).unwrap();
+    let d = obs_dim(2);
+    let mut obs = vec![0.0; n * d];
+    let (mut reward, mut terminated, mut truncated, mut success) =
+        (vec![0.0; n], vec![false; n], vec![false; n], vec![false; n]);
+    let seeds: Vec<u64> = (0..n as u64).collect();
+    batch.reset(&seeds, &mut obs).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut actions = vec![0.0; n * 4];
+    c.bench_function("env_batch_step_16", |b| {
+        b.iter(|| {
+            for a in actions.iter_mut() {
+                *a = rng.random_range(-1.0..1.0);
+            }
+            batch
+                .step(
+                    black_box(&actions),
+                    BatchOut {
+                        obs: &mut obs,
+                        reward: &mut reward,
+                        terminated: &mut terminated,
+                        truncated: &mut truncated,
+                        success: &mut success,
+                    },
+                )
+                .unwrap();
+            black_box(obs[0])
+        })
+    });
+}
+
 fn ik(c: &mut Criterion) {
     // Targets in the two-block workspace (robot base frame), from the ready pose.
     let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -223,5 +260,5 @@ fn ik(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, env_step, env_reset, fk, ik);
+criterion_group!(benches, env_step, env_batch_step, env_reset, fk, ik);
 criterion_main!(benches);
