@@ -1,9 +1,13 @@
 //! The crate's single error type, and how it reaches Python: every [`Error`] becomes a
-//! `legible.LegibleError` (a `ValueError` subclass) carrying the Rust message unchanged.
+//! `legible.LegibleError` (a `ValueError` subclass) carrying the Rust message unchanged, except
+//! a file that cannot be read (glmm-sim's `Error::Io`), which becomes an `OSError`
+//! (`FileNotFoundError` when the file does not exist) with the same message.
+
+use std::io::ErrorKind;
 
 use pyo3::PyErr;
 use pyo3::create_exception;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 
 create_exception!(
     _native,
@@ -15,11 +19,39 @@ create_exception!(
 
 /// Everything that can go wrong in the bindings: bad arguments, each naming the argument.
 #[non_exhaustive]
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// An error of glmm-metrics (its message unchanged).
     #[error(transparent)]
     Metrics(#[from] glmm_metrics::Error),
+    /// An error of glmm-sim (its message unchanged): a bad action, config or robot description.
+    #[error(transparent)]
+    Sim(#[from] glmm_sim::Error),
+    /// A scene config (built from the keyword arguments and the overlay) that does not
+    /// deserialise: serde's message, e.g. an unknown field and the fields allowed.
+    #[error("invalid {what}: {message}")]
+    Config {
+        /// Which config (`TwoBlockConfig`, or `config overlay` for JSON that does not parse).
+        what: &'static str,
+        /// serde_json's message.
+        message: String,
+    },
+    /// A seed that is not an integer in 0 ..= 2^64 − 1.
+    #[error("`{what}` must be an integer in 0 ..= 2**64 - 1, got {value}")]
+    Seed {
+        /// The argument (`seed`, `seeds[3]`).
+        what: String,
+        /// Its `repr()`.
+        value: String,
+    },
+    /// The vector environment's thread pool could not be started.
+    #[error("cannot start {threads} worker threads: {message}")]
+    ThreadPool {
+        /// Threads asked for.
+        threads: usize,
+        /// rayon's message.
+        message: String,
+    },
     /// An array argument of the wrong shape.
     #[error("`{what}` must have shape {expected}, got {found:?}")]
     Shape {
@@ -63,6 +95,15 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 impl From<Error> for PyErr {
     fn from(e: Error) -> Self {
-        LegibleError::new_err(e.to_string())
+        let message = e.to_string();
+        match e {
+            Error::Sim(glmm_sim::Error::Io { source, .. })
+                if source.kind() == ErrorKind::NotFound =>
+            {
+                PyFileNotFoundError::new_err(message)
+            }
+            Error::Sim(glmm_sim::Error::Io { .. }) => PyOSError::new_err(message),
+            _ => LegibleError::new_err(message),
+        }
     }
 }

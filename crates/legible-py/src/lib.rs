@@ -2,8 +2,10 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
+mod envs;
 mod error;
 mod metrics;
+mod vec_env;
 
 use pyo3::prelude::*;
 
@@ -15,5 +17,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("LegibleError", m.py().get_type::<error::LegibleError>())?;
     metrics::register(m)?;
+    envs::register(m)?;
+    vec_env::register(m)?;
     Ok(())
 }

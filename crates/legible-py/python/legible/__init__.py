@@ -1,6 +1,8 @@
 """Legible robot motion from Python (Rust inside).
 
 Submodules:
+    legible.envs: the two-block pick as a Gymnasium environment (``"legible/TwoBlock-v0"``) and
+        a vector environment stepped in Rust with the GIL released.
     legible.metrics: GLMM Eq. 8 and its normaliser, Dragan's goal posterior and legibility
         (Eq. 1-3), Busch's trajectory completion, on numpy arrays.
 
@@ -8,6 +10,6 @@ Bad arguments raise :class:`LegibleError`, a ``ValueError`` carrying the Rust me
 """
 
 from legible._native import LegibleError, __version__
-from legible import metrics
+from legible import envs, metrics
 
-__all__ = ["LegibleError", "__version__", "metrics"]
+__all__ = ["LegibleError", "__version__", "envs", "metrics"]

@@ -1,6 +1,6 @@
 """Type stubs of the extension module ``legible._native`` (written by hand; import ``legible``)."""
 
-from typing import Any, Dict, Literal, Mapping, Optional, Sequence, SupportsIndex, Tuple
+from typing import Any, Dict, List, Literal, Mapping, Optional, Sequence, SupportsIndex, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -69,3 +69,71 @@ class GoalPosterior:
     def posterior(self, start: _ArrayLike, q: _ArrayLike) -> _F64Array: ...
     def curves(self, times: _ArrayLike, positions: _ArrayLike) -> Tuple[_F64Array, _F64Array]: ...
     def legibility(self, times: _ArrayLike, positions: _ArrayLike, target: SupportsIndex) -> float: ...
+
+# legible.envs (crate glmm-sim)
+
+_Layout = List[Tuple[str, int, int]]
+_Seed = SupportsIndex
+
+def two_block_config(n_cubes: SupportsIndex, overlay_json: Optional[str] = None) -> str:
+    """The TwoBlockConfig (JSON) of ``with_goals(n_cubes)`` with the JSON overlay deep-merged."""
+
+def obs_layout(n_cubes: SupportsIndex) -> _Layout:
+    """``[(key, start, stop), ...]`` of the flat observation with ``n_cubes`` cubes."""
+
+def autoreset_seeds(seed: _Seed, n: SupportsIndex) -> List[int]:
+    """The first ``n`` autoreset seeds of a vector sub-environment last reset with ``seed``."""
+
+class TwoBlockEnv:
+    """The two-block pick task in Rust, on flat float64 observations."""
+
+    def __init__(self, n_cubes: SupportsIndex, overlay_json: Optional[str] = None) -> None: ...
+    def reset(self, seed: _Seed) -> _F64Array: ...
+    def step(
+        self, action: _ArrayLike
+    ) -> Tuple[_F64Array, float, bool, bool, Dict[str, Any]]: ...
+    def observe(self) -> _F64Array: ...
+    def layout(self) -> _Layout: ...
+    @property
+    def n_cubes(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def horizon(self) -> int: ...
+    @property
+    def config_json(self) -> str: ...
+    @property
+    def gripper_range(self) -> Tuple[float, float]: ...
+    @property
+    def cube_start_positions(self) -> _F64Array: ...
+    @property
+    def steps_taken(self) -> int: ...
+    @property
+    def q(self) -> _F64Array: ...
+    @property
+    def held(self) -> Optional[int]: ...
+
+class TwoBlockVecEnv:
+    """``num_envs`` two-block environments stepped in Rust on a thread pool, GIL released."""
+
+    def __init__(
+        self,
+        n_cubes: SupportsIndex,
+        overlay_json: Optional[str],
+        num_envs: SupportsIndex,
+        num_threads: Optional[SupportsIndex] = None,
+    ) -> None: ...
+    def reset(self, seeds: Sequence[_Seed]) -> _F64Array: ...
+    def step(
+        self, actions: _ArrayLike
+    ) -> Tuple[
+        _F64Array, _F64Array, npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.bool_]
+    ]: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def num_threads(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def cube_start_positions(self) -> _F64Array: ...

@@ -1,0 +1,183 @@
+//! The expected values of the Python bindings' environment tests (`crates/legible-py/tests/
+//! test_envs.py`): this test runs `TwoBlockEnv` on fixed seeds and actions (seeded random
+//! actions and scripted picks, in several scenes) and compares every observation and flag with
+//! `crates/legible-py/tests/fixtures/two_block_trace.json`; `LEGIBLE_BLESS=1` rewrites the file.
+//! pytest replays the same seeds and actions through `legible.envs.TwoBlock` (built from the
+//! case's keyword arguments, which Python turns into a JSON overlay that Rust merges into
+//! `TwoBlockConfig::with_goals`) and requires the same bits.
+//!
+//! Actions are written as JSON numbers (shortest round-trip form, which Python's `float()` parses
+//! to the same bits); observations and rewards as the hex of their f64 bits (an observation as
+//! one string of 16 hex digits per value).
+
+mod common;
+
+use std::path::PathBuf;
+
+use glmm_sim::{Cube, GraspRule, TableContact, TwoBlockConfig, TwoBlockEnv};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::{Value, json};
+
+fn bits(x: f64) -> Value {
+    Value::String(format!("{:016x}", x.to_bits()))
+}
+
+/// The hex bits of `xs`, concatenated (16 digits each): one string per observation keeps the
+/// file a line per step.
+fn bits_all(xs: &[f64]) -> Value {
+    Value::String(xs.iter().map(|x| format!("{:016x}", x.to_bits())).collect())
+}
+
+/// How the actions of a case are made.
+enum Actions {
+    /// `n` uniform in [-1.2, 1.2) per entry (so some are clipped), from ChaCha8(`seed`).
+    Random { n: usize, seed: u64 },
+    /// The scripted pick of `cube` (`common::pick_phases`, 20 lift steps), every phase run in
+    /// full (past the success: the env does not refuse steps after the end).
+    Pick(Cube),
+}
+
+/// One case: the Python keyword arguments, the Rust config they must give, the seed, the
+/// actions.
+fn run_case(name: &str, kwargs: Value, cfg: TwoBlockConfig, seed: u64, actions: Actions) -> Value {
+    let mut env = TwoBlockEnv::new(cfg).unwrap();
+    let mut obs = env.reset(seed);
+    let reset_obs = obs.to_flat();
+    let cube_start: Vec<f64> = env.cube_start_positions().as_flattened().to_vec();
+    let mut rng = match actions {
+        Actions::Random { seed, .. } => ChaCha8Rng::seed_from_u64(seed),
+        Actions::Pick(_) => ChaCha8Rng::seed_from_u64(0),
+    };
+    let plan: Vec<([f64; 3], f64, usize)> = match actions {
+        Actions::Random { n, .. } => vec![([0.0; 3], 0.0, n)],
+        Actions::Pick(c) => common::pick_phases(obs.cubes[c.index()].pos, 20).to_vec(),
+    };
+    let mut acts = vec![];
+    let mut steps = vec![];
+    let (mut any_end, mut any_physics) = (false, false);
+    for (target, grip, n) in plan {
+        for _ in 0..n {
+            let a: [f64; 4] = match actions {
+                Actions::Random { .. } => std::array::from_fn(|_| rng.random_range(-1.2..1.2)),
+                Actions::Pick(_) => common::towards(&obs, target, grip),
+            };
+            let r = env.step(&a).unwrap();
+            let terminated = r.success || r.info.failure.is_some();
+            any_end |= terminated || r.info.truncated;
+            any_physics |= r.info.physics_steps > 0;
+            steps.push(json!({
+                "obs": bits_all(&r.obs.to_flat()),
+                "reward": bits(r.reward),
+                "terminated": terminated,
+                "truncated": r.info.truncated,
+                "success": r.success,
+                "lifted": r.lifted.map(|c| c.index()),
+                "held": r.info.held.map(|c| c.index()),
+                "physics_steps": r.info.physics_steps,
+                "failure": r.info.failure.is_some(),
+                "step": r.info.step,
+            }));
+            acts.push(a.to_vec());
+            obs = r.obs;
+        }
+    }
+    if let Actions::Pick(_) = actions {
+        assert!(
+            any_end && any_physics,
+            "{name}: the pick must lift the cube"
+        );
+    }
+    json!({
+        "name": name,
+        "kwargs": kwargs,
+        "seed": seed,
+        "reset_obs": bits_all(&reset_obs),
+        "cube_start": bits_all(&cube_start),
+        "actions": acts,
+        "steps": steps,
+    })
+}
+
+fn cases() -> Value {
+    let with = |n| TwoBlockConfig::with_goals(n, "n_cubes").unwrap();
+    let mut out = vec![];
+    for seed in [0, 7] {
+        out.push(run_case(
+            "default",
+            json!({}),
+            with(2),
+            seed,
+            Actions::Random { n: 40, seed },
+        ));
+    }
+    out.push(run_case(
+        "n_cubes=3",
+        json!({"n_cubes": 3}),
+        with(3),
+        0,
+        Actions::Random { n: 40, seed: 3 },
+    ));
+    let mut proximity = with(2);
+    proximity.grasp.rule = GraspRule::Proximity;
+    out.push(run_case(
+        "grasp_rule=proximity",
+        json!({"grasp_rule": "proximity"}),
+        proximity,
+        7,
+        Actions::Random { n: 40, seed: 4 },
+    ));
+    let mut short = with(2);
+    short.table_contact.mode = TableContact::Ignore;
+    short.horizon = 25;
+    out.push(run_case(
+        "table_contact=ignore,horizon=25",
+        json!({"table_contact": "ignore", "horizon": 25}),
+        short,
+        3,
+        Actions::Random { n: 40, seed: 5 },
+    ));
+    out.push(run_case(
+        "pick_red",
+        json!({}),
+        with(2),
+        7,
+        Actions::Pick(Cube::Red),
+    ));
+    let mut noisy = with(3);
+    noisy.placement_noise = 0.01;
+    noisy.joint_noise = 0.03;
+    out.push(run_case(
+        "pick_blue,n_cubes=3,noise",
+        json!({"n_cubes": 3, "placement_noise": 0.01, "joint_noise": 0.03}),
+        noisy,
+        2,
+        Actions::Pick(Cube::Blue),
+    ));
+    Value::Array(out)
+}
+
+#[test]
+fn python_fixture_is_current() {
+    let fixture = json!({
+        "about": "expected values of crates/legible-py/tests/test_envs.py, written by \
+                  crates/glmm-sim/tests/python_fixtures.rs (LEGIBLE_BLESS=1 rewrites it); \
+                  observations and rewards are hex f64 bits",
+        "two_block": cases(),
+    });
+    let text = serde_json::to_string_pretty(&fixture).unwrap() + "\n";
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../legible-py/tests/fixtures/two_block_trace.json");
+    if std::env::var_os("LEGIBLE_BLESS").is_some_and(|v| v == "1") {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, &text).unwrap();
+        return;
+    }
+    let on_disk = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        on_disk == text,
+        "{} is missing or stale (glmm-sim's numbers or this test changed): run with \
+         LEGIBLE_BLESS=1 to regenerate, and check the diff",
+        path.display()
+    );
+}

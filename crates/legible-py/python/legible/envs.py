@@ -1,0 +1,463 @@
+"""Gymnasium environments stepped in Rust (crate glmm-sim), bit for bit the Rust environment's.
+
+- :class:`TwoBlock`: the GLMM two-block pick (a Panda on a table, two to five cubes,
+  OSC_POSITION-like control at 20 Hz, success = a cube lifted 4 cm), a ``gymnasium.Env``.
+- :class:`TwoBlockVectorEnv`: ``num_envs`` of them stepped together in Rust on a thread pool
+  with the GIL released, a ``gymnasium.vector.VectorEnv`` with NEXT_STEP autoreset.
+
+Both are registered as ``"legible/TwoBlock-v0"`` when this module is imported (``import
+legible`` does), so ``gymnasium.make("legible/TwoBlock-v0", n_cubes=3)`` and
+``gymnasium.make_vec("legible/TwoBlock-v0", num_envs=16)`` work.
+
+Observations are dicts keyed by robosuite's names, as the workspace's HDF5 datasets use them:
+``robot0_eef_pos`` (3), ``robot0_eef_quat`` (4, xyzw), ``robot0_gripper_qpos`` (2), then per
+cube letter L = A..E (A red, B green, C blue, D yellow, E purple) ``cube{L}_pos`` (3),
+``cube{L}_quat`` (4), ``gripper_to_cube{L}`` (3, eef minus cube). With ``flat=True`` they are
+one array of ``9 + 10 * n_cubes`` values in that order (the Rust layout, not Gymnasium's sorted
+flatten).
+
+Bad arguments raise :class:`legible.LegibleError` (a ``ValueError``) with the Rust message; a
+URDF file that does not exist raises ``FileNotFoundError``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from legible import _native
+from legible._native import autoreset_seeds, obs_layout, two_block_config
+
+__all__ = [
+    "TwoBlock",
+    "TwoBlockVectorEnv",
+    "autoreset_seeds",
+    "make_overlay",
+    "obs_layout",
+    "two_block_config",
+]
+
+#: The Gymnasium id both classes are registered under.
+TWO_BLOCK_ID = "legible/TwoBlock-v0"
+
+_GRASP_RULES = ("between_pads", "proximity")
+_TABLE_CONTACT = ("ignore", "report", "end_episode")
+
+
+def _merge(base: Dict[str, Any], overlay: Mapping[str, Any]) -> Dict[str, Any]:
+    """Deep merge of two JSON objects (the overlay wins; objects merge key by key)."""
+    out = dict(base)
+    for k, v in overlay.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def make_overlay(
+    *,
+    robot_urdf: Optional[Union[str, os.PathLike]] = None,
+    urdf_options: Optional[Mapping[str, Any]] = None,
+    robot_links: Optional[Mapping[str, Any]] = None,
+    grasp_rule: Optional[str] = None,
+    grasp: Optional[Mapping[str, Any]] = None,
+    table_contact: Optional[str] = None,
+    table_contact_tolerance: Optional[float] = None,
+    horizon: Optional[int] = None,
+    placement_noise: Optional[float] = None,
+    joint_noise: Optional[float] = None,
+    yaw_noise: Optional[float] = None,
+    config: Optional[Mapping[str, Any]] = None,
+) -> Optional[str]:
+    """The JSON overlay of :class:`TwoBlock`'s keyword arguments (``None`` when there is none).
+
+    ``config`` (a raw ``TwoBlockConfig`` overlay, as in a demos file's ``env_kwargs``) comes
+    first; the named keyword arguments are merged over it. Rust checks every key and value.
+    """
+    o: Dict[str, Any] = dict(config or {})
+    if not isinstance(config, (Mapping, type(None))):
+        raise _native.LegibleError(f"`config` must be a dict, got {config!r}")
+    named: Dict[str, Any] = {}
+    if robot_urdf is not None or urdf_options is not None:
+        if robot_urdf is None:
+            raise _native.LegibleError("`urdf_options` needs `robot_urdf`")
+        named.setdefault("robot", {})["description"] = {
+            "urdf": {"path": os.fspath(robot_urdf), "options": dict(urdf_options or {})}
+        }
+    if robot_links is not None:
+        named.setdefault("robot", {}).update(dict(robot_links))
+    if grasp is not None:
+        named["grasp"] = dict(grasp)
+    if grasp_rule is not None:
+        if grasp_rule not in _GRASP_RULES:
+            raise _native.LegibleError(
+                f"invalid `grasp_rule` = {grasp_rule!r}: one of {', '.join(_GRASP_RULES)}"
+            )
+        named.setdefault("grasp", {})["rule"] = grasp_rule
+    if table_contact is not None:
+        if table_contact not in _TABLE_CONTACT:
+            raise _native.LegibleError(
+                f"invalid `table_contact` = {table_contact!r}: one of {', '.join(_TABLE_CONTACT)}"
+            )
+        named.setdefault("table_contact", {})["mode"] = table_contact
+    if table_contact_tolerance is not None:
+        named.setdefault("table_contact", {})["tolerance"] = table_contact_tolerance
+    for key, value in (
+        ("horizon", horizon),
+        ("placement_noise", placement_noise),
+        ("joint_noise", joint_noise),
+        ("yaw_noise", yaw_noise),
+    ):
+        if value is not None:
+            named[key] = value
+    for key, value in list(named.items()) + list(named.get("table_contact", {}).items()):
+        if isinstance(value, float) and not math.isfinite(value):
+            name = "table_contact_tolerance" if key == "tolerance" else key
+            raise _native.LegibleError(f"invalid `{name}` = {value}: must be finite")
+    o = _merge(o, named)
+    if not o:
+        return None
+    try:
+        return json.dumps(o, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise _native.LegibleError(f"invalid config overlay: {e}") from None
+
+
+def _spaces(
+    layout: Sequence[Tuple[str, int, int]], gripper_range: Tuple[float, float], dtype: Any
+) -> Tuple[spaces.Dict, spaces.Box]:
+    """The dict and flat observation spaces: quaternions in [-1, 1], the finger coordinates in
+    the gripper's range (``[q, -q]``), everything else unbounded."""
+    lo_f, hi_f = gripper_range
+    parts: Dict[str, spaces.Box] = {}
+    lows: List[np.ndarray] = []
+    highs: List[np.ndarray] = []
+    for key, a, b in layout:
+        n = b - a
+        if key.endswith("_quat"):
+            low, high = np.full(n, -1.0), np.full(n, 1.0)
+        elif key == "robot0_gripper_qpos":
+            low, high = np.array([lo_f, -hi_f]), np.array([hi_f, -lo_f])
+        else:
+            low, high = np.full(n, -np.inf), np.full(n, np.inf)
+        parts[key] = spaces.Box(low.astype(dtype), high.astype(dtype), (n,), dtype)
+        lows.append(low)
+        highs.append(high)
+    flat = spaces.Box(
+        np.concatenate(lows).astype(dtype), np.concatenate(highs).astype(dtype), dtype=dtype
+    )
+    return spaces.Dict(parts), flat
+
+
+class TwoBlock(gymnasium.Env):
+    """The GLMM two-block pick task (GLMM §5.1) as a Gymnasium environment, stepped in Rust.
+
+    A Panda (or any 7-DOF arm with a two-finger gripper from a URDF) on a table in front of
+    two to five cubes. Actions are ``[dx, dy, dz, grip]`` in [-1, 1]: a TCP move of up to 5 cm
+    per axis per step (20 Hz) and +1 close / -1 open. Reward 1 when a cube is lifted 4 cm
+    above the table (success), else 0. ``terminated`` = success or failure (a link sunk into
+    the table, with ``table_contact="end_episode"``), ``truncated`` = ``horizon`` steps taken;
+    both may be true on one step. Steps after the end are not refused (as in Rust).
+
+    The same seed and actions give the Rust environment's observations bit for bit
+    (``glmm_sim::TwoBlockEnv::reset(seed)``, ``step(action)``).
+
+    Args:
+        n_cubes: 2..=5; the study's scene (``TwoBlockConfig::with_goals``): two cubes at
+            y = +-0.1, or a row at x = 0 with 0.2 m between neighbours.
+        robot_urdf: a URDF file instead of the bundled Panda (7-DOF arm, two prismatic fingers).
+        urdf_options: ``UrdfLoadOptions`` as a dict (``mesh_dir``, ``packages``,
+            ``visual_meshes``, ``mesh_colliders``).
+        robot_links: the link and joint names, if not Franka's (``base_link``, ``tcp_link``,
+            ``hand_link``, ``finger_links``, ``finger_joints``).
+        grasp_rule: ``"between_pads"`` (default) or ``"proximity"``.
+        grasp: the whole ``GraspConfig`` as a dict (``rule``, ``min_pad_overlap``,
+            ``max_normal_angle``).
+        table_contact: ``"end_episode"`` (default), ``"report"`` or ``"ignore"``.
+        table_contact_tolerance: penetration depth that still counts as contact (m, 0.001).
+        horizon: episode length in steps (400; at least 2 for ``check_env``).
+        placement_noise: cube placement noise half-range in x and y (m, 0.02).
+        joint_noise: std of the initial joint noise (rad, 0.02).
+        yaw_noise: cube yaw noise half-range (rad, 0).
+        config: a raw ``TwoBlockConfig`` overlay (dict), merged under the named arguments.
+        flat: observations as one array (Rust layout order) instead of a dict.
+        obs_dtype: ``np.float64`` (default, the Rust values) or ``np.float32`` (cast).
+        render_mode: only ``None`` (no rendering).
+
+    Raises:
+        ValueError: an unknown config key or a value out of range (the Rust message).
+        FileNotFoundError: ``robot_urdf`` does not exist.
+    """
+
+    metadata = {"render_modes": [], "render_fps": 20}
+
+    def __init__(
+        self,
+        n_cubes: int = 2,
+        *,
+        robot_urdf: Optional[Union[str, os.PathLike]] = None,
+        urdf_options: Optional[Mapping[str, Any]] = None,
+        robot_links: Optional[Mapping[str, Any]] = None,
+        grasp_rule: Optional[str] = None,
+        grasp: Optional[Mapping[str, Any]] = None,
+        table_contact: Optional[str] = None,
+        table_contact_tolerance: Optional[float] = None,
+        horizon: Optional[int] = None,
+        placement_noise: Optional[float] = None,
+        joint_noise: Optional[float] = None,
+        yaw_noise: Optional[float] = None,
+        config: Optional[Mapping[str, Any]] = None,
+        flat: bool = False,
+        obs_dtype: Any = np.float64,
+        render_mode: Optional[str] = None,
+    ) -> None:
+        if render_mode is not None:
+            raise _native.LegibleError(
+                f"invalid `render_mode` = {render_mode!r}: this environment does not render"
+            )
+        overlay = make_overlay(
+            robot_urdf=robot_urdf,
+            urdf_options=urdf_options,
+            robot_links=robot_links,
+            grasp_rule=grasp_rule,
+            grasp=grasp,
+            table_contact=table_contact,
+            table_contact_tolerance=table_contact_tolerance,
+            horizon=horizon,
+            placement_noise=placement_noise,
+            joint_noise=joint_noise,
+            yaw_noise=yaw_noise,
+            config=config,
+        )
+        self._dtype = np.dtype(obs_dtype)
+        if self._dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+            raise _native.LegibleError(
+                f"invalid `obs_dtype` = {obs_dtype!r}: float64 or float32"
+            )
+        self._env = _native.TwoBlockEnv(n_cubes, overlay)
+        self.render_mode = None
+        self.flat = bool(flat)
+        self.n_cubes = self._env.n_cubes
+        self.horizon = self._env.horizon
+        self.layout = self._env.layout()
+        dict_space, flat_space = _spaces(self.layout, self._env.gripper_range, self._dtype)
+        self.observation_space = flat_space if self.flat else dict_space
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float64)
+        self._closed = False
+
+    @property
+    def native(self) -> "_native.TwoBlockEnv":
+        """The Rust environment underneath (flat arrays, no Gymnasium checks)."""
+        return self._env
+
+    @property
+    def config(self) -> Dict[str, Any]:
+        """The ``TwoBlockConfig`` the environment runs with, as a dict."""
+        return json.loads(self._env.config_json)
+
+    @property
+    def cube_start_positions(self) -> np.ndarray:
+        """The cube centres at the last reset, ``(n_cubes, 3)``: the goals of Eq. 8."""
+        return self._env.cube_start_positions
+
+    def _obs(self, flat: np.ndarray) -> Union[np.ndarray, Dict[str, np.ndarray]]:
+        if self._dtype != np.float64:
+            flat = flat.astype(self._dtype)
+        if self.flat:
+            return flat
+        return {k: flat[a:b] for k, a, b in self.layout}
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[Any, Dict[str, Any]]:
+        """Starts an episode. With ``seed`` the Rust seed is ``seed`` itself (the same bits as
+        ``TwoBlockEnv::reset(seed)``); without, it is drawn from ``self.np_random``, which is
+        seeded with 0 if the environment was never seeded (so runs repeat).
+
+        Returns:
+            ``(obs, info)``, ``info = {"seed": the Rust seed, "cube_start": (n_cubes, 3)}``.
+        """
+        if seed is not None:
+            # Rust first: a seed out of 0..2**64 is its ValueError, with nothing changed.
+            flat = self._env.reset(seed)
+            rust_seed = int(seed)
+            super().reset(seed=rust_seed)
+        else:
+            super().reset(seed=0 if self._np_random is None else None)
+            rust_seed = int(self.np_random.integers(2**63))
+            flat = self._env.reset(rust_seed)
+        return self._obs(flat), {"seed": rust_seed, "cube_start": self._env.cube_start_positions}
+
+    def step(self, action: Any) -> Tuple[Any, float, bool, bool, Dict[str, Any]]:
+        """One control step; see the class docstring. ``info`` holds ``success``, ``lifted``
+        (the lifted cube's index or None), ``held``, ``ik_converged``, ``velocity_limited``,
+        ``physics_steps``, ``table_penetration`` (depth in m or None), ``penetrating_link``,
+        ``failure`` (``"table_penetration"`` or None) and ``step``.
+
+        Raises:
+            ValueError: not 4 numbers, or a NaN/inf entry (the environment is unchanged).
+        """
+        flat, reward, terminated, truncated, info = self._env.step(
+            np.asarray(action, dtype=np.float64)
+        )
+        return self._obs(flat), reward, terminated, truncated, info
+
+    def render(self) -> None:
+        """No rendering (``render_mode`` is ``None``)."""
+        return None
+
+    def close(self) -> None:
+        """Nothing to release (idempotent)."""
+        self._closed = True
+
+
+class TwoBlockVectorEnv(VectorEnv):
+    """``num_envs`` :class:`TwoBlock` environments stepped together in Rust, on
+    ``num_threads`` worker threads with the GIL released (a ``gymnasium.vector.VectorEnv``).
+
+    Autoreset is NEXT_STEP (Gymnasium's default): the step after a sub-environment's episode
+    ended resets it instead, ignoring its action, and returns the reset observation with reward
+    0 and both flags false. Its seed is the next of ``autoreset_seeds(s)``, ``s`` the
+    sub-environment's last explicit seed, so a run repeats exactly; each sub-environment's bits
+    are a single :class:`TwoBlock`'s on the same seeds and actions, for any thread count.
+
+    Args:
+        num_envs: the number of sub-environments (at least 1).
+        num_threads: worker threads (default: the machine's available parallelism).
+        **kwargs: the scene, as for :class:`TwoBlock` (``n_cubes``, ``robot_urdf``, ...,
+            ``flat``, ``obs_dtype``).
+
+    ``reset(seed=s)`` seeds sub-environment i with ``s + i`` (an int) or ``s[i]`` (a list);
+    without a seed they come from ``self.np_random`` (seeded with 0 if never seeded).
+    ``step(actions)`` takes ``(num_envs, 4)`` and returns ``(obs, rewards, terminations,
+    truncations, infos)`` with ``infos = {"success": (num_envs,) bool, "_success": all True}``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        num_threads: Optional[int] = None,
+        n_cubes: int = 2,
+        flat: bool = False,
+        obs_dtype: Any = np.float64,
+        render_mode: Optional[str] = None,
+        **kwargs: Any,
+    ) -> None:
+        if render_mode is not None:
+            raise _native.LegibleError(
+                f"invalid `render_mode` = {render_mode!r}: this environment does not render"
+            )
+        overlay = make_overlay(**kwargs)
+        self._dtype = np.dtype(obs_dtype)
+        if self._dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+            raise _native.LegibleError(
+                f"invalid `obs_dtype` = {obs_dtype!r}: float64 or float32"
+            )
+        self._vec = _native.TwoBlockVecEnv(n_cubes, overlay, num_envs, num_threads)
+        probe = _native.TwoBlockEnv(n_cubes, overlay)
+        self.num_envs = self._vec.num_envs
+        self.num_threads = self._vec.num_threads
+        self.n_cubes = probe.n_cubes
+        self.horizon = probe.horizon
+        self.layout = probe.layout()
+        self.flat = bool(flat)
+        self.render_mode = None
+        dict_space, flat_space = _spaces(self.layout, probe.gripper_range, self._dtype)
+        self.single_observation_space = flat_space if self.flat else dict_space
+        self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float64)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+
+    @property
+    def native(self) -> "_native.TwoBlockVecEnv":
+        """The Rust vector environment underneath."""
+        return self._vec
+
+    @property
+    def cube_start_positions(self) -> np.ndarray:
+        """Each sub-environment's cube centres at its last reset, ``(num_envs, n_cubes, 3)``."""
+        return self._vec.cube_start_positions
+
+    def _obs(self, flat: np.ndarray) -> Union[np.ndarray, Dict[str, np.ndarray]]:
+        if self._dtype != np.float64:
+            flat = flat.astype(self._dtype)
+        if self.flat:
+            return flat
+        return {k: flat[:, a:b] for k, a, b in self.layout}
+
+    def reset(
+        self,
+        *,
+        seed: Optional[Union[int, Sequence[int]]] = None,
+        options: Optional[Dict[str, Any]] = None,
+    ) -> Tuple[Any, Dict[str, Any]]:
+        """Resets every sub-environment; see the class docstring for the seeds.
+
+        Returns:
+            ``(obs, info)``, ``info = {"seed": (num_envs,) uint64, "_seed": all True}``.
+        """
+        if options and "reset_mask" in options:
+            raise _native.LegibleError(
+                "`reset_mask` needs the DISABLED autoreset mode; this vector env autoresets "
+                "NEXT_STEP"
+            )
+        reseed = None
+        if seed is None:
+            if self._np_random is None:
+                self._np_random, self._np_random_seed = seeding.np_random(0)
+            seeds = [int(s) for s in self.np_random.integers(2**63, size=self.num_envs)]
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            reseed = int(seed)
+            seeds = [reseed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise _native.LegibleError(
+                    f"`seed`: expected {self.num_envs} seeds, got {len(seeds)}"
+                )
+        # Rust first: a seed out of 0..2**64 is its ValueError, with nothing changed.
+        flat = self._vec.reset(seeds)
+        if reseed is not None:
+            self._np_random, self._np_random_seed = seeding.np_random(reseed)
+        info = {
+            "seed": np.array(seeds, dtype=np.uint64),
+            "_seed": np.ones(self.num_envs, dtype=bool),
+        }
+        return self._obs(flat), info
+
+    def step(self, actions: Any) -> Tuple[Any, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
+        """Steps (or autoresets) every sub-environment with its row of ``actions``
+        ``(num_envs, 4)``, in Rust with the GIL released.
+
+        Raises:
+            ValueError: a wrong shape or a NaN/inf action (nothing is stepped).
+        """
+        flat, reward, terminated, truncated, success = self._vec.step(
+            np.asarray(actions, dtype=np.float64)
+        )
+        infos = {"success": success, "_success": np.ones(self.num_envs, dtype=bool)}
+        return self._obs(flat), reward, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing beyond what dropping the Rust object releases."""
+
+
+if TWO_BLOCK_ID not in gymnasium.registry:
+    gymnasium.register(
+        TWO_BLOCK_ID,
+        entry_point="legible.envs:TwoBlock",
+        vector_entry_point="legible.envs:TwoBlockVectorEnv",
+    )

@@ -1,0 +1,210 @@
+//! `TwoBlockVecEnv`: `glmm_sim::TwoBlockBatch` (N two-block environments, NEXT_STEP
+//! autoreset) stepped on a rayon pool the vector env owns, inside `Python::detach`, so other
+//! Python threads run meanwhile. The environments are split into disjoint chunks; each
+//! environment's bits do not depend on the chunking or the thread count.
+
+use glmm_sim::{BatchChunk, BatchOut, TwoBlockBatch};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::prelude::*;
+use rayon::prelude::*;
+
+use crate::envs::{ArrayIn, build_config, count, seeds};
+use crate::error::{Error, Result};
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<TwoBlockVecEnv>()?;
+    Ok(())
+}
+
+/// `(obs (n, d), reward (n,), terminated (n,), truncated (n,), success (n,))`.
+type VecStep<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+);
+
+/// ``num_envs`` two-block environments of one config stepped together in Rust, on
+/// ``num_threads`` worker threads, with the GIL released, and Gymnasium's NEXT_STEP autoreset:
+/// the step after a sub-environment's episode ended resets it (its action ignored, reward 0,
+/// both flags false), with the next seed of ``autoreset_seeds(s)``, ``s`` its last explicit
+/// seed. Use ``legible.envs.TwoBlockVectorEnv`` (the Gymnasium vector env) unless you want the
+/// raw arrays.
+///
+/// Args:
+///     n_cubes, overlay_json: the scene, as for ``TwoBlockEnv``.
+///     num_envs: at least 1.
+///     num_threads: worker threads (default: the machine's available parallelism); 1 steps
+///         on the calling thread.
+///
+/// Raises:
+///     ValueError: a bad config, ``num_envs`` < 1, ``num_threads`` < 1.
+///     FileNotFoundError: a URDF file that does not exist.
+#[pyclass(module = "legible._native", name = "TwoBlockVecEnv")]
+#[derive(Debug)]
+pub(crate) struct TwoBlockVecEnv {
+    batch: TwoBlockBatch,
+    /// `None` with one thread: the batch steps on the caller's thread.
+    pool: Option<rayon::ThreadPool>,
+    num_threads: usize,
+}
+
+#[pymethods]
+impl TwoBlockVecEnv {
+    #[new]
+    #[pyo3(signature = (n_cubes, overlay_json, num_envs, num_threads = None))]
+    fn new(
+        py: Python<'_>,
+        n_cubes: &Bound<'_, PyAny>,
+        overlay_json: Option<&str>,
+        num_envs: &Bound<'_, PyAny>,
+        num_threads: Option<&Bound<'_, PyAny>>,
+    ) -> Result<Self> {
+        let cfg = build_config(n_cubes, overlay_json)?;
+        let n = count("num_envs", num_envs)?;
+        let threads = match num_threads {
+            Some(t) => count("num_threads", t)?,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        };
+        if threads == 0 {
+            return Err(Error::InvalidOption {
+                what: "num_threads",
+                value: "0".into(),
+                reason: "at least one thread",
+            });
+        }
+        let batch = py.detach(|| TwoBlockBatch::new(cfg, n))?;
+        let pool = if threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .thread_name(|i| format!("legible-vec-{i}"))
+                    .build()
+                    .map_err(|e| Error::ThreadPool {
+                        threads,
+                        message: e.to_string(),
+                    })?,
+            )
+        } else {
+            None
+        };
+        Ok(Self {
+            batch,
+            pool,
+            num_threads: threads,
+        })
+    }
+
+    /// The number of sub-environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.batch.len()
+    }
+
+    /// The worker threads a step runs on.
+    #[getter]
+    fn num_threads(&self) -> usize {
+        self.num_threads
+    }
+
+    /// The length of one observation row.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.batch.obs_dim()
+    }
+
+    /// Resets sub-environment ``i`` with ``seeds[i]`` (``num_envs`` integers in 0..2**64),
+    /// restarting its autoreset seed stream; returns the observations ``(num_envs, obs_dim)``.
+    ///
+    /// Raises:
+    ///     ValueError: a seed out of range, not ``num_envs`` seeds.
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let seeds = self::seeds(seeds)?;
+        let (n, d) = (self.batch.len(), self.batch.obs_dim());
+        let mut obs = vec![0.0; n * d];
+        let batch = &mut self.batch;
+        py.detach(|| batch.reset(&seeds, &mut obs))
+            .map_err(Error::from)?;
+        PyArray1::from_vec(py, obs).reshape([n, d])
+    }
+
+    /// Steps every sub-environment (or autoresets it) with its row of ``actions``
+    /// ``(num_envs, 4)``, on the pool, with the GIL released. Returns ``(obs, reward,
+    /// terminated, truncated, success)``.
+    ///
+    /// Raises:
+    ///     ValueError: a wrong shape or a NaN/inf action (nothing is stepped then).
+    fn step<'py>(&mut self, py: Python<'py>, actions: ArrayIn<'py>) -> PyResult<VecStep<'py>> {
+        let (n, d) = (self.batch.len(), self.batch.obs_dim());
+        let v = actions.as_array();
+        if v.shape() != [n, 4] {
+            return Err(Error::Shape {
+                what: "actions",
+                expected: "(num_envs, 4)",
+                found: v.shape().to_vec(),
+            }
+            .into());
+        }
+        let a: Vec<f64> = v.iter().copied().collect();
+        let mut obs = vec![0.0; n * d];
+        let mut reward = vec![0.0; n];
+        let mut terminated = vec![false; n];
+        let mut truncated = vec![false; n];
+        let mut success = vec![false; n];
+        let (batch, pool, threads) = (&mut self.batch, &self.pool, self.num_threads);
+        py.detach(|| -> Result<()> {
+            let out = BatchOut {
+                obs: &mut obs,
+                reward: &mut reward,
+                terminated: &mut terminated,
+                truncated: &mut truncated,
+                success: &mut success,
+            };
+            match pool {
+                None => batch.step(&a, out)?,
+                Some(pool) => {
+                    // A few chunks per thread, so a chunk whose steps run physics does not hold
+                    // the others up.
+                    let chunk = n.div_ceil(2 * threads);
+                    let chunks: Vec<BatchChunk<'_>> = batch.step_chunks(&a, out, chunk)?.collect();
+                    pool.install(|| chunks.into_par_iter().for_each(BatchChunk::run));
+                }
+            }
+            Ok(())
+        })?;
+        Ok((
+            PyArray1::from_vec(py, obs).reshape([n, d])?,
+            PyArray1::from_vec(py, reward),
+            PyArray1::from_vec(py, terminated),
+            PyArray1::from_vec(py, truncated),
+            PyArray1::from_vec(py, success),
+        ))
+    }
+
+    /// The cube centres of every sub-environment at its last reset, ``(num_envs, n_cubes, 3)``.
+    #[getter]
+    fn cube_start_positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let n_cubes = self.batch.env(0).map_or(0, |e| e.n_cubes());
+        let v: Vec<f64> = self
+            .batch
+            .envs()
+            .flat_map(|e| e.cube_start_positions().as_flattened().iter().copied())
+            .collect();
+        Ok(PyArray1::from_vec(py, v)
+            .reshape([self.batch.len(), n_cubes, 3])?
+            .into_any())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "TwoBlockVecEnv(num_envs={}, num_threads={})",
+            self.batch.len(),
+            self.num_threads
+        )
+    }
+}

@@ -1,0 +1,134 @@
+"""legible.envs.TwoBlockVectorEnv: N single environments bit for bit (NEXT_STEP autoreset
+included), the same bits on 1 and 2 threads, Gymnasium's vector API, and the GIL released while
+Rust steps."""
+
+import sys
+import threading
+import time
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+from legible import envs
+
+
+def bits(x):
+    return np.asarray(x, dtype=np.float64).view(np.uint64)
+
+
+def test_vector_matches_single_envs():
+    """16 envs with seeds s + i against 16 single envs, autoresets (horizon 12) included."""
+    n, horizon, s = 16, 12, 40
+    vec = envs.TwoBlockVectorEnv(n, num_threads=2, horizon=horizon, flat=True)
+    singles = [envs.TwoBlock(horizon=horizon, flat=True) for _ in range(n)]
+    obs, info = vec.reset(seed=s)
+    np.testing.assert_array_equal(info["seed"], np.arange(s, s + n, dtype=np.uint64))
+    streams = [iter(envs.autoreset_seeds(s + i, 10)) for i in range(n)]
+    for i, e in enumerate(singles):
+        o, _ = e.reset(seed=s + i)
+        np.testing.assert_array_equal(bits(obs[i]), bits(o))
+    rng = np.random.default_rng(1)
+    done = [False] * n
+    autoresets = 0
+    for t in range(40):
+        actions = rng.uniform(-1.2, 1.2, (n, 4))
+        obs, rew, term, trunc, infos = vec.step(actions)
+        assert obs.shape == (n, 29) and rew.dtype == np.float64 and term.dtype == bool
+        for i, e in enumerate(singles):
+            if done[i]:
+                o, _ = e.reset(seed=next(streams[i]))
+                autoresets += 1
+                np.testing.assert_array_equal(bits(obs[i]), bits(o), err_msg=f"reset {i} {t}")
+                assert rew[i] == 0.0 and not term[i] and not trunc[i] and not infos["success"][i]
+                done[i] = False
+                continue
+            o, r, te, tr, info = e.step(actions[i])
+            np.testing.assert_array_equal(bits(obs[i]), bits(o), err_msg=f"env {i} step {t}")
+            assert (bits(rew[i]), term[i], trunc[i]) == (bits(r), te, tr)
+            assert infos["success"][i] == info["success"]
+            done[i] = te or tr
+    assert autoresets >= 2 * n
+
+
+def test_threads_same_bits():
+    runs = []
+    for threads in (1, 2):
+        vec = envs.TwoBlockVectorEnv(7, num_threads=threads, horizon=9, flat=True)
+        assert vec.num_threads == threads
+        rng = np.random.default_rng(3)
+        out = [vec.reset(seed=[5, 1, 4, 1, 5, 9, 2])[0]]
+        for _ in range(25):
+            o, r, te, tr, _ = vec.step(rng.uniform(-1, 1, (7, 4)))
+            out += [o, r, te.astype(float), tr.astype(float)]
+        runs.append(np.concatenate([bits(x).ravel() for x in out]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_vector_spaces_and_dict_obs():
+    vec = envs.TwoBlockVectorEnv(4, n_cubes=3)
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert vec.single_observation_space == envs.TwoBlock(n_cubes=3).observation_space
+    assert vec.observation_space == gymnasium.vector.utils.batch_space(vec.single_observation_space, 4)
+    assert vec.action_space.shape == (4, 4)
+    obs, _ = vec.reset(seed=0)
+    assert obs["cubeC_quat"].shape == (4, 4)
+    assert vec.observation_space.contains(obs)
+    obs, *_ = vec.step(vec.action_space.sample())
+    assert vec.observation_space.contains(obs)
+    assert vec.cube_start_positions.shape == (4, 3, 3)
+    vec.close()
+    vec.close()
+
+
+def test_make_vec_entry_point():
+    vec = gymnasium.make_vec("legible/TwoBlock-v0", num_envs=16, vectorization_mode="vector_entry_point",
+                             n_cubes=3, num_threads=1)
+    assert isinstance(vec.unwrapped, envs.TwoBlockVectorEnv)
+    assert vec.num_envs == 16 and vec.unwrapped.n_cubes == 3
+    obs, _ = vec.reset(seed=1)
+    obs, rew, term, trunc, infos = vec.step(np.zeros((16, 4)))
+    assert rew.shape == (16,)
+    # the default mode for an id with a vector entry point
+    assert isinstance(gymnasium.make_vec("legible/TwoBlock-v0", num_envs=2).unwrapped,
+                      envs.TwoBlockVectorEnv)
+
+
+def test_unseeded_reset_repeats():
+    a, b = envs.TwoBlockVectorEnv(3, flat=True), envs.TwoBlockVectorEnv(3, flat=True)
+    oa, ia = a.reset()
+    ob, ib = b.reset()
+    np.testing.assert_array_equal(ia["seed"], ib["seed"])
+    np.testing.assert_array_equal(bits(oa), bits(ob))
+
+
+def test_vector_step_releases_gil():
+    """While one thread is inside a long vector step (512 envs), the main thread runs Python."""
+    vec = envs.TwoBlockVectorEnv(512, num_threads=1, flat=True)
+    vec.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (512, 4))
+    vec.step(actions)  # warm up
+    window = {}
+
+    def worker():
+        window["start"] = time.perf_counter()
+        vec.step(actions)
+        window["end"] = time.perf_counter()
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)
+    try:
+        stamps = []
+        th = threading.Thread(target=worker)
+        th.start()
+        while th.is_alive():
+            stamps.append(time.perf_counter())
+        th.join()
+    finally:
+        sys.setswitchinterval(old)
+    inside = [t for t in stamps if window["start"] < t < window["end"]]
+    duration = window["end"] - window["start"]
+    assert duration > 1e-3, duration
+    # with the GIL held for the whole call, no main-thread stamp could fall inside it
+    assert len(inside) > 100, (len(inside), duration)
