@@ -48,6 +48,16 @@ pub(crate) struct TwoBlockVecEnv {
     /// `None` with one thread: the batch steps on the caller's thread.
     pool: Option<rayon::ThreadPool>,
     num_threads: usize,
+    /// When the last step's Rust part (without the GIL) began and ended, in seconds since the
+    /// Unix epoch.
+    last_window: (f64, f64),
+}
+
+/// Now, in seconds since the Unix epoch (Python's `time.time()` clock).
+fn unix_now() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
 }
 
 #[pymethods]
@@ -93,6 +103,7 @@ impl TwoBlockVecEnv {
             batch,
             pool,
             num_threads: threads,
+            last_window: (0.0, 0.0),
         })
     }
 
@@ -157,7 +168,9 @@ impl TwoBlockVecEnv {
         let mut truncated = vec![false; n];
         let mut success = vec![false; n];
         let (batch, pool, threads) = (&mut self.batch, &self.pool, self.num_threads);
+        let window = &mut self.last_window;
         py.detach(|| -> Result<()> {
+            let start = unix_now();
             let out = BatchOut {
                 obs: &mut obs,
                 reward: &mut reward,
@@ -175,6 +188,7 @@ impl TwoBlockVecEnv {
                     pool.install(|| chunks.into_par_iter().for_each(BatchChunk::run));
                 }
             }
+            *window = (start, unix_now());
             Ok(())
         })?;
         Ok((
@@ -184,6 +198,14 @@ impl TwoBlockVecEnv {
             PyArray1::from_vec(py, truncated),
             PyArray1::from_vec(py, success),
         ))
+    }
+
+    /// ``(start, end)`` of the last ``step``'s Rust part, which runs without the GIL, in
+    /// seconds since the Unix epoch (``time.time()``'s clock): any Python that ran in another
+    /// thread between the two ran while this step held no GIL (the tests check it).
+    #[getter]
+    fn last_step_window(&self) -> (f64, f64) {
+        self.last_window
     }
 
     /// The cube centres of every sub-environment at its last reset, ``(num_envs, n_cubes, 3)``.

@@ -104,17 +104,21 @@ def test_unseeded_reset_repeats():
 
 
 def test_vector_step_releases_gil():
-    """While one thread is inside a long vector step (512 envs), the main thread runs Python."""
+    """While one thread is inside a vector step (512 envs, a few ms each), another runs Python.
+    Rust records when each step's GIL-free part began and ended (``last_step_window``, the
+    ``time.time()`` clock); a main-thread time stamp strictly inside such a window could only
+    have been taken with the GIL released. 20 steps, so a busy machine that does not schedule the
+    main thread within one step does not fail the test."""
     vec = envs.TwoBlockVectorEnv(512, num_threads=1, flat=True)
     vec.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (512, 4))
     vec.step(actions)  # warm up
-    window = {}
+    windows = []
 
     def worker():
-        window["start"] = time.perf_counter()
-        vec.step(actions)
-        window["end"] = time.perf_counter()
+        for _ in range(20):
+            vec.step(actions)
+            windows.append(vec.native.last_step_window)
 
     old = sys.getswitchinterval()
     sys.setswitchinterval(1e-4)
@@ -123,12 +127,13 @@ def test_vector_step_releases_gil():
         th = threading.Thread(target=worker)
         th.start()
         while th.is_alive():
-            stamps.append(time.perf_counter())
+            stamps.append(time.time())
         th.join()
     finally:
         sys.setswitchinterval(old)
-    inside = [t for t in stamps if window["start"] < t < window["end"]]
-    duration = window["end"] - window["start"]
-    assert duration > 1e-3, duration
-    # with the GIL held for the whole call, no main-thread stamp could fall inside it
-    assert len(inside) > 100, (len(inside), duration)
+    stamps = np.array(stamps)
+    inside = sum(int(((stamps > a) & (stamps < b)).sum()) for a, b in windows)
+    total = sum(b - a for a, b in windows)
+    assert len(windows) == 20 and total > 10e-3, total
+    # with the GIL held for every whole call, no main-thread stamp could fall inside one
+    assert inside > 0, (inside, total)
