@@ -60,6 +60,15 @@ fn unix_now() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64())
 }
 
+impl TwoBlockVecEnv {
+    /// Sub-environment 0 (a batch has at least one).
+    fn first(&self) -> &glmm_sim::TwoBlockEnv {
+        self.batch
+            .env(0)
+            .unwrap_or_else(|| unreachable!("TwoBlockBatch::new refuses 0 environments"))
+    }
+}
+
 #[pymethods]
 impl TwoBlockVecEnv {
     #[new]
@@ -200,6 +209,37 @@ impl TwoBlockVecEnv {
         ))
     }
 
+    /// The number of cubes of every sub-environment.
+    #[getter]
+    fn n_cubes(&self) -> usize {
+        self.first().n_cubes()
+    }
+
+    /// The episode length in control steps.
+    #[getter]
+    fn horizon(&self) -> usize {
+        self.first().config().horizon
+    }
+
+    /// The finger opening range ``(lo, hi)`` (m per finger), as ``TwoBlockEnv.gripper_range``.
+    #[getter]
+    fn gripper_range(&self) -> (f64, f64) {
+        let r = self
+            .first()
+            .robot()
+            .gripper()
+            .map_or([0.0, glmm_sim::FINGER_MAX], |g| g.range);
+        (r[0], r[1])
+    }
+
+    /// The observation layout of a row (see ``obs_layout``).
+    fn layout(&self) -> Vec<(&'static str, usize, usize)> {
+        glmm_sim::obs_layout(self.first().n_cubes())
+            .iter()
+            .map(|(k, r)| (*k, r.start, r.end))
+            .collect()
+    }
+
     /// ``(start, end)`` of the last ``step``'s Rust part, which runs without the GIL, in
     /// seconds since the Unix epoch (``time.time()``'s clock): any Python that ran in another
     /// thread between the two ran while this step held no GIL (the tests check it).
@@ -211,7 +251,7 @@ impl TwoBlockVecEnv {
     /// The cube centres of every sub-environment at its last reset, ``(num_envs, n_cubes, 3)``.
     #[getter]
     fn cube_start_positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let n_cubes = self.batch.env(0).map_or(0, |e| e.n_cubes());
+        let n_cubes = self.first().n_cubes();
         let v: Vec<f64> = self
             .batch
             .envs()

@@ -367,15 +367,14 @@ class TwoBlockVectorEnv(VectorEnv):
                 f"invalid `obs_dtype` = {obs_dtype!r}: float64 or float32"
             )
         self._vec = _native.TwoBlockVecEnv(n_cubes, overlay, num_envs, num_threads)
-        probe = _native.TwoBlockEnv(n_cubes, overlay)
         self.num_envs = self._vec.num_envs
         self.num_threads = self._vec.num_threads
-        self.n_cubes = probe.n_cubes
-        self.horizon = probe.horizon
-        self.layout = probe.layout()
+        self.n_cubes = self._vec.n_cubes
+        self.horizon = self._vec.horizon
+        self.layout = self._vec.layout()
         self.flat = bool(flat)
         self.render_mode = None
-        dict_space, flat_space = _spaces(self.layout, probe.gripper_range, self._dtype)
+        dict_space, flat_space = _spaces(self.layout, self._vec.gripper_range, self._dtype)
         self.single_observation_space = flat_space if self.flat else dict_space
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float64)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
