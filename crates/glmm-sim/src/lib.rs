@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
+mod button_env;
 mod button_scene;
 mod collision_mesh;
 mod error;
@@ -14,6 +15,10 @@ mod robot;
 mod robot_description;
 mod two_block;
 
+pub use button_env::{
+    BUTTON_ACTION_DIM, BUTTON_OBS_DIM, BUTTON_OBS_LAYOUT, ButtonObs, ButtonPressConfig,
+    ButtonPressEnv, ButtonStep,
+};
 pub use button_scene::{Button, ButtonRollout, ButtonScene, ButtonSceneConfig, JointTrajectory};
 pub use collision_mesh::MeshColliders;
 pub use error::{Error, Result};
