@@ -1,7 +1,8 @@
 //! The expected values of the Python bindings' environment tests (`crates/legible-py/tests/
 //! test_envs.py`): this test runs `TwoBlockEnv` on fixed seeds and actions (seeded random
-//! actions and scripted picks, in several scenes) and compares every observation and flag with
-//! `crates/legible-py/tests/fixtures/two_block_trace.json`; `LEGIBLE_BLESS=1` rewrites the file.
+//! actions and scripted picks, in several scenes), and `ButtonPressEnv` (random actions, and
+//! presses of either button), and compares every observation and flag with
+//! `crates/legible-py/tests/fixtures/env_traces.json`; `LEGIBLE_BLESS=1` rewrites the file.
 //! pytest replays the same seeds and actions through `legible.envs.TwoBlock` (built from the
 //! case's keyword arguments, which Python turns into a JSON overlay that Rust merges into
 //! `TwoBlockConfig::with_goals`) and requires the same bits.
@@ -14,7 +15,10 @@ mod common;
 
 use std::path::PathBuf;
 
-use glmm_sim::{Cube, GraspRule, TableContact, TwoBlockConfig, TwoBlockEnv};
+use glmm_sim::{
+    Button, ButtonObs, ButtonPressConfig, ButtonPressEnv, Cube, GraspRule, TableContact,
+    TwoBlockConfig, TwoBlockEnv,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{Value, json};
@@ -157,6 +161,100 @@ fn cases() -> Value {
     Value::Array(out)
 }
 
+/// One button-press case: `n` random actions (ChaCha8(`seed`), in [-1.2, 1.2)), or full-speed
+/// steps towards `goal`'s button until a press.
+fn run_button_case(
+    name: &str,
+    kwargs: Value,
+    cfg: ButtonPressConfig,
+    seed: u64,
+    goal: Option<Button>,
+) -> Value {
+    let mut env = ButtonPressEnv::new(cfg.clone()).unwrap();
+    let mut obs = env.reset(seed);
+    let reset_obs = obs.to_flat();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut acts, mut steps) = (vec![], vec![]);
+    let towards = |o: &ButtonObs, g: [f64; 3]| -> [f64; 3] {
+        std::array::from_fn(|i| ((g[i] - o.robot0_eef_pos[i]) / cfg.max_step).clamp(-1.0, 1.0))
+    };
+    let n = if goal.is_some() { 300 } else { 40 };
+    for _ in 0..n {
+        let a: [f64; 3] = match goal {
+            None => std::array::from_fn(|_| rng.random_range(-1.2..1.2)),
+            Some(b) => {
+                let p = env.scene().button_position(b);
+                towards(&obs, [p.x, p.y, p.z])
+            }
+        };
+        let r = env.step(&a).unwrap();
+        steps.push(json!({
+            "obs": bits_all(&r.obs.to_flat()),
+            "reward": bits(r.reward),
+            "terminated": r.terminated,
+            "truncated": r.truncated,
+            "pressed": r.pressed.map(|b| b.index()),
+            "step": r.step,
+        }));
+        acts.push(a.to_vec());
+        obs = r.obs;
+        if r.terminated {
+            break;
+        }
+    }
+    if goal.is_some() {
+        assert!(steps.last().unwrap()["terminated"] == json!(true), "{name}");
+    }
+    json!({
+        "name": name,
+        "kwargs": kwargs,
+        "seed": seed,
+        "target": env.target().index(),
+        "reset_obs": bits_all(&reset_obs),
+        "actions": acts,
+        "steps": steps,
+        "path": bits_all(env.path().as_flattened()),
+        "path_times": bits_all(&env.path_times()),
+    })
+}
+
+fn button_cases() -> Value {
+    let red = ButtonPressConfig {
+        target: Some(Button::Red),
+        ..Default::default()
+    };
+    let fast = ButtonPressConfig {
+        max_step: 0.008,
+        horizon: 30,
+        ..Default::default()
+    };
+    Value::Array(vec![
+        run_button_case("random", json!({}), ButtonPressConfig::default(), 0, None),
+        run_button_case("random", json!({}), ButtonPressConfig::default(), 1, None),
+        run_button_case(
+            "max_step=0.008,horizon=30",
+            json!({"max_step": 0.008, "horizon": 30}),
+            fast,
+            2,
+            None,
+        ),
+        run_button_case(
+            "press_red,target=red",
+            json!({"target": "red"}),
+            red.clone(),
+            3,
+            Some(Button::Red),
+        ),
+        run_button_case(
+            "press_yellow,target=red",
+            json!({"target": "red"}),
+            red,
+            4,
+            Some(Button::Yellow),
+        ),
+    ])
+}
+
 #[test]
 fn python_fixture_is_current() {
     let fixture = json!({
@@ -164,10 +262,11 @@ fn python_fixture_is_current() {
                   crates/glmm-sim/tests/python_fixtures.rs (LEGIBLE_BLESS=1 rewrites it); \
                   observations and rewards are hex f64 bits",
         "two_block": cases(),
+        "button_press": button_cases(),
     });
     let text = serde_json::to_string_pretty(&fixture).unwrap() + "\n";
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../legible-py/tests/fixtures/two_block_trace.json");
+        .join("../legible-py/tests/fixtures/env_traces.json");
     if std::env::var_os("LEGIBLE_BLESS").is_some_and(|v| v == "1") {
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         std::fs::write(&path, &text).unwrap();

@@ -19,7 +19,9 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(two_block_config, m)?)?;
     m.add_function(wrap_pyfunction!(obs_layout, m)?)?;
     m.add_function(wrap_pyfunction!(autoreset_seeds, m)?)?;
+    m.add_function(wrap_pyfunction!(button_press_config, m)?)?;
     m.add_class::<TwoBlockEnv>()?;
+    m.add_class::<ButtonPressEnv>()?;
     Ok(())
 }
 
@@ -63,13 +65,13 @@ fn merge(base: &mut Value, overlay: Value) {
     }
 }
 
-/// `TwoBlockConfig::with_goals(n_cubes)` with the JSON `overlay` deep-merged into it, checked.
-pub(crate) fn build_config(
-    n_cubes: &Bound<'_, PyAny>,
+/// `base` with the JSON `overlay` deep-merged into it, deserialised (`what` names the type in
+/// the error).
+fn merged<T: serde::Serialize + serde::de::DeserializeOwned>(
+    base: T,
     overlay: Option<&str>,
-) -> Result<TwoBlockConfig> {
-    let n = count("n_cubes", n_cubes)?;
-    let base = TwoBlockConfig::with_goals(n, "n_cubes")?;
+    what: &'static str,
+) -> Result<T> {
     let Some(overlay) = overlay else {
         return Ok(base);
     };
@@ -77,15 +79,34 @@ pub(crate) fn build_config(
         what: "config overlay",
         message: e.to_string(),
     })?;
-    let mut v = serde_json::to_value(&base).map_err(|e| Error::Config {
-        what: "TwoBlockConfig",
+    let config_error = |e: serde_json::Error| Error::Config {
+        what,
         message: e.to_string(),
-    })?;
+    };
+    let mut v = serde_json::to_value(&base).map_err(config_error)?;
     merge(&mut v, overlay);
-    let cfg: TwoBlockConfig = serde_json::from_value(v).map_err(|e| Error::Config {
-        what: "TwoBlockConfig",
-        message: e.to_string(),
-    })?;
+    serde_json::from_value(v).map_err(config_error)
+}
+
+/// `TwoBlockConfig::with_goals(n_cubes)` with the JSON `overlay` deep-merged into it, checked.
+pub(crate) fn build_config(
+    n_cubes: &Bound<'_, PyAny>,
+    overlay: Option<&str>,
+) -> Result<TwoBlockConfig> {
+    let n = count("n_cubes", n_cubes)?;
+    let base = TwoBlockConfig::with_goals(n, "n_cubes")?;
+    let cfg = merged(base, overlay, "TwoBlockConfig")?;
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+/// `ButtonPressConfig::default()` with the JSON `overlay` deep-merged into it, checked.
+fn build_button_config(overlay: Option<&str>) -> Result<sim::ButtonPressConfig> {
+    let cfg = merged(
+        sim::ButtonPressConfig::default(),
+        overlay,
+        "ButtonPressConfig",
+    )?;
     cfg.validate()?;
     Ok(cfg)
 }
@@ -165,6 +186,7 @@ const _: fn() = || {
     fn send_sync<T: Send + Sync>() {}
     send_sync::<sim::TwoBlockEnv>();
     send_sync::<sim::TwoBlockBatch>();
+    send_sync::<sim::ButtonPressEnv>();
 };
 
 /// `StepInfo` and the step's flags as a dict with plain Python values (the same types every
@@ -358,5 +380,178 @@ pub(crate) fn seeds(v: &Bound<'_, PyAny>) -> Result<Vec<u64>> {
             .collect()
     } else {
         Err(not_a_sequence())
+    }
+}
+
+/// The button-press config the environment would run with, as JSON: ``ButtonPressConfig``'s
+/// defaults with ``overlay_json`` (a JSON object, or ``None``) deep-merged into it.
+///
+/// Raises:
+///     ValueError: an overlay that is not JSON, an unknown key, a value out of range.
+#[pyfunction]
+#[pyo3(signature = (overlay_json = None))]
+fn button_press_config(overlay_json: Option<&str>) -> Result<String> {
+    let cfg = build_button_config(overlay_json)?;
+    serde_json::to_string(&cfg).map_err(|e| Error::Config {
+        what: "ButtonPressConfig",
+        message: e.to_string(),
+    })
+}
+
+/// Busch et al.'s button scene as a step environment in Rust (``glmm_sim::ButtonPressEnv``):
+/// ``reset(seed)`` and ``step([dx, dy, dz])`` on flat float64 observations. Use
+/// ``legible.envs.ButtonPress`` (the Gymnasium environment) unless you want the raw arrays.
+///
+/// Args:
+///     overlay_json: a JSON object deep-merged into ``ButtonPressConfig``'s defaults.
+///
+/// Raises:
+///     ValueError: a bad config or robot description, unreachable buttons.
+///     FileNotFoundError: a URDF file that does not exist.
+#[pyclass(module = "legible._native", name = "ButtonPressEnv")]
+#[derive(Debug)]
+pub(crate) struct ButtonPressEnv {
+    env: sim::ButtonPressEnv,
+}
+
+/// A path `(n, 3)` and its times `(n,)`.
+type PathTimes<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// `(obs, reward, terminated, truncated, info)`.
+type ButtonStepTuple<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    f64,
+    bool,
+    bool,
+    Bound<'py, PyDict>,
+);
+
+#[pymethods]
+impl ButtonPressEnv {
+    #[new]
+    #[pyo3(signature = (overlay_json = None))]
+    fn new(py: Python<'_>, overlay_json: Option<&str>) -> Result<Self> {
+        let cfg = build_button_config(overlay_json)?;
+        let env = py.detach(|| sim::ButtonPressEnv::new(cfg))?;
+        Ok(Self { env })
+    }
+
+    /// Starts an episode at the home pose (the target from the config, or drawn from ``seed``,
+    /// an integer in 0..2**64) and returns the flat observation.
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: &Bound<'py, PyAny>,
+    ) -> Result<Bound<'py, PyArray1<f64>>> {
+        let s = parse_seed(|| "seed".into(), seed)?;
+        let obs = self.env.reset(s);
+        Ok(PyArray1::from_vec(py, obs.to_flat().to_vec()))
+    }
+
+    /// One control step with ``action = [dx, dy, dz]`` (clipped to [-1, 1]); returns ``(obs,
+    /// reward, terminated, truncated, info)``, ``info = {"pressed": 0 red | 1 yellow | None,
+    /// "ik_converged": bool, "step": int}``. The GIL is released while Rust steps.
+    ///
+    /// Raises:
+    ///     ValueError: not 3 numbers, or a NaN/inf entry (the environment is left unchanged).
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: ArrayIn<'py>,
+    ) -> PyResult<ButtonStepTuple<'py>> {
+        let v = action.as_array();
+        if v.ndim() != 1 {
+            return Err(Error::Shape {
+                what: "action",
+                expected: "(3,)",
+                found: v.shape().to_vec(),
+            }
+            .into());
+        }
+        let a: Vec<f64> = v.iter().copied().collect();
+        let env = &mut self.env;
+        let r = py.detach(|| env.step(&a)).map_err(Error::from)?;
+        let info = PyDict::new(py);
+        info.set_item("pressed", r.pressed.map(|b| b.index()))?;
+        info.set_item("ik_converged", r.ik.converged())?;
+        info.set_item("step", r.step)?;
+        Ok((
+            PyArray1::from_vec(py, r.obs.to_flat().to_vec()),
+            r.reward,
+            r.terminated,
+            r.truncated,
+            info,
+        ))
+    }
+
+    /// The flat observation now.
+    fn observe<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.env.observe().to_flat().to_vec())
+    }
+
+    /// The observation layout, ``[(key, start, stop), ...]``.
+    fn layout(&self) -> Vec<(&'static str, usize, usize)> {
+        sim::BUTTON_OBS_LAYOUT
+            .iter()
+            .map(|(k, r)| (*k, r.start, r.end))
+            .collect()
+    }
+
+    /// This episode's target: 0 red (``buttonA``), 1 yellow (``buttonB``).
+    #[getter]
+    fn target(&self) -> usize {
+        self.env.target().index()
+    }
+
+    /// The episode length in steps.
+    #[getter]
+    fn horizon(&self) -> usize {
+        self.env.config().horizon
+    }
+
+    /// Steps taken in this episode.
+    #[getter]
+    fn steps_taken(&self) -> usize {
+        self.env.steps_taken()
+    }
+
+    /// The config the environment runs with, as JSON.
+    #[getter]
+    fn config_json(&self) -> Result<String> {
+        serde_json::to_string(self.env.config()).map_err(|e| Error::Config {
+            what: "ButtonPressConfig",
+            message: e.to_string(),
+        })
+    }
+
+    /// The arm's joint limits ``(lower (7,), upper (7,))``.
+    #[getter]
+    fn joint_limits<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let arm = self.env.scene().robot();
+        (
+            PyArray1::from_vec(py, arm.lower_limits().to_vec()),
+            PyArray1::from_vec(py, arm.upper_limits().to_vec()),
+        )
+    }
+
+    /// The TCP path of this episode ``(n, 3)`` (the reset position first) and its times
+    /// ``(n,)``, ``i * dt``: what Dragan's legibility (``legible.metrics.GoalPosterior``) reads.
+    fn path<'py>(&self, py: Python<'py>) -> PyResult<PathTimes<'py>> {
+        let p = self.env.path();
+        Ok((
+            PyArray1::from_vec(py, p.as_flattened().to_vec()).reshape([p.len(), 3])?,
+            PyArray1::from_vec(py, self.env.path_times()),
+        ))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "ButtonPressEnv(horizon={}, step={})",
+            self.env.config().horizon,
+            self.env.steps_taken()
+        )
     }
 }

@@ -1,4 +1,4 @@
-"""legible.envs.TwoBlock against the Rust environment: fixtures/two_block_trace.json was written by
+"""legible.envs.TwoBlock against the Rust environment: fixtures/env_traces.json was written by
 crates/glmm-sim/tests/python_fixtures.rs (LEGIBLE_BLESS=1 regenerates it) from glmm_sim::TwoBlockEnv
 on the same seeds and actions; every observation is compared bit for bit. Also check_env,
 gymnasium.make and the keyword arguments."""
@@ -16,7 +16,7 @@ import legible
 from legible import envs
 
 FIXTURE = json.loads(
-    (pathlib.Path(__file__).parent / "fixtures" / "two_block_trace.json").read_text()
+    (pathlib.Path(__file__).parent / "fixtures" / "env_traces.json").read_text()
 )
 CASES = FIXTURE["two_block"]
 GLMM_SIM = pathlib.Path(__file__).resolve().parents[2] / "glmm-sim"
@@ -196,7 +196,9 @@ def test_help_and_docstrings():
     for obj in (envs.TwoBlock, envs.TwoBlock.reset, envs.TwoBlock.step, envs.TwoBlockVectorEnv,
                 envs.TwoBlockVectorEnv.step, envs.two_block_config, envs.obs_layout,
                 envs.autoreset_seeds, legible._native.TwoBlockEnv, legible._native.TwoBlockVecEnv,
-                legible._native.TwoBlockEnv.step, legible._native.TwoBlockVecEnv.step):
+                legible._native.TwoBlockEnv.step, legible._native.TwoBlockVecEnv.step,
+                envs.ButtonPress, envs.ButtonPress.step, legible._native.ButtonPressEnv,
+                envs.button_press_config):
         assert obj.__doc__ and len(obj.__doc__) > 40, obj
 
 

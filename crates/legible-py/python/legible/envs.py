@@ -4,8 +4,10 @@
   OSC_POSITION-like control at 20 Hz, success = a cube lifted 4 cm), a ``gymnasium.Env``.
 - :class:`TwoBlockVectorEnv`: ``num_envs`` of them stepped together in Rust on a thread pool
   with the GIL released, a ``gymnasium.vector.VectorEnv`` with NEXT_STEP autoreset.
+- :class:`ButtonPress`: Busch et al.'s button scene (a red and a yellow button a hand-width
+  apart; press the target), kinematic, a ``gymnasium.Env`` (``"legible/ButtonPress-v0"``).
 
-Both are registered as ``"legible/TwoBlock-v0"`` when this module is imported (``import
+The two-block classes are registered as ``"legible/TwoBlock-v0"`` when this module is imported (``import
 legible`` does), so ``gymnasium.make("legible/TwoBlock-v0", n_cubes=3)`` and
 ``gymnasium.make_vec("legible/TwoBlock-v0", num_envs=16)`` work.
 
@@ -35,19 +37,23 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from legible import _native
-from legible._native import autoreset_seeds, obs_layout, two_block_config
+from legible._native import autoreset_seeds, button_press_config, obs_layout, two_block_config
 
 __all__ = [
+    "ButtonPress",
     "TwoBlock",
     "TwoBlockVectorEnv",
     "autoreset_seeds",
+    "button_press_config",
     "make_overlay",
     "obs_layout",
     "two_block_config",
 ]
 
-#: The Gymnasium id both classes are registered under.
+#: The Gymnasium id both two-block classes are registered under.
 TWO_BLOCK_ID = "legible/TwoBlock-v0"
+#: The Gymnasium id of :class:`ButtonPress`.
+BUTTON_PRESS_ID = "legible/ButtonPress-v0"
 
 _GRASP_RULES = ("between_pads", "proximity")
 _TABLE_CONTACT = ("ignore", "report", "end_episode")
@@ -453,6 +459,171 @@ class TwoBlockVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing beyond what dropping the Rust object releases."""
 
+
+_BUTTONS = {"red": "Red", "yellow": "Yellow"}
+
+
+class ButtonPress(gymnasium.Env):
+    """Busch et al.'s button scene (§3.1.1) as a Gymnasium environment, stepped in Rust
+    (``glmm_sim::ButtonPressEnv``, bit for bit).
+
+    A Panda (or a 7-DOF URDF arm) above a table with a red (``buttonA``, +y) and a yellow
+    (``buttonB``, -y) button 10 cm apart. Actions are ``[dx, dy, dz]`` in [-1, 1]: the TCP goal
+    moves by ``max_step`` (5 mm) per unit and axis, IK (gripper down) follows, kinematically.
+    Reward +1 when the TCP reaches the target button's top, -1 for the other one; either press
+    ends the episode (``terminated``); ``truncated`` at ``horizon`` steps.
+
+    Observations: ``robot0_eef_pos`` (3), ``robot0_joint_pos`` (7), ``buttonA_pos`` (3),
+    ``buttonB_pos`` (3), ``target`` (one-hot ``[red, yellow]``), as a dict or, with
+    ``flat=True``, one array of 18 in that order. :meth:`path` gives the episode's TCP path and
+    its times for ``legible.metrics.GoalPosterior``.
+
+    Args:
+        target: ``"red"``, ``"yellow"`` or ``None`` (default: drawn from each reset's seed).
+        horizon: episode length in steps (300).
+        max_step: TCP goal displacement per unit action (m, 0.005).
+        dt: the time between two path samples (s, 0.01).
+        robot_urdf, urdf_options, robot_links: the arm, as for :class:`TwoBlock`.
+        config: a raw ``ButtonPressConfig`` overlay (dict), merged under the named arguments.
+        flat, obs_dtype, render_mode: as for :class:`TwoBlock`.
+
+    Raises:
+        ValueError: an unknown config key, a value out of range, unreachable buttons.
+        FileNotFoundError: ``robot_urdf`` does not exist.
+    """
+
+    metadata = {"render_modes": [], "render_fps": 100}
+
+    def __init__(
+        self,
+        *,
+        target: Optional[str] = None,
+        horizon: Optional[int] = None,
+        max_step: Optional[float] = None,
+        dt: Optional[float] = None,
+        robot_urdf: Optional[Union[str, os.PathLike]] = None,
+        urdf_options: Optional[Mapping[str, Any]] = None,
+        robot_links: Optional[Mapping[str, Any]] = None,
+        config: Optional[Mapping[str, Any]] = None,
+        flat: bool = False,
+        obs_dtype: Any = np.float64,
+        render_mode: Optional[str] = None,
+    ) -> None:
+        if render_mode is not None:
+            raise _native.LegibleError(
+                f"invalid `render_mode` = {render_mode!r}: this environment does not render"
+            )
+        if target is not None and target not in _BUTTONS:
+            raise _native.LegibleError(f"invalid `target` = {target!r}: one of red, yellow")
+        robot = make_overlay(robot_urdf=robot_urdf, urdf_options=urdf_options,
+                             robot_links=robot_links)
+        named: Dict[str, Any] = {}
+        if robot is not None:
+            named["scene"] = json.loads(robot)
+        for key, value in (("horizon", horizon), ("max_step", max_step), ("dt", dt)):
+            if value is not None:
+                if isinstance(value, float) and not math.isfinite(value):
+                    raise _native.LegibleError(f"invalid `{key}` = {value}: must be finite")
+                named[key] = value
+        if target is not None:
+            named["target"] = _BUTTONS[target]
+        if config is not None and not isinstance(config, Mapping):
+            raise _native.LegibleError(f"`config` must be a dict, got {config!r}")
+        o = _merge(dict(config or {}), named)
+        try:
+            overlay = json.dumps(o, allow_nan=False) if o else None
+        except (TypeError, ValueError) as e:
+            raise _native.LegibleError(f"invalid config overlay: {e}") from None
+        self._dtype = np.dtype(obs_dtype)
+        if self._dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+            raise _native.LegibleError(
+                f"invalid `obs_dtype` = {obs_dtype!r}: float64 or float32"
+            )
+        self._env = _native.ButtonPressEnv(overlay)
+        self.render_mode = None
+        self.flat = bool(flat)
+        self.horizon = self._env.horizon
+        self.layout = self._env.layout()
+        lo_q, hi_q = self._env.joint_limits
+        parts: Dict[str, spaces.Box] = {}
+        for key, a, b in self.layout:
+            if key == "robot0_joint_pos":
+                low, high = lo_q, hi_q
+            elif key == "target":
+                low, high = np.zeros(2), np.ones(2)
+            else:
+                low, high = np.full(b - a, -np.inf), np.full(b - a, np.inf)
+            parts[key] = spaces.Box(low.astype(self._dtype), high.astype(self._dtype),
+                                    (b - a,), self._dtype)
+        dict_space = spaces.Dict(parts)
+        flat_space = spaces.Box(
+            np.concatenate([parts[k].low for k, _, _ in self.layout]),
+            np.concatenate([parts[k].high for k, _, _ in self.layout]),
+            dtype=self._dtype,
+        )
+        self.observation_space = flat_space if self.flat else dict_space
+        self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float64)
+
+    @property
+    def native(self) -> "_native.ButtonPressEnv":
+        """The Rust environment underneath."""
+        return self._env
+
+    @property
+    def config(self) -> Dict[str, Any]:
+        """The ``ButtonPressConfig`` the environment runs with, as a dict."""
+        return json.loads(self._env.config_json)
+
+    def path(self) -> Tuple[np.ndarray, np.ndarray]:
+        """This episode's TCP path ``(n, 3)`` (the reset position first) and times ``(n,)``."""
+        return self._env.path()
+
+    def _obs(self, flat: np.ndarray) -> Union[np.ndarray, Dict[str, np.ndarray]]:
+        if self._dtype != np.float64:
+            flat = flat.astype(self._dtype)
+        if self.flat:
+            return flat
+        return {k: flat[a:b] for k, a, b in self.layout}
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[Any, Dict[str, Any]]:
+        """Starts an episode at the home pose; seeds as for :meth:`TwoBlock.reset`.
+
+        Returns:
+            ``(obs, info)``, ``info = {"seed": the Rust seed, "target": 0 red | 1 yellow}``.
+        """
+        if seed is not None:
+            flat = self._env.reset(seed)
+            rust_seed = int(seed)
+            super().reset(seed=rust_seed)
+        else:
+            super().reset(seed=0 if self._np_random is None else None)
+            rust_seed = int(self.np_random.integers(2**63))
+            flat = self._env.reset(rust_seed)
+        return self._obs(flat), {"seed": rust_seed, "target": self._env.target}
+
+    def step(self, action: Any) -> Tuple[Any, float, bool, bool, Dict[str, Any]]:
+        """One control step; ``info = {"pressed": 0 | 1 | None, "ik_converged", "step"}``.
+
+        Raises:
+            ValueError: not 3 numbers, or a NaN/inf entry (the environment is unchanged).
+        """
+        flat, reward, terminated, truncated, info = self._env.step(
+            np.asarray(action, dtype=np.float64)
+        )
+        return self._obs(flat), reward, terminated, truncated, info
+
+    def render(self) -> None:
+        """No rendering (``render_mode`` is ``None``)."""
+        return None
+
+    def close(self) -> None:
+        """Nothing to release (idempotent)."""
+
+
+if BUTTON_PRESS_ID not in gymnasium.registry:
+    gymnasium.register(BUTTON_PRESS_ID, entry_point="legible.envs:ButtonPress")
 
 if TWO_BLOCK_ID not in gymnasium.registry:
     gymnasium.register(
