@@ -1,7 +1,7 @@
 //! The expected values of the Python bindings' environment tests (`crates/legible-py/tests/
 //! test_envs.py`): this test runs `TwoBlockEnv` on fixed seeds and actions (seeded random
 //! actions and scripted picks, in several scenes), and `ButtonPressEnv` (random actions, and
-//! presses of either button), and compares every observation and flag with
+//! presses of either button) and `ButtonScene` (IK of min-jerk lines, played), and compares every observation and flag with
 //! `crates/legible-py/tests/fixtures/env_traces.json`; `LEGIBLE_BLESS=1` rewrites the file.
 //! pytest replays the same seeds and actions through `legible.envs.TwoBlock` (built from the
 //! case's keyword arguments, which Python turns into a JSON overlay that Rust merges into
@@ -16,8 +16,8 @@ mod common;
 use std::path::PathBuf;
 
 use glmm_sim::{
-    Button, ButtonObs, ButtonPressConfig, ButtonPressEnv, Cube, GraspRule, TableContact,
-    TwoBlockConfig, TwoBlockEnv,
+    Button, ButtonObs, ButtonPressConfig, ButtonPressEnv, ButtonScene, ButtonSceneConfig, Cube,
+    GraspRule, TableContact, TwoBlockConfig, TwoBlockEnv,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -255,6 +255,38 @@ fn button_cases() -> Value {
     ])
 }
 
+/// The episodic scene: a min-jerk line from home to each button (and one to a point beside
+/// them), IK'd into joints and played.
+fn button_scene_cases() -> Value {
+    let scene = ButtonScene::new(ButtonSceneConfig::default()).unwrap();
+    let h = scene.home_tcp();
+    let beside = nalgebra::Vector3::new(0.45, 0.2, 0.1);
+    let mut out = vec![];
+    for (name, g) in [
+        ("red", scene.button_position(Button::Red)),
+        ("yellow", scene.button_position(Button::Yellow)),
+        ("beside", beside),
+    ] {
+        let (times, path) = viapoint::min_jerk_line([h.x, h.y, h.z], [g.x, g.y, g.z], 61, 0.025);
+        let (traj, worst) = scene.task_path_to_joints(&times, &path).unwrap();
+        let r = scene.play(&traj).unwrap();
+        out.push(json!({
+            "name": name,
+            "times": times,
+            "tcp_path": path,
+            "q": bits_all(traj.q.as_flattened()),
+            "ik_converged": worst.converged(),
+            "ik_residual": bits(worst.residual()),
+            "t_robot": r.t_robot.map(bits),
+            "pressed": r.pressed.map(|b| b.index()),
+            "press_index": r.press_index,
+            "played_tcp": bits_all(r.tcp.as_flattened()),
+            "limits_clamped": r.limits_clamped,
+        }));
+    }
+    Value::Array(out)
+}
+
 #[test]
 fn python_fixture_is_current() {
     let fixture = json!({
@@ -263,6 +295,7 @@ fn python_fixture_is_current() {
                   observations and rewards are hex f64 bits",
         "two_block": cases(),
         "button_press": button_cases(),
+        "button_scene": button_scene_cases(),
     });
     let text = serde_json::to_string_pretty(&fixture).unwrap() + "\n";
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))

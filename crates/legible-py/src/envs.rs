@@ -67,7 +67,7 @@ fn merge(base: &mut Value, overlay: Value) {
 
 /// `base` with the JSON `overlay` deep-merged into it, deserialised (`what` names the type in
 /// the error).
-fn merged<T: serde::Serialize + serde::de::DeserializeOwned>(
+pub(crate) fn merged<T: serde::Serialize + serde::de::DeserializeOwned>(
     base: T,
     overlay: Option<&str>,
     what: &'static str,

@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
+mod button_scene;
 mod envs;
 mod error;
 mod metrics;
@@ -18,6 +19,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LegibleError", m.py().get_type::<error::LegibleError>())?;
     metrics::register(m)?;
     envs::register(m)?;
+    button_scene::register(m)?;
     vec_env::register(m)?;
     Ok(())
 }

@@ -109,3 +109,49 @@ def test_bad_action_changes_nothing(action, match):
     np.testing.assert_array_equal(env.native.observe(), before)
     with pytest.raises(ValueError, match="2\\*\\*64"):
         env.reset(seed=-1)
+
+
+SCENE_CASES = json.loads(
+    (pathlib.Path(__file__).parent / "fixtures" / "env_traces.json").read_text()
+)["button_scene"]
+
+
+@pytest.mark.parametrize("case", SCENE_CASES, ids=lambda c: c["name"])
+def test_button_scene_matches_rust_fixture(case):
+    scene = envs.ButtonScene()
+    q, ik = scene.task_path_to_joints(case["times"], case["tcp_path"])
+    np.testing.assert_array_equal(bits(q).ravel(), hex_bits(case["q"]))
+    assert ik["converged"] == case["ik_converged"]
+    assert bits(ik["residual"]) == int(case["ik_residual"], 16)
+    r = scene.play(case["times"], q)
+    assert r["pressed"] == case["pressed"] and r["press_index"] == case["press_index"]
+    if case["t_robot"] is None:
+        assert r["t_robot"] is None
+    else:
+        assert bits(r["t_robot"]) == int(case["t_robot"], 16)
+    np.testing.assert_array_equal(bits(r["tcp"]).ravel(), hex_bits(case["played_tcp"]))
+    assert r["q"].shape == (len(case["times"]), 7) and r["limits_clamped"] == case["limits_clamped"]
+    if case["pressed"] is not None:
+        assert scene.button_at(r["tcp"][case["press_index"]]) == case["pressed"]
+
+
+def test_button_scene_errors_and_accessors():
+    scene = envs.ButtonScene()
+    assert scene.home_q.shape == (7,) and scene.home_tcp.shape == (3,)
+    np.testing.assert_allclose(scene.button_position(0) - scene.button_position(1), [0, 0.1, 0],
+                               atol=1e-12)
+    with pytest.raises(ValueError, match="0 \\(red\\) or 1 \\(yellow\\)"):
+        scene.button_position(2)
+    with pytest.raises(ValueError, match="invalid trajectory: times\\[1\\] = 0 is not after"):
+        scene.play([0.0, 0.0], np.zeros((2, 7)))
+    with pytest.raises(ValueError, match="`q` must have shape \\(T, 7\\)"):
+        scene.play([0.0, 1.0], np.zeros((2, 6)))
+    with pytest.raises(ValueError, match="invalid trajectory: 2 times but 1 path points"):
+        scene.task_path_to_joints([0.0, 1.0], [[0.4, 0.0, 0.3]])
+    with pytest.raises(ValueError, match="is not finite"):
+        scene.task_path_to_joints([0.0], [[np.nan, 0.0, 0.3]])
+    with pytest.raises(ValueError, match="unreachable"):
+        envs.ButtonScene({"buttons_center": [1.5, 0.0]})
+    with pytest.raises(ValueError, match="unknown field `button_radus`"):
+        envs.ButtonScene({"button_radus": 0.02})
+    assert envs.ButtonScene({"button_separation": 0.2}).config["button_separation"] == 0.2

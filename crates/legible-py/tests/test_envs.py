@@ -198,7 +198,8 @@ def test_help_and_docstrings():
                 envs.autoreset_seeds, legible._native.TwoBlockEnv, legible._native.TwoBlockVecEnv,
                 legible._native.TwoBlockEnv.step, legible._native.TwoBlockVecEnv.step,
                 envs.ButtonPress, envs.ButtonPress.step, legible._native.ButtonPressEnv,
-                envs.button_press_config):
+                envs.button_press_config, envs.ButtonScene, envs.ButtonScene.play,
+                envs.ButtonScene.task_path_to_joints, legible._native.ButtonScene):
         assert obj.__doc__ and len(obj.__doc__) > 40, obj
 
 

@@ -6,6 +6,8 @@
   with the GIL released, a ``gymnasium.vector.VectorEnv`` with NEXT_STEP autoreset.
 - :class:`ButtonPress`: Busch et al.'s button scene (a red and a yellow button a hand-width
   apart; press the target), kinematic, a ``gymnasium.Env`` (``"legible/ButtonPress-v0"``).
+- :class:`ButtonScene`: the same scene, episodic, as the Busch experiments use it: play a joint
+  trajectory and find the press, or IK a TCP path into joints.
 
 The two-block classes are registered as ``"legible/TwoBlock-v0"`` when this module is imported (``import
 legible`` does), so ``gymnasium.make("legible/TwoBlock-v0", n_cubes=3)`` and
@@ -41,6 +43,7 @@ from legible._native import autoreset_seeds, button_press_config, obs_layout, tw
 
 __all__ = [
     "ButtonPress",
+    "ButtonScene",
     "TwoBlock",
     "TwoBlockVectorEnv",
     "autoreset_seeds",
@@ -620,6 +623,85 @@ class ButtonPress(gymnasium.Env):
 
     def close(self) -> None:
         """Nothing to release (idempotent)."""
+
+
+class ButtonScene:
+    """Busch et al.'s button scene (§3.1.1), episodic (``glmm_sim::ButtonScene``, bit for bit):
+    the arm (robot base frame) in front of a red (index 0, +y) and a yellow (index 1, -y)
+    button. With ``legible.viapoint`` and ``legible.pibb`` it is what Busch's optimiser runs.
+
+    Args:
+        config: a ``ButtonSceneConfig`` overlay (dict): ``table_height``, ``buttons_center``,
+            ``button_separation``, ``button_radius``, ``button_height``, ``press_tolerance``,
+            ``home_q``, ``ik``, ``robot``.
+        robot_urdf, urdf_options, robot_links: the arm, as for :class:`TwoBlock`.
+
+    Raises:
+        ValueError: an unknown key, a value out of range, a button the arm cannot reach.
+        FileNotFoundError: ``robot_urdf`` does not exist.
+    """
+
+    def __init__(
+        self,
+        config: Optional[Mapping[str, Any]] = None,
+        *,
+        robot_urdf: Optional[Union[str, os.PathLike]] = None,
+        urdf_options: Optional[Mapping[str, Any]] = None,
+        robot_links: Optional[Mapping[str, Any]] = None,
+    ) -> None:
+        robot = make_overlay(robot_urdf=robot_urdf, urdf_options=urdf_options,
+                             robot_links=robot_links)
+        if config is not None and not isinstance(config, Mapping):
+            raise _native.LegibleError(f"`config` must be a dict, got {config!r}")
+        o = _merge(dict(config or {}), json.loads(robot) if robot else {})
+        try:
+            overlay = json.dumps(o, allow_nan=False) if o else None
+        except (TypeError, ValueError) as e:
+            raise _native.LegibleError(f"invalid config overlay: {e}") from None
+        self._scene = _native.ButtonScene(overlay)
+
+    @property
+    def config(self) -> Dict[str, Any]:
+        """The ``ButtonSceneConfig``, as a dict."""
+        return json.loads(self._scene.config_json)
+
+    @property
+    def home_q(self) -> np.ndarray:
+        """The home joints ``(7,)`` (Franka's ready pose by default)."""
+        return self._scene.home_q
+
+    @property
+    def home_tcp(self) -> np.ndarray:
+        """The TCP at home ``(3,)``."""
+        return self._scene.home_tcp
+
+    def button_position(self, button: int) -> np.ndarray:
+        """The centre of a button's top surface ``(3,)``: 0 red, 1 yellow."""
+        return self._scene.button_position(button)
+
+    def button_at(self, p: Any) -> Optional[int]:
+        """The button whose top surface the point ``p`` ``(3,)`` reaches, or None."""
+        return self._scene.button_at(np.asarray(p, dtype=np.float64))
+
+    def play(self, times: Any, q: Any) -> Dict[str, Any]:
+        """Plays joints ``q`` ``(T, 7)`` at ``times`` ``(T,)`` and finds the first press.
+
+        Returns:
+            ``{"t_robot", "pressed", "press_index", "times", "tcp" (T, 3), "q" (T, 7),
+            "limits_clamped"}``; ``t_robot`` is relative to ``times[0]``, interpolated.
+        """
+        return self._scene.play(np.asarray(times, dtype=np.float64),
+                                np.asarray(q, dtype=np.float64))
+
+    def task_path_to_joints(self, times: Any, tcp: Any) -> Tuple[np.ndarray, Dict[str, Any]]:
+        """IK of the TCP path ``tcp`` ``(T, 3)`` at ``times`` ``(T,)`` (gripper down),
+        warm-started from home, then from each solution.
+
+        Returns:
+            ``(q (T, 7), {"converged": bool, "residual": float})``, the worst IK status.
+        """
+        return self._scene.task_path_to_joints(np.asarray(times, dtype=np.float64),
+                                               np.asarray(tcp, dtype=np.float64))
 
 
 if BUTTON_PRESS_ID not in gymnasium.registry:
