@@ -1,7 +1,8 @@
 //! The crate's single error type, and how it reaches Python: every [`Error`] becomes a
 //! `legible.LegibleError` (a `ValueError` subclass) carrying the Rust message unchanged, except
-//! a file that cannot be read (glmm-sim's `Error::Io`), which becomes an `OSError`
-//! (`FileNotFoundError` when the file does not exist) with the same message.
+//! a file that cannot be read or written (glmm-sim's and pibb's `Error::Io`, pibb's
+//! `Error::Write`), which becomes an `OSError` (`FileNotFoundError` when the file does not
+//! exist) with the same message.
 
 use std::io::ErrorKind;
 
@@ -27,6 +28,10 @@ pub enum Error {
     /// An error of glmm-sim (its message unchanged): a bad action, config or robot description.
     #[error(transparent)]
     Sim(#[from] glmm_sim::Error),
+    /// An error of pibb (its message unchanged): a bad config, theta or covariance, costs that
+    /// do not fit, a state file.
+    #[error(transparent)]
+    Pibb(#[from] pibb::Error),
     /// A scene config (built from the keyword arguments and the overlay) that does not
     /// deserialise: serde's message, e.g. an unknown field and the fields allowed.
     #[error("invalid {what}: {message}")]
@@ -103,6 +108,12 @@ impl From<Error> for PyErr {
                 PyFileNotFoundError::new_err(message)
             }
             Error::Sim(glmm_sim::Error::Io { .. }) => PyOSError::new_err(message),
+            Error::Pibb(pibb::Error::Io { source, .. }) if source.kind() == ErrorKind::NotFound => {
+                PyFileNotFoundError::new_err(message)
+            }
+            Error::Pibb(pibb::Error::Io { .. } | pibb::Error::Write(_)) => {
+                PyOSError::new_err(message)
+            }
             _ => LegibleError::new_err(message),
         }
     }

@@ -6,6 +6,7 @@ mod button_scene;
 mod envs;
 mod error;
 mod metrics;
+mod pibb;
 mod vec_env;
 
 use pyo3::prelude::*;
@@ -20,6 +21,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     metrics::register(m)?;
     envs::register(m)?;
     button_scene::register(m)?;
+    crate::pibb::register(m)?;
     vec_env::register(m)?;
     Ok(())
 }

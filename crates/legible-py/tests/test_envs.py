@@ -199,7 +199,9 @@ def test_help_and_docstrings():
                 legible._native.TwoBlockEnv.step, legible._native.TwoBlockVecEnv.step,
                 envs.ButtonPress, envs.ButtonPress.step, legible._native.ButtonPressEnv,
                 envs.button_press_config, envs.ButtonScene, envs.ButtonScene.play,
-                envs.ButtonScene.task_path_to_joints, legible._native.ButtonScene):
+                envs.ButtonScene.task_path_to_joints, legible._native.ButtonScene,
+                legible.pibb.PiBB, legible.pibb.PiBB.tell, legible.pibb.PiBB.minimize,
+                legible._native.PiBB, legible._native.PiBB.tell, legible._native.PiBB.minimize):
         assert obj.__doc__ and len(obj.__doc__) > 40, obj
 
 
