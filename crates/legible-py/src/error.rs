@@ -32,6 +32,9 @@ pub enum Error {
     /// do not fit, a state file.
     #[error(transparent)]
     Pibb(#[from] pibb::Error),
+    /// An error of viapoint (its message unchanged): a bad policy, theta, dt or trajectory.
+    #[error(transparent)]
+    Viapoint(#[from] viapoint::Error),
     /// A scene config (built from the keyword arguments and the overlay) that does not
     /// deserialise: serde's message, e.g. an unknown field and the fields allowed.
     #[error("invalid {what}: {message}")]

@@ -8,6 +8,7 @@ mod error;
 mod metrics;
 mod pibb;
 mod vec_env;
+mod viapoint;
 
 use pyo3::prelude::*;
 
@@ -22,6 +23,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     envs::register(m)?;
     button_scene::register(m)?;
     crate::pibb::register(m)?;
+    crate::viapoint::register(m)?;
     vec_env::register(m)?;
     Ok(())
 }

@@ -8,7 +8,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::envs::{ArrayIn, merged};
+use crate::envs::{ArrayIn, count, merged};
 use crate::error::{Error, Result};
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -152,8 +152,9 @@ impl PiBB {
         &mut self,
         py: Python<'py>,
         cost: Bound<'py, PyAny>,
-        n_updates: usize,
+        n_updates: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let n_updates = count("n_updates", n_updates)?;
         let mut failure: Option<PyErr> = None;
         let result = self.0.minimize(
             |theta| {

@@ -201,7 +201,9 @@ def test_help_and_docstrings():
                 envs.button_press_config, envs.ButtonScene, envs.ButtonScene.play,
                 envs.ButtonScene.task_path_to_joints, legible._native.ButtonScene,
                 legible.pibb.PiBB, legible.pibb.PiBB.tell, legible.pibb.PiBB.minimize,
-                legible._native.PiBB, legible._native.PiBB.tell, legible._native.PiBB.minimize):
+                legible._native.PiBB, legible._native.PiBB.tell, legible._native.PiBB.minimize,
+                legible.viapoint.ViapointPolicy, legible.viapoint.ViapointPolicy.sample,
+                legible.viapoint.jerk_cost, legible.viapoint.min_jerk_line):
         assert obj.__doc__ and len(obj.__doc__) > 40, obj
 
 

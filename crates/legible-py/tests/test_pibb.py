@@ -124,6 +124,8 @@ def test_minimize_python_cost_exception_propagates():
         PiBB([0.0, 0.0]).minimize(lambda x: float("inf"), 2)
     with pytest.raises(TypeError):
         PiBB([0.0, 0.0]).minimize(lambda x: "cheap", 1)
+    with pytest.raises(ValueError, match="`n_updates` must be a non-negative integer, got -1"):
+        PiBB([0.0, 0.0]).minimize(cost, -1)
 
 
 @pytest.mark.parametrize(

@@ -222,3 +222,37 @@ class PiBB:
     def save_json(self, path: str) -> None: ...
     @staticmethod
     def load_json(path: str) -> "PiBB": ...
+
+# legible.viapoint (crate viapoint)
+
+VIAPOINT_N_PARAMS: int
+
+def jerk_cost(
+    positions: _ArrayLike,
+    sample_dt: float,
+    delta_t: float = 0.2,
+    norm: Literal["abs", "squared", "euclidean"] = "abs",
+) -> float:
+    """The jerk cost of Busch Eq. 1 of ``positions`` ``(n, D)`` sampled every ``sample_dt``."""
+
+def min_jerk_line(
+    a: _ArrayLike, b: _ArrayLike, n: SupportsIndex, dt: float
+) -> Tuple[_F64Array, _F64Array]:
+    """The minimum-jerk straight line from ``a`` to ``b``: ``(times (n,), positions (n, 3))``."""
+
+class ViapointPolicy:
+    """Busch's viapoint policy: min-jerk from S to G through a viapoint set by theta = (r, alpha)."""
+
+    def __init__(
+        self, start: _ArrayLike, goal: _ArrayLike, duration: float, up: Optional[_ArrayLike] = None
+    ) -> None: ...
+    def viapoint(self, theta: _ArrayLike) -> _F64Array: ...
+    def state_at(self, theta: _ArrayLike, t: float) -> Dict[str, _F64Array]: ...
+    def sample(self, theta: _ArrayLike, dt: float) -> Dict[str, _F64Array]: ...
+    def n_samples(self, dt: float) -> int: ...
+    @property
+    def start(self) -> _F64Array: ...
+    @property
+    def goal(self) -> _F64Array: ...
+    @property
+    def duration(self) -> float: ...
