@@ -32,6 +32,10 @@ pub enum Error {
     /// do not fit, a state file.
     #[error(transparent)]
     Pibb(#[from] pibb::Error),
+    /// An error of dmp (its message unchanged): a bad config, start, goal, tau, weights,
+    /// demonstration or integration step.
+    #[error(transparent)]
+    Dmp(#[from] dmp::Error),
     /// An error of viapoint (its message unchanged): a bad policy, theta, dt or trajectory.
     #[error(transparent)]
     Viapoint(#[from] viapoint::Error),

@@ -3,6 +3,7 @@
 #![forbid(unsafe_code)]
 
 mod button_scene;
+mod dmp;
 mod envs;
 mod error;
 mod metrics;
@@ -24,6 +25,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     button_scene::register(m)?;
     crate::pibb::register(m)?;
     crate::viapoint::register(m)?;
+    crate::dmp::register(m)?;
     vec_env::register(m)?;
     Ok(())
 }

@@ -203,7 +203,9 @@ def test_help_and_docstrings():
                 legible.pibb.PiBB, legible.pibb.PiBB.tell, legible.pibb.PiBB.minimize,
                 legible._native.PiBB, legible._native.PiBB.tell, legible._native.PiBB.minimize,
                 legible.viapoint.ViapointPolicy, legible.viapoint.ViapointPolicy.sample,
-                legible.viapoint.jerk_cost, legible.viapoint.min_jerk_line):
+                legible.viapoint.jerk_cost, legible.viapoint.min_jerk_line,
+                legible.dmp.Dmp, legible.dmp.Dmp.train, legible.dmp.Dmp.integrate,
+                legible._native.Dmp, legible._native.Dmp.integrate):
         assert obj.__doc__ and len(obj.__doc__) > 40, obj
 
 

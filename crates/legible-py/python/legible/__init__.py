@@ -4,6 +4,7 @@ Submodules:
     legible.envs: the two-block pick as a Gymnasium environment (``"legible/TwoBlock-v0"``) and
         a vector environment stepped in Rust with the GIL released.
     legible.pibb: the PI^BB optimiser, ask/tell, with its exact JSON state.
+    legible.dmp: dynamic movement primitives (build, train, integrate), exact JSON.
     legible.viapoint: Busch's viapoint policy, the jerk cost of Eq. 1, the min-jerk line.
     legible.metrics: GLMM Eq. 8 and its normaliser, Dragan's goal posterior and legibility
         (Eq. 1-3), Busch's trajectory completion, on numpy arrays.
@@ -12,6 +13,6 @@ Bad arguments raise :class:`LegibleError`, a ``ValueError`` carrying the Rust me
 """
 
 from legible._native import LegibleError, __version__
-from legible import envs, metrics, pibb, viapoint
+from legible import dmp, envs, metrics, pibb, viapoint
 
-__all__ = ["LegibleError", "__version__", "envs", "metrics", "pibb", "viapoint"]
+__all__ = ["LegibleError", "__version__", "dmp", "envs", "metrics", "pibb", "viapoint"]
