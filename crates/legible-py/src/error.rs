@@ -1,6 +1,6 @@
 //! The crate's single error type, and how it reaches Python: every [`Error`] becomes a
 //! `legible.LegibleError` (a `ValueError` subclass) carrying the Rust message unchanged, except
-//! a file that cannot be read or written (glmm-sim's and pibb's `Error::Io`, pibb's
+//! a file that cannot be read or written (glmm-sim's, pibb's and robomimic's `Error::Io`, pibb's
 //! `Error::Write`), which becomes an `OSError` (`FileNotFoundError` when the file does not
 //! exist) with the same message.
 
@@ -36,6 +36,17 @@ pub enum Error {
     /// demonstration or integration step.
     #[error(transparent)]
     Dmp(#[from] dmp::Error),
+    /// An error of robomimic (its message unchanged: it names the file, demo and key).
+    #[error(transparent)]
+    Robomimic(#[from] robomimic::Error),
+    /// A demo dict handed to `write_dataset` with a missing or ill-typed entry.
+    #[error("`{field}`: {reason}")]
+    DemoField {
+        /// The entry (`demos[2].actions`).
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
     /// An error of viapoint (its message unchanged): a bad policy, theta, dt or trajectory.
     #[error(transparent)]
     Viapoint(#[from] viapoint::Error),
@@ -121,6 +132,12 @@ impl From<Error> for PyErr {
             Error::Pibb(pibb::Error::Io { .. } | pibb::Error::Write(_)) => {
                 PyOSError::new_err(message)
             }
+            Error::Robomimic(robomimic::Error::Io { source, .. })
+                if source.kind() == ErrorKind::NotFound =>
+            {
+                PyFileNotFoundError::new_err(message)
+            }
+            Error::Robomimic(robomimic::Error::Io { .. }) => PyOSError::new_err(message),
             _ => LegibleError::new_err(message),
         }
     }

@@ -8,6 +8,7 @@ mod envs;
 mod error;
 mod metrics;
 mod pibb;
+mod robomimic;
 mod vec_env;
 mod viapoint;
 
@@ -26,6 +27,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     crate::pibb::register(m)?;
     crate::viapoint::register(m)?;
     crate::dmp::register(m)?;
+    crate::robomimic::register(m)?;
     vec_env::register(m)?;
     Ok(())
 }

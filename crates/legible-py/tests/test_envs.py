@@ -205,7 +205,9 @@ def test_help_and_docstrings():
                 legible.viapoint.ViapointPolicy, legible.viapoint.ViapointPolicy.sample,
                 legible.viapoint.jerk_cost, legible.viapoint.min_jerk_line,
                 legible.dmp.Dmp, legible.dmp.Dmp.train, legible.dmp.Dmp.integrate,
-                legible._native.Dmp, legible._native.Dmp.integrate):
+                legible._native.Dmp, legible._native.Dmp.integrate,
+                legible.robomimic.read, legible.robomimic.write, legible._native.read_dataset,
+                legible._native.write_dataset):
         assert obj.__doc__ and len(obj.__doc__) > 40, obj
 
 

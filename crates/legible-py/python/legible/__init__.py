@@ -6,6 +6,7 @@ Submodules:
     legible.pibb: the PI^BB optimiser, ask/tell, with its exact JSON state.
     legible.dmp: dynamic movement primitives (build, train, integrate), exact JSON.
     legible.viapoint: Busch's viapoint policy, the jerk cost of Eq. 1, the min-jerk line.
+    legible.robomimic: read and write robomimic's HDF5 dataset layout, numpy in and out.
     legible.metrics: GLMM Eq. 8 and its normaliser, Dragan's goal posterior and legibility
         (Eq. 1-3), Busch's trajectory completion, on numpy arrays.
 
@@ -13,6 +14,8 @@ Bad arguments raise :class:`LegibleError`, a ``ValueError`` carrying the Rust me
 """
 
 from legible._native import LegibleError, __version__
-from legible import dmp, envs, metrics, pibb, viapoint
+from legible import dmp, envs, metrics, pibb, robomimic, viapoint
 
-__all__ = ["LegibleError", "__version__", "dmp", "envs", "metrics", "pibb", "viapoint"]
+__all__ = [
+    "LegibleError", "__version__", "dmp", "envs", "metrics", "pibb", "robomimic", "viapoint",
+]

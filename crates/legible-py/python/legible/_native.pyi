@@ -293,3 +293,18 @@ class Dmp:
     def to_json(self) -> str: ...
     @staticmethod
     def from_json(json: str) -> "Dmp": ...
+
+# legible.robomimic (crate robomimic)
+
+def read_dataset(
+    path: str, n_cubes: Optional[SupportsIndex] = None
+) -> Tuple[List[Dict[str, Any]], str, Dict[str, List[str]]]:
+    """Reads a robomimic-layout file: ``(demos, env_args_json, masks)``."""
+
+def write_dataset(
+    path: str,
+    demos: Sequence[Mapping[str, Any]],
+    env_args_json: str,
+    masks: Optional[Mapping[str, Sequence[str]]] = None,
+) -> None:
+    """Writes demos (dicts) with ``env_args_json`` and ``masks`` to ``path`` atomically."""
