@@ -239,12 +239,16 @@ impl PiBB {
     ///     ValueError: not a valid PI^BB state (serde's or the validation's message).
     #[staticmethod]
     fn from_json(json: &str) -> Result<Self> {
-        ::pibb::PiBB::from_json(json)
-            .map(Self)
-            .map_err(|e| Error::Config {
+        ::pibb::PiBB::from_json(json).map(Self).map_err(|e| {
+            // A state that parses but does not validate already carries pibb's
+            // "invalid PI^BB state: …"; a JSON error does not.
+            let message = e.to_string();
+            let prefix = "invalid PI^BB state: ";
+            Error::Config {
                 what: "PI^BB state",
-                message: e.to_string(),
-            })
+                message: message.strip_prefix(prefix).unwrap_or(&message).to_string(),
+            }
+        })
     }
 
     /// Writes the state as JSON to ``path`` atomically (a temporary file, synced, renamed).
