@@ -8,6 +8,15 @@ import legible
 from legible import envs, robomimic
 
 
+def h5py_module():
+    """h5py, which the pinned test requirements install: its absence fails, it does not skip."""
+    try:
+        import h5py
+    except ImportError as e:
+        pytest.fail(f"h5py is missing ({e}): pip install -r crates/legible-py/requirements-test.txt")
+    return h5py
+
+
 def bits(x):
     return np.asarray(x, dtype=np.float64).view(np.uint64)
 
@@ -72,7 +81,7 @@ def test_write_read_round_trip(tmp_path):
 
 
 def test_h5py_reads_our_file(tmp_path):
-    h5py = pytest.importorskip("h5py")
+    h5py = h5py_module()
     d = rollout_demo("demo_0", 3, n_cubes=3)
     path = tmp_path / "ours.hdf5"
     robomimic.write(path, [d], {"env_name": "x"}, {"train": ["demo_0"]})
@@ -87,7 +96,7 @@ def test_h5py_reads_our_file(tmp_path):
 
 
 def test_reads_h5py_written_gzip_file(tmp_path):
-    h5py = pytest.importorskip("h5py")
+    h5py = h5py_module()
     d = rollout_demo("demo_0", 5, next_obs=False)
     path = tmp_path / "theirs.hdf5"
     with h5py.File(path, "w") as f:
