@@ -164,15 +164,22 @@ def test_bad_theta_and_files(tmp_path):
 
 
 def test_state_of_the_wrong_shape_is_refused_once_named():
-    """pibb's own check (a history covariance claiming 2^32 x 2^32) arrives as one message."""
+    """pibb's own check (a history record with too few weights) arrives as one message, and a
+    covariance claiming 2^32 x 2^32 is refused as it is read (nalgebra's own reader would
+    overflow the shape's product)."""
     o = PiBB([0.0, 1.0, 2.0], n_samples=3, seed=1)
     for _ in range(2):
         s = o.ask()
         o.tell([float(x.sum()) for x in s])
     v = json.loads(o.to_json())
-    v["history"][1]["covariance"] = [[], 1 << 32, 1 << 32]
+    v["history"][0]["weights"] = [1.0]
     with pytest.raises(ValueError) as e:
         PiBB.from_json(json.dumps(v))
     msg = str(e.value)
-    assert msg.startswith("invalid PI^BB state: history[1]: covariance is 4294967296 × 4294967296")
+    assert msg.startswith("invalid PI^BB state: history[0]: 3 samples, 3 costs, 1 weights"), msg
     assert msg.count("invalid PI^BB state") == 1
+    v = json.loads(o.to_json())
+    v["history"][1]["covariance"] = [[], 1 << 32, 1 << 32]
+    with pytest.raises(ValueError) as e:
+        PiBB.from_json(json.dumps(v))
+    assert "a 4294967296 × 4294967296 matrix has more entries than usize can count" in str(e.value)

@@ -13,6 +13,7 @@ pub struct UpdateRecord {
     /// Mean θ the samples were drawn around.
     pub mean: Vec<f64>,
     /// Covariance Σ the samples were drawn with.
+    #[serde(with = "crate::matrix_serde")]
     pub covariance: DMatrix<f64>,
     /// The K samples θ_k, in `ask` order.
     pub samples: Vec<Vec<f64>>,
@@ -23,5 +24,6 @@ pub struct UpdateRecord {
     /// θ after the update (Eq. 7).
     pub new_mean: Vec<f64>,
     /// Σ after the update.
+    #[serde(with = "crate::matrix_serde")]
     pub new_covariance: DMatrix<f64>,
 }

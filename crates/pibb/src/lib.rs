@@ -9,6 +9,7 @@ mod eq7;
 mod error;
 mod exploration;
 mod history;
+mod matrix_serde;
 mod optimiser;
 
 pub use config::{MAX_SAMPLE_VALUES, PiBBConfig};

@@ -38,6 +38,7 @@ pub struct PiBB {
 struct PiBBState {
     config: PiBBConfig,
     mean: Vec<f64>,
+    #[serde(with = "crate::matrix_serde")]
     covariance: DMatrix<f64>,
     n_updates: usize,
     pending: Option<Vec<Vec<f64>>>,

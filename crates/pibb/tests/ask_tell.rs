@@ -490,8 +490,10 @@ fn state_with_a_history_record_of_the_wrong_shape_is_refused() {
     let mut v = two_update_state();
     v["history"][1]["covariance"] = serde_json::json!([[], 1u64 << 32, 1u64 << 32]);
     let e = PiBB::from_json(&v.to_string()).unwrap_err().to_string();
+    // (nalgebra's own Deserialize multiplies the shape unchecked: a panic in debug builds, an
+    // empty 2³² × 2³² matrix in release ones; crate::matrix_serde checks it.)
     assert!(
-        e.contains("history[1]: covariance is 4294967296 × 4294967296"),
+        e.contains("a 4294967296 × 4294967296 matrix has more entries than usize can count"),
         "{e}"
     );
     let mut v = two_update_state();
