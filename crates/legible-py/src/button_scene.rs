@@ -7,7 +7,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::envs::{ArrayIn, count, merged};
+use crate::envs::{ArrayIn, count, merged, vector};
 use crate::error::{Error, Result};
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -33,19 +33,6 @@ fn rows<const K: usize>(
         .into_iter()
         .map(|r| std::array::from_fn(|i| r[i]))
         .collect())
-}
-
-/// A 1-D array (copied).
-fn vector(what: &'static str, a: &ArrayIn<'_>) -> Result<Vec<f64>> {
-    let v = a.as_array();
-    if v.ndim() != 1 {
-        return Err(Error::Shape {
-            what,
-            expected: "(n,)",
-            found: v.shape().to_vec(),
-        });
-    }
-    Ok(v.iter().copied().collect())
 }
 
 /// `(n, K)` float64 array of rows.

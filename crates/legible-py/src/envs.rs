@@ -15,6 +15,32 @@ use crate::error::{Error, Result};
 /// Any array-like of numbers, converted to float64 by numpy if it is not already.
 pub(crate) type ArrayIn<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
 
+/// A 1-D array (copied).
+pub(crate) fn vector(what: &'static str, a: &ArrayIn<'_>) -> Result<Vec<f64>> {
+    let v = a.as_array();
+    if v.ndim() != 1 {
+        return Err(Error::Shape {
+            what,
+            expected: "(n,)",
+            found: v.shape().to_vec(),
+        });
+    }
+    Ok(v.iter().copied().collect())
+}
+
+/// A point, shape `(3,)`.
+pub(crate) fn point(what: &'static str, a: &ArrayIn<'_>) -> Result<[f64; 3]> {
+    let v = a.as_array();
+    if v.shape() != [3] {
+        return Err(Error::Shape {
+            what,
+            expected: "(3,)",
+            found: v.shape().to_vec(),
+        });
+    }
+    Ok([v[[0]], v[[1]], v[[2]]])
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(two_block_config, m)?)?;
     m.add_function(wrap_pyfunction!(obs_layout, m)?)?;

@@ -6,18 +6,16 @@
 use std::borrow::Cow;
 
 use glmm_metrics as gm;
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLikeDyn, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyKeyError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::envs::{ArrayIn, point};
 use crate::error::{Error, Result};
 
 /// `GoalPosterior.curves`' result: the `(T, G)` probabilities and the `(T,)` prefix costs.
 type Curves<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
-
-/// Any array-like of numbers, converted to float64 by numpy if it is not already.
-type ArrayIn<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(distance_legibility, m)?)?;
@@ -59,19 +57,6 @@ fn vector<'a>(what: &'static str, a: &'a ArrayIn<'_>) -> Result<Cow<'a, [f64]>> 
         Some(s) => Cow::Borrowed(s),
         None => Cow::Owned(v.iter().copied().collect()),
     })
-}
-
-/// One 3-D point, shape `(3,)`.
-fn point(what: &'static str, a: &ArrayIn<'_>) -> Result<[f64; 3]> {
-    let v = a.as_array();
-    if v.shape() != [3] {
-        return Err(Error::Shape {
-            what,
-            expected: "(3,)",
-            found: v.shape().to_vec(),
-        });
-    }
-    Ok([v[[0]], v[[1]], v[[2]]])
 }
 
 /// A non-negative Python integer (anything with `__index__`: int, numpy integers).

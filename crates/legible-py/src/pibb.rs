@@ -8,25 +8,12 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::envs::{ArrayIn, count, merged};
+use crate::envs::{ArrayIn, count, merged, vector};
 use crate::error::{Error, Result};
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PiBB>()?;
     Ok(())
-}
-
-/// A 1-D array (copied).
-fn vector(what: &'static str, a: &ArrayIn<'_>) -> Result<Vec<f64>> {
-    let v = a.as_array();
-    if v.ndim() != 1 {
-        return Err(Error::Shape {
-            what,
-            expected: "(n,)",
-            found: v.shape().to_vec(),
-        });
-    }
-    Ok(v.iter().copied().collect())
 }
 
 /// A `(rows, cols)` float64 array of a list of rows.

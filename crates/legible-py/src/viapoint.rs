@@ -7,7 +7,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::envs::{ArrayIn, count};
+use crate::envs::{ArrayIn, count, point, vector};
 
 /// The most samples `min_jerk_line` makes (as `ViapointPolicy::n_samples` allows).
 const MAX_SAMPLES: usize = 50_000_000;
@@ -19,32 +19,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(min_jerk_line, m)?)?;
     m.add_class::<ViapointPolicy>()?;
     Ok(())
-}
-
-/// A 1-D array (copied).
-fn vector(what: &'static str, a: &ArrayIn<'_>) -> Result<Vec<f64>> {
-    let v = a.as_array();
-    if v.ndim() != 1 {
-        return Err(Error::Shape {
-            what,
-            expected: "(n,)",
-            found: v.shape().to_vec(),
-        });
-    }
-    Ok(v.iter().copied().collect())
-}
-
-/// A point, shape `(3,)`.
-fn point(what: &'static str, a: &ArrayIn<'_>) -> Result<[f64; 3]> {
-    let v = a.as_array();
-    if v.shape() != [3] {
-        return Err(Error::Shape {
-            what,
-            expected: "(3,)",
-            found: v.shape().to_vec(),
-        });
-    }
-    Ok([v[[0]], v[[1]], v[[2]]])
 }
 
 /// `(n, 3)` float64 array of vectors.
