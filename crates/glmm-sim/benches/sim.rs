@@ -218,6 +218,7 @@ fn env_batch_step(c: &mut Criterion) {
                         terminated: &mut terminated,
                         truncated: &mut truncated,
                         success: &mut success,
+                        final_obs: None,
                     },
                 )
                 .unwrap();

@@ -159,6 +159,16 @@ pub enum Error {
         /// The value.
         value: f64,
     },
+    /// A batch with autoreset disabled was stepped with an environment whose episode ended and
+    /// that was not reset since.
+    #[error(
+        "environment {index}'s episode has ended and the batch's autoreset is disabled: reset it \
+         (with a reset mask) before stepping it"
+    )]
+    EpisodeEnded {
+        /// The first such environment.
+        index: usize,
+    },
     /// A configuration field is out of range.
     #[error("invalid config field `{field}`: {reason}")]
     InvalidConfig {

@@ -137,3 +137,102 @@ def test_vector_step_releases_gil():
     assert len(windows) == 20 and total > 10e-3, total
     # with the GIL held for every whole call, no main-thread stamp could fall inside one
     assert inside > 0, (inside, total)
+
+
+def test_same_step_matches_single_envs():
+    """SAME_STEP: the ending step returns the reset observation with the step's reward and
+    flags, and the episode's last observation in infos["final_obs"]; 6 envs against 6 singles."""
+    n, horizon, s = 6, 10, 70
+    vec = envs.TwoBlockVectorEnv(
+        n, num_threads=2, horizon=horizon, flat=True, autoreset_mode=AutoresetMode.SAME_STEP
+    )
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert envs.TwoBlockVectorEnv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    singles = [envs.TwoBlock(horizon=horizon, flat=True) for _ in range(n)]
+    obs, _ = vec.reset(seed=s)
+    streams = [iter(envs.autoreset_seeds(s + i, 10)) for i in range(n)]
+    for i, e in enumerate(singles):
+        e.reset(seed=s + i)
+    rng = np.random.default_rng(2)
+    ended_steps = 0
+    for t in range(35):
+        actions = rng.uniform(-1.2, 1.2, (n, 4))
+        obs, rew, term, trunc, infos = vec.step(actions)
+        ended = term | trunc
+        assert ("final_obs" in infos) == bool(ended.any())
+        for i, e in enumerate(singles):
+            o, r, te, tr, info = e.step(actions[i])
+            assert (bits(rew[i]), term[i], trunc[i]) == (bits(r), te, tr), f"env {i} step {t}"
+            assert infos["success"][i] == info["success"]
+            if te or tr:
+                ended_steps += 1
+                assert infos["_final_obs"][i] and infos["_final_info"][i]
+                np.testing.assert_array_equal(bits(infos["final_obs"][i]), bits(o))
+                assert infos["final_info"]["success"][i] == info["success"]
+                o, _ = e.reset(seed=next(streams[i]))
+            elif "final_obs" in infos:
+                assert infos["final_obs"][i] is None and not infos["_final_obs"][i]
+            np.testing.assert_array_equal(bits(obs[i]), bits(o), err_msg=f"env {i} step {t}")
+    assert ended_steps >= 2 * n
+
+
+def test_same_step_final_obs_is_a_dict_per_env():
+    vec = envs.TwoBlockVectorEnv(3, horizon=4, autoreset_mode="SameStep")
+    vec.reset(seed=0)
+    for _ in range(3):
+        _, _, _, trunc, infos = vec.step(np.zeros((3, 4)))
+        assert not trunc.any() and "final_obs" not in infos
+    obs, _, _, trunc, infos = vec.step(np.zeros((3, 4)))
+    assert trunc.all() and infos["_final_obs"].all()
+    final = infos["final_obs"][1]
+    assert set(final) == set(obs) and final["robot0_eef_pos"].shape == (3,)
+    assert vec.single_observation_space.contains(final)
+    # The reset observation is back at the start; the final one is not.
+    assert not np.array_equal(final["robot0_eef_pos"], obs["robot0_eef_pos"][1])
+
+
+def test_disabled_needs_a_masked_reset():
+    """DISABLED: an ended env is not stepped until the caller resets it with reset_mask; the
+    masked reset gives the single env's bits and leaves the other rows as they were."""
+    n, horizon = 4, 5
+    vec = envs.TwoBlockVectorEnv(n, horizon=horizon, flat=True, autoreset_mode="Disabled")
+    assert vec.native.autoreset == "disabled"
+    obs, _ = vec.reset(seed=10)
+    zeros = np.zeros((n, 4))
+    for _ in range(horizon):
+        obs, _, _, trunc, _ = vec.step(zeros)
+    assert trunc.all()
+    with pytest.raises(ValueError, match="environment 0's episode has ended"):
+        vec.step(zeros)
+    mask = np.array([False, True, False, True])
+    before = obs.copy()
+    obs2, info = vec.reset(seed=[7, 8, 9, 10], options={"reset_mask": mask})
+    np.testing.assert_array_equal(info["_seed"], mask)
+    np.testing.assert_array_equal(bits(obs2[~mask]), bits(before[~mask]))
+    for i in (1, 3):
+        o, _ = envs.TwoBlock(horizon=horizon, flat=True).reset(seed=7 + i)
+        np.testing.assert_array_equal(bits(obs2[i]), bits(o))
+    with pytest.raises(ValueError, match="environment 0's episode has ended"):
+        vec.step(zeros)
+    vec.reset(options={"reset_mask": ~mask})
+    obs3, _, term, trunc, _ = vec.step(zeros)
+    assert not (term | trunc).any()
+
+
+def test_bad_modes_and_masks_are_value_errors():
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        envs.TwoBlockVectorEnv(2, autoreset_mode="sometimes")
+    from legible import _native
+
+    with pytest.raises(ValueError, match="autoreset"):
+        _native.TwoBlockVecEnv(2, None, 2, 1, "NEXT_STEP")
+    vec = envs.TwoBlockVectorEnv(2)
+    vec.reset(seed=0)
+    for bad, what in [
+        ([True, False], "numpy bool array"),
+        (np.array([1, 0]), "numpy bool array"),
+        (np.array([True, False, True]), "shape"),
+        (np.array([False, False]), "at least one True"),
+    ]:
+        with pytest.raises(ValueError, match=what):
+            vec.reset(options={"reset_mask": bad})

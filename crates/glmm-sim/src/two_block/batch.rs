@@ -1,5 +1,6 @@
 //! N environments stepped together ([`TwoBlockBatch`]): flat caller-owned buffers, no
-//! allocation per step, Gymnasium's NEXT_STEP autoreset with deterministic reset seeds, and
+//! allocation per step, Gymnasium's three autoreset modes ([`Autoreset`]: NEXT_STEP by default,
+//! SAME_STEP, DISABLED) with deterministic reset seeds, and
 //! disjoint chunks ([`TwoBlockBatch::step_chunks`]) a caller may run on threads. Sequential by
 //! itself: this crate has no thread pool.
 
@@ -19,6 +20,43 @@ pub fn autoreset_seeds(seed: u64) -> impl Iterator<Item = u64> {
     std::iter::from_fn(move || Some(rng.next_u64()))
 }
 
+/// What a [`TwoBlockBatch`] does when an environment's episode ends (terminated or truncated):
+/// Gymnasium's `AutoresetMode`. Every autoreset takes the next seed of [`autoreset_seeds`]`(s)`,
+/// `s` the environment's last explicit reset seed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Autoreset {
+    /// The step *after* the end resets the environment instead of stepping it: its action is
+    /// ignored and the row reports the reset observation with reward 0 and every flag `false`.
+    #[default]
+    NextStep,
+    /// The step that ends the episode resets the environment at once: the row reports the
+    /// step's reward and flags with the reset observation, and [`BatchOut::final_obs`] (required
+    /// in this mode) gets the episode's last observation.
+    SameStep,
+    /// No autoreset: the caller resets ended environments ([`TwoBlockBatch::reset_masked`]);
+    /// stepping one that ended is [`Error::EpisodeEnded`], with nothing stepped.
+    Disabled,
+}
+
+impl Autoreset {
+    /// Gymnasium's name of the mode (`"next_step"`, `"same_step"`, `"disabled"`), the
+    /// `AutoresetMode` enum's value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::NextStep => "next_step",
+            Self::SameStep => "same_step",
+            Self::Disabled => "disabled",
+        }
+    }
+
+    /// The mode named by [`Self::as_str`]'s names (`None` for any other text).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::NextStep, Self::SameStep, Self::Disabled]
+            .into_iter()
+            .find(|m| m.as_str() == name)
+    }
+}
+
 /// One environment of the batch and its autoreset state.
 #[derive(Debug)]
 struct Slot {
@@ -36,9 +74,10 @@ impl Slot {
         self.env.reset(seed).write_flat(obs);
     }
 
-    /// One step of this env, `out` its rows (one each, `obs` one row of `obs_dim`).
-    fn step(&mut self, action: &[f64; ACTION_DIM], out: BatchOut<'_>) {
-        if self.needs_reset {
+    /// One step of this env under `mode`, `out` its rows (one each, `obs` one row of
+    /// `obs_dim`; `final_obs` one row in [`Autoreset::SameStep`], which the batch checked).
+    fn step(&mut self, action: &[f64; ACTION_DIM], mode: Autoreset, out: BatchOut<'_>) {
+        if self.needs_reset && mode == Autoreset::NextStep {
             let seed = self.seeds.next_u64();
             self.needs_reset = false;
             self.env.reset(seed).write_flat(out.obs);
@@ -54,12 +93,22 @@ impl Slot {
             .unwrap_or_else(|_| unreachable!("the batch checks every action first"));
         let terminated = r.success || r.info.failure.is_some();
         let truncated = r.info.truncated;
-        r.obs.write_flat(out.obs);
         out.reward[0] = r.reward;
         out.terminated[0] = terminated;
         out.truncated[0] = truncated;
         out.success[0] = r.success;
-        self.needs_reset = terminated || truncated;
+        let ended = terminated || truncated;
+        match (mode, out.final_obs) {
+            (Autoreset::SameStep, Some(final_obs)) if ended => {
+                r.obs.write_flat(final_obs);
+                let seed = self.seeds.next_u64();
+                self.env.reset(seed).write_flat(out.obs);
+            }
+            _ => {
+                r.obs.write_flat(out.obs);
+                self.needs_reset = ended;
+            }
+        }
     }
 }
 
@@ -77,11 +126,26 @@ pub struct BatchOut<'a> {
     pub truncated: &'a mut [bool],
     /// A cube was lifted and the step did not fail ([`super::StepResult::success`]).
     pub success: &'a mut [bool],
+    /// [`Autoreset::SameStep`] only (required there, ignored otherwise): `n × obs_dim`; the row
+    /// of an environment whose episode this step ended gets its last observation (its `obs` row
+    /// holds the reset's); the other rows are left as they are.
+    pub final_obs: Option<&'a mut [f64]>,
 }
 
 impl<'a> BatchOut<'a> {
-    /// Checks every length against `n` environments of dimension `d`.
-    fn check(&self, n: usize, d: usize) -> Result<()> {
+    /// Checks every length against `n` environments of dimension `d` (and `final_obs`'s when
+    /// `mode` needs it).
+    fn check(&self, n: usize, d: usize, mode: Autoreset) -> Result<()> {
+        if mode == Autoreset::SameStep {
+            let found = self.final_obs.as_ref().map_or(0, |f| f.len());
+            if found != n * d {
+                return Err(Error::WrongLength {
+                    what: "final_obs (required by the same-step autoreset)",
+                    expected: n * d,
+                    found,
+                });
+            }
+        }
         let lens = [
             ("obs", self.obs.len(), n * d),
             ("reward", self.reward.len(), n),
@@ -108,6 +172,13 @@ impl<'a> BatchOut<'a> {
         let (te0, te1) = self.terminated.split_at_mut(k);
         let (tr0, tr1) = self.truncated.split_at_mut(k);
         let (s0, s1) = self.success.split_at_mut(k);
+        let (f0, f1) = match self.final_obs {
+            Some(f) => {
+                let (f0, f1) = f.split_at_mut(k * d);
+                (Some(f0), Some(f1))
+            }
+            None => (None, None),
+        };
         (
             BatchOut {
                 obs: o0,
@@ -115,6 +186,7 @@ impl<'a> BatchOut<'a> {
                 terminated: te0,
                 truncated: tr0,
                 success: s0,
+                final_obs: f0,
             },
             BatchOut {
                 obs: o1,
@@ -122,6 +194,7 @@ impl<'a> BatchOut<'a> {
                 terminated: te1,
                 truncated: tr1,
                 success: s1,
+                final_obs: f1,
             },
         )
     }
@@ -136,6 +209,7 @@ pub struct BatchChunk<'a> {
     actions: &'a [[f64; ACTION_DIM]],
     out: BatchOut<'a>,
     obs_dim: usize,
+    mode: Autoreset,
 }
 
 impl BatchChunk<'_> {
@@ -155,18 +229,19 @@ impl BatchChunk<'_> {
         let mut out = self.out;
         for (slot, a) in self.slots.iter_mut().zip(self.actions) {
             let (row, rest) = out.split_at(1, d);
-            slot.step(a, row);
+            slot.step(a, self.mode, row);
             out = rest;
         }
     }
 }
 
 /// `n` [`TwoBlockEnv`]s of one config, reset and stepped together into caller-owned flat
-/// buffers (no allocation per step), with Gymnasium's **NEXT_STEP autoreset**: the step after
-/// an environment's episode ended (terminated or truncated) resets it instead, ignores its
-/// action, and reports the reset observation with reward 0 and every flag `false`. The seed of
-/// that reset is the next of [`autoreset_seeds`]`(s)`, `s` the environment's last explicit
-/// reset seed, so a batch replays exactly.
+/// buffers (no allocation per step), with Gymnasium's **NEXT_STEP autoreset** by default: the
+/// step after an environment's episode ended (terminated or truncated) resets it instead,
+/// ignores its action, and reports the reset observation with reward 0 and every flag `false`.
+/// The seed of that reset is the next of [`autoreset_seeds`]`(s)`, `s` the environment's last
+/// explicit reset seed, so a batch replays exactly. [`Self::with_autoreset`] picks SAME_STEP or
+/// DISABLED instead ([`Autoreset`]).
 ///
 /// Each environment gives the bits a single `TwoBlockEnv` gives for the same seeds and actions
 /// (the tests check it, autoresets included); how the batch is chunked does not matter.
@@ -184,7 +259,7 @@ impl BatchChunk<'_> {
 /// let actions = [0.0, 0.0, -1.0, -1.0].repeat(n); // n × 4, row-major
 /// batch.step(&actions, BatchOut {
 ///     obs: &mut obs, reward: &mut reward, terminated: &mut term,
-///     truncated: &mut trunc, success: &mut success,
+///     truncated: &mut trunc, success: &mut success, final_obs: None,
 /// })?;
 /// assert!(term.iter().all(|t| !t));
 /// # Ok::<(), glmm_sim::Error>(())
@@ -195,6 +270,7 @@ pub struct TwoBlockBatch {
     obs_dim: usize,
     /// The checked actions of the current step (reused: no allocation per step).
     actions: Vec<[f64; ACTION_DIM]>,
+    autoreset: Autoreset,
 }
 
 impl TwoBlockBatch {
@@ -221,7 +297,19 @@ impl TwoBlockBatch {
             slots,
             obs_dim,
             actions: vec![[0.0; ACTION_DIM]; n],
+            autoreset: Autoreset::NextStep,
         })
+    }
+
+    /// The batch with autoreset mode `mode` (NEXT_STEP when not set).
+    pub fn with_autoreset(mut self, mode: Autoreset) -> Self {
+        self.autoreset = mode;
+        self
+    }
+
+    /// The autoreset mode.
+    pub fn autoreset(&self) -> Autoreset {
+        self.autoreset
     }
 
     /// The number of environments.
@@ -249,7 +337,8 @@ impl TwoBlockBatch {
         self.slots.get(i).map(|s| &s.env)
     }
 
-    /// Whether environment `i`'s episode has ended, so its next step autoresets.
+    /// Whether environment `i`'s episode has ended and it was not reset since (so its next step
+    /// autoresets with NEXT_STEP, or is refused with DISABLED; never `true` with SAME_STEP).
     pub fn needs_reset(&self, i: usize) -> Option<bool> {
         self.slots.get(i).map(|s| s.needs_reset)
     }
@@ -292,8 +381,9 @@ impl TwoBlockBatch {
     }
 
     /// Steps every environment (or autoresets it, see [`TwoBlockBatch`]) with its row of
-    /// `actions` (`n × 4`, row-major) and writes the results into `out`. A wrong length, or a
-    /// NaN/∞ action anywhere, is an error with no environment changed.
+    /// `actions` (`n × 4`, row-major) and writes the results into `out`. A wrong length, a
+    /// NaN/∞ action anywhere, or (DISABLED) an environment whose episode ended, is an error with
+    /// no environment changed.
     pub fn step(&mut self, actions: &[f64], out: BatchOut<'_>) -> Result<()> {
         let n = self.slots.len();
         for chunk in self.step_chunks(actions, out, n)? {
@@ -320,7 +410,12 @@ impl TwoBlockBatch {
                 found: actions.len(),
             });
         }
-        out.check(n, d)?;
+        out.check(n, d, self.autoreset)?;
+        if self.autoreset == Autoreset::Disabled
+            && let Some(index) = self.slots.iter().position(|s| s.needs_reset)
+        {
+            return Err(Error::EpisodeEnded { index });
+        }
         for (i, (a, row)) in self
             .actions
             .iter_mut()
@@ -337,6 +432,7 @@ impl TwoBlockBatch {
             })?;
         }
         let k = chunk_size.max(1);
+        let mode = self.autoreset;
         let mut rest = Some(out);
         let chunks =
             self.slots
@@ -353,6 +449,7 @@ impl TwoBlockBatch {
                         actions,
                         out: head,
                         obs_dim: d,
+                        mode,
                     }
                 });
         Ok(chunks)
@@ -373,6 +470,7 @@ mod tests {
         terminated: Vec<bool>,
         truncated: Vec<bool>,
         success: Vec<bool>,
+        final_obs: Vec<f64>,
     }
 
     impl Bufs {
@@ -383,6 +481,7 @@ mod tests {
                 terminated: vec![false; n],
                 truncated: vec![false; n],
                 success: vec![false; n],
+                final_obs: vec![f64::NAN; n * d],
             }
         }
 
@@ -393,6 +492,7 @@ mod tests {
                 terminated: &mut self.terminated,
                 truncated: &mut self.truncated,
                 success: &mut self.success,
+                final_obs: Some(&mut self.final_obs),
             }
         }
     }
@@ -409,11 +509,21 @@ mod tests {
         }
     }
 
-    /// The batch against `n` single envs on the same seeds and actions, step for step, bit for
-    /// bit, with the single envs reset by hand as NEXT_STEP prescribes.
-    fn batch_matches_single_envs(cfg: TwoBlockConfig, n: usize, chunk: usize, steps: usize) {
+    /// The batch in `mode` against `n` single envs on the same seeds and actions, step for step,
+    /// bit for bit, with the single envs reset by hand as the mode prescribes (DISABLED: the test
+    /// resets ended envs with a mask, with seeds of its own).
+    fn batch_matches_single_envs(
+        cfg: TwoBlockConfig,
+        mode: Autoreset,
+        n: usize,
+        chunk: usize,
+        steps: usize,
+    ) {
         let d = obs_dim(cfg.n_cubes());
-        let mut batch = TwoBlockBatch::new(cfg.clone(), n).unwrap();
+        let mut batch = TwoBlockBatch::new(cfg.clone(), n)
+            .unwrap()
+            .with_autoreset(mode);
+        assert_eq!(batch.autoreset(), mode);
         let mut singles: Vec<_> = (0..n)
             .map(|_| TwoBlockEnv::new(cfg.clone()).unwrap())
             .collect();
@@ -429,16 +539,41 @@ mod tests {
         }
         let mut done = vec![false; n];
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let mut autoresets = 0;
+        let mut resets = 0;
         for t in 0..steps {
+            if mode == Autoreset::Disabled && done.iter().any(|&x| x) {
+                // The caller's reset of the ended envs only, with its own seeds.
+                let fresh: Vec<u64> = (0..n as u64).map(|i| 1000 + 10 * t as u64 + i).collect();
+                let before = b.obs.clone();
+                batch.reset_masked(&fresh, Some(&done), &mut b.obs).unwrap();
+                for i in 0..n {
+                    let row = &b.obs[i * d..][..d];
+                    if done[i] {
+                        let o = singles[i].reset(fresh[i]);
+                        assert_eq!(bits(&o.to_flat()), bits(row), "masked reset env {i}");
+                        assert_eq!(batch.needs_reset(i), Some(false));
+                        resets += 1;
+                        done[i] = false;
+                    } else {
+                        assert_eq!(bits(&before[i * d..][..d]), bits(row), "unmasked row {i}");
+                    }
+                }
+            }
             let actions: Vec<f64> = (0..n * 4).map(|_| rng.random_range(-1.2..1.2)).collect();
+            b.final_obs.fill(f64::NAN);
             for c in batch.step_chunks(&actions, b.out(), chunk).unwrap() {
                 c.run();
             }
             for i in 0..n {
                 let row = &b.obs[i * d..][..d];
+                let final_row = &b.final_obs[i * d..][..d];
                 if done[i] {
-                    autoresets += 1;
+                    assert_eq!(
+                        mode,
+                        Autoreset::NextStep,
+                        "only NEXT_STEP steps an ended env"
+                    );
+                    resets += 1;
                     let o = singles[i].reset(streams[i].next().unwrap());
                     assert_eq!(bits(&o.to_flat()), bits(row), "autoreset env {i} t {t}");
                     assert_eq!(b.reward[i].to_bits(), 0.0f64.to_bits());
@@ -448,16 +583,37 @@ mod tests {
                 }
                 let r = singles[i].step(&actions[i * 4..][..4]).unwrap();
                 let term = r.success || r.info.failure.is_some();
-                assert_eq!(bits(&r.obs.to_flat()), bits(row), "env {i} t {t}");
+                let ended = term || r.info.truncated;
                 assert_eq!(r.reward.to_bits(), b.reward[i].to_bits());
                 assert_eq!(term, b.terminated[i]);
                 assert_eq!(r.info.truncated, b.truncated[i]);
                 assert_eq!(r.success, b.success[i]);
-                done[i] = term || r.info.truncated;
+                if mode == Autoreset::SameStep && ended {
+                    resets += 1;
+                    assert_eq!(
+                        bits(&r.obs.to_flat()),
+                        bits(final_row),
+                        "final env {i} t {t}"
+                    );
+                    let o = singles[i].reset(streams[i].next().unwrap());
+                    assert_eq!(
+                        bits(&o.to_flat()),
+                        bits(row),
+                        "same-step reset env {i} t {t}"
+                    );
+                    assert_eq!(batch.needs_reset(i), Some(false));
+                    continue;
+                }
+                assert_eq!(bits(&r.obs.to_flat()), bits(row), "env {i} t {t}");
+                assert!(
+                    final_row.iter().all(|x| x.is_nan()),
+                    "final_obs row {i} untouched"
+                );
+                done[i] = ended;
                 assert_eq!(batch.needs_reset(i), Some(done[i]));
             }
         }
-        assert!(autoresets >= n, "{autoresets} autoresets");
+        assert!(resets >= n, "{resets} resets");
     }
 
     /// A caller may move the batch, and its chunks, to other threads.
@@ -470,14 +626,89 @@ mod tests {
 
     #[test]
     fn batch_is_n_single_envs_bit_for_bit_with_autoreset() {
-        batch_matches_single_envs(short(2), 4, 4, 20);
+        batch_matches_single_envs(short(2), Autoreset::NextStep, 4, 4, 20);
+    }
+
+    #[test]
+    fn same_step_autoreset_is_n_single_envs_bit_for_bit() {
+        batch_matches_single_envs(short(2), Autoreset::SameStep, 4, 4, 20);
+    }
+
+    #[test]
+    fn disabled_autoreset_is_n_single_envs_reset_by_the_caller() {
+        batch_matches_single_envs(short(2), Autoreset::Disabled, 4, 4, 20);
     }
 
     #[test]
     fn any_chunking_gives_the_same_bits() {
-        for chunk in [0, 1, 3, 5] {
-            batch_matches_single_envs(short(3), 5, chunk, 12);
+        for mode in [
+            Autoreset::NextStep,
+            Autoreset::SameStep,
+            Autoreset::Disabled,
+        ] {
+            for chunk in [0, 1, 3, 5] {
+                batch_matches_single_envs(short(3), mode, 5, chunk, 12);
+            }
         }
+    }
+
+    #[test]
+    fn mode_names_are_gymnasiums() {
+        for (m, name) in [
+            (Autoreset::NextStep, "next_step"),
+            (Autoreset::SameStep, "same_step"),
+            (Autoreset::Disabled, "disabled"),
+        ] {
+            assert_eq!(m.as_str(), name);
+            assert_eq!(Autoreset::from_name(name), Some(m));
+        }
+        assert_eq!(Autoreset::from_name("NEXT_STEP"), None);
+        assert_eq!(Autoreset::default(), Autoreset::NextStep);
+    }
+
+    #[test]
+    fn disabled_refuses_an_ended_env_and_same_step_needs_final_obs() {
+        let cfg = short(2);
+        let d = obs_dim(2);
+        let mut batch = TwoBlockBatch::new(cfg.clone(), 2)
+            .unwrap()
+            .with_autoreset(Autoreset::Disabled);
+        let mut b = Bufs::new(2, d);
+        batch.reset(&[1, 2], &mut b.obs).unwrap();
+        let a = [0.0; 8];
+        for _ in 0..cfg.horizon {
+            batch.step(&a, b.out()).unwrap();
+        }
+        assert!(b.truncated.iter().all(|&t| t));
+        let before = (b.obs.clone(), batch.env(0).unwrap().steps_taken());
+        let e = batch.step(&a, b.out()).unwrap_err();
+        assert!(matches!(e, Error::EpisodeEnded { index: 0 }), "{e}");
+        assert!(
+            e.to_string().contains("environment 0's episode has ended"),
+            "{e}"
+        );
+        assert_eq!((b.obs.clone(), batch.env(0).unwrap().steps_taken()), before);
+        // Resetting only env 0 still leaves env 1 ended.
+        batch
+            .reset_masked(&[3, 4], Some(&[true, false]), &mut b.obs)
+            .unwrap();
+        let e = batch.step(&a, b.out()).unwrap_err();
+        assert!(matches!(e, Error::EpisodeEnded { index: 1 }), "{e}");
+
+        let mut same = TwoBlockBatch::new(cfg, 2)
+            .unwrap()
+            .with_autoreset(Autoreset::SameStep);
+        same.reset(&[1, 2], &mut b.obs).unwrap();
+        let out = BatchOut {
+            final_obs: None,
+            ..b.out()
+        };
+        let e = same.step(&a, out).unwrap_err();
+        assert!(
+            matches!(e, Error::WrongLength { expected, found: 0, .. } if expected == 2 * d),
+            "{e}"
+        );
+        assert_eq!(same.env(0).unwrap().steps_taken(), 0);
     }
 
     #[test]
@@ -565,6 +796,7 @@ mod tests {
                     terminated: &mut b.terminated,
                     truncated: &mut b.truncated,
                     success: &mut b.success,
+                    final_obs: None,
                 },
             )
             .unwrap_err();

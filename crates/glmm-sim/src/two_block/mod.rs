@@ -21,8 +21,8 @@
 //! * `table_contact`: a link sunk into the table ([`TableContact`], [`TableContactConfig`],
 //!   [`TablePenetration`]);
 //! * `state`: the snapshot for exact replay ([`EnvState`], `state`/`set_state`);
-//! * `batch`: N environments stepped together into flat buffers with NEXT_STEP autoreset
-//!   ([`TwoBlockBatch`], [`BatchOut`], [`BatchChunk`], [`autoreset_seeds`]), for vector
+//! * `batch`: N environments stepped together into flat buffers with Gymnasium's autoreset modes
+//!   ([`TwoBlockBatch`], [`Autoreset`], [`BatchOut`], [`BatchChunk`], [`autoreset_seeds`]), for vector
 //!   environments.
 
 mod batch;
@@ -34,7 +34,7 @@ mod state;
 mod step;
 mod table_contact;
 
-pub use batch::{BatchChunk, BatchOut, TwoBlockBatch, autoreset_seeds};
+pub use batch::{Autoreset, BatchChunk, BatchOut, TwoBlockBatch, autoreset_seeds};
 pub use config::TwoBlockConfig;
 pub use env::TwoBlockEnv;
 pub use grasp::{GraspConfig, GraspRule, Held};

@@ -122,13 +122,23 @@ class TwoBlockVecEnv:
         overlay_json: Optional[str],
         num_envs: SupportsIndex,
         num_threads: Optional[SupportsIndex] = None,
+        autoreset: str = "next_step",
     ) -> None: ...
-    def reset(self, seeds: Sequence[_Seed]) -> _F64Array: ...
+    def reset(
+        self, seeds: Sequence[_Seed], mask: Optional[Sequence[bool]] = None
+    ) -> _F64Array: ...
     def step(
         self, actions: _ArrayLike
     ) -> Tuple[
-        _F64Array, _F64Array, npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.bool_]
+        _F64Array,
+        _F64Array,
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        Optional[_F64Array],
     ]: ...
+    @property
+    def autoreset(self) -> str: ...
     @property
     def num_envs(self) -> int: ...
     @property

@@ -334,22 +334,38 @@ class TwoBlockVectorEnv(VectorEnv):
     """``num_envs`` :class:`TwoBlock` environments stepped together in Rust, on
     ``num_threads`` worker threads with the GIL released (a ``gymnasium.vector.VectorEnv``).
 
-    Autoreset is NEXT_STEP (Gymnasium's default): the step after a sub-environment's episode
-    ended resets it instead, ignoring its action, and returns the reset observation with reward
-    0 and both flags false. Its seed is the next of ``autoreset_seeds(s)``, ``s`` the
-    sub-environment's last explicit seed, so a run repeats exactly; each sub-environment's bits
-    are a single :class:`TwoBlock`'s on the same seeds and actions, for any thread count.
+    Autoreset follows ``autoreset_mode`` (``metadata["autoreset_mode"]``), as Gymnasium's
+    ``SyncVectorEnv`` does:
+
+    - ``NEXT_STEP`` (default): the step after a sub-environment's episode ended resets it
+      instead, ignoring its action, and returns the reset observation with reward 0 and both
+      flags false.
+    - ``SAME_STEP``: the step that ends an episode resets at once; it returns the step's reward
+      and flags with the reset observation, and ``infos["final_obs"]`` (an object array, the
+      episode's last observation where ``infos["_final_obs"]``) and ``infos["final_info"]``
+      (``{"success", "_success"}`` of those sub-environments).
+    - ``DISABLED``: no autoreset; reset ended sub-environments with
+      ``reset(options={"reset_mask": mask})``. Stepping one that ended raises ``ValueError``.
+
+    An autoreset's seed is the next of ``autoreset_seeds(s)``, ``s`` the sub-environment's last
+    explicit seed, so a run repeats exactly; each sub-environment's bits are a single
+    :class:`TwoBlock`'s on the same seeds and actions, for any thread count.
 
     Args:
         num_envs: the number of sub-environments (at least 1).
         num_threads: worker threads (default: the machine's available parallelism).
+        autoreset_mode: a ``gymnasium.vector.AutoresetMode`` or its value (``"NextStep"``,
+            ``"SameStep"``, ``"Disabled"``).
         **kwargs: the scene, as for :class:`TwoBlock` (``n_cubes``, ``robot_urdf``, ...,
             ``flat``, ``obs_dtype``).
 
     ``reset(seed=s)`` seeds sub-environment i with ``s + i`` (an int) or ``s[i]`` (a list);
     without a seed they come from ``self.np_random`` (seeded with 0 if never seeded).
+    ``reset(options={"reset_mask": mask})`` (a ``(num_envs,)`` bool array with a True) resets
+    only those sub-environments, the others' rows repeating their last observations.
     ``step(actions)`` takes ``(num_envs, 4)`` and returns ``(obs, rewards, terminations,
-    truncations, infos)`` with ``infos = {"success": (num_envs,) bool, "_success": all True}``.
+    truncations, infos)`` with ``infos = {"success": (num_envs,) bool, "_success": all True}``
+    (and the ``final_*`` keys above with ``SAME_STEP``).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -359,6 +375,7 @@ class TwoBlockVectorEnv(VectorEnv):
         num_envs: int = 1,
         *,
         num_threads: Optional[int] = None,
+        autoreset_mode: Union[AutoresetMode, str] = AutoresetMode.NEXT_STEP,
         n_cubes: int = 2,
         flat: bool = False,
         obs_dtype: Any = np.float64,
@@ -369,13 +386,24 @@ class TwoBlockVectorEnv(VectorEnv):
             raise _native.LegibleError(
                 f"invalid `render_mode` = {render_mode!r}: this environment does not render"
             )
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            names = ", ".join(repr(m.value) for m in AutoresetMode)
+            raise _native.LegibleError(
+                f"invalid `autoreset_mode` = {autoreset_mode!r}: an AutoresetMode or one of {names}"
+            ) from None
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         overlay = make_overlay(**kwargs)
         self._dtype = np.dtype(obs_dtype)
         if self._dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
             raise _native.LegibleError(
                 f"invalid `obs_dtype` = {obs_dtype!r}: float64 or float32"
             )
-        self._vec = _native.TwoBlockVecEnv(n_cubes, overlay, num_envs, num_threads)
+        self._vec = _native.TwoBlockVecEnv(
+            n_cubes, overlay, num_envs, num_threads, _NATIVE_MODES[mode]
+        )
         self.num_envs = self._vec.num_envs
         self.num_threads = self._vec.num_threads
         self.n_cubes = self._vec.n_cubes
@@ -417,11 +445,22 @@ class TwoBlockVectorEnv(VectorEnv):
         Returns:
             ``(obs, info)``, ``info = {"seed": (num_envs,) uint64, "_seed": all True}``.
         """
+        mask = None
         if options and "reset_mask" in options:
-            raise _native.LegibleError(
-                "`reset_mask` needs the DISABLED autoreset mode; this vector env autoresets "
-                "NEXT_STEP"
-            )
+            mask = options["reset_mask"]
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_:
+                raise _native.LegibleError(
+                    f"`options['reset_mask']` must be a numpy bool array, got {type(mask).__name__}"
+                    + (f" of {mask.dtype}" if isinstance(mask, np.ndarray) else "")
+                )
+            if mask.shape != (self.num_envs,):
+                raise _native.LegibleError(
+                    f"`options['reset_mask']` must have shape ({self.num_envs},), got {mask.shape}"
+                )
+            if not mask.any():
+                raise _native.LegibleError(
+                    "`options['reset_mask']` must have at least one True entry"
+                )
         reseed = None
         if seed is None:
             if self._np_random is None:
@@ -437,13 +476,11 @@ class TwoBlockVectorEnv(VectorEnv):
                     f"`seed`: expected {self.num_envs} seeds, got {len(seeds)}"
                 )
         # Rust first: a seed out of 0..2**64 is its ValueError, with nothing changed.
-        flat = self._vec.reset(seeds)
+        flat = self._vec.reset(seeds, None if mask is None else [bool(m) for m in mask])
         if reseed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(reseed)
-        info = {
-            "seed": np.array(seeds, dtype=np.uint64),
-            "_seed": np.ones(self.num_envs, dtype=bool),
-        }
+        reset = np.ones(self.num_envs, dtype=bool) if mask is None else mask.copy()
+        info = {"seed": np.where(reset, np.array(seeds, dtype=np.uint64), 0), "_seed": reset}
         return self._obs(flat), info
 
     def step(self, actions: Any) -> Tuple[Any, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
@@ -451,17 +488,37 @@ class TwoBlockVectorEnv(VectorEnv):
         ``(num_envs, 4)``, in Rust with the GIL released.
 
         Raises:
-            ValueError: a wrong shape or a NaN/inf action (nothing is stepped).
+            ValueError: a wrong shape or a NaN/inf action, or (``DISABLED``) a sub-environment
+                whose episode ended and was not reset (nothing is stepped).
         """
-        flat, reward, terminated, truncated, success = self._vec.step(
+        flat, reward, terminated, truncated, success, final = self._vec.step(
             np.asarray(actions, dtype=np.float64)
         )
-        infos = {"success": success, "_success": np.ones(self.num_envs, dtype=bool)}
+        infos: Dict[str, Any] = {"success": success, "_success": np.ones(self.num_envs, dtype=bool)}
+        if final is not None:
+            ended = terminated | truncated
+            if ended.any():
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                rows = self._obs(final)
+                for i in np.flatnonzero(ended):
+                    final_obs[i] = (
+                        rows[i] if self.flat else {k: v[i] for k, v in rows.items()}
+                    )
+                infos["final_obs"], infos["_final_obs"] = final_obs, ended.copy()
+                infos["final_info"] = {"success": np.where(ended, success, False),
+                                       "_success": ended.copy()}
+                infos["_final_info"] = ended.copy()
         return self._obs(flat), reward, terminated, truncated, infos
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing beyond what dropping the Rust object releases."""
 
+
+_NATIVE_MODES = {
+    AutoresetMode.NEXT_STEP: "next_step",
+    AutoresetMode.SAME_STEP: "same_step",
+    AutoresetMode.DISABLED: "disabled",
+}
 
 _BUTTONS = {"red": "Red", "yellow": "Yellow"}
 
