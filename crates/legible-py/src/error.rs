@@ -36,6 +36,10 @@ pub enum Error {
     /// demonstration or integration step.
     #[error(transparent)]
     Dmp(#[from] dmp::Error),
+    /// An error of the demonstrator (its message unchanged): a bad config, a demo that kept
+    /// failing.
+    #[error(transparent)]
+    Demonstrator(#[from] demonstrator::Error),
     /// An error of robomimic (its message unchanged: it names the file, demo and key).
     #[error(transparent)]
     Robomimic(#[from] robomimic::Error),
@@ -137,7 +141,10 @@ impl From<Error> for PyErr {
             {
                 PyFileNotFoundError::new_err(message)
             }
-            Error::Robomimic(robomimic::Error::Io { .. }) => PyOSError::new_err(message),
+            Error::Robomimic(robomimic::Error::Io { .. })
+            | Error::Demonstrator(demonstrator::Error::Dataset(robomimic::Error::Io { .. })) => {
+                PyOSError::new_err(message)
+            }
             _ => LegibleError::new_err(message),
         }
     }

@@ -10,12 +10,13 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::envs::{ArrayIn, count};
+use crate::envs::{ArrayIn, build_config, count, merged};
 use crate::error::{Error, Result};
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_dataset, m)?)?;
     m.add_function(wrap_pyfunction!(write_dataset, m)?)?;
+    m.add_function(wrap_pyfunction!(make_demos, m)?)?;
     Ok(())
 }
 
@@ -222,4 +223,97 @@ fn write_dataset(
     }
     py.detach(|| ds.write_atomic(&path)).map_err(Error::from)?;
     Ok(())
+}
+
+/// The most demos one ``make_demos`` call makes (the study uses 280).
+const MAX_DEMOS: usize = 100_000;
+
+/// Generates ``n`` successful scripted demonstrations of the two-block pick (the GLMM study's
+/// stand-in for the paper's human demos: a mixture of legible, straight, deceptive and arc
+/// approaches, balanced over the cubes; crate demonstrator's ``make_demos_report``) and writes
+/// them with a seeded 90/10 ``train``/``valid`` split to ``path`` atomically in robomimic's
+/// layout. ``env_args`` holds the scene (``env_kwargs``) and the demonstrator config, so the
+/// file says what made it. The same arguments give the same bytes.
+///
+/// Args:
+///     path: the HDF5 file to write.
+///     n: the number of successful demos (1..=100000).
+///     seed: the demo set's seed (0..2**64).
+///     n_cubes, overlay_json: the scene, as for ``TwoBlockEnv``.
+///     demonstrator_json: a JSON overlay of ``DemonstratorConfig`` (or ``None``).
+///     progress: called as ``progress(done, n)`` after each demo (or ``None``).
+///
+/// Returns:
+///     ``{"demos", "samples", "attempts", "failures": [{"demo_index", "mode", "reason"}]}``.
+///
+/// Raises:
+///     ValueError: a bad scene or demonstrator config, ``n`` out of range, a demo that still
+///         fails after ``max_attempts``.
+///     OSError: the file cannot be written.
+#[pyfunction]
+#[pyo3(signature = (path, n, seed, n_cubes, overlay_json = None, demonstrator_json = None, progress = None))]
+#[allow(clippy::too_many_arguments)]
+fn make_demos<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    n: &Bound<'py, PyAny>,
+    seed: &Bound<'py, PyAny>,
+    n_cubes: &Bound<'py, PyAny>,
+    overlay_json: Option<&str>,
+    demonstrator_json: Option<&str>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let n_demos = count("n", n)?;
+    if !(1..=MAX_DEMOS).contains(&n_demos) {
+        return Err(Error::InvalidOption {
+            what: "n",
+            value: n_demos.to_string(),
+            reason: "between 1 and 100000 demos",
+        }
+        .into());
+    }
+    let seed = crate::envs::parse_seed(|| "seed".into(), seed)?;
+    let sim = build_config(n_cubes, overlay_json)?;
+    let cfg = merged(
+        ::demonstrator::DemonstratorConfig::default(),
+        demonstrator_json,
+        "DemonstratorConfig",
+    )?;
+    // The first error the progress callback raised: reported after the run.
+    let mut callback_error: Option<PyErr> = None;
+    let report = py
+        .detach(|| {
+            ::demonstrator::make_demos_report(&sim, &cfg, n_demos, seed, |k| {
+                if let (Some(cb), None) = (&progress, &callback_error) {
+                    Python::attach(|py| {
+                        if let Err(e) = cb.call1(py, (k, n_demos)) {
+                            callback_error = Some(e);
+                        }
+                    });
+                }
+            })
+        })
+        .map_err(Error::from)?;
+    if let Some(e) = callback_error {
+        return Err(e);
+    }
+    let failures = PyList::empty(py);
+    for f in &report.failures {
+        let d = PyDict::new(py);
+        d.set_item("demo_index", f.demo_index)?;
+        d.set_item("mode", f.plan.mode.as_str())?;
+        d.set_item("reason", &f.reason)?;
+        failures.append(d)?;
+    }
+    let attempts = report.attempts;
+    let dataset =
+        ::demonstrator::to_dataset(report.demos, &sim, &cfg, seed).map_err(Error::from)?;
+    py.detach(|| dataset.write_atomic(&path))
+        .map_err(Error::from)?;
+    let out = PyDict::new(py);
+    out.set_item("demos", dataset.demos.len())?;
+    out.set_item("samples", dataset.total())?;
+    out.set_item("attempts", attempts)?;
+    out.set_item("failures", failures)?;
+    Ok(out)
 }

@@ -1,6 +1,6 @@
 """Type stubs of the extension module ``legible._native`` (written by hand; import ``legible``)."""
 
-from typing import Any, Dict, List, Literal, Mapping, Optional, Sequence, SupportsIndex, Tuple
+from typing import Any, Callable, Dict, List, Literal, Mapping, Optional, Sequence, SupportsIndex, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -310,6 +310,17 @@ def read_dataset(
     path: str, n_cubes: Optional[SupportsIndex] = None
 ) -> Tuple[List[Dict[str, Any]], str, Dict[str, List[str]]]:
     """Reads a robomimic-layout file: ``(demos, env_args_json, masks)``."""
+
+def make_demos(
+    path: str,
+    n: SupportsIndex,
+    seed: _Seed,
+    n_cubes: SupportsIndex,
+    overlay_json: Optional[str] = None,
+    demonstrator_json: Optional[str] = None,
+    progress: Optional[Callable[[int, int], None]] = None,
+) -> Dict[str, Any]:
+    """Generates ``n`` scripted two-block demos and writes them to ``path`` (robomimic layout)."""
 
 def write_dataset(
     path: str,

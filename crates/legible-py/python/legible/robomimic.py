@@ -2,6 +2,9 @@
 libhdf5 needed), numpy in and out. The files are the ones the workspace's demonstrator writes and
 robomimic, h5py and this package all read.
 
+:func:`make_demos` writes the GLMM study's scripted demonstrations of the two-block pick, the
+data a policy trained in Python learns from.
+
 A dataset is a dict ``{"demos": [demo, ...], "env_args": dict, "masks": {split: [names]}}``; a
 demo is a dict ``{"name", "obs": {key: (T, d)}, "next_obs": dict or None, "actions": (T, A),
 "rewards": (T,), "dones": (T,) bool, "target": int or None, "reset_seed": int or None,
@@ -16,11 +19,12 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
+import sys
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 from legible import _native
 
-__all__ = ["read", "write"]
+__all__ = ["make_demos", "read", "write"]
 
 
 def read(path: Union[str, os.PathLike], n_cubes: Optional[int] = None) -> Dict[str, Any]:
@@ -44,3 +48,53 @@ def write(
         raise _native.LegibleError(f"invalid `env_args`: {e}") from None
     _native.write_dataset(os.fspath(path), list(demos), env_json,
                           None if masks is None else {k: list(v) for k, v in masks.items()})
+
+
+def make_demos(
+    path: Union[str, os.PathLike],
+    n: int = 280,
+    seed: int = 0,
+    *,
+    n_cubes: int = 2,
+    demonstrator: Optional[Mapping[str, Any]] = None,
+    progress: Union[bool, Callable[[int, int], None]] = False,
+    **scene: Any,
+) -> Dict[str, Any]:
+    """Generates ``n`` successful scripted demonstrations of the two-block pick and writes them
+    to ``path`` (robomimic's layout, a seeded 90/10 ``train``/``valid`` split), as
+    ``cargo run --example make_demos`` does: the GLMM study's multimodal demos (legible,
+    straight, deceptive and arc approaches, balanced over the cubes). The same arguments give
+    the same file.
+
+    Args:
+        path: the HDF5 file to write (atomically).
+        n: the number of successful demos (the study uses 280).
+        seed: the demo set's seed.
+        n_cubes: the number of cubes (2..=5).
+        demonstrator: a ``DemonstratorConfig`` overlay (``mode_weights``, ``max_attempts``, ...).
+        progress: ``True`` prints ``demos k/n`` to stderr; a callable is called as
+            ``progress(k, n)`` after each demo.
+        **scene: the scene, as :class:`legible.envs.TwoBlock`'s keyword arguments
+            (``robot_urdf``, ``grasp_rule``, ``table_contact``, ``config``, ...).
+
+    Returns:
+        ``{"demos", "samples", "attempts", "failures": [{"demo_index", "mode", "reason"}]}``.
+        The file's ``env_args["env_kwargs"]`` is the scene config: ``TwoBlock(n_cubes,
+        config=env_args["env_kwargs"])`` rolls out in the scene the demos were made in.
+    """
+    from legible.envs import make_overlay
+
+    overlay = make_overlay(**scene)
+    try:
+        demo_json = None if demonstrator is None else json.dumps(dict(demonstrator), allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise _native.LegibleError(f"invalid `demonstrator`: {e}") from None
+    if progress is True:
+        def progress(k: int, total: int) -> None:
+            end = "\n" if k == total else ""
+            print(f"\rdemos {k}/{total}", end=end, file=sys.stderr, flush=True)
+    elif progress is False:
+        progress = None
+    return _native.make_demos(
+        os.fspath(path), n, seed, n_cubes, overlay, demo_json, progress
+    )
