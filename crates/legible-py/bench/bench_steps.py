@@ -1,0 +1,215 @@
+"""legible's two-block pick from Python: steps per second through the bindings, the side of
+bench_robosuite.py (issue 32). Protocol: bench_common.py. Cases:
+
+  one_env     legible.envs.TwoBlock(), called directly (dict observations, the defaults);
+  make        gymnasium.make("legible/TwoBlock-v0"), with the wrappers make adds;
+  native      legible._native.TwoBlockEnv(2), the raw extension type (flat observations, no
+              Gymnasium class around it);
+  vector_t1   legible.envs.TwoBlockVectorEnv(16, num_threads=1), ``--vector-calls`` step calls
+              of (16, 4) actions per pass (default ``--steps``): steps/s = 16 x step calls/s,
+              NEXT_STEP autoreset inside step (so no reset outside the clock; a sub-environment's
+              autoreset step counts as a step);
+  vector_t2   the same with num_threads=2.
+
+one_env, make and native run the same episodes: seeds seed, seed+1, ... from the start of every
+pass, on the same action block; so they simulate the same bits, pass after pass, and differ only
+in what the bindings and wrappers cost. Only the step calls are timed; a reset is
+outside the clock. The record also gives the share of those steps that ran physics (a step with
+no cube held and the arm far from the cubes skips it, and costs a fraction), counted on an
+untimed replay of one pass: the per-step cost depends on it (≈ 50 µs with physics, ≈ 9 µs
+without, on a loaded machine on 2026-12-24), and it varies a lot from episode to episode (more
+than half of the random episodes never run physics), so a pass of few episodes measures a
+workload unlike the Rust bench's average.
+
+    python bench_steps.py --out legible.json
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import time
+from typing import Any, Callable, Dict, List, Optional
+
+import numpy as np
+
+import bench_common as bc
+
+N_ENVS = 16
+CASES = ("one_env", "make", "native", "vector_t1", "vector_t2")
+
+
+def git_commit(path: str) -> Dict[str, Any]:
+    """The commit of the repository holding ``path`` and whether tracked files differ from it."""
+
+    def git(*a: str) -> Optional[str]:
+        try:
+            return subprocess.run(
+                ["git", "-C", path, *a], capture_output=True, text=True, check=True
+            ).stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            return None
+
+    head = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return {"commit": head, "dirty": None if status is None else bool(status)}
+
+
+def run_single(
+    step: Callable,
+    reset_seeded: Callable[[int], Any],
+    reset_unseeded: Optional[Callable[[], Any]],
+    args: Any,
+) -> Dict[str, Any]:
+    """Warm-up, then the timed passes of one environment with a Gymnasium-style step; every
+    pass runs the episodes seed, seed+1, ... on the same action block. ``reset_unseeded`` (if
+    given) is timed ``--resets`` times after each pass."""
+    acts = bc.actions(args.seed, args.steps, (4,))
+
+    def first_episode() -> Callable[[], Any]:
+        seeds = itertools.count(args.seed)
+        reset_seeded(next(seeds))
+        return lambda: reset_seeded(next(seeds))
+
+    bc.time_gym_steps(step, first_episode(), acts[: args.warmup])
+    steps_per_s: List[float] = []
+    reset_ms: List[float] = []
+    episodes: List[int] = []
+    for _ in range(args.repeats):
+        next_episode = first_episode()
+        total, resets = bc.time_gym_steps(step, next_episode, acts)
+        steps_per_s.append(args.steps / total)
+        episodes.append(resets + 1)
+        if reset_unseeded is not None:
+            reset_ms.append(1e3 * bc.time_resets(reset_unseeded, args.resets))
+    med = bc.median(steps_per_s)
+    out: Dict[str, Any] = {
+        "repeats": {"steps_per_s": steps_per_s, "episodes": episodes},
+        "median": {"steps_per_s": med, "us_per_step": 1e6 / med},
+    }
+    if reset_unseeded is not None:
+        out["repeats"]["reset_ms"] = reset_ms
+        out["median"]["reset_ms"] = bc.median(reset_ms)
+    return out
+
+
+def physics_share(args: Any) -> Dict[str, Any]:
+    """Replays one pass of the single-env stream (untimed, on the native env) and counts the
+    steps whose ``info["physics_steps"]`` is > 0."""
+    from legible import _native
+
+    env = _native.TwoBlockEnv(2)
+    counted = [0, 0]  # steps, steps with physics
+
+    def step(a: np.ndarray) -> Any:
+        r = env.step(a)
+        counted[0] += 1
+        counted[1] += r[4]["physics_steps"] > 0
+        return r
+
+    seeds = itertools.count(args.seed)
+    env.reset(next(seeds))
+    _, resets = bc.time_gym_steps(
+        step, lambda: env.reset(next(seeds)), bc.actions(args.seed, args.steps, (4,))
+    )
+    return {
+        "steps": counted[0],
+        "with_physics": counted[1],
+        "share": counted[1] / counted[0],
+        "episodes": resets + 1,
+    }
+
+
+def bench_vector(num_threads: int, args: Any) -> Dict[str, Any]:
+    """The vector env: (16, 4) actions per call, autoreset inside step; every pass starts from
+    ``reset(seed=seed)`` (sub-environment i: seed + i) on the same action block."""
+    import legible.envs
+
+    env = legible.envs.TwoBlockVectorEnv(N_ENVS, num_threads=num_threads)
+    n = args.vector_calls
+    acts = bc.actions(args.seed, n, (N_ENVS, 4))
+    step = env.step
+    env.reset(seed=args.seed)
+    for a in acts[: args.warmup]:
+        step(a)
+    calls_per_s: List[float] = []
+    for _ in range(args.repeats):
+        env.reset(seed=args.seed)
+        t0 = time.perf_counter()
+        for a in acts:
+            step(a)
+        calls_per_s.append(n / (time.perf_counter() - t0))
+    med = bc.median(calls_per_s)
+    out = {
+        "num_envs": env.num_envs,
+        "num_threads": env.num_threads,
+        "repeats": {"steps_per_s": [N_ENVS * c for c in calls_per_s], "calls_per_s": calls_per_s},
+        "median": {
+            "steps_per_s": N_ENVS * med,
+            "calls_per_s": med,
+            "us_per_call": 1e6 / med,
+            "us_per_env_step": 1e6 / (N_ENVS * med),
+        },
+        "env": str(env),
+    }
+    env.close()
+    return out
+
+
+def main() -> None:
+    p = bc.parser(__doc__.splitlines()[0])
+    p.add_argument("--vector-calls", type=int, help="the vector env's step calls per pass (--steps)")
+    p.add_argument("--cases", default=",".join(CASES), help=f"comma-separated ({','.join(CASES)})")
+    args = p.parse_args()
+    args.vector_calls = args.vector_calls or args.steps
+    assert args.steps > 0 and args.repeats > 0 and args.resets > 0
+    cases = [c for c in args.cases.split(",") if c]
+    unknown = set(cases) - set(CASES)
+    assert not unknown, f"unknown cases {sorted(unknown)}"
+
+    import gymnasium
+    import legible
+    import legible.envs
+    from legible import _native
+
+    record = bc.provenance("legible")
+    record["versions"] = {"legible": legible.__version__, "gymnasium": gymnasium.__version__}
+    record["legible_module"] = os.path.dirname(legible.__file__)
+    record["git"] = git_commit(os.path.dirname(os.path.abspath(__file__)))
+    record["protocol"] = {
+        "steps": args.steps,
+        "warmup": args.warmup,
+        "resets": args.resets,
+        "repeats": args.repeats,
+        "seed": args.seed,
+        "num_envs": N_ENVS,
+        "vector_calls": args.vector_calls,
+    }
+
+    results: Dict[str, Any] = {}
+    for case in cases:
+        if case in ("one_env", "make"):
+            env = legible.envs.TwoBlock() if case == "one_env" else gymnasium.make("legible/TwoBlock-v0")
+            results[case] = run_single(
+                env.step,
+                lambda s: env.reset(seed=s),
+                env.reset if case == "one_env" else None,  # unseeded: from env.np_random
+                args,
+            )
+            results[case]["env"] = str(env)
+            env.close()
+        elif case == "native":
+            env = _native.TwoBlockEnv(2)
+            results[case] = run_single(env.step, env.reset, lambda: env.reset(0), args)
+            results[case]["env"] = repr(env)
+        else:
+            results[case] = bench_vector(int(case[-1]), args)
+    if {"one_env", "make", "native"} & set(cases):
+        record["single_env_physics"] = physics_share(args)
+    record["results"] = results
+    bc.finish(record, args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,54 @@
+"""The Rust side of the overhead: criterion's medians of ``env_step`` (one two-block step, random
+actions) and ``env_batch_step_16`` (one step of a TwoBlockBatch of 16, sequential), read from
+``<target>/criterion/<name>/new/estimates.json`` (``median.point_estimate``, ns), as a record
+beside the Python ones. Run right after the bench (run.sh does):
+
+    RAYON_NUM_THREADS=1 cargo bench -p glmm-sim --bench sim -- '^env_step$|^env_batch_step_16$'
+    python criterion_json.py --criterion target/criterion --started UNIX_TIME --out crit.json
+
+``--started``: estimates older than this are refused (left over from an earlier run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import bench_common as bc
+
+BENCHES = ("env_step", "env_batch_step_16")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--criterion", required=True, help="the target/criterion folder")
+    p.add_argument("--started", type=float, help="the bench's start (seconds since the epoch)")
+    p.add_argument("--command", help="the cargo bench command, for the record")
+    p.add_argument("--out", help="write the JSON record here (default: stdout)")
+    args = p.parse_args()
+
+    record = bc.provenance("criterion")
+    record["command"] = args.command
+    benches = {}
+    for name in BENCHES:
+        path = os.path.join(args.criterion, name, "new", "estimates.json")
+        mtime = os.path.getmtime(path)
+        if args.started is not None and mtime < args.started:
+            raise SystemExit(f"{path} is older than this run's bench (stale)")
+        with open(path) as f:
+            est = json.load(f)
+        benches[name] = {
+            "median_ns": est["median"]["point_estimate"],
+            "median_ci_ns": [
+                est["median"]["confidence_interval"]["lower_bound"],
+                est["median"]["confidence_interval"]["upper_bound"],
+            ],
+            "mean_ns": est["mean"]["point_estimate"],
+        }
+    record["benches"] = benches
+    bc.finish(record, args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,145 @@
+"""The markdown table of a run.sh session, from its JSON records (so it can be re-made from the
+committed ones):
+
+    python report.py docs/perf/python_2026-12-24
+
+reads ``<prefix>_legible_run<k>.json`` and ``<prefix>_robosuite_run<k>.json`` (k = 1, 2, ...) and,
+if present, ``<prefix>_criterion.json``; one column per run. Standard library only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import re
+from typing import Any, Dict, List, Optional
+
+
+def load(path: str) -> Optional[Dict[str, Any]]:
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def fmt(x: Optional[float], digits: int = 0) -> str:
+    if x is None:
+        return "—"
+    return f"{x:,.{digits}f}"
+
+
+def steps(rec: Dict[str, Any], case: str) -> Optional[float]:
+    r = rec.get("results", {}).get(case)
+    return r["median"]["steps_per_s"] if r else None
+
+
+def us(steps_per_s: Optional[float]) -> Optional[float]:
+    return None if not steps_per_s else 1e6 / steps_per_s
+
+
+def minus(a: Optional[float], b: Optional[float]) -> Optional[float]:
+    return None if a is None or b is None else a - b
+
+
+def ratio(a: Optional[float], b: Optional[float]) -> Optional[float]:
+    return None if a is None or not b else a / b
+
+
+def load_1min(rec: Optional[Dict[str, Any]]) -> str:
+    if not rec:
+        return "—"
+    return f"{rec['load_before']['loadavg'][0]:.2f} → {rec['load_after']['loadavg'][0]:.2f}"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("prefix", help="e.g. docs/perf/python_2026-12-24")
+    args = p.parse_args()
+
+    runs: List[int] = sorted(
+        int(m.group(1))
+        for f in glob.glob(f"{glob.escape(args.prefix)}_legible_run*.json")
+        if (m := re.search(r"_legible_run(\d+)\.json$", f))
+    )
+    if not runs:
+        raise SystemExit(f"no {args.prefix}_legible_run<k>.json")
+    leg = {k: load(f"{args.prefix}_legible_run{k}.json") for k in runs}
+    rob = {k: load(f"{args.prefix}_robosuite_run{k}.json") for k in runs}
+    crit = load(f"{args.prefix}_criterion.json")
+    rust_step = rust_batch = None
+    if crit:
+        rust_step = crit["benches"]["env_step"]["median_ns"] / 1e3
+        rust_batch = crit["benches"]["env_batch_step_16"]["median_ns"] / 1e3
+
+    first = leg[runs[0]]
+    rows: List[List[str]] = []
+
+    def row(label: str, values: List[str]) -> None:
+        rows.append([label] + values)
+
+    row("machine (lscpu model name)", [first["cpu"]["model_name"] or "?"] + [""] * (len(runs) - 1))
+    flags = first["cpu"]["flags"]
+    row("avx2 / avx512f", [f"{flags['avx2']} / {flags['avx512f']}"] + [""] * (len(runs) - 1))
+    row("load, 1 min (legible: before → after)", [load_1min(leg[k]) for k in runs])
+    row("load, 1 min (robosuite: before → after)", [load_1min(rob[k]) for k in runs])
+
+    def rs(k: int) -> Optional[float]:
+        return rob[k]["median"]["steps_per_s"] if rob[k] else None
+
+    row("robosuite Lift (OSC_POSITION), steps/s", [fmt(rs(k)) for k in runs])
+    row("robosuite soft reset, ms", [fmt(rob[k]["median"]["reset_ms"], 2) if rob[k] else "—" for k in runs])
+    row("legible TwoBlock(), steps/s", [fmt(steps(leg[k], "one_env")) for k in runs])
+    row('legible gymnasium.make("legible/TwoBlock-v0"), steps/s', [fmt(steps(leg[k], "make")) for k in runs])
+    row("legible TwoBlockVectorEnv(16), 1 thread, steps/s", [fmt(steps(leg[k], "vector_t1")) for k in runs])
+    row("legible TwoBlockVectorEnv(16), 2 threads, steps/s", [fmt(steps(leg[k], "vector_t2")) for k in runs])
+    row("legible _native.TwoBlockEnv, steps/s", [fmt(steps(leg[k], "native")) for k in runs])
+
+    def reset_us(k: int) -> Optional[float]:
+        r = leg[k].get("results", {}).get("one_env")
+        return 1e3 * r["median"]["reset_ms"] if r and "reset_ms" in r["median"] else None
+
+    row("legible TwoBlock().reset(), µs", [fmt(reset_us(k), 1) for k in runs])
+
+    def physics(k: int) -> str:
+        ph = leg[k].get("single_env_physics")
+        return f"{100 * ph['share']:.1f} % of {ph['steps']:,}" if ph else "—"
+
+    row("legible single-env steps that ran physics", [physics(k) for k in runs])
+    row("Rust env_step (criterion median), µs", [fmt(rust_step, 2)] + [""] * (len(runs) - 1))
+    row(
+        "Rust env_batch_step_16 / 16 (criterion median), µs",
+        [fmt(None if rust_batch is None else rust_batch / 16, 2)] + [""] * (len(runs) - 1),
+    )
+    for label, case in (("TwoBlock()", "one_env"), ("make", "make"), ("_native", "native")):
+        row(
+            f"overhead per step, {label} − env_step, µs",
+            [fmt(minus(us(steps(leg[k], case)), rust_step), 2) for k in runs],
+        )
+    row(
+        "overhead per call, vector 1 thread − env_batch_step_16, µs",
+        [fmt(minus(us(ratio(steps(leg[k], "vector_t1"), 16)), rust_batch), 2) for k in runs],
+    )
+    row("ratio TwoBlock() / robosuite (goal ≥ 100)", [fmt(ratio(steps(leg[k], "one_env"), rs(k)), 1) for k in runs])
+    for t in (1, 2):
+        row(
+            f"ratio vector 16, {t} thread{'s' if t > 1 else ''} / robosuite (goal ≥ 1000)",
+            [fmt(ratio(steps(leg[k], f"vector_t{t}"), rs(k)), 1) for k in runs],
+        )
+
+    print(f"Records: {args.prefix}_*.json; legible {first['versions']['legible']} at "
+          f"{(first.get('git') or {}).get('commit')} (dirty: {(first.get('git') or {}).get('dirty')}), "
+          f"{first['date']}")
+    if crit:
+        print(f"Rust: {args.prefix}_criterion.json, {crit['date']}, load {load_1min(crit)}: "
+              f"{crit.get('command')}")
+    print()
+    print("| | " + " | ".join(f"run {k}" for k in runs) + " |")
+    print("|---|" + "---|" * len(runs))
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+
+
+if __name__ == "__main__":
+    main()
