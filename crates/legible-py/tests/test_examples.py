@@ -22,3 +22,29 @@ def test_random_agent():
 def test_pibb_own_cost():
     out = run("pibb_own_cost.py", "--updates", "2")
     assert "update 1: cost of the mean" in out and "pressed red" in out
+
+
+def test_bc_torch(tmp_path):
+    """Behaviour cloning in PyTorch on demos make_demos wrote, rolled out in TwoBlock-v0: the
+    loss falls, the table prints, and with these settings the policy lifts cubes (seed 0: 4 of 6
+    on the machine it was written on; the test asks for one)."""
+    import json
+
+    out_json = tmp_path / "bc.json"
+    demos = tmp_path / "demos.hdf5"
+    out = run("bc_torch.py", "--demos", str(demos), "--n-demos", "80", "--epochs", "20",
+              "--rollouts", "6", "--seed", "0", "--quiet", "--out", str(out_json))
+    assert demos.exists() and "made 80 demos" in out
+    assert "| goal-conditioned BC (MLP 256x256) | 6 |" in out
+    r = json.loads(out_json.read_text())
+    losses = [e["train"] for e in r["losses"]]
+    assert len(losses) == 20 and losses[-1] < 0.6 * losses[0]
+    s = r["summary"]
+    assert s["n_rollouts"] == 6 and s["n_commanded"] == 6
+    assert s["n_successful"] >= 1, s
+    assert len(s["legibility"]) == s["n_successful"]
+    assert all(0.0 <= x <= 1.5 for x in s["legibility"])
+    # A second run on the file it made reads it instead of making it again.
+    out2 = run("bc_torch.py", "--demos", str(demos), "--epochs", "1", "--rollouts", "1",
+               "--quiet")
+    assert "made" not in out2 and "| goal-conditioned BC" in out2
