@@ -9,7 +9,11 @@ bench_robosuite.py (issue 32). Protocol: bench_common.py. Cases:
               of (16, 4) actions per pass (default ``--steps``): steps/s = 16 x step calls/s,
               NEXT_STEP autoreset inside step (so no reset outside the clock; a sub-environment's
               autoreset step counts as a step);
-  vector_t2   the same with num_threads=2.
+  vector_t2   the same with num_threads=2;
+  rust_loop   legible._native.TwoBlockEnv.run_actions: the same episodes on the same action
+              block, each episode's steps in one call (the loop in Rust, no Python per step).
+              one_env − rust_loop is the bindings' overhead per step on exactly the same
+              workload (same bits); criterion's env_step (another action stream) cross-checks.
 
 one_env, make and native run the same episodes: seeds seed, seed+1, ... from the start of every
 pass, on the same action block; so they simulate the same bits, pass after pass, and differ only
@@ -37,7 +41,7 @@ import numpy as np
 import bench_common as bc
 
 N_ENVS = 16
-CASES = ("one_env", "make", "native", "vector_t1", "vector_t2")
+CASES = ("one_env", "make", "native", "rust_loop", "vector_t1", "vector_t2")
 
 
 def git_commit(path: str) -> Dict[str, Any]:
@@ -92,6 +96,46 @@ def run_single(
         out["repeats"]["reset_ms"] = reset_ms
         out["median"]["reset_ms"] = bc.median(reset_ms)
     return out
+
+
+def run_rust_loop(args: Any) -> Dict[str, Any]:
+    """The single-env episodes (seeds seed, seed+1, ... on the same action block) with each
+    episode's steps in one ``run_actions`` call; only those calls are timed."""
+    from legible import _native
+
+    env = _native.TwoBlockEnv(2)
+    horizon = env.horizon
+    acts = bc.actions(args.seed, args.steps, (4,))
+
+    def one_pass(block: np.ndarray) -> Any:
+        seeds = itertools.count(args.seed)
+        env.reset(next(seeds))
+        i, total, episodes = 0, 0.0, 1
+        clock = time.perf_counter
+        while i < len(block):
+            chunk = block[i : i + horizon]
+            t0 = clock()
+            taken = len(env.run_actions(chunk)[1])
+            total += clock() - t0
+            i += taken
+            if i < len(block):
+                env.reset(next(seeds))
+                episodes += 1
+        return total, episodes
+
+    one_pass(acts[: args.warmup])
+    steps_per_s: List[float] = []
+    episodes: List[int] = []
+    for _ in range(args.repeats):
+        total, eps = one_pass(acts)
+        steps_per_s.append(args.steps / total)
+        episodes.append(eps)
+    med = bc.median(steps_per_s)
+    return {
+        "repeats": {"steps_per_s": steps_per_s, "episodes": episodes},
+        "median": {"steps_per_s": med, "us_per_step": 1e6 / med},
+        "env": repr(env),
+    }
 
 
 def physics_share(args: Any) -> Dict[str, Any]:
@@ -203,9 +247,11 @@ def main() -> None:
             env = _native.TwoBlockEnv(2)
             results[case] = run_single(env.step, env.reset, lambda: env.reset(0), args)
             results[case]["env"] = repr(env)
+        elif case == "rust_loop":
+            results[case] = run_rust_loop(args)
         else:
             results[case] = bench_vector(int(case[-1]), args)
-    if {"one_env", "make", "native"} & set(cases):
+    if {"one_env", "make", "native", "rust_loop"} & set(cases):
         record["single_env_physics"] = physics_share(args)
     record["results"] = results
     bc.finish(record, args.out)

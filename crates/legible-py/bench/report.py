@@ -95,6 +95,8 @@ def main() -> None:
     row("legible TwoBlockVectorEnv(16), 1 thread, steps/s", [fmt(steps(leg[k], "vector_t1")) for k in runs])
     row("legible TwoBlockVectorEnv(16), 2 threads, steps/s", [fmt(steps(leg[k], "vector_t2")) for k in runs])
     row("legible _native.TwoBlockEnv, steps/s", [fmt(steps(leg[k], "native")) for k in runs])
+    row("legible run_actions (the same episodes, loop in Rust), steps/s",
+        [fmt(steps(leg[k], "rust_loop")) for k in runs])
 
     def reset_us(k: int) -> Optional[float]:
         r = leg[k].get("results", {}).get("one_env")
@@ -112,6 +114,11 @@ def main() -> None:
         "Rust env_batch_step_16 / 16 (criterion median), µs",
         [fmt(None if rust_batch is None else rust_batch / 16, 2)] + [""] * (len(runs) - 1),
     )
+    for label, case in (("TwoBlock()", "one_env"), ("make", "make"), ("_native", "native")):
+        row(
+            f"overhead per step, {label} − run_actions (same episodes), µs",
+            [fmt(minus(us(steps(leg[k], case)), us(steps(leg[k], "rust_loop"))), 2) for k in runs],
+        )
     for label, case in (("TwoBlock()", "one_env"), ("make", "make"), ("_native", "native")):
         row(
             f"overhead per step, {label} − env_step, µs",

@@ -189,6 +189,15 @@ fn flat<'py>(py: Python<'py>, obs: &sim::Obs) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_vec(py, obs.to_flat())
 }
 
+/// `(obs (k, d), reward (k,), terminated (k,), truncated (k,), success (k,))` of `run_actions`.
+type VecRun<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+);
+
 /// The two-block pick task (GLMM §5.1) in Rust: ``reset(seed)`` and ``step(action)`` on flat
 /// float64 observations. Use ``legible.envs.TwoBlock`` (the Gymnasium environment) unless
 /// you want the raw arrays.
@@ -355,6 +364,68 @@ impl TwoBlockEnv {
     fn cube_start_positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let p = self.env.cube_start_positions();
         PyArray1::from_vec(py, p.as_flattened().to_vec()).reshape([p.len(), 3])
+    }
+
+    /// Steps the actions ``(T, 4)`` in order, without Python in between (GIL released), until
+    /// one ends the episode (terminated or truncated) or they run out: an open-loop action
+    /// sequence at Rust speed, with the bits of ``step`` called row by row. Returns ``(obs (k,
+    /// obs_dim), reward (k,), terminated (k,), truncated (k,), success (k,))`` of the ``k`` steps
+    /// taken.
+    ///
+    /// Raises:
+    ///     ValueError: not ``(T, 4)``, or a NaN/inf anywhere (checked first: nothing is stepped).
+    fn run_actions<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: ArrayIn<'py>,
+    ) -> PyResult<VecRun<'py>> {
+        let v = actions.as_array();
+        if v.ndim() != 2 || v.shape()[1] != sim::ACTION_DIM {
+            return Err(Error::Shape {
+                what: "actions",
+                expected: "(T, 4)",
+                found: v.shape().to_vec(),
+            }
+            .into());
+        }
+        let a: Vec<f64> = v.iter().copied().collect();
+        if let Some((index, &value)) = a.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(Error::Sim(sim::Error::NonFinite {
+                what: "actions",
+                index,
+                value,
+            })
+            .into());
+        }
+        let d = sim::obs_dim(self.env.n_cubes());
+        let env = &mut self.env;
+        let (obs, reward, terminated, truncated, success) = py.detach(|| -> Result<_> {
+            let t = a.len() / sim::ACTION_DIM;
+            let mut obs = Vec::with_capacity(t * d);
+            let (mut reward, mut terminated, mut truncated, mut success) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for row in a.chunks_exact(sim::ACTION_DIM) {
+                let r = env.step(row)?;
+                let term = r.success || r.info.failure.is_some();
+                obs.extend_from_slice(&r.obs.to_flat());
+                reward.push(r.reward);
+                terminated.push(term);
+                truncated.push(r.info.truncated);
+                success.push(r.success);
+                if term || r.info.truncated {
+                    break;
+                }
+            }
+            Ok((obs, reward, terminated, truncated, success))
+        })?;
+        let k = reward.len();
+        Ok((
+            PyArray1::from_vec(py, obs).reshape([k, d])?,
+            PyArray1::from_vec(py, reward),
+            PyArray1::from_vec(py, terminated),
+            PyArray1::from_vec(py, truncated),
+            PyArray1::from_vec(py, success),
+        ))
     }
 
     /// Control steps taken in this episode.

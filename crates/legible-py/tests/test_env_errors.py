@@ -135,4 +135,4 @@ def test_vector_bad_arguments():
     raises(ValueError, "`seeds[1]` must be an integer in 0 ..= 2**64 - 1, got -1", vec.reset, seed=[0, -1])
     raises(ValueError, "expected 2 seeds, got 3", vec.reset, seed=[0, 1, 2])
     raises(ValueError, "`seeds[0]` must be an integer", vec.reset, seed=-5)
-    raises(ValueError, "reset_mask", vec.reset, seed=0, options={"reset_mask": np.ones(2, bool)})
+    raises(ValueError, "at least one True", vec.reset, seed=0, options={"reset_mask": np.zeros(2, bool)})

@@ -221,3 +221,31 @@ def test_stub_names_match_native():
     names |= {t.id for n in tree.body if isinstance(n, ast.AnnAssign) for t in [n.target]}
     public = {n for n in dir(legible._native) if not n.startswith("_") or n == "__version__"}
     assert {n for n in names if not n.startswith("_") or n == "__version__"} == public
+
+
+def test_run_actions_is_step_by_step_without_python():
+    """TwoBlockEnv.run_actions: the bits of step() row by row, stopping at the episode's end;
+    a bad row anywhere refuses the whole block."""
+    from legible import _native
+
+    rng = np.random.default_rng(4)
+    acts = rng.uniform(-1.2, 1.2, (60, 4))
+    a, b = _native.TwoBlockEnv(2, '{"horizon": 25}'), _native.TwoBlockEnv(2, '{"horizon": 25}')
+    a.reset(9)
+    b.reset(9)
+    obs, rew, term, trunc, succ = a.run_actions(acts)
+    assert obs.shape == (25, 29) and trunc[-1] and not trunc[:-1].any()
+    for t in range(25):
+        o, r, te, tr, info = b.step(acts[t])
+        assert np.array_equal(obs[t].view(np.uint64), o.view(np.uint64)), t
+        assert (rew[t], term[t], trunc[t], succ[t]) == (r, te, tr, info["success"])
+    bad = acts.copy()
+    bad[7, 2] = np.nan
+    a.reset(9)
+    with pytest.raises(ValueError, match=r"actions\[30\] is not finite"):
+        a.run_actions(bad)
+    assert a.steps_taken == 0
+    with pytest.raises(ValueError, match=r"\(T, 4\)"):
+        a.run_actions(acts[:, :3])
+    empty = a.run_actions(np.zeros((0, 4)))
+    assert empty[0].shape == (0, 29)
