@@ -133,6 +133,12 @@ def provenance(tool: str) -> Dict[str, Any]:
     }
 
 
+def protocol(args: argparse.Namespace, **extra: Any) -> Dict[str, Any]:
+    """The record's ``protocol``: the options of :func:`parser`, and ``extra``."""
+    keys = ("steps", "warmup", "resets", "repeats", "seed")
+    return {**{k: getattr(args, k) for k in keys}, **extra}
+
+
 def finish(record: Dict[str, Any], out: Optional[str]) -> None:
     """Adds the load after the run and writes the record (``out``, or stdout)."""
     record["load_after"] = load()

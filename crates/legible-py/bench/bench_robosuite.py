@@ -118,13 +118,7 @@ def main() -> None:
         reset_ms.append(1e3 * bc.time_resets(env.reset, args.resets))
     env.close()
 
-    record["protocol"] = {
-        "steps": args.steps,
-        "warmup": args.warmup,
-        "resets": args.resets,
-        "repeats": args.repeats,
-        "seed": args.seed,
-    }
+    record["protocol"] = bc.protocol(args)
     record["repeats"] = {
         "steps_per_s": steps_per_s,
         "reset_ms": reset_ms,

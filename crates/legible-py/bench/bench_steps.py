@@ -221,15 +221,7 @@ def main() -> None:
     record["versions"] = {"legible": legible.__version__, "gymnasium": gymnasium.__version__}
     record["legible_module"] = os.path.dirname(legible.__file__)
     record["git"] = git_commit(os.path.dirname(os.path.abspath(__file__)))
-    record["protocol"] = {
-        "steps": args.steps,
-        "warmup": args.warmup,
-        "resets": args.resets,
-        "repeats": args.repeats,
-        "seed": args.seed,
-        "num_envs": N_ENVS,
-        "vector_calls": args.vector_calls,
-    }
+    record["protocol"] = bc.protocol(args, num_envs=N_ENVS, vector_calls=args.vector_calls)
 
     results: Dict[str, Any] = {}
     for case in cases:

@@ -48,3 +48,24 @@ def test_bc_torch(tmp_path):
     out2 = run("bc_torch.py", "--demos", str(demos), "--epochs", "1", "--rollouts", "1",
                "--quiet")
     assert "made" not in out2 and "| goal-conditioned BC" in out2
+
+
+def test_bench_steps_and_report(tmp_path):
+    """The step-rate harness of bench/ (its record and report.py's table), at a smoke size: the
+    figures in docs/PERFORMANCE.md come from full runs of these scripts."""
+    import json
+
+    bench = EXAMPLES.parent / "bench"
+    rec = tmp_path / "python_smoke_legible_run1.json"
+    subprocess.run([sys.executable, str(bench / "bench_steps.py"), "--steps", "60", "--warmup",
+                    "5", "--resets", "2", "--repeats", "1", "--vector-calls", "5", "--out",
+                    str(rec)], cwd=bench, capture_output=True, text=True, timeout=300, check=True)
+    r = json.loads(rec.read_text())
+    assert set(r["results"]) == {"one_env", "make", "native", "rust_loop", "vector_t1", "vector_t2"}
+    assert r["protocol"]["steps"] == 60 and r["protocol"]["vector_calls"] == 5
+    assert all(v["median"]["steps_per_s"] > 0 for v in r["results"].values())
+    assert r["single_env_physics"]["steps"] == 60 and r["cpu"]["model_name"]
+    out = subprocess.run([sys.executable, str(bench / "report.py"), str(tmp_path / "python_smoke")],
+                         capture_output=True, text=True, timeout=60, check=True).stdout
+    assert "| legible run_actions (the same episodes, loop in Rust), steps/s |" in out
+    assert "| robosuite Lift (OSC_POSITION), steps/s | — |" in out
