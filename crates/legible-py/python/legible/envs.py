@@ -168,7 +168,77 @@ def _spaces(
     return spaces.Dict(parts), flat
 
 
-class TwoBlock(gymnasium.Env):
+def _no_render(render_mode: Optional[str]) -> None:
+    """These environments draw nothing: ``render_mode`` must be ``None``."""
+    if render_mode is not None:
+        raise _native.LegibleError(
+            f"invalid `render_mode` = {render_mode!r}: this environment does not render"
+        )
+
+
+def _obs_dtype(obs_dtype: Any) -> np.dtype:
+    """The observations' dtype: float64 (the Rust values) or float32 (cast)."""
+    dtype = np.dtype(obs_dtype)
+    if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+        raise _native.LegibleError(f"invalid `obs_dtype` = {obs_dtype!r}: float64 or float32")
+    return dtype
+
+
+class _RustEnv(gymnasium.Env):
+    """What :class:`TwoBlock` and :class:`ButtonPress` share: a Rust step environment
+    (``self._env``) on flat float64 observations, given as a dict by ``self.layout`` or flat,
+    and seeded as ``reset`` documents."""
+
+    _env: Any
+    _dtype: np.dtype
+    flat: bool
+    layout: List[Tuple[str, int, int]]
+
+    @property
+    def native(self) -> Any:
+        """The Rust environment underneath (flat arrays, no Gymnasium checks)."""
+        return self._env
+
+    @property
+    def config(self) -> Dict[str, Any]:
+        """The Rust config the environment runs with, as a dict."""
+        return json.loads(self._env.config_json)
+
+    def _obs(self, flat: np.ndarray) -> Union[np.ndarray, Dict[str, np.ndarray]]:
+        if self._dtype != np.float64:
+            flat = flat.astype(self._dtype)
+        if self.flat:
+            return flat
+        return {k: flat[a:b] for k, a, b in self.layout}
+
+    def _reset_native(self, seed: Optional[int]) -> Tuple[np.ndarray, int]:
+        """``(flat obs, the Rust seed)``: ``seed`` itself, or drawn from ``np_random`` (seeded
+        with 0 if the environment was never seeded, so runs repeat)."""
+        if seed is not None:
+            # Rust first: a seed out of 0..2**64 is its ValueError, with nothing changed.
+            flat = self._env.reset(seed)
+            super().reset(seed=int(seed))
+            return flat, int(seed)
+        super().reset(seed=0 if self._np_random is None else None)
+        rust_seed = int(self.np_random.integers(2**63))
+        return self._env.reset(rust_seed), rust_seed
+
+    def _step_native(self, action: Any) -> Tuple[Any, float, bool, bool, Dict[str, Any]]:
+        flat, reward, terminated, truncated, info = self._env.step(
+            np.asarray(action, dtype=np.float64)
+        )
+        return self._obs(flat), reward, terminated, truncated, info
+
+    def render(self) -> None:
+        """No rendering (``render_mode`` is ``None``)."""
+        return None
+
+    def close(self) -> None:
+        """Nothing to release (idempotent)."""
+        self._closed = True
+
+
+class TwoBlock(_RustEnv):
     """The GLMM two-block pick task (GLMM §5.1) as a Gymnasium environment, stepped in Rust.
 
     A Panda (or any 7-DOF arm with a two-finger gripper from a URDF) on a table in front of
@@ -230,10 +300,7 @@ class TwoBlock(gymnasium.Env):
         obs_dtype: Any = np.float64,
         render_mode: Optional[str] = None,
     ) -> None:
-        if render_mode is not None:
-            raise _native.LegibleError(
-                f"invalid `render_mode` = {render_mode!r}: this environment does not render"
-            )
+        _no_render(render_mode)
         overlay = make_overlay(
             robot_urdf=robot_urdf,
             urdf_options=urdf_options,
@@ -248,11 +315,7 @@ class TwoBlock(gymnasium.Env):
             yaw_noise=yaw_noise,
             config=config,
         )
-        self._dtype = np.dtype(obs_dtype)
-        if self._dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
-            raise _native.LegibleError(
-                f"invalid `obs_dtype` = {obs_dtype!r}: float64 or float32"
-            )
+        self._dtype = _obs_dtype(obs_dtype)
         self._env = _native.TwoBlockEnv(n_cubes, overlay)
         self.render_mode = None
         self.flat = bool(flat)
@@ -265,26 +328,9 @@ class TwoBlock(gymnasium.Env):
         self._closed = False
 
     @property
-    def native(self) -> "_native.TwoBlockEnv":
-        """The Rust environment underneath (flat arrays, no Gymnasium checks)."""
-        return self._env
-
-    @property
-    def config(self) -> Dict[str, Any]:
-        """The ``TwoBlockConfig`` the environment runs with, as a dict."""
-        return json.loads(self._env.config_json)
-
-    @property
     def cube_start_positions(self) -> np.ndarray:
         """The cube centres at the last reset, ``(n_cubes, 3)``: the goals of Eq. 8."""
         return self._env.cube_start_positions
-
-    def _obs(self, flat: np.ndarray) -> Union[np.ndarray, Dict[str, np.ndarray]]:
-        if self._dtype != np.float64:
-            flat = flat.astype(self._dtype)
-        if self.flat:
-            return flat
-        return {k: flat[a:b] for k, a, b in self.layout}
 
     def reset(
         self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
@@ -296,15 +342,7 @@ class TwoBlock(gymnasium.Env):
         Returns:
             ``(obs, info)``, ``info = {"seed": the Rust seed, "cube_start": (n_cubes, 3)}``.
         """
-        if seed is not None:
-            # Rust first: a seed out of 0..2**64 is its ValueError, with nothing changed.
-            flat = self._env.reset(seed)
-            rust_seed = int(seed)
-            super().reset(seed=rust_seed)
-        else:
-            super().reset(seed=0 if self._np_random is None else None)
-            rust_seed = int(self.np_random.integers(2**63))
-            flat = self._env.reset(rust_seed)
+        flat, rust_seed = self._reset_native(seed)
         return self._obs(flat), {"seed": rust_seed, "cube_start": self._env.cube_start_positions}
 
     def step(self, action: Any) -> Tuple[Any, float, bool, bool, Dict[str, Any]]:
@@ -316,18 +354,7 @@ class TwoBlock(gymnasium.Env):
         Raises:
             ValueError: not 4 numbers, or a NaN/inf entry (the environment is unchanged).
         """
-        flat, reward, terminated, truncated, info = self._env.step(
-            np.asarray(action, dtype=np.float64)
-        )
-        return self._obs(flat), reward, terminated, truncated, info
-
-    def render(self) -> None:
-        """No rendering (``render_mode`` is ``None``)."""
-        return None
-
-    def close(self) -> None:
-        """Nothing to release (idempotent)."""
-        self._closed = True
+        return self._step_native(action)
 
 
 class TwoBlockVectorEnv(VectorEnv):
@@ -382,10 +409,7 @@ class TwoBlockVectorEnv(VectorEnv):
         render_mode: Optional[str] = None,
         **kwargs: Any,
     ) -> None:
-        if render_mode is not None:
-            raise _native.LegibleError(
-                f"invalid `render_mode` = {render_mode!r}: this environment does not render"
-            )
+        _no_render(render_mode)
         try:
             mode = AutoresetMode(autoreset_mode)
         except ValueError:
@@ -396,11 +420,7 @@ class TwoBlockVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         overlay = make_overlay(**kwargs)
-        self._dtype = np.dtype(obs_dtype)
-        if self._dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
-            raise _native.LegibleError(
-                f"invalid `obs_dtype` = {obs_dtype!r}: float64 or float32"
-            )
+        self._dtype = _obs_dtype(obs_dtype)
         self._vec = _native.TwoBlockVecEnv(
             n_cubes, overlay, num_envs, num_threads, _NATIVE_MODES[mode]
         )
@@ -523,7 +543,7 @@ _NATIVE_MODES = {
 _BUTTONS = {"red": "Red", "yellow": "Yellow"}
 
 
-class ButtonPress(gymnasium.Env):
+class ButtonPress(_RustEnv):
     """Busch et al.'s button scene (§3.1.1) as a Gymnasium environment, stepped in Rust
     (``glmm_sim::ButtonPressEnv``, bit for bit).
 
@@ -569,10 +589,7 @@ class ButtonPress(gymnasium.Env):
         obs_dtype: Any = np.float64,
         render_mode: Optional[str] = None,
     ) -> None:
-        if render_mode is not None:
-            raise _native.LegibleError(
-                f"invalid `render_mode` = {render_mode!r}: this environment does not render"
-            )
+        _no_render(render_mode)
         if target is not None and target not in _BUTTONS:
             raise _native.LegibleError(f"invalid `target` = {target!r}: one of red, yellow")
         robot = make_overlay(robot_urdf=robot_urdf, urdf_options=urdf_options,
@@ -594,11 +611,7 @@ class ButtonPress(gymnasium.Env):
             overlay = json.dumps(o, allow_nan=False) if o else None
         except (TypeError, ValueError) as e:
             raise _native.LegibleError(f"invalid config overlay: {e}") from None
-        self._dtype = np.dtype(obs_dtype)
-        if self._dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
-            raise _native.LegibleError(
-                f"invalid `obs_dtype` = {obs_dtype!r}: float64 or float32"
-            )
+        self._dtype = _obs_dtype(obs_dtype)
         self._env = _native.ButtonPressEnv(overlay)
         self.render_mode = None
         self.flat = bool(flat)
@@ -624,26 +637,9 @@ class ButtonPress(gymnasium.Env):
         self.observation_space = flat_space if self.flat else dict_space
         self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float64)
 
-    @property
-    def native(self) -> "_native.ButtonPressEnv":
-        """The Rust environment underneath."""
-        return self._env
-
-    @property
-    def config(self) -> Dict[str, Any]:
-        """The ``ButtonPressConfig`` the environment runs with, as a dict."""
-        return json.loads(self._env.config_json)
-
     def path(self) -> Tuple[np.ndarray, np.ndarray]:
         """This episode's TCP path ``(n, 3)`` (the reset position first) and times ``(n,)``."""
         return self._env.path()
-
-    def _obs(self, flat: np.ndarray) -> Union[np.ndarray, Dict[str, np.ndarray]]:
-        if self._dtype != np.float64:
-            flat = flat.astype(self._dtype)
-        if self.flat:
-            return flat
-        return {k: flat[a:b] for k, a, b in self.layout}
 
     def reset(
         self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
@@ -653,14 +649,7 @@ class ButtonPress(gymnasium.Env):
         Returns:
             ``(obs, info)``, ``info = {"seed": the Rust seed, "target": 0 red | 1 yellow}``.
         """
-        if seed is not None:
-            flat = self._env.reset(seed)
-            rust_seed = int(seed)
-            super().reset(seed=rust_seed)
-        else:
-            super().reset(seed=0 if self._np_random is None else None)
-            rust_seed = int(self.np_random.integers(2**63))
-            flat = self._env.reset(rust_seed)
+        flat, rust_seed = self._reset_native(seed)
         return self._obs(flat), {"seed": rust_seed, "target": self._env.target}
 
     def step(self, action: Any) -> Tuple[Any, float, bool, bool, Dict[str, Any]]:
@@ -669,17 +658,7 @@ class ButtonPress(gymnasium.Env):
         Raises:
             ValueError: not 3 numbers, or a NaN/inf entry (the environment is unchanged).
         """
-        flat, reward, terminated, truncated, info = self._env.step(
-            np.asarray(action, dtype=np.float64)
-        )
-        return self._obs(flat), reward, terminated, truncated, info
-
-    def render(self) -> None:
-        """No rendering (``render_mode`` is ``None``)."""
-        return None
-
-    def close(self) -> None:
-        """Nothing to release (idempotent)."""
+        return self._step_native(action)
 
 
 class ButtonScene:
