@@ -313,16 +313,7 @@ fn python_fixture_is_current() {
     let text = serde_json::to_string_pretty(&fixture).unwrap() + "\n";
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../legible-py/tests/fixtures/glmm_metrics.json");
-    if std::env::var_os("LEGIBLE_BLESS").is_some_and(|v| v == "1") {
-        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-        std::fs::write(&path, &text).unwrap();
-        return;
+    if let Err(e) = study_kit::golden::check(&path, &text, "glmm-metrics") {
+        panic!("{e}");
     }
-    let on_disk = std::fs::read_to_string(&path).unwrap_or_default();
-    assert!(
-        on_disk == text,
-        "{} is missing or stale (glmm-metrics' numbers or this test changed): run with \
-         LEGIBLE_BLESS=1 to regenerate, and check the diff",
-        path.display()
-    );
 }

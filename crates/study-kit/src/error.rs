@@ -17,6 +17,18 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// A golden file ([`crate::golden::check`]) is missing, unreadable or not the expected text.
+    #[error(
+        "{} is missing or stale ({producer}'s numbers or the test that writes it changed): run \
+         with LEGIBLE_BLESS=1 to regenerate, and check the diff",
+        file.display()
+    )]
+    GoldenStale {
+        /// The golden file.
+        file: PathBuf,
+        /// What computes its text (a crate).
+        producer: String,
+    },
     /// A value could not be serialised as JSON.
     #[error("{}: JSON: {source}", file.display())]
     Json {

@@ -4,6 +4,7 @@
 
 mod error;
 pub mod fs;
+pub mod golden;
 pub mod pool;
 #[cfg(feature = "progress")]
 pub mod progress;
