@@ -4,7 +4,10 @@
 //! `env_step_contact_mesh`, `…_vhacd` with convex decompositions) and with the stricter grasp
 //! and table rules (`…_strict`); issue 30: `env_step_n5` and `env_step_contact_n5`, the same
 //! with five cubes in a row; issue 32: `env_batch_step_16`, one step of a `TwoBlockBatch` of 16
-//! (random actions, NEXT_STEP autoreset; sequential, so ≈ 16 × `env_step`).
+//! (random actions, NEXT_STEP autoreset; sequential, so ≈ 16 × `env_step`), and
+//! `env_batch_step_16_rayon2`, the same batch in 4 chunks on a rayon pool of 2 threads, as
+//! `legible.envs.TwoBlockVectorEnv(16, num_threads=2)` steps it (the thread scaling without
+//! Python).
 //! Peer figures (robosuite 1.5.2 Lift, OSC_POSITION): 169 steps/s, soft reset 1.55 ms.
 //! Targets: ≥ 17 000 steps/s and reset ≤ 50 µs.
 //!
@@ -12,6 +15,8 @@
 
 use std::hint::black_box;
 use std::path::Path;
+
+use rayon::prelude::*;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glmm_sim::{BatchOut, TwoBlockBatch, obs_dim};
@@ -192,39 +197,51 @@ fn fk(c: &mut Criterion) {
 }
 
 /// Issue 32: one step of 16 environments in a batch (random actions as in `env_step`, autoreset
-/// by the batch), into buffers allocated once.
+/// by the batch), into buffers allocated once: sequential, and on a rayon pool of 2 threads in
+/// 4 chunks (the Python vector env's split). Each bench starts from the same seeds and action
+/// stream.
 fn env_batch_step(c: &mut Criterion) {
     let n = 16;
-    let mut batch = TwoBlockBatch::new(TwoBlockConfig::default(), n).unwrap();
-    let d = obs_dim(2);
-    let mut obs = vec![0.0; n * d];
-    let (mut reward, mut terminated, mut truncated, mut success) =
-        (vec![0.0; n], vec![false; n], vec![false; n], vec![false; n]);
-    let seeds: Vec<u64> = (0..n as u64).collect();
-    batch.reset(&seeds, &mut obs).unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut actions = vec![0.0; n * 4];
-    c.bench_function("env_batch_step_16", |b| {
-        b.iter(|| {
-            for a in actions.iter_mut() {
-                *a = rng.random_range(-1.0..1.0);
-            }
-            batch
-                .step(
-                    black_box(&actions),
-                    BatchOut {
-                        obs: &mut obs,
-                        reward: &mut reward,
-                        terminated: &mut terminated,
-                        truncated: &mut truncated,
-                        success: &mut success,
-                        final_obs: None,
-                    },
-                )
-                .unwrap();
-            black_box(obs[0])
-        })
-    });
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    for (name, threads) in [("env_batch_step_16", 1), ("env_batch_step_16_rayon2", 2)] {
+        let mut batch = TwoBlockBatch::new(TwoBlockConfig::default(), n).unwrap();
+        let d = obs_dim(2);
+        let mut obs = vec![0.0; n * d];
+        let (mut reward, mut terminated, mut truncated, mut success) =
+            (vec![0.0; n], vec![false; n], vec![false; n], vec![false; n]);
+        let seeds: Vec<u64> = (0..n as u64).collect();
+        batch.reset(&seeds, &mut obs).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut actions = vec![0.0; n * 4];
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                for a in actions.iter_mut() {
+                    *a = rng.random_range(-1.0..1.0);
+                }
+                let out = BatchOut {
+                    obs: &mut obs,
+                    reward: &mut reward,
+                    terminated: &mut terminated,
+                    truncated: &mut truncated,
+                    success: &mut success,
+                    final_obs: None,
+                };
+                if threads == 1 {
+                    batch.step(black_box(&actions), out).unwrap();
+                } else {
+                    let chunks: Vec<_> = batch
+                        .step_chunks(black_box(&actions), out, n.div_ceil(2 * threads))
+                        .unwrap()
+                        .collect();
+                    pool.install(|| chunks.into_par_iter().for_each(|c| c.run()));
+                }
+                black_box(obs[0])
+            })
+        });
+    }
 }
 
 fn ik(c: &mut Criterion) {
