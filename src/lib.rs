@@ -19,7 +19,7 @@
 //!
 //! | layer | crates |
 //! |---|---|
-//! | maths and plumbing | [`dmp`], [`viapoint`], [`glmm_metrics`], [`stats`], [`study_kit`], [`kernels`] |
+//! | maths and plumbing | [`dmp`], [`viapoint`], [`glmm_metrics`], [`stats`], [`study_kit`], [`kernels`], [`lockstep`] |
 //! | simulator, optimiser, models, data | [`glmm_sim`], [`pibb`], [`glmm_models`], [`robomimic`] |
 //! | figures, demonstrations, replays | [`figures`], [`demonstrator`], [`replay`] |
 //! | the studies | [`busch_study`], [`glmm_study`] |
@@ -50,6 +50,7 @@ pub use kernels;
 pub use legible_figures as figures;
 pub use legible_replay as replay;
 pub use legible_stats as stats;
+pub use lockstep;
 pub use pibb;
 pub use robomimic;
 pub use study_kit;

@@ -5,9 +5,10 @@
 //! and table rules (`…_strict`); issue 30: `env_step_n5` and `env_step_contact_n5`, the same
 //! with five cubes in a row; issue 32: `env_batch_step_16`, one step of a `TwoBlockBatch` of 16
 //! (random actions, NEXT_STEP autoreset; sequential, so ≈ 16 × `env_step`), and
-//! `env_batch_step_16_rayon2`, the same batch in 4 chunks on a rayon pool of 2 threads, as
-//! `legible.envs.TwoBlockVectorEnv(16, num_threads=2)` steps it (the thread scaling without
-//! Python).
+//! `env_batch_step_16_pool2`, the same batch on a `lockstep::Pool` of 2 threads, one environment
+//! per item, as `legible.envs.TwoBlockVectorEnv(16, num_threads=2)` steps it (the thread
+//! scaling without Python), and `env_batch_step_16_rayon2`, the old split it replaced (4 chunks
+//! on a rayon pool of 2 threads), kept as its same-session peer.
 //! Peer figures (robosuite 1.5.2 Lift, OSC_POSITION): 169 steps/s, soft reset 1.55 ms.
 //! Targets: ≥ 17 000 steps/s and reset ≤ 50 µs.
 //!
@@ -15,11 +16,12 @@
 
 use std::hint::black_box;
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use glmm_sim::{BatchOut, TwoBlockBatch, obs_dim};
+use glmm_sim::{BatchChunk, TwoBlockBatch};
 use glmm_sim::{
     Cube, CubeLayout, GraspConfig, GraspRule, MeshColliders, Placement, RobotConfig, TableContact,
     TableContactConfig, TwoBlockConfig, TwoBlockEnv, UrdfLoadOptions, VisualMeshes,
@@ -196,49 +198,67 @@ fn fk(c: &mut Criterion) {
     });
 }
 
-/// Issue 32: one step of 16 environments in a batch (random actions as in `env_step`, autoreset
-/// by the batch), into buffers allocated once: sequential, and on a rayon pool of 2 threads in
-/// 4 chunks (the Python vector env's split). Each bench starts from the same seeds and action
-/// stream.
+/// Issue 32: one step of 16 environments in a batch (random actions as in `env_step`), into
+/// buffers allocated once: sequential; on a `lockstep::Pool` of 2 threads, one environment per
+/// item (the Python vector env's split); and, the old split, on a rayon pool of 2 threads in 4
+/// chunks. The three do the same work: one episode (the horizon, 400 steps) of one fixed action
+/// table from seeds 0..16, over and over, the reset between two episodes not timed; so an
+/// iteration of one bench is an iteration of the others, whichever phase of the episode
+/// criterion's sample counts end in.
 fn env_batch_step(c: &mut Criterion) {
     let n = 16;
-    let pool = rayon::ThreadPoolBuilder::new()
+    let cfg = TwoBlockConfig::default();
+    let horizon = cfg.horizon;
+    let rayon_pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
-    for (name, threads) in [("env_batch_step_16", 1), ("env_batch_step_16_rayon2", 2)] {
-        let mut batch = TwoBlockBatch::new(TwoBlockConfig::default(), n).unwrap();
-        let d = obs_dim(2);
-        let mut obs = vec![0.0; n * d];
-        let (mut reward, mut terminated, mut truncated, mut success) =
-            (vec![0.0; n], vec![false; n], vec![false; n], vec![false; n]);
-        let seeds: Vec<u64> = (0..n as u64).collect();
-        batch.reset(&seeds, &mut obs).unwrap();
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut actions = vec![0.0; n * 4];
+    let pool = lockstep::Pool::new(2).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let table: Vec<f64> = (0..horizon * n * 4)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let seeds: Vec<u64> = (0..n as u64).collect();
+    for (name, split) in [
+        ("env_batch_step_16", "sequential"),
+        ("env_batch_step_16_pool2", "lockstep"),
+        ("env_batch_step_16_rayon2", "rayon"),
+    ] {
+        let mut batch = TwoBlockBatch::new(cfg.clone(), n).unwrap();
+        let mut bufs = batch.buffers();
+        let mut k = 0;
         c.bench_function(name, |b| {
-            b.iter(|| {
-                for a in actions.iter_mut() {
-                    *a = rng.random_range(-1.0..1.0);
+            b.iter_custom(|iters| {
+                let mut took = Duration::ZERO;
+                for _ in 0..iters {
+                    if k % horizon == 0 {
+                        batch.reset(&seeds, &mut bufs.obs).unwrap();
+                    }
+                    let actions = &table[(k % horizon) * n * 4..][..n * 4];
+                    k += 1;
+                    let out = bufs.out();
+                    let start = Instant::now();
+                    match split {
+                        "sequential" => batch.step(black_box(actions), out).unwrap(),
+                        "lockstep" => {
+                            let mut chunks: Vec<_> = batch
+                                .step_chunks(black_box(actions), out, 1)
+                                .unwrap()
+                                .collect();
+                            pool.for_each(&mut chunks, BatchChunk::run);
+                        }
+                        _ => {
+                            let chunks: Vec<_> = batch
+                                .step_chunks(black_box(actions), out, n.div_ceil(4))
+                                .unwrap()
+                                .collect();
+                            rayon_pool.install(|| chunks.into_par_iter().for_each(|mut c| c.run()));
+                        }
+                    }
+                    took += start.elapsed();
+                    black_box(bufs.obs[0]);
                 }
-                let out = BatchOut {
-                    obs: &mut obs,
-                    reward: &mut reward,
-                    terminated: &mut terminated,
-                    truncated: &mut truncated,
-                    success: &mut success,
-                    final_obs: None,
-                };
-                if threads == 1 {
-                    batch.step(black_box(&actions), out).unwrap();
-                } else {
-                    let chunks: Vec<_> = batch
-                        .step_chunks(black_box(&actions), out, n.div_ceil(2 * threads))
-                        .unwrap()
-                        .collect();
-                    pool.install(|| chunks.into_par_iter().for_each(|c| c.run()));
-                }
-                black_box(obs[0])
+                took
             })
         });
     }

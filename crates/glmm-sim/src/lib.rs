@@ -47,7 +47,9 @@ pub use robot::{Robot, RobotConfig, RobotSource};
 pub use robot_description::ResolvedMesh;
 pub use robot_description::{BUNDLED_ORIGIN, MAX_URDF_BYTES, MAX_URDF_DEPTH, PANDA_URDF};
 pub use robot_description::{RobotDescription, UrdfLoadOptions, VisualMeshes};
-pub use two_block::{Autoreset, BatchChunk, BatchOut, TwoBlockBatch, autoreset_seeds};
+pub use two_block::{
+    Autoreset, BatchBuffers, BatchChunk, BatchOut, TwoBlockBatch, autoreset_seeds,
+};
 pub use two_block::{CubeLayout, Placement};
 pub use two_block::{
     EnvState, FailureReason, GraspConfig, GraspRule, Held, StepInfo, StepResult, TableContact,

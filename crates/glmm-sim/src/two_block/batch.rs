@@ -113,8 +113,9 @@ impl Slot {
 }
 
 /// Where [`TwoBlockBatch::step`] writes, one row per environment: `obs` is `n × obs_dim`
-/// (row-major, [`crate::obs_layout`] order), the others have `n` entries each.
-#[derive(Debug)]
+/// (row-major, [`crate::obs_layout`] order), the others have `n` entries each. `Default` is the
+/// output of no environment (every slice empty).
+#[derive(Debug, Default)]
 pub struct BatchOut<'a> {
     /// Observations after the step, `n × obs_dim`, row-major.
     pub obs: &'a mut [f64],
@@ -200,9 +201,61 @@ impl<'a> BatchOut<'a> {
     }
 }
 
+/// Owned output buffers of one batch step and their [`BatchOut`] view, so a caller does not
+/// have to hold six vectors ([`TwoBlockBatch::buffers`] sizes them for a batch). `final_obs` is
+/// `n × obs_dim` NaNs when asked for (required by [`Autoreset::SameStep`]), else empty, and
+/// [`Self::out`] then passes no `final_obs`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BatchBuffers {
+    /// `n × obs_dim` observations, row-major.
+    pub obs: Vec<f64>,
+    /// `n` rewards.
+    pub reward: Vec<f64>,
+    /// `n` terminated flags.
+    pub terminated: Vec<bool>,
+    /// `n` truncated flags.
+    pub truncated: Vec<bool>,
+    /// `n` success flags.
+    pub success: Vec<bool>,
+    /// `n × obs_dim` last observations (NaN until written), or empty.
+    pub final_obs: Vec<f64>,
+}
+
+impl BatchBuffers {
+    /// Buffers for `n` environments of `obs_dim`, with `final_obs` rows when `final_obs`.
+    pub fn new(n: usize, obs_dim: usize, final_obs: bool) -> Self {
+        Self {
+            obs: vec![0.0; n * obs_dim],
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            success: vec![false; n],
+            final_obs: if final_obs {
+                vec![f64::NAN; n * obs_dim]
+            } else {
+                Vec::new()
+            },
+        }
+    }
+
+    /// The view a step writes into.
+    pub fn out(&mut self) -> BatchOut<'_> {
+        BatchOut {
+            obs: &mut self.obs,
+            reward: &mut self.reward,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            success: &mut self.success,
+            final_obs: (!self.final_obs.is_empty()).then_some(&mut self.final_obs[..]),
+        }
+    }
+}
+
 /// A contiguous run of a batch's environments with their actions and output rows, from
-/// [`TwoBlockBatch::step_chunks`]: [`Self::run`] steps them. Chunks share nothing, so they may
-/// run on different threads in any order with the same result.
+/// [`TwoBlockBatch::step_chunks`]: [`Self::run`] steps them, once. Chunks share nothing, so they
+/// may run on different threads in any order with the same result; `run` takes `&mut self`, so a
+/// pool that hands out `&mut` items (`lockstep::Pool::for_each(&mut chunks, BatchChunk::run)`)
+/// or one that moves them (rayon's `into_par_iter().for_each(|mut c| c.run())`) both work.
 #[derive(Debug)]
 pub struct BatchChunk<'a> {
     slots: &'a mut [Slot],
@@ -213,21 +266,25 @@ pub struct BatchChunk<'a> {
 }
 
 impl BatchChunk<'_> {
-    /// The number of environments in the chunk.
+    /// The number of environments the chunk still steps (0 once it ran).
     pub fn len(&self) -> usize {
         self.slots.len()
     }
 
-    /// `true` when the chunk has no environment (never, for a chunk of `step_chunks`).
+    /// `true` when the chunk has no environment left to step: once it ran (a chunk of
+    /// `step_chunks` starts with at least one).
     pub fn is_empty(&self) -> bool {
         self.slots.is_empty()
     }
 
-    /// Steps the chunk's environments in order (cannot fail: the actions were checked).
-    pub fn run(self) {
+    /// Steps the chunk's environments in order (cannot fail: the actions were checked) and
+    /// gives them up: a second call steps nothing.
+    pub fn run(&mut self) {
         let d = self.obs_dim;
-        let mut out = self.out;
-        for (slot, a) in self.slots.iter_mut().zip(self.actions) {
+        let mut out = std::mem::take(&mut self.out);
+        let slots = std::mem::take(&mut self.slots);
+        let actions = std::mem::take(&mut self.actions);
+        for (slot, a) in slots.iter_mut().zip(actions) {
             let (row, rest) = out.split_at(1, d);
             slot.step(a, self.mode, row);
             out = rest;
@@ -317,6 +374,16 @@ impl TwoBlockBatch {
         self.slots.len()
     }
 
+    /// Output buffers for a step of this batch (with `final_obs` rows in
+    /// [`Autoreset::SameStep`]).
+    pub fn buffers(&self) -> BatchBuffers {
+        BatchBuffers::new(
+            self.len(),
+            self.obs_dim,
+            self.autoreset == Autoreset::SameStep,
+        )
+    }
+
     /// Always `false`: a batch has at least one environment.
     pub fn is_empty(&self) -> bool {
         self.slots.is_empty()
@@ -386,7 +453,7 @@ impl TwoBlockBatch {
     /// no environment changed.
     pub fn step(&mut self, actions: &[f64], out: BatchOut<'_>) -> Result<()> {
         let n = self.slots.len();
-        for chunk in self.step_chunks(actions, out, n)? {
+        for mut chunk in self.step_chunks(actions, out, n)? {
             chunk.run();
         }
         Ok(())
@@ -463,40 +530,6 @@ mod tests {
     use super::*;
     use crate::two_block::TableContact;
 
-    /// Output buffers of `n` envs of dimension `d`.
-    struct Bufs {
-        obs: Vec<f64>,
-        reward: Vec<f64>,
-        terminated: Vec<bool>,
-        truncated: Vec<bool>,
-        success: Vec<bool>,
-        final_obs: Vec<f64>,
-    }
-
-    impl Bufs {
-        fn new(n: usize, d: usize) -> Self {
-            Self {
-                obs: vec![0.0; n * d],
-                reward: vec![0.0; n],
-                terminated: vec![false; n],
-                truncated: vec![false; n],
-                success: vec![false; n],
-                final_obs: vec![f64::NAN; n * d],
-            }
-        }
-
-        fn out(&mut self) -> BatchOut<'_> {
-            BatchOut {
-                obs: &mut self.obs,
-                reward: &mut self.reward,
-                terminated: &mut self.terminated,
-                truncated: &mut self.truncated,
-                success: &mut self.success,
-                final_obs: Some(&mut self.final_obs),
-            }
-        }
-    }
-
     fn bits(v: &[f64]) -> Vec<u64> {
         v.iter().map(|x| x.to_bits()).collect()
     }
@@ -529,7 +562,7 @@ mod tests {
             .collect();
         let seeds: Vec<u64> = (0..n as u64).map(|i| 100 + i).collect();
         let mut streams: Vec<_> = seeds.iter().map(|&s| autoreset_seeds(s)).collect();
-        let mut b = Bufs::new(n, d);
+        let mut b = BatchBuffers::new(n, d, true);
         batch.reset(&seeds, &mut b.obs).unwrap();
         for (i, e) in singles.iter_mut().enumerate() {
             assert_eq!(
@@ -561,7 +594,7 @@ mod tests {
             }
             let actions: Vec<f64> = (0..n * 4).map(|_| rng.random_range(-1.2..1.2)).collect();
             b.final_obs.fill(f64::NAN);
-            for c in batch.step_chunks(&actions, b.out(), chunk).unwrap() {
+            for mut c in batch.step_chunks(&actions, b.out(), chunk).unwrap() {
                 c.run();
             }
             for i in 0..n {
@@ -614,6 +647,30 @@ mod tests {
             }
         }
         assert!(resets >= n, "{resets} resets");
+    }
+
+    /// `run` takes `&mut self` (a pool may hand out `&mut` chunks) and steps a chunk once: the
+    /// second call steps nothing and writes nothing.
+    #[test]
+    fn a_chunk_runs_once() {
+        let mut batch = TwoBlockBatch::new(short(2), 3).unwrap();
+        let d = batch.obs_dim();
+        let mut b = BatchBuffers::new(3, d, true);
+        batch.reset(&[0, 1, 2], &mut b.obs).unwrap();
+        let mut chunks: Vec<_> = batch.step_chunks(&[0.1; 12], b.out(), 2).unwrap().collect();
+        assert_eq!(
+            chunks.iter().map(BatchChunk::len).collect::<Vec<_>>(),
+            [2, 1]
+        );
+        for c in &mut chunks {
+            c.run();
+            assert!(c.is_empty());
+            c.run();
+        }
+        drop(chunks);
+        for i in 0..3 {
+            assert_eq!(batch.env(i).unwrap().steps_taken(), 1, "env {i}");
+        }
     }
 
     /// A caller may move the batch, and its chunks, to other threads.
@@ -673,7 +730,7 @@ mod tests {
         let mut batch = TwoBlockBatch::new(cfg.clone(), 2)
             .unwrap()
             .with_autoreset(Autoreset::Disabled);
-        let mut b = Bufs::new(2, d);
+        let mut b = BatchBuffers::new(2, d, true);
         batch.reset(&[1, 2], &mut b.obs).unwrap();
         let a = [0.0; 8];
         for _ in 0..cfg.horizon {
@@ -722,7 +779,7 @@ mod tests {
         assert_eq!(cfg.table_contact.mode, TableContact::EndEpisode);
         let mut batch = TwoBlockBatch::new(cfg.clone(), 2).unwrap();
         let d = batch.obs_dim();
-        let mut b = Bufs::new(2, d);
+        let mut b = BatchBuffers::new(2, d, true);
         batch.reset(&[1, 2], &mut b.obs).unwrap();
         let down = [0.0, 0.0, -1.0, 1.0].repeat(2);
         let mut ended = None;
@@ -755,7 +812,7 @@ mod tests {
         ));
         let mut batch = TwoBlockBatch::new(TwoBlockConfig::default(), 2).unwrap();
         let d = batch.obs_dim();
-        let mut b = Bufs::new(2, d);
+        let mut b = BatchBuffers::new(2, d, true);
         assert!(matches!(
             batch.reset(&[1], &mut b.obs),
             Err(Error::WrongLength {
@@ -809,7 +866,7 @@ mod tests {
     fn reset_masked_resets_only_the_masked_envs() {
         let mut batch = TwoBlockBatch::new(TwoBlockConfig::default(), 2).unwrap();
         let d = batch.obs_dim();
-        let mut b = Bufs::new(2, d);
+        let mut b = BatchBuffers::new(2, d, true);
         batch.reset(&[1, 2], &mut b.obs).unwrap();
         batch.step(&[0.5; 8], b.out()).unwrap();
         let kept = b.obs[d..].to_vec();

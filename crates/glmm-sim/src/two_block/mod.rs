@@ -34,7 +34,7 @@ mod state;
 mod step;
 mod table_contact;
 
-pub use batch::{Autoreset, BatchChunk, BatchOut, TwoBlockBatch, autoreset_seeds};
+pub use batch::{Autoreset, BatchBuffers, BatchChunk, BatchOut, TwoBlockBatch, autoreset_seeds};
 pub use config::TwoBlockConfig;
 pub use env::TwoBlockEnv;
 pub use grasp::{GraspConfig, GraspRule, Held};
