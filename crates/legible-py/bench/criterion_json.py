@@ -1,9 +1,11 @@
 """The Rust side of the overhead: criterion's medians of ``env_step`` (one two-block step, random
-actions) and ``env_batch_step_16`` (one step of a TwoBlockBatch of 16, sequential), read from
+actions), ``env_batch_step_16`` (one step of a TwoBlockBatch of 16, sequential), and the same
+batch on two threads, ``env_batch_step_16_pool2`` (the lockstep pool the vector env uses) and
+``env_batch_step_16_rayon2`` (the rayon split it replaced), read from
 ``<target>/criterion/<name>/new/estimates.json`` (``median.point_estimate``, ns), as a record
 beside the Python ones. Run right after the bench (run.sh does):
 
-    RAYON_NUM_THREADS=1 cargo bench -p glmm-sim --bench sim -- '^env_step$|^env_batch_step_16$'
+    RAYON_NUM_THREADS=1 cargo bench -p glmm-sim --bench sim -- '^env_step$|^env_batch_step_16'
     python criterion_json.py --criterion target/criterion --started UNIX_TIME --out crit.json
 
 ``--started``: estimates older than this are refused (left over from an earlier run).
@@ -17,7 +19,7 @@ import os
 
 import bench_common as bc
 
-BENCHES = ("env_step", "env_batch_step_16")
+BENCHES = ("env_step", "env_batch_step_16", "env_batch_step_16_pool2", "env_batch_step_16_rayon2")
 
 
 def main() -> None:

@@ -68,10 +68,14 @@ def main() -> None:
     leg = {k: load(f"{args.prefix}_legible_run{k}.json") for k in runs}
     rob = {k: load(f"{args.prefix}_robosuite_run{k}.json") for k in runs}
     crit = load(f"{args.prefix}_criterion.json")
-    rust_step = rust_batch = None
+    rust_step = rust_batch = rust_pool2 = rust_rayon2 = None
     if crit:
         rust_step = crit["benches"]["env_step"]["median_ns"] / 1e3
         rust_batch = crit["benches"]["env_batch_step_16"]["median_ns"] / 1e3
+        # Records before the lockstep pool (2026-12-24) have neither two-thread bench.
+        if "env_batch_step_16_pool2" in crit["benches"]:
+            rust_pool2 = crit["benches"]["env_batch_step_16_pool2"]["median_ns"] / 1e3
+            rust_rayon2 = crit["benches"]["env_batch_step_16_rayon2"]["median_ns"] / 1e3
 
     first = leg[runs[0]]
     rows: List[List[str]] = []
@@ -114,6 +118,11 @@ def main() -> None:
         "Rust env_batch_step_16 / 16 (criterion median), µs",
         [fmt(None if rust_batch is None else rust_batch / 16, 2)] + [""] * (len(runs) - 1),
     )
+    if rust_pool2 is not None:
+        for label, v in (("env_batch_step_16_pool2 (lockstep, 2 threads)", rust_pool2),
+                         ("env_batch_step_16_rayon2 (the old rayon split)", rust_rayon2)):
+            row(f"Rust {label} / 16, µs; speed-up over sequential",
+                [f"{fmt(v / 16, 2)}; {rust_batch / v:.2f}×"] + [""] * (len(runs) - 1))
     for label, case in (("TwoBlock()", "one_env"), ("make", "make"), ("_native", "native")):
         row(
             f"overhead per step, {label} − run_actions (same episodes), µs",
@@ -124,10 +133,10 @@ def main() -> None:
             f"overhead per step, {label} − env_step, µs",
             [fmt(minus(us(steps(leg[k], case)), rust_step), 2) for k in runs],
         )
-    row(
-        "overhead per call, vector 1 thread − env_batch_step_16, µs",
-        [fmt(minus(us(ratio(steps(leg[k], "vector_t1"), 16)), rust_batch), 2) for k in runs],
-    )
+    # No "vector − env_batch_step_16" overhead row: criterion's batch steps its own action table,
+    # and the cost of a step depends on how many run physics, so the difference of the two is not
+    # the bindings' cost (it came out negative, -34 to -116 µs a call). The vector's cost per
+    # environment step reads against run_actions' per-step figure instead.
     row("ratio TwoBlock() / robosuite (goal ≥ 100)", [fmt(ratio(steps(leg[k], "one_env"), rs(k)), 1) for k in runs])
     for t in (1, 2):
         row(

@@ -104,12 +104,14 @@ echo "== robosuite venv: $rs_venv"
 echo "== $(uptime)"
 
 if [ "$skip_criterion" != 1 ]; then
-  crit_cmd="RAYON_NUM_THREADS=1 cargo bench --locked -p glmm-sim --bench sim -- '^env_step\$|^env_batch_step_16\$' ${CRITERION_ARGS:-}"
+  # one step, and the batch of 16: sequential, on the lockstep pool of 2, on the old rayon split
+  crit_filter='^env_step$|^env_batch_step_16'
+  crit_cmd="RAYON_NUM_THREADS=1 cargo bench --locked -p glmm-sim --bench sim -- '$crit_filter' ${CRITERION_ARGS:-}"
   echo "== $crit_cmd"
   started="$(date +%s)"
   # shellcheck disable=SC2086 # CRITERION_ARGS is a list of words
   (cd "$repo" && RAYON_NUM_THREADS=1 CARGO_TARGET_DIR="$target" cargo bench --locked -p glmm-sim \
-    --bench sim -- '^env_step$|^env_batch_step_16$' ${CRITERION_ARGS:-})
+    --bench sim -- "$crit_filter" ${CRITERION_ARGS:-})
   "$leg_venv/bin/python" "$bench_dir/criterion_json.py" --criterion "$target/criterion" \
     --started "$started" --command "$crit_cmd" --out "${prefix}_criterion.json"
 else

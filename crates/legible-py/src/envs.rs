@@ -17,11 +17,17 @@ pub(crate) type ArrayIn<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
 
 /// A 1-D array (copied).
 pub(crate) fn vector(what: &'static str, a: &ArrayIn<'_>) -> Result<Vec<f64>> {
+    one_dim(what, "(n,)", a)
+}
+
+/// A 1-D array of any length, copied; `expected` is the shape the error names (an env's
+/// `step` names its action's, `(4,)`, and leaves the length to the env's own check).
+fn one_dim(what: &'static str, expected: &'static str, a: &ArrayIn<'_>) -> Result<Vec<f64>> {
     let v = a.as_array();
     if v.ndim() != 1 {
         return Err(Error::Shape {
             what,
-            expected: "(n,)",
+            expected,
             found: v.shape().to_vec(),
         });
     }
@@ -292,16 +298,7 @@ impl TwoBlockEnv {
     /// Raises:
     ///     ValueError: not 4 numbers, or a NaN/inf entry (the environment is left unchanged).
     fn step<'py>(&mut self, py: Python<'py>, action: ArrayIn<'py>) -> PyResult<StepTuple<'py>> {
-        let v = action.as_array();
-        if v.ndim() != 1 {
-            return Err(Error::Shape {
-                what: "action",
-                expected: "(4,)",
-                found: v.shape().to_vec(),
-            }
-            .into());
-        }
-        let a: Vec<f64> = v.iter().copied().collect();
+        let a = one_dim("action", "(4,)", &action)?;
         let env = &mut self.env;
         let r = py.detach(|| env.step(&a)).map_err(Error::from)?;
         let terminated = r.success || r.info.failure.is_some();
@@ -556,16 +553,7 @@ impl ButtonPressEnv {
         py: Python<'py>,
         action: ArrayIn<'py>,
     ) -> PyResult<ButtonStepTuple<'py>> {
-        let v = action.as_array();
-        if v.ndim() != 1 {
-            return Err(Error::Shape {
-                what: "action",
-                expected: "(3,)",
-                found: v.shape().to_vec(),
-            }
-            .into());
-        }
-        let a: Vec<f64> = v.iter().copied().collect();
+        let a = one_dim("action", "(3,)", &action)?;
         let env = &mut self.env;
         let r = py.detach(|| env.step(&a)).map_err(Error::from)?;
         let info = PyDict::new(py);

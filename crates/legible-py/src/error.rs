@@ -71,14 +71,10 @@ pub enum Error {
         /// Its `repr()`.
         value: String,
     },
-    /// The vector environment's thread pool could not be started.
-    #[error("cannot start {threads} worker threads: {message}")]
-    ThreadPool {
-        /// Threads asked for.
-        threads: usize,
-        /// rayon's message.
-        message: String,
-    },
+    /// The vector environment's thread pool could not be started: `num_threads` out of range
+    /// (a `ValueError`) or a thread the operating system refused (an `OSError`).
+    #[error("the vector environment's thread pool (`num_threads`): {0}")]
+    Pool(#[from] lockstep::Error),
     /// An array argument of the wrong shape.
     #[error("`{what}` must have shape {expected}, got {found:?}")]
     Shape {
@@ -145,6 +141,7 @@ impl From<Error> for PyErr {
             | Error::Demonstrator(demonstrator::Error::Dataset(robomimic::Error::Io { .. })) => {
                 PyOSError::new_err(message)
             }
+            Error::Pool(lockstep::Error::Spawn { .. }) => PyOSError::new_err(message),
             _ => LegibleError::new_err(message),
         }
     }

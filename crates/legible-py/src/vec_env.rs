@@ -1,12 +1,12 @@
 //! `TwoBlockVecEnv`: `glmm_sim::TwoBlockBatch` (N two-block environments, Gymnasium's
-//! autoreset modes) stepped on a rayon pool the vector env owns, inside `Python::detach`, so other
-//! Python threads run meanwhile. The environments are split into disjoint chunks; each
-//! environment's bits do not depend on the chunking or the thread count.
+//! autoreset modes) stepped on a `lockstep::Pool` the vector env owns (its workers spin between
+//! steps rather than sleep: docs/PERFORMANCE.md), inside `Python::detach`, so other Python
+//! threads run meanwhile. Each environment is one item of the pool; its bits do not depend on
+//! the thread that steps it or the thread count.
 
-use glmm_sim::{Autoreset, BatchChunk, BatchOut, TwoBlockBatch};
+use glmm_sim::{Autoreset, BatchBuffers, BatchChunk, TwoBlockBatch};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
-use rayon::prelude::*;
 
 use crate::envs::{ArrayIn, build_config, count, seeds};
 use crate::error::{Error, Result};
@@ -28,7 +28,7 @@ type VecStep<'py> = (
 );
 
 /// ``num_envs`` two-block environments of one config stepped together in Rust, on
-/// ``num_threads`` worker threads, with the GIL released, and one of Gymnasium's autoreset
+/// ``num_threads`` threads (the caller and ``num_threads - 1`` workers), with the GIL released, and one of Gymnasium's autoreset
 /// modes: ``"next_step"`` (the step after a sub-environment's episode ended resets it, its
 /// action ignored, reward 0, both flags false), ``"same_step"`` (the ending step resets it and
 /// ``step`` also returns the episode's last observations) or ``"disabled"`` (the caller resets
@@ -39,20 +39,30 @@ type VecStep<'py> = (
 /// Args:
 ///     n_cubes, overlay_json: the scene, as for ``TwoBlockEnv``.
 ///     num_envs: at least 1.
-///     num_threads: worker threads (default: the machine's available parallelism); 1 steps
-///         on the calling thread.
+///     num_threads: threads stepping the batch, the calling one included, in 1..=256 (default:
+///         the machine's available parallelism, at most ``num_envs``); 1 steps on the calling
+///         thread. Between steps
+///         the workers spin up to ``spin_us`` µs for the next one, then sleep (threads that
+///         sleep between steps lose most of the two-thread gain on the machines measured).
 ///     autoreset: ``"next_step"`` (default), ``"same_step"`` or ``"disabled"``.
+///     spin_us: how long (µs, at most 100 000) a worker spins for the next step before it
+///         sleeps (default 200; 0 sleeps at once, for a caller that thinks long between steps
+///         and wants the core, e.g. a policy on the CPU).
 ///
 /// Raises:
-///     ValueError: a bad config, ``num_envs`` < 1, ``num_threads`` < 1, an unknown mode.
+///     ValueError: a bad config, ``num_envs`` < 1, ``num_threads`` outside 1..=256,
+///         ``spin_us`` above 100 000, an unknown mode.
 ///     FileNotFoundError: a URDF file that does not exist.
+///     OSError: the operating system refused a worker thread.
 #[pyclass(module = "legible._native", name = "TwoBlockVecEnv")]
 #[derive(Debug)]
 pub(crate) struct TwoBlockVecEnv {
     batch: TwoBlockBatch,
     /// `None` with one thread: the batch steps on the caller's thread.
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<lockstep::Pool>,
     num_threads: usize,
+    /// The workers' spin budget, µs.
+    spin_us: u64,
     /// The observations the last `reset` or `step` returned (`n × d`): a masked reset keeps
     /// the unmasked rows.
     last_obs: Vec<f64>,
@@ -80,7 +90,7 @@ impl TwoBlockVecEnv {
 #[pymethods]
 impl TwoBlockVecEnv {
     #[new]
-    #[pyo3(signature = (n_cubes, overlay_json, num_envs, num_threads = None, autoreset = "next_step"))]
+    #[pyo3(signature = (n_cubes, overlay_json, num_envs, num_threads = None, autoreset = "next_step", spin_us = None))]
     fn new(
         py: Python<'_>,
         n_cubes: &Bound<'_, PyAny>,
@@ -88,6 +98,7 @@ impl TwoBlockVecEnv {
         num_envs: &Bound<'_, PyAny>,
         num_threads: Option<&Bound<'_, PyAny>>,
         autoreset: &str,
+        spin_us: Option<&Bound<'_, PyAny>>,
     ) -> Result<Self> {
         let mode = Autoreset::from_name(autoreset).ok_or_else(|| Error::InvalidOption {
             what: "autoreset",
@@ -98,7 +109,12 @@ impl TwoBlockVecEnv {
         let n = count("num_envs", num_envs)?;
         let threads = match num_threads {
             Some(t) => count("num_threads", t)?,
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            // No more threads than environments (an idle worker would only spin) or than the
+            // pool takes.
+            None => std::thread::available_parallelism()
+                .map_or(1, |c| c.get())
+                .min(n.max(1))
+                .min(lockstep::MAX_THREADS),
         };
         if threads == 0 {
             return Err(Error::InvalidOption {
@@ -107,20 +123,26 @@ impl TwoBlockVecEnv {
                 reason: "at least one thread",
             });
         }
+        let default_spin = lockstep::DEFAULT_SPIN.as_micros() as u64;
+        let spin_us = match spin_us {
+            Some(s) => u64::try_from(count("spin_us", s)?).unwrap_or(u64::MAX),
+            None => default_spin,
+        };
+        // Checked with one thread too, where no worker spins: the same arguments are valid or
+        // not whatever the machine's core count.
+        let spin = std::time::Duration::from_micros(spin_us);
+        if spin > lockstep::MAX_SPIN {
+            return Err(lockstep::Error::Spin {
+                value: spin,
+                max: lockstep::MAX_SPIN,
+            }
+            .into());
+        }
         let batch = py
             .detach(|| TwoBlockBatch::new(cfg, n))?
             .with_autoreset(mode);
         let pool = if threads > 1 {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .thread_name(|i| format!("legible-vec-{i}"))
-                    .build()
-                    .map_err(|e| Error::ThreadPool {
-                        threads,
-                        message: e.to_string(),
-                    })?,
-            )
+            Some(lockstep::Pool::with_spin(threads, spin)?)
         } else {
             None
         };
@@ -129,6 +151,7 @@ impl TwoBlockVecEnv {
             batch,
             pool,
             num_threads: threads,
+            spin_us,
             last_obs,
             last_window: (0.0, 0.0),
         })
@@ -144,6 +167,12 @@ impl TwoBlockVecEnv {
     #[getter]
     fn num_threads(&self) -> usize {
         self.num_threads
+    }
+
+    /// How long (µs) a worker spins for the next step before it sleeps.
+    #[getter]
+    fn spin_us(&self) -> u64 {
+        self.spin_us
     }
 
     /// The autoreset mode: ``"next_step"``, ``"same_step"`` or ``"disabled"``.
@@ -203,47 +232,39 @@ impl TwoBlockVecEnv {
             .into());
         }
         let a: Vec<f64> = v.iter().copied().collect();
-        let mut obs = vec![0.0; n * d];
-        let mut reward = vec![0.0; n];
-        let mut terminated = vec![false; n];
-        let mut truncated = vec![false; n];
-        let mut success = vec![false; n];
-        let same_step = self.batch.autoreset() == Autoreset::SameStep;
-        let mut final_obs = if same_step {
-            vec![f64::NAN; n * d]
-        } else {
-            Vec::new()
-        };
-        let (batch, pool, threads) = (&mut self.batch, &self.pool, self.num_threads);
+        let mut bufs = self.batch.buffers();
+        let (batch, pool) = (&mut self.batch, &self.pool);
         let window = &mut self.last_window;
         py.detach(|| -> Result<()> {
             let start = unix_now();
-            let out = BatchOut {
-                obs: &mut obs,
-                reward: &mut reward,
-                terminated: &mut terminated,
-                truncated: &mut truncated,
-                success: &mut success,
-                final_obs: same_step.then_some(&mut final_obs[..]),
-            };
+            let out = bufs.out();
             match pool {
                 None => batch.step(&a, out)?,
                 Some(pool) => {
-                    // A few chunks per thread, so a chunk whose steps run physics does not hold
-                    // the others up.
-                    let chunk = n.div_ceil(2 * threads);
-                    let chunks: Vec<BatchChunk<'_>> = batch.step_chunks(&a, out, chunk)?.collect();
-                    pool.install(|| chunks.into_par_iter().for_each(BatchChunk::run));
+                    // One environment per item: the pool hands them out by ticket, so an
+                    // environment whose step runs physics (≈ 70 µs against ≈ 9 µs) does not
+                    // hold the others up.
+                    let mut chunks: Vec<BatchChunk<'_>> = batch.step_chunks(&a, out, 1)?.collect();
+                    pool.for_each(&mut chunks, BatchChunk::run);
                 }
             }
             *window = (start, unix_now());
             Ok(())
         })?;
+        let BatchBuffers {
+            obs,
+            reward,
+            terminated,
+            truncated,
+            success,
+            final_obs,
+        } = bufs;
         self.last_obs.copy_from_slice(&obs);
-        let final_obs = if same_step {
-            Some(PyArray1::from_vec(py, final_obs).reshape([n, d])?)
-        } else {
+        // Rows only in SAME_STEP (`buffers` sizes them for the batch's mode).
+        let final_obs = if final_obs.is_empty() {
             None
+        } else {
+            Some(PyArray1::from_vec(py, final_obs).reshape([n, d])?)
         };
         Ok((
             PyArray1::from_vec(py, obs).reshape([n, d])?,

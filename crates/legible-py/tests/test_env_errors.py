@@ -131,6 +131,13 @@ def test_vector_bad_arguments():
     raises(ValueError, "n_envs", envs.TwoBlockVectorEnv, 0)
     raises(ValueError, "`num_envs` must be a non-negative integer", envs.TwoBlockVectorEnv, -1)
     raises(ValueError, "`num_threads` = 0", envs.TwoBlockVectorEnv, 2, num_threads=0)
+    raises(ValueError, "threads = 257: must be in 1..=256", envs.TwoBlockVectorEnv, 2,
+           num_threads=257)
+    for threads in (1, 2):
+        raises(ValueError, "spin = 100.001ms: must be at most 100ms", envs.TwoBlockVectorEnv, 2,
+               num_threads=threads, spin_us=100_001)
+    raises(ValueError, "`spin_us` must be a non-negative integer, got -1", envs.TwoBlockVectorEnv,
+           2, spin_us=-1)
     vec = envs.TwoBlockVectorEnv(2)
     raises(ValueError, "`seeds[1]` must be an integer in 0 ..= 2**64 - 1, got -1", vec.reset, seed=[0, -1])
     raises(ValueError, "expected 2 seeds, got 3", vec.reset, seed=[0, 1, 2])

@@ -53,10 +53,13 @@ def test_vector_matches_single_envs():
 
 
 def test_threads_same_bits():
+    """The same bits on one thread, on two whose worker spins between steps (the default), and
+    on three whose workers sleep at once (``spin_us=0``)."""
     runs = []
-    for threads in (1, 2):
-        vec = envs.TwoBlockVectorEnv(7, num_threads=threads, horizon=9, flat=True)
+    for threads, spin in ((1, None), (2, None), (3, 0)):
+        vec = envs.TwoBlockVectorEnv(7, num_threads=threads, spin_us=spin, horizon=9, flat=True)
         assert vec.num_threads == threads
+        assert vec.spin_us == (200 if spin is None else spin)
         rng = np.random.default_rng(3)
         out = [vec.reset(seed=[5, 1, 4, 1, 5, 9, 2])[0]]
         for _ in range(25):
@@ -64,6 +67,12 @@ def test_threads_same_bits():
             out += [o, r, te.astype(float), tr.astype(float)]
         runs.append(np.concatenate([bits(x).ravel() for x in out]))
     np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0], runs[2])
+
+
+def test_default_threads_at_most_num_envs():
+    assert envs.TwoBlockVectorEnv(1).num_threads == 1
+    assert 1 <= envs.TwoBlockVectorEnv(64).num_threads <= 64
 
 
 def test_vector_spaces_and_dict_obs():

@@ -128,6 +128,7 @@ class TwoBlockVecEnv:
         num_envs: SupportsIndex,
         num_threads: Optional[SupportsIndex] = None,
         autoreset: str = "next_step",
+        spin_us: Optional[SupportsIndex] = None,
     ) -> None: ...
     def reset(
         self, seeds: Sequence[_Seed], mask: Optional[Sequence[bool]] = None
@@ -148,6 +149,8 @@ class TwoBlockVecEnv:
     def num_envs(self) -> int: ...
     @property
     def num_threads(self) -> int: ...
+    @property
+    def spin_us(self) -> int: ...
     @property
     def n_cubes(self) -> int: ...
     @property

@@ -359,7 +359,7 @@ class TwoBlock(_RustEnv):
 
 class TwoBlockVectorEnv(VectorEnv):
     """``num_envs`` :class:`TwoBlock` environments stepped together in Rust, on
-    ``num_threads`` worker threads with the GIL released (a ``gymnasium.vector.VectorEnv``).
+    ``num_threads`` threads with the GIL released (a ``gymnasium.vector.VectorEnv``).
 
     Autoreset follows ``autoreset_mode`` (``metadata["autoreset_mode"]``), as Gymnasium's
     ``SyncVectorEnv`` does:
@@ -380,7 +380,11 @@ class TwoBlockVectorEnv(VectorEnv):
 
     Args:
         num_envs: the number of sub-environments (at least 1).
-        num_threads: worker threads (default: the machine's available parallelism).
+        num_threads: threads stepping the batch, the calling one included, in 1..=256
+            (default: the machine's available parallelism, at most ``num_envs``). Between steps
+            the workers spin up to ``spin_us`` µs for the next one, then sleep.
+        spin_us: the workers' spin budget in µs (default 200, at most 100 000); 0 sleeps at
+            once, for a policy that thinks long between steps and wants the core.
         autoreset_mode: a ``gymnasium.vector.AutoresetMode`` or its value (``"NextStep"``,
             ``"SameStep"``, ``"Disabled"``).
         **kwargs: the scene, as for :class:`TwoBlock` (``n_cubes``, ``robot_urdf``, ...,
@@ -402,6 +406,7 @@ class TwoBlockVectorEnv(VectorEnv):
         num_envs: int = 1,
         *,
         num_threads: Optional[int] = None,
+        spin_us: Optional[int] = None,
         autoreset_mode: Union[AutoresetMode, str] = AutoresetMode.NEXT_STEP,
         n_cubes: int = 2,
         flat: bool = False,
@@ -422,10 +427,11 @@ class TwoBlockVectorEnv(VectorEnv):
         overlay = make_overlay(**kwargs)
         self._dtype = _obs_dtype(obs_dtype)
         self._vec = _native.TwoBlockVecEnv(
-            n_cubes, overlay, num_envs, num_threads, _NATIVE_MODES[mode]
+            n_cubes, overlay, num_envs, num_threads, _NATIVE_MODES[mode], spin_us
         )
         self.num_envs = self._vec.num_envs
         self.num_threads = self._vec.num_threads
+        self.spin_us = self._vec.spin_us
         self.n_cubes = self._vec.n_cubes
         self.horizon = self._vec.horizon
         self.layout = self._vec.layout()
