@@ -1,10 +1,14 @@
 """The markdown table of a run.sh session, from its JSON records (so it can be re-made from the
 committed ones):
 
-    python report.py docs/perf/python_2026-12-24
+    python report.py docs/perf/python_2026-12-24            # print the table
+    python report.py --write docs/perf/python_2026-12-24    # also write <prefix>_report.md (atomic)
+    python report.py --check docs/perf/python_2026-12-24    # exit 1 unless <prefix>_report.md is it
 
 reads ``<prefix>_legible_run<k>.json`` and ``<prefix>_robosuite_run<k>.json`` (k = 1, 2, ...) and,
-if present, ``<prefix>_criterion.json``; one column per run. Standard library only.
+if present, ``<prefix>_criterion.json``; one column per run. ``<prefix>_report.md`` is what
+docs/PERFORMANCE.md includes (a ``generated: file`` block, which ``sweep docs --check`` compares), and CI
+runs ``--check`` on every committed prefix, so the tables there are the records'. Standard library only.
 """
 
 from __future__ import annotations
@@ -55,8 +59,40 @@ def load_1min(rec: Optional[Dict[str, Any]]) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("prefix", help="e.g. docs/perf/python_2026-12-24")
+    p.add_argument("prefix", nargs="+", help="e.g. docs/perf/python_2026-12-24")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--write", action="store_true", help="write <prefix>_report.md (atomically)")
+    mode.add_argument("--check", action="store_true",
+                      help="exit 1 unless <prefix>_report.md equals the table the records give")
     args = p.parse_args()
+    stale = []
+    for prefix in args.prefix:
+        text = report(prefix)
+        out = f"{prefix}_report.md"
+        if args.check:
+            old = open(out, encoding="utf-8").read() if os.path.exists(out) else None
+            if old != text:
+                stale.append(out)
+                what = "is missing" if old is None else f"is not what {prefix}_*.json give"
+                print(f"report.py: {out} {what} (re-make it: report.py --write {prefix})")
+            continue
+        print(text, end="")
+        if args.write:
+            tmp = f"{out}.tmp{os.getpid()}"
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, out)
+    if stale:
+        raise SystemExit(1)
+    if args.check:
+        print(f"report.py: {len(args.prefix)} report(s) equal their records")
+
+
+def report(prefix: str) -> str:
+    """The markdown of one run.sh session's records at ``prefix``."""
+    args = argparse.Namespace(prefix=prefix)
 
     runs: List[int] = sorted(
         int(m.group(1))
@@ -144,17 +180,18 @@ def main() -> None:
             [fmt(ratio(steps(leg[k], f"vector_t{t}"), rs(k)), 1) for k in runs],
         )
 
-    print(f"Records: {args.prefix}_*.json; legible {first['versions']['legible']} at "
-          f"{(first.get('git') or {}).get('commit')} (dirty: {(first.get('git') or {}).get('dirty')}), "
-          f"{first['date']}")
+    lines = [f"Records: {args.prefix}_*.json; legible {first['versions']['legible']} at "
+             f"{(first.get('git') or {}).get('commit')} (dirty: {(first.get('git') or {}).get('dirty')}), "
+             f"{first['date']}"]
     if crit:
-        print(f"Rust: {args.prefix}_criterion.json, {crit['date']}, load {load_1min(crit)}: "
-              f"{crit.get('command')}")
-    print()
-    print("| | " + " | ".join(f"run {k}" for k in runs) + " |")
-    print("|---|" + "---|" * len(runs))
+        lines.append(f"Rust: {args.prefix}_criterion.json, {crit['date']}, load {load_1min(crit)}: "
+                     f"{crit.get('command')}")
+    lines.append("")
+    lines.append("| | " + " | ".join(f"run {k}" for k in runs) + " |")
+    lines.append("|---|" + "---|" * len(runs))
     for r in rows:
-        print("| " + " | ".join(r) + " |")
+        lines.append("| " + " | ".join(r) + " |")
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

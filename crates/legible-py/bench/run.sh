@@ -26,7 +26,8 @@
 #
 # Writes <out-dir>/python_<date>_{lscpu.txt,criterion.json,legible_run1.json,robosuite_run1.json,
 # legible_run2.json,robosuite_run2.json} (the two tools alternate: legible, robosuite, legible,
-# robosuite), then prints report.py's table.
+# robosuite), then prints report.py's table and writes it to <out-dir>/python_<date>_report.md (the
+# file docs/PERFORMANCE.md includes; CI checks it against the records).
 set -euo pipefail
 
 bench_dir="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -130,4 +131,4 @@ for run in 1 2; do
 done
 
 echo
-python3 "$bench_dir/report.py" "$prefix"
+python3 "$bench_dir/report.py" --write "$prefix"   # prints the table and writes ${prefix}_report.md
