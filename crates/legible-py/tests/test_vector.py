@@ -2,9 +2,14 @@
 included), the same bits on 1 and 2 threads, Gymnasium's vector API, and the GIL released while
 Rust steps."""
 
+import gc
+import os
+import select
 import sys
 import threading
 import time
+import traceback
+import warnings
 
 import gymnasium
 import numpy as np
@@ -68,6 +73,63 @@ def test_threads_same_bits():
         runs.append(np.concatenate([bits(x).ravel() for x in out]))
     np.testing.assert_array_equal(runs[0], runs[1])
     np.testing.assert_array_equal(runs[0], runs[2])
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="os.fork is POSIX only")
+def test_forked_child_steps_and_drops_the_vector_env():
+    """A vector env on two threads inherited by a forked child (``multiprocessing``'s default start
+    method on Linux before Python 3.14): the child has none of the pool's workers, so its steps run
+    on its one thread and give the parent's bits, and deleting the env there does not fail (it
+    panicked in Rust before the pool knew it could be inherited)."""
+    vec = envs.TwoBlockVectorEnv(6, num_threads=2, horizon=9, flat=True)
+    vec.reset(seed=11)
+    actions = np.random.default_rng(5).uniform(-1, 1, (20, 6, 4))
+    vec.step(actions[0])
+    r, w = os.pipe()
+    with warnings.catch_warnings():
+        # Python 3.12+ warns that forking a process with threads may deadlock the child: the
+        # case this test is about.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            os.close(r)
+            out = [vec.step(a)[0] for a in actions[1:]]
+            del vec
+            gc.collect()
+            os.write(w, np.concatenate([bits(o).ravel() for o in out]).tobytes())
+            code = 0
+        except BaseException:
+            traceback.print_exc()
+        finally:
+            os._exit(code)
+    os.close(w)
+    want = np.concatenate([bits(vec.step(a)[0]).ravel() for a in actions[1:]]).tobytes()
+    got = b""
+    status = None
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([r], [], [], 0.05)
+        if ready:
+            chunk = os.read(r, 1 << 16)
+            got += chunk
+        done, st = os.waitpid(pid, os.WNOHANG)
+        if done == pid:
+            status = st
+            break
+    else:
+        os.kill(pid, 9)
+        os.waitpid(pid, 0)
+    while True:
+        chunk = os.read(r, 1 << 16)
+        if not chunk:
+            break
+        got += chunk
+    os.close(r)
+    assert status is not None, "the forked child hung (killed after 60 s)"
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0, f"child status {status:#x}"
+    assert got == want
 
 
 def test_default_threads_at_most_num_envs():

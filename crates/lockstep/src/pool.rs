@@ -26,6 +26,16 @@
 //! over many calls, with parked and spinning workers, panics, drops and nested calls; `MIRIFLAGS="-Zmiri-disable-isolation
 //! -Zmiri-ignore-leaks" cargo +nightly miri test -p lockstep` runs them under Miri (the leaks are
 //! the panic tests' extra payloads, leaked by design).
+//!
+//! # After `fork`
+//! A child process has only the thread that forked; the workers, and any lock one of them held at
+//! that moment, stay behind in the parent. So a pool notes its process id when it is made, and in
+//! another process (an inherited pool) every call runs on the caller in index order without
+//! touching the shared state, and dropping the pool leaks the workers' join handles instead of
+//! joining threads that do not exist there (on glibc 2.36 that join returns at once with no
+//! result and std panics, "threads should not terminate unexpectedly"). A call that another
+//! thread of the parent was running at the moment of the fork leaves its items as far as it had
+//! got. `tests/fork.rs` forks after calls and checks the child's calls and drop.
 
 use std::any::Any;
 use std::cell::Cell;
@@ -124,6 +134,9 @@ pub struct Pool {
     workers: Vec<JoinHandle<()>>,
     /// Serialises calls; holds the next call's first ticket.
     next: Mutex<u64>,
+    /// The process that made the pool (and its workers): in any other, an inherited pool after
+    /// `fork`, calls run inline and drop joins nothing (module docs).
+    pid: u32,
 }
 
 impl std::fmt::Debug for Shared {
@@ -187,6 +200,7 @@ impl Pool {
             shared,
             workers: Vec::with_capacity(threads - 1),
             next: Mutex::new(0),
+            pid: std::process::id(),
         };
         for index in 1..threads {
             let s = Arc::clone(&pool.shared);
@@ -218,6 +232,12 @@ impl Pool {
         self.shared.spin
     }
 
+    /// Whether this pool was inherited through `fork` (made in another process): its workers are
+    /// not here, so its calls run on the caller.
+    pub fn is_inherited(&self) -> bool {
+        std::process::id() != self.pid
+    }
+
     /// Runs `f` on every item of `items` once, on the caller and the workers, and returns when
     /// all are done. The caller never sleeps in a call: once no item is left to take it spins
     /// (then yields) until the items still running on workers finish.
@@ -228,10 +248,11 @@ impl Pool {
     /// unwind through the pool.
     ///
     /// **Calls from several threads** take turns (a lock, in no fair order). A call from inside
-    /// an item runs on that thread, in index order. An item must not wait for another thread
+    /// an item runs on that thread, in index order, and so does every call of a pool inherited
+    /// through `fork` ([`Self::is_inherited`]). An item must not wait for another thread
     /// that calls `for_each` on the same pool: that call waits for this one, a deadlock.
     pub fn for_each<T: Send>(&self, items: &mut [T], f: impl Fn(&mut T) + Sync) {
-        if self.workers.is_empty() || items.len() <= 1 || IN_ITEM.get() {
+        if self.workers.is_empty() || items.len() <= 1 || IN_ITEM.get() || self.is_inherited() {
             let mut first = None;
             for item in items.iter_mut() {
                 if let Err(p) = catch_unwind(AssertUnwindSafe(|| f(item))) {
@@ -299,6 +320,14 @@ impl Pool {
 
 impl Drop for Pool {
     fn drop(&mut self) {
+        if self.is_inherited() {
+            // The workers live in the parent: joining (or detaching) their handles here would
+            // act on threads this process does not have, and their locks may be held forever.
+            for w in self.workers.drain(..) {
+                std::mem::forget(w);
+            }
+            return;
+        }
         let s = &*self.shared;
         s.shutdown.store(true, Ordering::SeqCst);
         s.epoch.fetch_add(1, Ordering::SeqCst);
