@@ -12,11 +12,7 @@ use lockstep::Pool;
 /// Forks; the child runs `child` on its copy of `pool` (its `true` is exit status 0), the parent
 /// waits at most `limit` for it (polling, then `SIGKILL`) and returns its own `pool` with the
 /// child's exit status, or `None` if the child had to be killed.
-fn in_child(
-    pool: Pool,
-    limit: Duration,
-    child: impl FnOnce(Pool) -> bool,
-) -> (Pool, Option<i32>) {
+fn in_child(pool: Pool, limit: Duration, child: impl FnOnce(Pool) -> bool) -> (Pool, Option<i32>) {
     // SAFETY: `fork` in a process with other threads (the pool's workers, the test harness): the
     // child runs only this thread, allocates through glibc's malloc (which its fork handlers
     // leave usable in the child), touches no lock another thread could have held except the
@@ -25,8 +21,8 @@ fn in_child(
     let pid = unsafe { libc::fork() };
     assert!(pid >= 0, "fork failed: {}", std::io::Error::last_os_error());
     if pid == 0 {
-        let ok = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| child(pool)))
-            .unwrap_or(false);
+        let ok =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| child(pool))).unwrap_or(false);
         // SAFETY: ends the child at once; nothing of it is used after this.
         unsafe { libc::_exit(if ok { 0 } else { 1 }) };
     }
@@ -37,7 +33,10 @@ fn in_child(
         let r = unsafe { libc::waitpid(pid, &mut status, libc::WNOHANG) };
         assert!(r >= 0, "waitpid: {}", std::io::Error::last_os_error());
         if r == pid {
-            return (pool, libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status)));
+            return (
+                pool,
+                libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status)),
+            );
         }
         if Instant::now() >= deadline {
             // SAFETY: as above; the child is killed and reaped.

@@ -5,7 +5,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::thread::ThreadId;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use lockstep::{DEFAULT_SPIN, Pool};
 use proptest::prelude::*;
@@ -57,27 +57,33 @@ fn results_do_not_depend_on_the_thread_count() {
 
 #[test]
 fn workers_take_items_even_after_parking() {
-    // Items that sleep: a parked worker wakes and takes some while the caller sleeps in its
-    // first item. Bounded: at most 10 calls.
+    // Each item waits (bounded) until two threads have entered items of the call, so the call
+    // can only finish in time if the parked worker wakes and takes one: deterministic, unlike
+    // items that merely sleep. Three calls, each after the worker has had time to park.
     let pool = Pool::with_spin(2, Duration::ZERO).unwrap();
-    let me = std::thread::current().id();
-    let mut helped = false;
-    for _ in 0..10 {
-        std::thread::sleep(Duration::from_millis(2)); // the worker parks
-        let threads: Mutex<Vec<ThreadId>> = Mutex::new(Vec::new());
+    for call in 0..3 {
+        std::thread::sleep(Duration::from_millis(5)); // spin 0: the worker parks at once
+        let entered: Mutex<Vec<ThreadId>> = Mutex::new(Vec::new());
         let mut items = [(); 4];
         pool.for_each(&mut items, |_| {
-            threads.lock().unwrap().push(std::thread::current().id());
-            std::thread::sleep(Duration::from_millis(if cfg!(miri) { 1 } else { 20 }));
+            let id = std::thread::current().id();
+            {
+                let mut e = entered.lock().unwrap();
+                if !e.contains(&id) {
+                    e.push(id);
+                }
+            }
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while entered.lock().unwrap().len() < 2 && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(1));
+            }
         });
-        let threads = threads.into_inner().unwrap();
-        assert_eq!(threads.len(), 4);
-        if threads.iter().any(|&t| t != me) {
-            helped = true;
-            break;
-        }
+        assert_eq!(
+            entered.into_inner().unwrap().len(),
+            2,
+            "call {call}: the parked worker did not take an item within 10 s"
+        );
     }
-    assert!(helped, "the parked worker never took an item in 10 calls");
 }
 
 #[test]
