@@ -79,8 +79,9 @@ def test_threads_same_bits():
 def test_forked_child_steps_and_drops_the_vector_env():
     """A vector env on two threads inherited by a forked child (``multiprocessing``'s default start
     method on Linux before Python 3.14): the child has none of the pool's workers, so its steps run
-    on its one thread and give the parent's bits, and deleting the env there does not fail (it
-    panicked in Rust before the pool knew it could be inherited)."""
+    on its one thread and give the parent's bits, and deleting the env there raises nothing (before
+    the pool knew it could be inherited, its drop panicked in Rust there, which PyO3 reports as an
+    unraisable exception)."""
     vec = envs.TwoBlockVectorEnv(6, num_threads=2, horizon=9, flat=True)
     vec.reset(seed=11)
     actions = np.random.default_rng(5).uniform(-1, 1, (20, 6, 4))
@@ -95,11 +96,19 @@ def test_forked_child_steps_and_drops_the_vector_env():
         code = 1
         try:
             os.close(r)
+            # A panic in the env's destructor reaches Python only as an "unraisable" exception
+            # (PyO3 reports it there and carries on), so the child records those and fails.
+            unraisable = []
+            sys.unraisablehook = unraisable.append
             out = [vec.step(a)[0] for a in actions[1:]]
             del vec
             gc.collect()
-            os.write(w, np.concatenate([bits(o).ravel() for o in out]).tobytes())
-            code = 0
+            if unraisable:
+                print(f"the child's destructors raised: {[u.exc_value for u in unraisable]}",
+                      file=sys.stderr)
+            else:
+                os.write(w, np.concatenate([bits(o).ravel() for o in out]).tobytes())
+                code = 0
         except BaseException:
             traceback.print_exc()
         finally:
