@@ -15,6 +15,10 @@ bench_robosuite.py (issue 32). Protocol: bench_common.py. Cases:
               one_env − rust_loop is the bindings' overhead per step on exactly the same
               workload (same bits); criterion's env_step (another action stream) cross-checks.
 
+The cases are interleaved: all are made and warmed up, then each of the ``--repeats`` repeats
+runs one pass of every case in turn (records before 2026-12-25 ran each case's repeats back to
+back, so a drift of the machine's speed fell on some cases only).
+
 one_env, make and native run the same episodes: seeds seed, seed+1, ... from the start of every
 pass, on the same action block; so they simulate the same bits, pass after pass, and differ only
 in what the bindings and wrappers cost. Only the step calls are timed; a reset is
@@ -60,15 +64,30 @@ def git_commit(path: str) -> Dict[str, Any]:
     return {"commit": head, "dirty": None if status is None else bool(status)}
 
 
-def run_single(
+class Case:
+    """One case of the bench: made (and warmed up) once, then timed one pass at a time by
+    ``one_pass``, so that the passes of all cases can be interleaved; ``result`` reads the
+    repeats."""
+
+    def __init__(self, one_pass: Callable[[], None], result: Callable[[], Dict[str, Any]],
+                 close: Callable[[], None] = lambda: None) -> None:
+        self.one_pass, self.result, self.close = one_pass, result, close
+
+
+def medians(reps: Dict[str, List[float]], us_key: str = "us_per_step") -> Dict[str, Any]:
+    med = bc.median(reps["steps_per_s"])
+    return {"steps_per_s": med, us_key: 1e6 / med}
+
+
+def single_case(
     step: Callable,
     reset_seeded: Callable[[int], Any],
     reset_unseeded: Optional[Callable[[], Any]],
     args: Any,
-) -> Dict[str, Any]:
-    """Warm-up, then the timed passes of one environment with a Gymnasium-style step; every
-    pass runs the episodes seed, seed+1, ... on the same action block. ``reset_unseeded`` (if
-    given) is timed ``--resets`` times after each pass."""
+) -> Case:
+    """One environment with a Gymnasium-style step, warmed up; every pass runs the episodes
+    seed, seed+1, ... on the same action block. ``reset_unseeded`` (if given) is timed
+    ``--resets`` times after each pass."""
     acts = bc.actions(args.seed, args.steps, (4,))
 
     def first_episode() -> Callable[[], Any]:
@@ -77,28 +96,27 @@ def run_single(
         return lambda: reset_seeded(next(seeds))
 
     bc.time_gym_steps(step, first_episode(), acts[: args.warmup])
-    steps_per_s: List[float] = []
-    reset_ms: List[float] = []
-    episodes: List[int] = []
-    for _ in range(args.repeats):
-        next_episode = first_episode()
-        total, resets = bc.time_gym_steps(step, next_episode, acts)
-        steps_per_s.append(args.steps / total)
-        episodes.append(resets + 1)
-        if reset_unseeded is not None:
-            reset_ms.append(1e3 * bc.time_resets(reset_unseeded, args.resets))
-    med = bc.median(steps_per_s)
-    out: Dict[str, Any] = {
-        "repeats": {"steps_per_s": steps_per_s, "episodes": episodes},
-        "median": {"steps_per_s": med, "us_per_step": 1e6 / med},
-    }
+    reps: Dict[str, List[Any]] = {"steps_per_s": [], "episodes": []}
     if reset_unseeded is not None:
-        out["repeats"]["reset_ms"] = reset_ms
-        out["median"]["reset_ms"] = bc.median(reset_ms)
-    return out
+        reps["reset_ms"] = []
+
+    def one_pass() -> None:
+        total, resets = bc.time_gym_steps(step, first_episode(), acts)
+        reps["steps_per_s"].append(args.steps / total)
+        reps["episodes"].append(resets + 1)
+        if reset_unseeded is not None:
+            reps["reset_ms"].append(1e3 * bc.time_resets(reset_unseeded, args.resets))
+
+    def result() -> Dict[str, Any]:
+        out: Dict[str, Any] = {"repeats": reps, "median": medians(reps)}
+        if reset_unseeded is not None:
+            out["median"]["reset_ms"] = bc.median(reps["reset_ms"])
+        return out
+
+    return Case(one_pass, result)
 
 
-def run_rust_loop(args: Any) -> Dict[str, Any]:
+def rust_loop_case(args: Any) -> Case:
     """The single-env episodes (seeds seed, seed+1, ... on the same action block) with each
     episode's steps in one ``run_actions`` call; only those calls are timed."""
     from legible import _native
@@ -107,7 +125,7 @@ def run_rust_loop(args: Any) -> Dict[str, Any]:
     horizon = env.horizon
     acts = bc.actions(args.seed, args.steps, (4,))
 
-    def one_pass(block: np.ndarray) -> Any:
+    def run(block: np.ndarray) -> Any:
         seeds = itertools.count(args.seed)
         env.reset(next(seeds))
         i, total, episodes = 0, 0.0, 1
@@ -123,19 +141,15 @@ def run_rust_loop(args: Any) -> Dict[str, Any]:
                 episodes += 1
         return total, episodes
 
-    one_pass(acts[: args.warmup])
-    steps_per_s: List[float] = []
-    episodes: List[int] = []
-    for _ in range(args.repeats):
-        total, eps = one_pass(acts)
-        steps_per_s.append(args.steps / total)
-        episodes.append(eps)
-    med = bc.median(steps_per_s)
-    return {
-        "repeats": {"steps_per_s": steps_per_s, "episodes": episodes},
-        "median": {"steps_per_s": med, "us_per_step": 1e6 / med},
-        "env": repr(env),
-    }
+    run(acts[: args.warmup])
+    reps: Dict[str, List[Any]] = {"steps_per_s": [], "episodes": []}
+
+    def one_pass() -> None:
+        total, eps = run(acts)
+        reps["steps_per_s"].append(args.steps / total)
+        reps["episodes"].append(eps)
+
+    return Case(one_pass, lambda: {"repeats": reps, "median": medians(reps), "env": repr(env)})
 
 
 def physics_share(args: Any) -> Dict[str, Any]:
@@ -165,7 +179,7 @@ def physics_share(args: Any) -> Dict[str, Any]:
     }
 
 
-def bench_vector(num_threads: int, args: Any) -> Dict[str, Any]:
+def vector_case(num_threads: int, args: Any) -> Case:
     """The vector env: (16, 4) actions per call, autoreset inside step; every pass starts from
     ``reset(seed=seed)`` (sub-environment i: seed + i) on the same action block."""
     import legible.envs
@@ -178,27 +192,30 @@ def bench_vector(num_threads: int, args: Any) -> Dict[str, Any]:
     for a in acts[: args.warmup]:
         step(a)
     calls_per_s: List[float] = []
-    for _ in range(args.repeats):
+
+    def one_pass() -> None:
         env.reset(seed=args.seed)
         t0 = time.perf_counter()
         for a in acts:
             step(a)
         calls_per_s.append(n / (time.perf_counter() - t0))
-    med = bc.median(calls_per_s)
-    out = {
-        "num_envs": env.num_envs,
-        "num_threads": env.num_threads,
-        "repeats": {"steps_per_s": [N_ENVS * c for c in calls_per_s], "calls_per_s": calls_per_s},
-        "median": {
-            "steps_per_s": N_ENVS * med,
-            "calls_per_s": med,
-            "us_per_call": 1e6 / med,
-            "us_per_env_step": 1e6 / (N_ENVS * med),
-        },
-        "env": str(env),
-    }
-    env.close()
-    return out
+
+    def result() -> Dict[str, Any]:
+        med = bc.median(calls_per_s)
+        return {
+            "num_envs": env.num_envs,
+            "num_threads": env.num_threads,
+            "repeats": {"steps_per_s": [N_ENVS * c for c in calls_per_s], "calls_per_s": calls_per_s},
+            "median": {
+                "steps_per_s": N_ENVS * med,
+                "calls_per_s": med,
+                "us_per_call": 1e6 / med,
+                "us_per_env_step": 1e6 / (N_ENVS * med),
+            },
+            "env": str(env),
+        }
+
+    return Case(one_pass, result, env.close)
 
 
 def main() -> None:
@@ -221,28 +238,43 @@ def main() -> None:
     record["versions"] = {"legible": legible.__version__, "gymnasium": gymnasium.__version__}
     record["legible_module"] = os.path.dirname(legible.__file__)
     record["git"] = git_commit(os.path.dirname(os.path.abspath(__file__)))
-    record["protocol"] = bc.protocol(args, num_envs=N_ENVS, vector_calls=args.vector_calls)
+    record["protocol"] = bc.protocol(
+        args, num_envs=N_ENVS, vector_calls=args.vector_calls,
+        order="interleaved: every case made and warmed up, then each repeat one pass of every case",
+    )
 
-    results: Dict[str, Any] = {}
+    # Every case is made and warmed up first; then each repeat runs one pass of every case, in
+    # the order of --cases, so that a machine whose speed drifts over the run (these VMs' does,
+    # by a third within minutes) moves every case alike instead of whichever ran last.
+    made: Dict[str, Case] = {}
     for case in cases:
         if case in ("one_env", "make"):
             env = legible.envs.TwoBlock() if case == "one_env" else gymnasium.make("legible/TwoBlock-v0")
-            results[case] = run_single(
+            made[case] = single_case(
                 env.step,
-                lambda s: env.reset(seed=s),
+                lambda s, env=env: env.reset(seed=s),
                 env.reset if case == "one_env" else None,  # unseeded: from env.np_random
                 args,
             )
-            results[case]["env"] = str(env)
-            env.close()
+            made[case].close = env.close
+            made[case].label = str(env)
         elif case == "native":
             env = _native.TwoBlockEnv(2)
-            results[case] = run_single(env.step, env.reset, lambda: env.reset(0), args)
-            results[case]["env"] = repr(env)
+            made[case] = single_case(env.step, env.reset, lambda env=env: env.reset(0), args)
+            made[case].label = repr(env)
         elif case == "rust_loop":
-            results[case] = run_rust_loop(args)
+            made[case] = rust_loop_case(args)
         else:
-            results[case] = bench_vector(int(case[-1]), args)
+            made[case] = vector_case(int(case[-1]), args)
+    for _ in range(args.repeats):
+        for case in cases:
+            made[case].one_pass()
+    results: Dict[str, Any] = {}
+    for case in cases:
+        results[case] = made[case].result()
+        if hasattr(made[case], "label"):
+            results[case]["env"] = made[case].label
+        made[case].close()
     if {"one_env", "make", "native", "rust_loop"} & set(cases):
         record["single_env_physics"] = physics_share(args)
     record["results"] = results

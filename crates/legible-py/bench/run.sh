@@ -131,4 +131,5 @@ for run in 1 2; do
 done
 
 echo
-python3 "$bench_dir/report.py" --write "$prefix"   # prints the table and writes ${prefix}_report.md
+# From the repository with a relative prefix, so that the report names its records as the docs do.
+(cd "$repo" && python3 "$bench_dir/report.py" --write "${prefix#"$repo"/}")   # prints the table, writes ${prefix}_report.md
