@@ -159,10 +159,28 @@ def report(prefix: str) -> str:
                          ("env_batch_step_16_rayon2 (the old rayon split)", rust_rayon2)):
             row(f"Rust {label} / 16, µs; speed-up over sequential",
                 [f"{fmt(v / 16, 2)}; {rust_batch / v:.2f}×"] + [""] * (len(runs) - 1))
+    # Interleaved records (protocol.order, since 2026-12-25) pair each repeat's pass of a case
+    # with the run_actions pass of the same repeat, seconds apart, and take the median of those
+    # differences: the machine's speed drifts by a third within seconds on these VMs, so a
+    # difference of two medians taken at other moments can be off by more than the overhead.
+    interleaved = all("order" in leg[k].get("protocol", {}) for k in runs)
+
+    def overhead(k: int, case: str) -> Optional[float]:
+        if not interleaved:
+            return minus(us(steps(leg[k], case)), us(steps(leg[k], "rust_loop")))
+        res = leg[k].get("results", {})
+        if case not in res or "rust_loop" not in res:
+            return None
+        pairs = zip(res[case]["repeats"]["steps_per_s"], res["rust_loop"]["repeats"]["steps_per_s"])
+        diffs = sorted(1e6 / a - 1e6 / b for a, b in pairs)
+        n = len(diffs)
+        return diffs[n // 2] if n % 2 else (diffs[n // 2 - 1] + diffs[n // 2]) / 2
+
+    paired = ", median of per-repeat pairs" if interleaved else ""
     for label, case in (("TwoBlock()", "one_env"), ("make", "make"), ("_native", "native")):
         row(
-            f"overhead per step, {label} − run_actions (same episodes), µs",
-            [fmt(minus(us(steps(leg[k], case)), us(steps(leg[k], "rust_loop"))), 2) for k in runs],
+            f"overhead per step, {label} − run_actions (same episodes{paired}), µs",
+            [fmt(overhead(k, case), 2) for k in runs],
         )
     for label, case in (("TwoBlock()", "one_env"), ("make", "make"), ("_native", "native")):
         row(
