@@ -8,7 +8,10 @@
 //! `env_batch_step_16_pool2`, the same batch on a `lockstep::Pool` of 2 threads, one environment
 //! per item, as `legible.envs.TwoBlockVectorEnv(16, num_threads=2)` steps it (the thread
 //! scaling without Python), and `env_batch_step_16_rayon2`, the old split it replaced (4 chunks
-//! on a rayon pool of 2 threads), kept as its same-session peer.
+//! on a rayon pool of 2 threads), kept as its same-session peer; and `env_batch_step_16_gap1ms…`:
+//! the sequential batch and the pool of 2 with spin budgets 0, 200 µs and 2 ms when the caller
+//! busy-works 1 ms between steps (a policy's inference on the calling core, untimed), which is
+//! what the pool's spin budget is for.
 //! Peer figures (robosuite 1.5.2 Lift, OSC_POSITION): 169 steps/s, soft reset 1.55 ms.
 //! Targets: ≥ 17 000 steps/s and reset ≤ 50 µs.
 //!
@@ -298,5 +301,78 @@ fn ik(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, env_step, env_batch_step, env_reset, fk, ik);
+/// The batch of 16 when the caller works for 1 ms between two steps (busy, on its own core, like
+/// a policy's forward pass; not timed): sequential, and on a `lockstep::Pool` of 2 whose workers
+/// spin 0, 200 µs (the default) or 2 ms for the next step. With a budget below the gap the
+/// workers have parked by the next step and pay a wake-up; with one above it they spin through the
+/// gap on the other core. The same fixed action table as `env_batch_step`.
+fn env_batch_step_gap(c: &mut Criterion) {
+    let n = 16;
+    let gap = Duration::from_millis(1);
+    let cfg = TwoBlockConfig::default();
+    let horizon = cfg.horizon;
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let table: Vec<f64> = (0..horizon * n * 4)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let seeds: Vec<u64> = (0..n as u64).collect();
+    for (name, spin) in [
+        ("env_batch_step_16_gap1ms", None),
+        ("env_batch_step_16_pool2_gap1ms_spin0", Some(Duration::ZERO)),
+        (
+            "env_batch_step_16_pool2_gap1ms_spin200us",
+            Some(lockstep::DEFAULT_SPIN),
+        ),
+        (
+            "env_batch_step_16_pool2_gap1ms_spin2ms",
+            Some(Duration::from_millis(2)),
+        ),
+    ] {
+        let pool = spin.map(|s| lockstep::Pool::with_spin(2, s).unwrap());
+        let mut batch = TwoBlockBatch::new(cfg.clone(), n).unwrap();
+        let mut bufs = batch.buffers();
+        let mut k = 0;
+        c.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let mut took = Duration::ZERO;
+                for _ in 0..iters {
+                    if k % horizon == 0 {
+                        batch.reset(&seeds, &mut bufs.obs).unwrap();
+                    }
+                    let actions = &table[(k % horizon) * n * 4..][..n * 4];
+                    k += 1;
+                    let busy = Instant::now();
+                    while busy.elapsed() < gap {
+                        std::hint::spin_loop();
+                    }
+                    let out = bufs.out();
+                    let start = Instant::now();
+                    match &pool {
+                        None => batch.step(black_box(actions), out).unwrap(),
+                        Some(pool) => {
+                            let mut chunks: Vec<_> = batch
+                                .step_chunks(black_box(actions), out, 1)
+                                .unwrap()
+                                .collect();
+                            pool.for_each(&mut chunks, BatchChunk::run);
+                        }
+                    }
+                    took += start.elapsed();
+                    black_box(bufs.obs[0]);
+                }
+                took
+            })
+        });
+    }
+}
+
+criterion_group!(
+    benches,
+    env_step,
+    env_batch_step,
+    env_batch_step_gap,
+    env_reset,
+    fk,
+    ik
+);
 criterion_main!(benches);

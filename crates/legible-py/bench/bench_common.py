@@ -149,3 +149,19 @@ def finish(record: Dict[str, Any], out: Optional[str]) -> None:
             f.write(text)
     else:
         sys.stdout.write(text)
+
+
+def git_commit(path: str) -> Dict[str, Any]:
+    """The commit of the repository holding ``path`` and whether tracked files differ from it."""
+
+    def git(*a: str) -> Optional[str]:
+        try:
+            return subprocess.run(
+                ["git", "-C", path, *a], capture_output=True, text=True, check=True
+            ).stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            return None
+
+    head = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return {"commit": head, "dirty": None if status is None else bool(status)}

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import subprocess
 import time
 from typing import Any, Callable, Dict, List, Optional
 
@@ -46,22 +45,6 @@ import bench_common as bc
 
 N_ENVS = 16
 CASES = ("one_env", "make", "native", "rust_loop", "vector_t1", "vector_t2")
-
-
-def git_commit(path: str) -> Dict[str, Any]:
-    """The commit of the repository holding ``path`` and whether tracked files differ from it."""
-
-    def git(*a: str) -> Optional[str]:
-        try:
-            return subprocess.run(
-                ["git", "-C", path, *a], capture_output=True, text=True, check=True
-            ).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return None
-
-    head = git("rev-parse", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no")
-    return {"commit": head, "dirty": None if status is None else bool(status)}
 
 
 class Case:
@@ -237,7 +220,7 @@ def main() -> None:
     record = bc.provenance("legible")
     record["versions"] = {"legible": legible.__version__, "gymnasium": gymnasium.__version__}
     record["legible_module"] = os.path.dirname(legible.__file__)
-    record["git"] = git_commit(os.path.dirname(os.path.abspath(__file__)))
+    record["git"] = bc.git_commit(os.path.dirname(os.path.abspath(__file__)))
     record["protocol"] = bc.protocol(
         args, num_envs=N_ENVS, vector_calls=args.vector_calls,
         order="interleaved: every case made and warmed up, then each repeat one pass of every case",

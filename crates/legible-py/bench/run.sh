@@ -106,7 +106,7 @@ echo "== $(uptime)"
 
 if [ "$skip_criterion" != 1 ]; then
   # one step, and the batch of 16: sequential, on the lockstep pool of 2, on the old rayon split
-  crit_filter='^env_step$|^env_batch_step_16'
+  crit_filter='^env_step$|^env_batch_step_16(_pool2|_rayon2)?$'
   crit_cmd="RAYON_NUM_THREADS=1 cargo bench --locked -p glmm-sim --bench sim -- '$crit_filter' ${CRITERION_ARGS:-}"
   echo "== $crit_cmd"
   started="$(date +%s)"
