@@ -209,61 +209,107 @@ fn fk(c: &mut Criterion) {
 /// iteration of one bench is an iteration of the others, whichever phase of the episode
 /// criterion's sample counts end in.
 fn env_batch_step(c: &mut Criterion) {
-    let n = 16;
-    let cfg = TwoBlockConfig::default();
-    let horizon = cfg.horizon;
     let rayon_pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
     let pool = lockstep::Pool::new(2).unwrap();
+    let none = Duration::ZERO;
+    bench_batch(c, "env_batch_step_16", Split::Sequential, none);
+    bench_batch(c, "env_batch_step_16_pool2", Split::Lockstep(&pool), none);
+    bench_batch(
+        c,
+        "env_batch_step_16_rayon2",
+        Split::Rayon(&rayon_pool),
+        none,
+    );
+}
+
+/// How [`bench_batch`] steps the batch.
+enum Split<'a> {
+    Sequential,
+    /// One environment per item.
+    Lockstep(&'a lockstep::Pool),
+    /// Four chunks, the split the lockstep pool replaced.
+    Rayon(&'a rayon::ThreadPool),
+}
+
+/// One step of a `TwoBlockBatch` of 16 on the fixed action table (seeds 0..16, one episode over
+/// and over, the reset between episodes untimed), split as `split`; before each step the caller
+/// busy-works `gap` (untimed; zero: back to back).
+fn bench_batch(c: &mut Criterion, name: &str, split: Split<'_>, gap: Duration) {
+    let n = 16;
+    let cfg = TwoBlockConfig::default();
+    let horizon = cfg.horizon;
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let table: Vec<f64> = (0..horizon * n * 4)
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
     let seeds: Vec<u64> = (0..n as u64).collect();
-    for (name, split) in [
-        ("env_batch_step_16", "sequential"),
-        ("env_batch_step_16_pool2", "lockstep"),
-        ("env_batch_step_16_rayon2", "rayon"),
-    ] {
-        let mut batch = TwoBlockBatch::new(cfg.clone(), n).unwrap();
-        let mut bufs = batch.buffers();
-        let mut k = 0;
-        c.bench_function(name, |b| {
-            b.iter_custom(|iters| {
-                let mut took = Duration::ZERO;
-                for _ in 0..iters {
-                    if k % horizon == 0 {
-                        batch.reset(&seeds, &mut bufs.obs).unwrap();
-                    }
-                    let actions = &table[(k % horizon) * n * 4..][..n * 4];
-                    k += 1;
-                    let out = bufs.out();
-                    let start = Instant::now();
-                    match split {
-                        "sequential" => batch.step(black_box(actions), out).unwrap(),
-                        "lockstep" => {
-                            let mut chunks: Vec<_> = batch
-                                .step_chunks(black_box(actions), out, 1)
-                                .unwrap()
-                                .collect();
-                            pool.for_each(&mut chunks, BatchChunk::run);
-                        }
-                        _ => {
-                            let chunks: Vec<_> = batch
-                                .step_chunks(black_box(actions), out, n.div_ceil(4))
-                                .unwrap()
-                                .collect();
-                            rayon_pool.install(|| chunks.into_par_iter().for_each(|mut c| c.run()));
-                        }
-                    }
-                    took += start.elapsed();
-                    black_box(bufs.obs[0]);
+    let mut batch = TwoBlockBatch::new(cfg, n).unwrap();
+    let mut bufs = batch.buffers();
+    let mut k = 0;
+    c.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let mut took = Duration::ZERO;
+            for _ in 0..iters {
+                if k % horizon == 0 {
+                    batch.reset(&seeds, &mut bufs.obs).unwrap();
                 }
-                took
-            })
-        });
+                let actions = &table[(k % horizon) * n * 4..][..n * 4];
+                k += 1;
+                let busy = Instant::now();
+                while busy.elapsed() < gap {
+                    std::hint::spin_loop();
+                }
+                let out = bufs.out();
+                let start = Instant::now();
+                match split {
+                    Split::Sequential => batch.step(black_box(actions), out).unwrap(),
+                    Split::Lockstep(pool) => {
+                        let mut chunks: Vec<_> = batch
+                            .step_chunks(black_box(actions), out, 1)
+                            .unwrap()
+                            .collect();
+                        pool.for_each(&mut chunks, BatchChunk::run);
+                    }
+                    Split::Rayon(pool) => {
+                        let chunks: Vec<_> = batch
+                            .step_chunks(black_box(actions), out, n.div_ceil(4))
+                            .unwrap()
+                            .collect();
+                        pool.install(|| chunks.into_par_iter().for_each(|mut c| c.run()));
+                    }
+                }
+                took += start.elapsed();
+                black_box(bufs.obs[0]);
+            }
+            took
+        })
+    });
+}
+
+/// The batch of 16 when the caller works for 1 ms between two steps (busy, on its own core, like
+/// a policy's forward pass; not timed): sequential, and on a `lockstep::Pool` of 2 whose workers
+/// spin 0, 200 µs (the default) or 2 ms for the next step. With a budget below the gap the
+/// workers have parked by the next step and pay a wake-up; with one above it they spin through the
+/// gap on the other core. The same fixed action table as `env_batch_step`.
+fn env_batch_step_gap(c: &mut Criterion) {
+    let gap = Duration::from_millis(1);
+    bench_batch(c, "env_batch_step_16_gap1ms", Split::Sequential, gap);
+    for (name, spin) in [
+        ("env_batch_step_16_pool2_gap1ms_spin0", Duration::ZERO),
+        (
+            "env_batch_step_16_pool2_gap1ms_spin200us",
+            lockstep::DEFAULT_SPIN,
+        ),
+        (
+            "env_batch_step_16_pool2_gap1ms_spin2ms",
+            Duration::from_millis(2),
+        ),
+    ] {
+        let pool = lockstep::Pool::with_spin(2, spin).unwrap();
+        bench_batch(c, name, Split::Lockstep(&pool), gap);
     }
 }
 
@@ -299,71 +345,6 @@ fn ik(c: &mut Criterion) {
             ik_position(black_box(steps[k]), &start, &cfg)
         })
     });
-}
-
-/// The batch of 16 when the caller works for 1 ms between two steps (busy, on its own core, like
-/// a policy's forward pass; not timed): sequential, and on a `lockstep::Pool` of 2 whose workers
-/// spin 0, 200 µs (the default) or 2 ms for the next step. With a budget below the gap the
-/// workers have parked by the next step and pay a wake-up; with one above it they spin through the
-/// gap on the other core. The same fixed action table as `env_batch_step`.
-fn env_batch_step_gap(c: &mut Criterion) {
-    let n = 16;
-    let gap = Duration::from_millis(1);
-    let cfg = TwoBlockConfig::default();
-    let horizon = cfg.horizon;
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let table: Vec<f64> = (0..horizon * n * 4)
-        .map(|_| rng.random_range(-1.0..1.0))
-        .collect();
-    let seeds: Vec<u64> = (0..n as u64).collect();
-    for (name, spin) in [
-        ("env_batch_step_16_gap1ms", None),
-        ("env_batch_step_16_pool2_gap1ms_spin0", Some(Duration::ZERO)),
-        (
-            "env_batch_step_16_pool2_gap1ms_spin200us",
-            Some(lockstep::DEFAULT_SPIN),
-        ),
-        (
-            "env_batch_step_16_pool2_gap1ms_spin2ms",
-            Some(Duration::from_millis(2)),
-        ),
-    ] {
-        let pool = spin.map(|s| lockstep::Pool::with_spin(2, s).unwrap());
-        let mut batch = TwoBlockBatch::new(cfg.clone(), n).unwrap();
-        let mut bufs = batch.buffers();
-        let mut k = 0;
-        c.bench_function(name, |b| {
-            b.iter_custom(|iters| {
-                let mut took = Duration::ZERO;
-                for _ in 0..iters {
-                    if k % horizon == 0 {
-                        batch.reset(&seeds, &mut bufs.obs).unwrap();
-                    }
-                    let actions = &table[(k % horizon) * n * 4..][..n * 4];
-                    k += 1;
-                    let busy = Instant::now();
-                    while busy.elapsed() < gap {
-                        std::hint::spin_loop();
-                    }
-                    let out = bufs.out();
-                    let start = Instant::now();
-                    match &pool {
-                        None => batch.step(black_box(actions), out).unwrap(),
-                        Some(pool) => {
-                            let mut chunks: Vec<_> = batch
-                                .step_chunks(black_box(actions), out, 1)
-                                .unwrap()
-                                .collect();
-                            pool.for_each(&mut chunks, BatchChunk::run);
-                        }
-                    }
-                    took += start.elapsed();
-                    black_box(bufs.obs[0]);
-                }
-                took
-            })
-        });
-    }
 }
 
 criterion_group!(
