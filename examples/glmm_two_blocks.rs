@@ -4,7 +4,7 @@
 //! ```text
 //! cargo run --release --example glmm_two_blocks -- [--out DIR] [--profile default|paper]
 //!     [--seed N] [--goals N] [--n-rollouts N] [--proposals N] [--demos PATH] [--config FILE.json]
-//!     [--jobs N] [--quiet]
+//!     [--jobs N] [--checkpoints-from DIR] [--quiet]
 //! ```
 //!
 //! `--goals N` (2 ..= 5) runs the study with N cubes (docs/GLMM_STUDY.md, "Beyond two blocks"):
@@ -22,6 +22,11 @@
 //! `--profile paper` run loses at most one evaluation period); use a fresh `--out` to start over.
 //! A run whose configuration (any field but `--out` and `--quiet`) or demos differ from the
 //! folder's `fingerprint.json` is refused with the field's name.
+//!
+//! `--checkpoints-from DIR` starts a fresh `--out` from the trained models of the finished run in
+//! DIR when the configurations differ only in what the test rollouts roll out (the diffusion
+//! actor's guidance lists and best-of-N; `glmm_study::CheckpointSource`): no model trains again,
+//! and `checkpoints_from.json` records the copy.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -68,6 +73,10 @@ struct Args {
     /// [default: the number of cores].
     #[arg(long)]
     jobs: Option<usize>,
+    /// Take the trained models of the finished run in this folder (its configuration may differ
+    /// only in the diffusion actor's guidance lists and best-of-N) instead of training.
+    #[arg(long, value_name = "DIR")]
+    checkpoints_from: Option<PathBuf>,
     /// No progress bars or printed tables.
     #[arg(long)]
     quiet: bool,
@@ -103,6 +112,25 @@ fn main() -> Result<()> {
     }
     if let Some(n) = args.proposals {
         cfg.n_proposals = n;
+    }
+    if let Some(from) = &args.checkpoints_from {
+        let source = legible::glmm_study::CheckpointSource::open(from)?;
+        match source.copy_into(&cfg)? {
+            Some(r) => println!(
+                "took {} checkpoints from {} (differing in: {})",
+                r.files.len(),
+                r.from.display(),
+                r.differences
+                    .iter()
+                    .map(|d| d.field.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            None => println!(
+                "{} already has a fingerprint: resuming it, nothing copied",
+                cfg.out_dir.display()
+            ),
+        }
     }
     let t0 = Instant::now();
     let opts = legible::glmm_study::RunOptions {

@@ -76,6 +76,35 @@ pub enum Error {
         checkpoint: PathBuf,
     },
 
+    /// A run cannot take the checkpoints of the finished run in `from`
+    /// (`crate::checkpoints_from`): a config field other than the rollout-only ones differs.
+    #[error(
+        "{}: cannot take its checkpoints: `{field}` was {stored} there, now {found}; only \
+         what the test rollouts roll out may differ (diffusion.best_of_n, \
+         diffusion.classifier_weights, diffusion.free_scales): train this configuration instead",
+        from.display()
+    )]
+    CheckpointsFromMismatch {
+        /// The field that differs (dotted path).
+        field: String,
+        /// Its value in the source run's fingerprint (JSON).
+        stored: String,
+        /// Its value in this run (JSON).
+        found: String,
+        /// The source run's folder.
+        from: PathBuf,
+    },
+
+    /// A run cannot take the checkpoints of `from`: the source has not finished or has no
+    /// fingerprint, or the output folder already holds models of its own (`reason` says which).
+    #[error("{}: cannot take its checkpoints: {reason}", from.display())]
+    CheckpointsFrom {
+        /// The source run's folder.
+        from: PathBuf,
+        /// What stops it.
+        reason: String,
+    },
+
     /// The number of goals (`goals`) and what the scene, a model or the demonstrations hold
     /// differ (issue 30); refused before any training or writing.
     #[error("{what} has {found} cubes (`{field}`), but the study's `goals` is {goals}")]

@@ -9,6 +9,7 @@
 // phase modules whose names would collide when flattened (`classifier_holdout::measure`,
 // `posterior_legibility::measure`, `diffusion_actor::train`, …) are public namespaces with no
 // re-export at the root.
+mod checkpoints_from;
 pub mod classifier_holdout;
 mod config;
 pub mod demos;
@@ -28,6 +29,10 @@ mod summary;
 mod tables;
 pub mod training;
 
+pub use checkpoints_from::{
+    CheckpointSource, CheckpointsFrom, FileDigest, RECORD_FILE as CHECKPOINTS_FROM_FILE,
+    ROLLOUT_ONLY,
+};
 pub use config::{
     DiffusionStudyConfig, MAX_PROPOSALS, MAX_WEIGHT, MAX_WEIGHTS, ModelTraining, Profile,
     SelectionConfig, StudyConfig, UnetActorConfig, omitted_when_default,

@@ -141,7 +141,8 @@ impl Fingerprint {
 
 /// One differing config field: its dotted path, the recorded and the current value as JSON
 /// (`(absent)` when the field is missing on one side).
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq)]
+#[serde(deny_unknown_fields)]
 pub struct FieldDifference {
     /// Dotted config path, e.g. `vae.selection.eval_rollouts`.
     pub field: String,

@@ -13,6 +13,10 @@
 //! | 6. `tables.txt`, `rollouts.json`, `replays.safetensors`, figures | [`write_outputs`] | `figures.rs`, `legible-replay` |
 //! | 7. `summary.json`, `timings.json`, `provenance.json` | [`run_study`] | `summary.rs` |
 //!
+//! Before phase 0, a fresh output folder may be given another finished run's checkpoints
+//! (`checkpoints_from.rs`, [`crate::CheckpointSource`]); the phases then resume every model at its
+//! last epoch.
+//!
 //! The algorithm families: the paper's ([`PaperAlgorithms`]: VAE, G-VAE, GLMM and its variants on
 //! [`TrainedModels`]) and, with [`StudyConfig::diffusion`], the diffusion actor's
 //! ([`DiffusionAlgorithms`]). Their algorithms are listed in that order, so an algorithm's index

@@ -58,6 +58,13 @@ pub enum Cmd {
         /// (repeatable).
         #[arg(long = "reuse-from", value_name = "SWEEP_DIR")]
         reuse_from: Vec<PathBuf>,
+        /// A GLMM sweep folder whose finished runs give their trained models to this sweep's
+        /// runs that differ from them only in what the test rollouts roll out (the diffusion
+        /// actor's guidance lists and best-of-N): those runs roll out without training again,
+        /// each recording where its checkpoints came from in `checkpoints_from.json`
+        /// (repeatable).
+        #[arg(long = "checkpoints-from", value_name = "SWEEP_DIR")]
+        checkpoints_from: Vec<PathBuf>,
     },
     /// Print the runs a sweep file expands to (writes nothing).
     Plan {
@@ -178,6 +185,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             quiet,
             no_aggregate,
             reuse_from,
+            checkpoints_from,
         } => {
             let sweep = Sweep::load(&file)?;
             let dir = out.unwrap_or_else(|| default_out(&file));
@@ -191,6 +199,17 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                 );
                 for a in &taken {
                     println!("  {} <- {}", a.id, a.from.display());
+                }
+            }
+            for other in &checkpoints_from {
+                let taken = plan.take_checkpoints_from(&Plan::open(other)?)?;
+                println!(
+                    "{} runs took their trained models from {}",
+                    taken.len(),
+                    other.display()
+                );
+                for t in &taken {
+                    println!("  {} <- {}", t.id, t.from.display());
                 }
             }
             let pending = plan.pending().len();

@@ -20,5 +20,5 @@ mod spec;
 pub mod trend;
 
 pub use error::{Error, Result};
-pub use plan::{DoneMarker, Lock, Plan, RECORD_FILES};
+pub use plan::{DoneMarker, Lock, Plan, RECORD_FILES, Taken};
 pub use spec::{MAX_RUNS, Run, StudyKind, Sweep, SweepFile, config_id, run_id};

@@ -60,6 +60,15 @@ pub struct Adopted {
     pub from: PathBuf,
 }
 
+/// A run whose trained models [`Plan::take_checkpoints_from`] copied from another sweep's run.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Taken {
+    /// The run of this sweep.
+    pub id: String,
+    /// The finished run folder its checkpoints came from.
+    pub from: PathBuf,
+}
+
 /// The top-level config fields that say where and how loudly a study writes, not what it
 /// computes (GLMM: `out_dir`, Busch: `out`; both: `quiet`): they differ between two sweeps'
 /// copies of one run.
@@ -77,11 +86,12 @@ const SWEEP_FILES: [&str; 4] = [
 /// reads (`summary.json`, and `provenance.json`: commit, build, CPU, instruction set, jobs), and
 /// the run's own tables and phase timings. Each is copied when the run has it (runs made before
 /// provenance was written have none).
-pub const RECORD_FILES: [&str; 4] = [
+pub const RECORD_FILES: [&str; 5] = [
     "summary.json",
     "provenance.json",
     "tables.txt",
     "timings.json",
+    glmm_study::CHECKPOINTS_FROM_FILE,
 ];
 
 fn what_it_computes(config: &Value) -> Value {
@@ -287,6 +297,74 @@ impl Plan {
             });
         }
         Ok(adopted)
+    }
+
+    /// For each unfinished GLMM run of this sweep whose folder has no fingerprint yet, the
+    /// finished run of `other` whose configuration differs from it only in what the test
+    /// rollouts roll out (`glmm_study::ROLLOUT_ONLY`) gives it its checkpoints
+    /// (`glmm_study::CheckpointSource::copy_into`, recorded in the run folder's
+    /// `checkpoints_from.json`); the run then rolls out without training again. Runs with no
+    /// such source are left to train. Returns the runs that took checkpoints.
+    ///
+    /// # Errors
+    /// `PlanMismatch` when either sweep is not a GLMM one; a run file that is not a GLMM
+    /// config; the copy's I/O errors.
+    pub fn take_checkpoints_from(&self, other: &Plan) -> Result<Vec<Taken>> {
+        for p in [self, other] {
+            if p.manifest.study != StudyKind::Glmm {
+                return Err(Error::PlanMismatch {
+                    dir: p.dir.clone(),
+                    what: format!(
+                        "the study ({:?}): only GLMM runs have checkpoints to take",
+                        p.manifest.study
+                    ),
+                });
+            }
+        }
+        // The other sweep's finished runs (unfinished ones cannot be opened as sources).
+        let mut sources = Vec::new();
+        for r in other.runs() {
+            match glmm_study::CheckpointSource::open(&other.run_dir(r)) {
+                Ok(s) => sources.push(s),
+                Err(glmm_study::Error::CheckpointsFrom { .. }) => {} // not finished, or no models
+                Err(source) => {
+                    return Err(Error::Glmm {
+                        run: r.id.clone(),
+                        source: Box::new(source),
+                    });
+                }
+            }
+        }
+        let mut taken = Vec::new();
+        for r in self.pending() {
+            let dir = self.run_dir(r);
+            if dir.join(glmm_study::FINGERPRINT_FILE).exists() {
+                continue;
+            }
+            let file = dir.join("sweep_run.json");
+            let cfg: glmm_study::StudyConfig = serde_json::from_value(self.run_file(r)?.config)
+                .map_err(|source| Error::Json { file, source })?;
+            let glmm = |source| Error::Glmm {
+                run: r.id.clone(),
+                source: Box::new(source),
+            };
+            let mut found = None;
+            for s in &sources {
+                if s.blocking(&cfg).map_err(glmm)?.is_empty() {
+                    found = Some(s);
+                    break;
+                }
+            }
+            let Some(source) = found else { continue };
+            let _lock = Lock::try_take(&dir.join("sweep.lock"))?;
+            if source.copy_into(&cfg).map_err(glmm)?.is_some() {
+                taken.push(Taken {
+                    id: r.id.clone(),
+                    from: source.dir().to_path_buf(),
+                });
+            }
+        }
+        Ok(taken)
     }
 
     /// Copy the records of every finished run into `dest`: `runs.json`, and per finished run
