@@ -74,19 +74,21 @@ fn runs_that_differ_only_in_their_rollouts_take_the_trained_models() {
         ],
         true,
     );
-    let o = sweep(
-        &[
-            "run",
-            &path(&dir.join("b.toml")),
-            "--out",
-            &path(&b),
-            "--quiet",
-            "--checkpoints-from",
-            &path(&a),
-        ],
-        true,
-    );
-    let out = stdout(&o);
+    let run_b = || {
+        sweep(
+            &[
+                "run",
+                &path(&dir.join("b.toml")),
+                "--out",
+                &path(&b),
+                "--quiet",
+                "--checkpoints-from",
+                &path(&a),
+            ],
+            true,
+        )
+    };
+    let out = stdout(&run_b());
     assert!(
         out.contains("1 runs took their trained models from"),
         "{out}"
@@ -149,17 +151,6 @@ fn runs_that_differ_only_in_their_rollouts_take_the_trained_models() {
     assert!(exported.join(glmm_study::CHECKPOINTS_FROM_FILE).exists());
 
     // A second run of the sweep finds every run done: nothing is taken again.
-    let o = sweep(
-        &[
-            "run",
-            &path(&dir.join("b.toml")),
-            "--out",
-            &path(&b),
-            "--quiet",
-            "--checkpoints-from",
-            &path(&a),
-        ],
-        true,
-    );
-    assert!(stdout(&o).contains("0 runs took"), "{}", stdout(&o));
+    let out = stdout(&run_b());
+    assert!(out.contains("0 runs took"), "{out}");
 }
