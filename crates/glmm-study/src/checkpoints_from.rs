@@ -31,8 +31,8 @@ use serde::{Deserialize, Serialize};
 use crate::config::StudyConfig;
 use crate::error::{Error, Result};
 use crate::resume::{
-    CHECKPOINT_STEMS, FILE_NAME as FINGERPRINT, FieldDifference, Fingerprint, config_differences,
-    config_value, sha256_hex,
+    CHECKPOINT_STEMS, FILE_NAME as FINGERPRINT, FORMAT_VERSION, FieldDifference, Fingerprint,
+    config_differences, config_value, sha256_hex,
 };
 
 /// The config fields (dotted paths) in which a run may differ from the run whose checkpoints it
@@ -121,7 +121,8 @@ impl CheckpointSource {
     ///
     /// # Errors
     /// [`Error::CheckpointsFrom`] when `dir` has no `summary.json` (the run has not finished),
-    /// no fingerprint or no checkpoint; I/O and JSON errors naming the file.
+    /// no fingerprint (or one of another format version) or no checkpoint; I/O and JSON errors
+    /// naming the file.
     pub fn open(dir: &Path) -> Result<Self> {
         let dir = std::fs::canonicalize(dir).map_err(io(dir, "open the source run's folder"))?;
         let refuse = |reason: &str| Error::CheckpointsFrom {
@@ -140,6 +141,12 @@ impl CheckpointSource {
             ));
         }
         let fingerprint: Fingerprint = read_json(&fp, "read the source run's fingerprint")?;
+        if fingerprint.format_version != FORMAT_VERSION {
+            return Err(refuse(&format!(
+                "its fingerprint.json has format version {}, this version writes {FORMAT_VERSION}",
+                fingerprint.format_version
+            )));
+        }
         if checkpoint_files(&dir).is_empty() {
             return Err(refuse("holds no checkpoint"));
         }

@@ -156,6 +156,13 @@ fn an_unfinished_source_is_refused() {
     std::fs::write(dir.join("summary.json"), b"{}").unwrap();
     let msg = CheckpointSource::open(&dir).unwrap_err().to_string();
     assert!(msg.contains("fingerprint.json"), "{msg}");
+    std::fs::write(
+        dir.join(FINGERPRINT_FILE),
+        br#"{"format_version": 9, "config": {}, "demos_sha256": null, "classifier_parent": null}"#,
+    )
+    .unwrap();
+    let msg = CheckpointSource::open(&dir).unwrap_err().to_string();
+    assert!(msg.contains("format version 9"), "{msg}");
     let msg = CheckpointSource::open(&tmp.path().join("missing"))
         .unwrap_err()
         .to_string();
