@@ -86,10 +86,16 @@ fn a_run_with_the_same_config_is_copied_from_the_other_sweep() {
         .iter()
         .find(|r| r.config_id == "vae_model.kl_weight=0.01")
         .unwrap();
+    // Every record file the origin has (`checkpoints_from.json` only when it took its models).
     for f in sweep::RECORD_FILES {
+        let read = |p: std::path::PathBuf| std::fs::read(p).ok();
+        let theirs = read(a_plan.run_dir(origin).join(f));
         assert!(
-            std::fs::read(a_plan.run_dir(origin).join(f)).unwrap()
-                == std::fs::read(b_plan.run_dir(copied).join(f)).unwrap(),
+            theirs.is_some() || f == glmm_study::CHECKPOINTS_FROM_FILE,
+            "{f} missing"
+        );
+        assert!(
+            theirs == read(b_plan.run_dir(copied).join(f)),
             "{f} differs from the origin's"
         );
     }
