@@ -36,8 +36,9 @@ ROWS = (
 
 
 def criterion_medians(path):
-    """Bench name -> median (ms) of a criterion text output: the first `time:` line after the
-    name (the later `time:` of `change:` is in percent and is skipped by its unit)."""
+    """Bench name -> median (ms) of a criterion text output: the `time:` line that follows the
+    name, on its line or the next (the `time:` under `change:` follows no name and is in percent,
+    so it never matches)."""
     with open(path, encoding="utf-8") as f:
         text = f.read()
     out = {}

@@ -1,7 +1,8 @@
 //! Starting a run from another finished run's trained models (robomimic's "evaluate a trained
 //! agent"): when two configurations differ only in what the test rollouts roll out
-//! ([`ROLLOUT_ONLY`]), the second run's training would give the first run's checkpoints bit for
-//! bit (same seed ⇒ same bits), so it can take them instead of training again.
+//! ([`ROLLOUT_ONLY`]), the second run's training, by the same code, would give the first run's
+//! checkpoints bit for bit (same seed ⇒ same bits on any CPU), so it can take them instead of
+//! training again. Models trained by an older commit stay that commit's: the record names it.
 //!
 //! [`CheckpointSource::copy_into`] checks that, copies the source's `checkpoints/` into the new
 //! run's output folder and writes its fingerprint ([`crate::resume`]) with the new
@@ -16,8 +17,10 @@
 //! network's training nor the denoiser's checkpoint selection reads them (it selects by the
 //! unguided policy, `diffusion_actor::train`), and the diffusion family comes after the paper's
 //! algorithms, with the unguided policy first, so no other algorithm's policy stream moves.
-//! Every other field, including the test rollouts' `n_rollouts` and `horizon` (the horizon and
-//! `n_proposals` also shape checkpoint selection), must be equal.
+//! Every other field must be equal, with no exemption (a grown `train.n_epochs`, which a resume
+//! allows, would train on in the new folder). The list is kept to what the guidance sweep needs:
+//! `n_rollouts`, `nth_best` and `ood_drop_fraction` feed no training either and could join it,
+//! with a test; `horizon` and `n_proposals` shape checkpoint selection and cannot.
 //!
 //! Crash safety: the record is written first, then each checkpoint atomically, then the
 //! fingerprint. A folder with a fingerprint is left alone (the run's own resume checks it); a
@@ -31,8 +34,8 @@ use serde::{Deserialize, Serialize};
 use crate::config::StudyConfig;
 use crate::error::{Error, Result};
 use crate::resume::{
-    CHECKPOINT_STEMS, FILE_NAME as FINGERPRINT, FORMAT_VERSION, FieldDifference, Fingerprint,
-    config_differences, config_value, sha256_hex,
+    CHECKPOINT_STEMS, CHECKPOINTS_FROM_RECORD, FILE_NAME as FINGERPRINT, FORMAT_VERSION,
+    FieldDifference, Fingerprint, config_value, every_difference, sha256_hex,
 };
 
 /// The config fields (dotted paths) in which a run may differ from the run whose checkpoints it
@@ -44,10 +47,10 @@ pub const ROLLOUT_ONLY: [&str; 3] = [
 ];
 
 /// The record of a copy, in the run's output folder.
-pub const RECORD_FILE: &str = "checkpoints_from.json";
+pub const RECORD_FILE: &str = CHECKPOINTS_FROM_RECORD;
 
-/// The file a finished study writes last but one (before `timings.json` and
-/// `provenance.json`): a source without it has not finished.
+/// The file a finished study writes just before `timings.json` and `provenance.json`: a
+/// source without it has not finished.
 const SUMMARY: &str = "summary.json";
 
 /// One copied file: its path in the output folder and the SHA-256 of its bytes.
@@ -172,14 +175,14 @@ impl CheckpointSource {
     }
 
     /// Every field in which `cfg` differs from the source's configuration, in dotted-path
-    /// order (a model's `train.n_epochs` growing from a multiple of its evaluation period is
-    /// not a difference, as for resuming); the run may take the checkpoints when each is
-    /// [`ROLLOUT_ONLY`] ([`CheckpointSource::blocking`] is empty).
+    /// order, with no exemption (a grown `train.n_epochs` is a difference here); the run may
+    /// take the checkpoints when each is [`ROLLOUT_ONLY`] ([`CheckpointSource::blocking`] is
+    /// empty).
     ///
     /// # Errors
     /// `cfg` cannot be serialised.
     pub fn differences(&self, cfg: &StudyConfig) -> Result<Vec<FieldDifference>> {
-        config_differences(&self.fingerprint.config, cfg)
+        every_difference(&self.fingerprint.config, cfg)
     }
 
     /// The differences that are not [`ROLLOUT_ONLY`]: what stops `cfg` from taking the source's

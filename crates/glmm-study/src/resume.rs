@@ -68,6 +68,10 @@ pub(crate) const CHECKPOINT_STEMS: [&str; 7] = [
     "unet_noise_aware_classifier",
 ];
 
+/// The record a copy of another run's checkpoints writes first (`crate::checkpoints_from`): a
+/// folder with it and no fingerprint holds an unfinished copy.
+pub(crate) const CHECKPOINTS_FROM_RECORD: &str = "checkpoints_from.json";
+
 /// The config fields that are not part of the fingerprint.
 pub(crate) const UNFINGERPRINTED: [&str; 2] = ["out_dir", "quiet"];
 
@@ -186,13 +190,21 @@ fn collect(
     }
 }
 
+/// Every difference between a recorded config (`stored`, JSON) and `cfg`, in the order of the
+/// dotted paths (no exemption: what a copy of another run's checkpoints compares,
+/// `crate::checkpoints_from`).
+pub(crate) fn every_difference(stored: &Value, cfg: &StudyConfig) -> Result<Vec<FieldDifference>> {
+    let found = config_value(cfg)?;
+    let mut out = Vec::new();
+    collect("", Some(stored), Some(&found), &mut out);
+    Ok(out)
+}
+
 /// The differences between a recorded config (`stored`, JSON) and `cfg`, in the order of the
 /// dotted paths, without the allowed ones: a model's `train.n_epochs` that grows from a multiple
 /// of its `selection.eval_every_epochs` (module docs).
 pub fn config_differences(stored: &Value, cfg: &StudyConfig) -> Result<Vec<FieldDifference>> {
-    let found = config_value(cfg)?;
-    let mut out = Vec::new();
-    collect("", Some(stored), Some(&found), &mut out);
+    let mut out = every_difference(stored, cfg)?;
     let grows = |d: &FieldDifference| {
         let training = match d.field.as_str() {
             "vae.train.n_epochs" => &cfg.vae,
@@ -259,6 +271,26 @@ impl Resume {
         };
         match &stored {
             None => {
+                // A copy of another run's checkpoints that stopped before its fingerprint
+                // (`crate::checkpoints_from`): finishing it is the copy's job, not a resume's.
+                let record = dir.join(CHECKPOINTS_FROM_RECORD);
+                if record.exists() {
+                    let from = std::fs::read(&record)
+                        .ok()
+                        .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
+                        .and_then(|v| v.get("from").and_then(Value::as_str).map(PathBuf::from))
+                        .unwrap_or_else(|| record.clone());
+                    return Err(Error::CheckpointsFrom {
+                        reason: format!(
+                            "{} holds an unfinished copy of its checkpoints ({}, no fingerprint.json): \
+                             run again with --checkpoints-from {} to finish it, or use a fresh --out",
+                            dir.display(),
+                            CHECKPOINTS_FROM_RECORD,
+                            from.display()
+                        ),
+                        from,
+                    });
+                }
                 if let Some(checkpoint) = first_checkpoint(&dir, &CHECKPOINT_STEMS) {
                     return Err(Error::ResumeWithoutFingerprint { dir, checkpoint });
                 }

@@ -8,7 +8,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{files, require_one_compute_thread, summary_json, tiny, tiny_unet};
+use common::{files, require_one_compute_thread, summary_json, tiny, tiny_diffusion, tiny_unet};
 use glmm_study::{
     CHECKPOINTS_FROM_FILE, CheckpointSource, Error, FINGERPRINT_FILE, ROLLOUT_ONLY, StudyConfig,
 };
@@ -41,15 +41,15 @@ fn checkpoints(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
         .collect()
 }
 
-#[test]
-fn a_run_that_takes_the_checkpoints_equals_one_that_trains_them() {
-    require_one_compute_thread();
-    let tmp = tempfile::tempdir().unwrap();
-    let (a, b, c) = (
-        tmp.path().join("a"),
-        tmp.path().join("b"),
-        tmp.path().join("c"),
-    );
+/// Runs `unguided` into `dir/a`, takes its checkpoints for `guided` into `dir/b` and runs it,
+/// runs `guided` from scratch into `dir/c`, and checks that `b` and `c` hold the same files (but
+/// for the training records' `resumed_from_epoch`). Returns the source and the record.
+fn takes_and_trains(
+    dir: &Path,
+    unguided: impl Fn(&Path) -> StudyConfig,
+    guided: impl Fn(&Path) -> StudyConfig,
+) -> (CheckpointSource, glmm_study::CheckpointsFrom) {
+    let (a, b, c) = (dir.join("a"), dir.join("b"), dir.join("c"));
     glmm_study::run(&unguided(&a)).unwrap();
 
     let source = CheckpointSource::open(&a).unwrap();
@@ -71,11 +71,6 @@ fn a_run_that_takes_the_checkpoints_equals_one_that_trains_them() {
     );
     assert_eq!(checkpoints(&b), checkpoints(&a));
     assert_eq!(record.files.len(), checkpoints(&a).len());
-    // A copy cut off before its fingerprint is made again from the same source.
-    std::fs::remove_file(b.join(FINGERPRINT_FILE)).unwrap();
-    assert!(source.copy_into(&guided(&b)).unwrap().is_some());
-    // Once the fingerprint is there the folder is the run's: a second copy is a no-op.
-    assert!(source.copy_into(&guided(&b)).unwrap().is_none());
 
     glmm_study::run(&guided(&b)).unwrap();
     glmm_study::run(&guided(&c)).unwrap();
@@ -104,6 +99,66 @@ fn a_run_that_takes_the_checkpoints_equals_one_that_trains_them() {
     let on_disk: serde_json::Value =
         serde_json::from_slice(&fb[Path::new(CHECKPOINTS_FROM_FILE)]).unwrap();
     assert_eq!(on_disk, serde_json::to_value(&record).unwrap());
+    (source, record)
+}
+
+#[test]
+fn the_mlp_actor_from_taken_checkpoints_equals_one_that_trains_them() {
+    require_one_compute_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let mlp = |guided: bool| {
+        move |out: &Path| {
+            let mut d = tiny_diffusion();
+            if !guided {
+                d.classifier_weights.clear();
+                d.free_scales.clear();
+                d.best_of_n = 0;
+            }
+            StudyConfig {
+                diffusion: Some(d),
+                ..tiny(out)
+            }
+        }
+    };
+    takes_and_trains(tmp.path(), mlp(false), mlp(true));
+}
+
+#[test]
+fn a_run_that_takes_the_checkpoints_equals_one_that_trains_them() {
+    require_one_compute_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b, c) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("c"),
+    );
+    let (source, record) = takes_and_trains(tmp.path(), unguided, guided);
+    // A copy cut off before its fingerprint is made again from the same source; the study
+    // itself refuses to resume it.
+    let cut = tmp.path().join("cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    std::fs::copy(
+        b.join(CHECKPOINTS_FROM_FILE),
+        cut.join(CHECKPOINTS_FROM_FILE),
+    )
+    .unwrap();
+    let msg = glmm_study::run(&guided(&cut)).unwrap_err().to_string();
+    assert!(msg.contains("unfinished copy"), "{msg}");
+    assert!(
+        msg.contains(&format!("--checkpoints-from {}", record.from.display())),
+        "{msg}"
+    );
+    // …nor may another source finish it.
+    let msg = CheckpointSource::open(&c)
+        .unwrap()
+        .copy_into(&guided(&cut))
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("unfinished copy from"), "{msg}");
+    assert!(source.copy_into(&guided(&cut)).unwrap().is_some());
+    assert_eq!(checkpoints(&cut), checkpoints(&a));
+    // Once the fingerprint is there the folder is the run's: a second copy is a no-op.
+    assert!(source.copy_into(&guided(&cut)).unwrap().is_none());
 
     // A run that took its checkpoints can pass them on; the record names who trained them.
     let d = tmp.path().join("d");
@@ -127,6 +182,11 @@ fn a_run_that_takes_the_checkpoints_equals_one_that_trains_them() {
         }
         other => panic!("{other}"),
     }
+    // A grown budget, which a resume allows, would train on in the new folder: refused too.
+    let mut other = guided(&e);
+    other.vae.train.n_epochs += 2;
+    let msg = source.copy_into(&other).unwrap_err().to_string();
+    assert!(msg.contains("`vae.train.n_epochs`"), "{msg}");
     let mut other = guided(&e);
     other.n_rollouts += 1;
     let msg = source.copy_into(&other).unwrap_err().to_string();

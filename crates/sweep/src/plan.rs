@@ -306,9 +306,13 @@ impl Plan {
     /// `checkpoints_from.json`); the run then rolls out without training again. Runs with no
     /// such source are left to train. Returns the runs that took checkpoints.
     ///
+    /// A run locked by another process (running) is left alone; a run of `other` without
+    /// `summary.json` is no source.
+    ///
     /// # Errors
     /// `PlanMismatch` when either sweep is not a GLMM one; a run file that is not a GLMM
-    /// config; the copy's I/O errors.
+    /// config; a finished run of `other` that cannot be a source (no fingerprint, another
+    /// format version, no checkpoints); the copy's I/O errors.
     pub fn take_checkpoints_from(&self, other: &Plan) -> Result<Vec<Taken>> {
         for p in [self, other] {
             if p.manifest.study != StudyKind::Glmm {
@@ -321,19 +325,21 @@ impl Plan {
                 });
             }
         }
-        // The other sweep's finished runs (unfinished ones cannot be opened as sources).
+        // The other sweep's finished runs: a run without `summary.json` (unfinished, or left out
+        // of an exported folder) is no source; a finished run that cannot be one (no
+        // fingerprint, another format version, no checkpoints) is an error naming it.
         let mut sources = Vec::new();
         for r in other.runs() {
-            match glmm_study::CheckpointSource::open(&other.run_dir(r)) {
-                Ok(s) => sources.push(s),
-                Err(glmm_study::Error::CheckpointsFrom { .. }) => {} // not finished, or no models
-                Err(source) => {
-                    return Err(Error::Glmm {
-                        run: r.id.clone(),
-                        source: Box::new(source),
-                    });
-                }
+            let dir = other.run_dir(r);
+            if !dir.join("summary.json").exists() {
+                continue;
             }
+            let source =
+                glmm_study::CheckpointSource::open(&dir).map_err(|source| Error::Glmm {
+                    run: r.id.clone(),
+                    source: Box::new(source),
+                })?;
+            sources.push(source);
         }
         let mut taken = Vec::new();
         for r in self.pending() {
@@ -356,7 +362,12 @@ impl Plan {
                 }
             }
             let Some(source) = found else { continue };
-            let _lock = Lock::try_take(&dir.join("sweep.lock"))?;
+            // A run another process is executing has its own models coming: leave it.
+            let _lock = match Lock::try_take(&dir.join("sweep.lock")) {
+                Ok(lock) => lock,
+                Err(Error::Busy { .. }) => continue,
+                Err(e) => return Err(e),
+            };
             if source.copy_into(&cfg).map_err(glmm)?.is_some() {
                 taken.push(Taken {
                     id: r.id.clone(),

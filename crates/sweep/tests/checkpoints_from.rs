@@ -150,6 +150,31 @@ fn runs_that_differ_only_in_their_rollouts_take_the_trained_models() {
     let exported = rec.join("runs").join(&runs[0].id);
     assert!(exported.join(glmm_study::CHECKPOINTS_FROM_FILE).exists());
 
+    // Exported records hold no models: asked to take from them, the sweep says why.
+    let o = sweep(
+        &[
+            "run",
+            &path(&dir.join("b.toml")),
+            "--out",
+            &path(&dir.join("b2_out")),
+            "--quiet",
+            "--checkpoints-from",
+            &path(&rec),
+        ],
+        false,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("fingerprint.json"), "{err}");
+
+    // A run another process holds (running) is left alone.
+    let spec = sweep::Sweep::load(&dir.join("b.toml")).unwrap();
+    let b3 = sweep::Plan::create(&spec, &dir.join("b3_out")).unwrap();
+    let held = b3.run_dir(&b3.runs()[0]);
+    std::fs::create_dir_all(&held).unwrap();
+    let _lock = sweep::Lock::try_take(&held.join("sweep.lock")).unwrap();
+    assert!(b3.take_checkpoints_from(&a_plan).unwrap().is_empty());
+    assert!(!held.join(glmm_study::FINGERPRINT_FILE).exists());
+
     // A second run of the sweep finds every run done: nothing is taken again.
     let out = stdout(&run_b());
     assert!(out.contains("0 runs took"), "{out}");
