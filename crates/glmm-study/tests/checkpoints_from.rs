@@ -10,28 +10,33 @@ use std::path::Path;
 
 use common::{files, require_one_compute_thread, summary_json, tiny, tiny_diffusion, tiny_unet};
 use glmm_study::{
-    CHECKPOINTS_FROM_FILE, CheckpointSource, Error, FINGERPRINT_FILE, ROLLOUT_ONLY, StudyConfig,
+    CHECKPOINTS_FROM_FILE, CheckpointSource, DiffusionStudyConfig, Error, FINGERPRINT_FILE,
+    ROLLOUT_ONLY, StudyConfig,
 };
 use serde_json::json;
 
-/// The U-Net actor on the tiny budget, rolled out unguided only (as the issue-31 candidates).
-fn unguided(out: &Path) -> StudyConfig {
-    let mut d = tiny_unet();
-    d.classifier_weights.clear();
-    d.free_scales.clear();
-    d.best_of_n = 0;
+/// The tiny study with the diffusion actor `d`, rolled out with its guidance lists and
+/// best-of-N (`guided`) or unguided only (as the issue-31 candidates).
+fn with_actor(out: &Path, mut d: DiffusionStudyConfig, guided: bool) -> StudyConfig {
+    if !guided {
+        d.classifier_weights.clear();
+        d.free_scales.clear();
+        d.best_of_n = 0;
+    }
     StudyConfig {
         diffusion: Some(d),
         ..tiny(out)
     }
 }
 
+/// The U-Net actor, unguided only.
+fn unguided(out: &Path) -> StudyConfig {
+    with_actor(out, tiny_unet(), false)
+}
+
 /// The same with CG at w ∈ {0, 2}, CFG at 1 and best-of-4 (`tiny_unet`'s lists).
 fn guided(out: &Path) -> StudyConfig {
-    StudyConfig {
-        diffusion: Some(tiny_unet()),
-        ..tiny(out)
-    }
+    with_actor(out, tiny_unet(), true)
 }
 
 fn checkpoints(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
@@ -106,21 +111,11 @@ fn takes_and_trains(
 fn the_mlp_actor_from_taken_checkpoints_equals_one_that_trains_them() {
     require_one_compute_thread();
     let tmp = tempfile::tempdir().unwrap();
-    let mlp = |guided: bool| {
-        move |out: &Path| {
-            let mut d = tiny_diffusion();
-            if !guided {
-                d.classifier_weights.clear();
-                d.free_scales.clear();
-                d.best_of_n = 0;
-            }
-            StudyConfig {
-                diffusion: Some(d),
-                ..tiny(out)
-            }
-        }
-    };
-    takes_and_trains(tmp.path(), mlp(false), mlp(true));
+    takes_and_trains(
+        tmp.path(),
+        |out| with_actor(out, tiny_diffusion(), false),
+        |out| with_actor(out, tiny_diffusion(), true),
+    );
 }
 
 #[test]
