@@ -142,6 +142,16 @@ pub enum Error {
     #[error(transparent)]
     Replays(#[from] legible_replay::Error),
 
+    /// A run folder's records that `failure_anatomy` cannot read together (an algorithm without
+    /// replays, replay and rollout counts that differ, a rollout without frames).
+    #[error("{}: {reason}", file.display())]
+    FailureAnatomy {
+        /// The file involved.
+        file: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+
     /// A rollout whose recorded frames are not one per executed action plus the final state.
     #[error(
         "{algorithm} rollout {index}: {frames} replay frames for {steps} steps (expected steps + 1)"

@@ -17,6 +17,7 @@ pub mod diagnostics;
 pub mod diffusion_actor;
 mod error;
 pub mod evaluation;
+pub mod failure_anatomy;
 pub mod figures;
 mod policies;
 pub mod posterior_legibility;

@@ -11,7 +11,7 @@
 //! | 4. test rollouts of every family's algorithms and the proposal diagnostics | [`test_rollouts`] | `policies.rs` (algorithms, [`AlgorithmFamily`]), `rollouts.rs` |
 //! | 5. tables and diagnostics | [`analyse`] | `tables.rs`, `diagnostics.rs`, `posterior_legibility.rs` |
 //! | 6. `tables.txt`, `rollouts.json`, `replays.safetensors`, figures | [`write_outputs`] | `figures.rs`, `legible-replay` |
-//! | 7. `summary.json`, `timings.json`, `provenance.json` | [`run_study`] | `summary.rs` |
+//! | 7. `summary.json`, `failure_anatomy.json`, `timings.json`, `provenance.json` | [`run_study`] | `summary.rs`, `failure_anatomy.rs` |
 //!
 //! Before phase 0, a fresh output folder may be given another finished run's checkpoints
 //! (`checkpoints_from.rs`, [`crate::CheckpointSource`]); the phases then resume every model at its
@@ -37,6 +37,7 @@ use crate::diagnostics::{self, Diagnostics, ProposalDiversity};
 use crate::diffusion_actor::{self, DiffusionAlgorithms, DiffusionModels};
 use crate::error::{Error, Result};
 use crate::evaluation::{self, EvalSettings};
+use crate::failure_anatomy;
 use crate::figures::{self, slug};
 use crate::policies::{Algorithm, AlgorithmFamily, PaperAlgorithms};
 use crate::posterior_legibility;
@@ -172,6 +173,8 @@ pub fn run_study(
     // 7. The summary and the record of the run.
     let summary = Summary::new(&tables, demos.summary.clone(), training, diagnostics, cfg);
     summary.write(&cfg.out_dir.join("summary.json"))?;
+    // How each failed rollout failed, read back from the records just written.
+    failure_anatomy::write(&cfg.out_dir)?;
     timings.total_s = t_start.elapsed().as_secs_f64();
     study_kit::fs::write_json_atomic(&cfg.out_dir.join("timings.json"), &timings)?;
     // What made the record (commit, build, CPU, instruction set, jobs, wall time): beside

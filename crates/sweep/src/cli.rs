@@ -112,6 +112,12 @@ pub enum Cmd {
         /// The sweep folder.
         dir: PathBuf,
     },
+    /// Write `failure_anatomy.json` (how each failed rollout failed, from its replay) into every
+    /// finished GLMM run of the sweep folder; needs the runs' rollouts and replays (before export).
+    Failures {
+        /// The sweep folder.
+        dir: PathBuf,
+    },
     /// Copy the records of the finished runs (runs.json; per run its config, marker, summary.json,
     /// tables.txt, timings.json; no checkpoints, demos or rollouts) into DEST: small enough to
     /// keep in git, enough for `aggregate` and for `run --reuse-from DEST` on another machine.
@@ -310,6 +316,12 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             let plan = Plan::open(&dir)?;
             let w = crate::aggregate::aggregate(&plan)?;
             for f in &w.files {
+                println!("wrote {}", f.display());
+            }
+        }
+        Cmd::Failures { dir } => {
+            let plan = Plan::open(&dir)?;
+            for f in crate::failures::write_failure_anatomies(&plan)? {
                 println!("wrote {}", f.display());
             }
         }

@@ -10,6 +10,7 @@ pub mod cli;
 pub mod docs;
 mod error;
 pub mod exec;
+pub mod failures;
 pub mod goal;
 pub mod headline;
 pub mod local;

@@ -84,14 +84,16 @@ const SWEEP_FILES: [&str; 4] = [
 
 /// The study files of a finished run that [`Plan::export_records`] keeps: what `aggregate`
 /// reads (`summary.json`, and `provenance.json`: commit, build, CPU, instruction set, jobs), and
-/// the run's own tables and phase timings. Each is copied when the run has it (runs made before
+/// the run's own tables and phase timings, where its checkpoints came from, and its failure
+/// anatomy (`aggregate` reads it too). Each is copied when the run has it (runs made before
 /// provenance was written have none).
-pub const RECORD_FILES: [&str; 5] = [
+pub const RECORD_FILES: [&str; 6] = [
     "summary.json",
     "provenance.json",
     "tables.txt",
     "timings.json",
     glmm_study::CHECKPOINTS_FROM_FILE,
+    glmm_study::failure_anatomy::FILE_NAME,
 ];
 
 fn what_it_computes(config: &Value) -> Value {

@@ -48,6 +48,27 @@ pub(crate) fn read_run_summary(
     Ok((v, out))
 }
 
+/// The GLMM run's `failure_anatomy.json` in `dir`, when it has one: its `algorithms`' numbers
+/// under `failure_anatomy.<algorithm>.<field>`, added to `out` (the thresholds and who analysed
+/// it are not results).
+pub(crate) fn add_failure_anatomy(
+    dir: &Path,
+    out: &mut BTreeMap<String, f64>,
+    skipped: &mut BTreeMap<String, String>,
+) -> Result<()> {
+    let file = dir.join(glmm_study::failure_anatomy::FILE_NAME);
+    if !file.exists() {
+        return Ok(());
+    }
+    let v = read_summary(&file)?;
+    let algorithms = v.get("algorithms").ok_or_else(|| Error::BadSummary {
+        file: file.clone(),
+        reason: "has no `algorithms`".into(),
+    })?;
+    flatten(algorithms, "failure_anatomy", out, skipped);
+    Ok(())
+}
+
 fn flatten(
     v: &Value,
     path: &str,

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use super::comparisons::{SeedTest, comparisons, derive_test_fields, seed_test};
-use super::load::read_run_summary;
+use super::load::{add_failure_anatomy, read_run_summary};
 use super::{LEVEL, shape};
 use crate::error::{Error, Result, io};
 use crate::goal::{GoalRow, goal_rows};
@@ -132,7 +132,10 @@ pub fn summarise(plan: &Plan) -> Result<SweepSummary> {
         let mut flat = Vec::new();
         for r in runs {
             let file = plan.run_dir(r).join("summary.json");
-            let (v, out) = read_run_summary(&file, excluded, &mut skipped)?;
+            let (v, mut out) = read_run_summary(&file, excluded, &mut skipped)?;
+            if study == StudyKind::Glmm {
+                add_failure_anatomy(&plan.run_dir(r), &mut out, &mut skipped)?;
+            }
             flat.push(out);
             summaries.push(v);
         }
