@@ -1,7 +1,7 @@
 //! `sweep failures` and the aggregate's `failure_anatomy.*` metrics: each finished GLMM run's
 //! `failure_anatomy.json` (written by the study; `sweep failures` writes it again for runs that
 //! finished before it existed), exported with the records, aggregated over seeds beside
-//! `summary.json`'s numbers; an exported folder (no rollouts, no replays) is an error naming
+//! `summary.json`'s numbers and drawn as `sweep_failure_kinds`; an exported folder (no rollouts, no replays) is an error naming
 //! the run.
 
 mod common;
@@ -81,6 +81,16 @@ fn the_failure_anatomy_is_written_exported_and_aggregated() {
             .get("failure_anatomy.VAE.by_nearest_cube.1.attempts")
             .is_some()
     );
+    // one figure per configuration (the tiny sweep has two), the kinds on its x axis
+    for i in 0..2 {
+        let svg =
+            std::fs::read_to_string(out.join(format!("sweep_failure_kinds_{i}.svg"))).unwrap();
+        assert!(
+            svg.contains("closed on nothing") && svg.contains("VAE"),
+            "figure {i}"
+        );
+        assert!(out.join(format!("sweep_failure_kinds_{i}.png")).is_file());
+    }
     // the thresholds and the analyser's provenance are not results
     assert!(
         !metrics

@@ -1,6 +1,9 @@
 //! The figures `sweep_<metric>.{svg,png}`: each of the study's figure metrics against the swept
 //! value (a numeric axis when one override path varies, log10 when it spans ≥ 100×; else one
 //! category per configuration), one line per algorithm (Busch: per experiment) with its CI band.
+//! A GLMM sweep whose runs have `failure_anatomy.json` also gets `sweep_failure_kinds` (one per
+//! configuration, `_<index>` after the name when there are several): each algorithm's failed
+//! rollouts per run by kind, with their CI bands.
 
 use std::path::{Path, PathBuf};
 
@@ -108,6 +111,87 @@ pub(crate) fn figures(summary: &SweepSummary, dir: &Path) -> Result<Vec<PathBuf>
             (800, 500),
             &LineChart { lines, style },
         )?;
+        files.push(svg);
+        files.push(png);
+    }
+    Ok(files)
+}
+
+/// The kinds of `glmm_study::failure_anatomy`, in the figure's order, and the pushed count.
+const FAILURE_KINDS: [&str; 5] = [
+    "closed_on_nothing",
+    "never_closed",
+    "closed_on_cube",
+    "raised_then_lost",
+    "pushed_a_cube",
+];
+
+/// `sweep_failure_kinds[_<i>].{svg,png}` for each configuration with failure-anatomy metrics.
+pub(crate) fn failure_figures(summary: &SweepSummary, dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let several = summary.configurations.len() > 1;
+    for (i, c) in summary.configurations.iter().enumerate() {
+        let algorithms: Vec<&str> = c
+            .metrics
+            .keys()
+            .filter_map(|p| {
+                p.strip_prefix("failure_anatomy.")?
+                    .strip_suffix(".n_failures")
+            })
+            .collect();
+        if algorithms.is_empty() {
+            continue;
+        }
+        let n = algorithms.len() as f64;
+        let lines: Vec<Line> = algorithms
+            .iter()
+            .enumerate()
+            .map(|(k, alg)| {
+                let dodge = if n > 1.0 {
+                    0.4 * (k as f64 / (n - 1.0) - 0.5)
+                } else {
+                    0.0
+                };
+                let points = FAILURE_KINDS
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(x, kind)| {
+                        let m = c.metrics.get(&format!("failure_anatomy.{alg}.{kind}"))?;
+                        Some(LinePoint {
+                            x: x as f64 + dodge,
+                            y: m.mean?,
+                            band: m.ci.map(|ci| (ci.low, ci.high)),
+                        })
+                    })
+                    .collect();
+                Line {
+                    label: (*alg).to_string(),
+                    points,
+                }
+            })
+            .filter(|l| !l.points.is_empty())
+            .collect();
+        let style = LineChartStyle {
+            title: format!(
+                "failed rollouts by kind{}: mean and {:.0} % CI over seeds",
+                if several {
+                    format!(" (configuration {i})")
+                } else {
+                    String::new()
+                },
+                100.0 * LEVEL
+            ),
+            x_desc: "kind (glmm_study::failure_anatomy)".into(),
+            y_desc: "failed rollouts per run".into(),
+            x_labels: Some(FAILURE_KINDS.iter().map(|k| k.replace('_', " ")).collect()),
+            ..Default::default()
+        };
+        let stem = if several {
+            format!("sweep_failure_kinds_{i}")
+        } else {
+            "sweep_failure_kinds".to_string()
+        };
+        let (svg, png) = write_line_chart(dir.join(stem), (900, 520), &LineChart { lines, style })?;
         files.push(svg);
         files.push(png);
     }

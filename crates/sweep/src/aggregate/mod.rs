@@ -110,6 +110,7 @@ pub fn aggregate(plan: &Plan) -> Result<Written> {
     study_kit::fs::write_atomic(&files[1], tables_txt(&summary).as_bytes())?;
     study_kit::fs::write_atomic(&files[2], tables_md(&summary).as_bytes())?;
     files.extend(figures::figures(&summary, &plan.dir)?);
+    files.extend(figures::failure_figures(&summary, &plan.dir)?);
     files.extend(frontier::frontier_figures(&summary, &plan.dir)?);
     if summary.study == StudyKind::Busch {
         let file = plan.dir.join("robustness.md");
