@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::config::StudyConfig;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, io, read_json};
 use crate::resume::{
     CHECKPOINT_STEMS, CHECKPOINTS_FROM_RECORD, FILE_NAME as FINGERPRINT, FORMAT_VERSION,
     FieldDifference, Fingerprint, config_value, every_difference, sha256_hex,
@@ -86,23 +86,6 @@ pub struct CheckpointSource {
     dir: PathBuf,
     fingerprint: Fingerprint,
     taken: Option<CheckpointsFrom>,
-}
-
-fn io(file: &Path, action: &str) -> impl FnOnce(std::io::Error) -> Error {
-    let (file, action) = (file.to_path_buf(), action.to_string());
-    move |source| Error::Io {
-        file,
-        action,
-        source,
-    }
-}
-
-fn read_json<T: serde::de::DeserializeOwned>(file: &Path, action: &str) -> Result<T> {
-    let bytes = std::fs::read(file).map_err(io(file, action))?;
-    serde_json::from_slice(&bytes).map_err(|source| Error::Json {
-        file: file.to_path_buf(),
-        source,
-    })
 }
 
 /// The checkpoint files of `dir/checkpoints/`, in [`CHECKPOINT_STEMS`] order (last, then best).

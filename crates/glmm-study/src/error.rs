@@ -1,6 +1,6 @@
 //! The error type of the GLMM study.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Errors of the GLMM two-block study.
 #[derive(Debug, thiserror::Error)]
@@ -203,3 +203,22 @@ fn n_epochs_hint(field: &str) -> &'static str {
 
 /// `Result` with [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// The `Io` error of `action` on `file`, for `map_err`.
+pub(crate) fn io(file: &Path, action: &str) -> impl FnOnce(std::io::Error) -> Error {
+    let (file, action) = (file.to_path_buf(), action.to_string());
+    move |source| Error::Io {
+        file,
+        action,
+        source,
+    }
+}
+
+/// The JSON document in `file` (`action` names the read in an I/O error).
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(file: &Path, action: &str) -> Result<T> {
+    let bytes = std::fs::read(file).map_err(io(file, action))?;
+    serde_json::from_slice(&bytes).map_err(|source| Error::Json {
+        file: file.to_path_buf(),
+        source,
+    })
+}

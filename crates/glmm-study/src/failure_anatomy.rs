@@ -30,7 +30,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, read_json};
 use crate::rollouts::Rollout;
 
 /// The record's file name in a run folder.
@@ -121,7 +121,7 @@ pub fn nearest_cube(tcp: &[[f64; 3]], goals: &[[f64; 3]]) -> Option<(usize, f64)
 }
 
 /// Attempts and failures at one cube (the rollouts whose nearest cube it was).
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
 pub struct CubeAttempts {
     /// Rollouts whose nearest cube this was.
     pub attempts: usize,
@@ -132,7 +132,7 @@ pub struct CubeAttempts {
 }
 
 /// One algorithm's failed rollouts, by kind.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
 pub struct AlgorithmAnatomy {
     /// Rollouts.
     pub n_rollouts: usize,
@@ -180,18 +180,6 @@ fn bad(file: &Path, reason: impl Into<String>) -> Error {
     }
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(file: &Path) -> Result<T> {
-    let bytes = std::fs::read(file).map_err(|source| Error::Io {
-        file: file.to_path_buf(),
-        action: "read".into(),
-        source,
-    })?;
-    serde_json::from_slice(&bytes).map_err(|source| Error::Json {
-        file: file.to_path_buf(),
-        source,
-    })
-}
-
 #[derive(Deserialize)]
 struct AlgorithmRecord {
     name: String,
@@ -231,38 +219,17 @@ pub fn of_algorithm(
     }
     let mut a = AlgorithmAnatomy {
         n_rollouts: rollouts.len(),
-        n_failures: 0,
-        raised_then_lost: 0,
-        closed_on_nothing: 0,
-        closed_on_cube: 0,
-        never_closed: 0,
-        pushed_a_cube: 0,
-        failure_closest_approach_mean_m: None,
-        success_closest_approach_mean_m: None,
-        by_nearest_cube: BTreeMap::new(),
+        ..AlgorithmAnatomy::default()
     };
     for k in 0..rollouts.first().map_or(0, |r| r.goals.len()) {
-        a.by_nearest_cube.insert(
-            k.to_string(),
-            CubeAttempts {
-                attempts: 0,
-                failures: 0,
-                failure_rate: None,
-            },
-        );
+        a.by_nearest_cube
+            .insert(k.to_string(), CubeAttempts::default());
     }
     let (mut fail_d, mut ok_d) = (Vec::new(), Vec::new());
     for (r, f) in rollouts.iter().zip(frames) {
         let nearest = nearest_cube(&r.tcp, &r.goals);
         if let Some((k, d)) = nearest {
-            let c = a
-                .by_nearest_cube
-                .entry(k.to_string())
-                .or_insert(CubeAttempts {
-                    attempts: 0,
-                    failures: 0,
-                    failure_rate: None,
-                });
+            let c = a.by_nearest_cube.entry(k.to_string()).or_default();
             c.attempts += 1;
             if r.success {
                 ok_d.push(d);
@@ -305,10 +272,10 @@ pub fn of_algorithm(
 /// I/O and JSON errors naming the file; `Replays` for a malformed replay file;
 /// `FailureAnatomy` naming the file when an algorithm has no replays or their counts differ.
 pub fn measure(dir: &Path) -> Result<FailureAnatomy> {
-    let summary: SummaryScene = read_json(&dir.join("summary.json"))?;
+    let summary: SummaryScene = read_json(&dir.join("summary.json"), "read")?;
     let scene = summary.config.scene;
     let rpath = dir.join("rollouts.json");
-    let records: Vec<AlgorithmRecord> = read_json(&rpath)?;
+    let records: Vec<AlgorithmRecord> = read_json(&rpath, "read")?;
     let replay_path = dir.join(legible_replay::REPLAYS_FILE);
     let replays = legible_replay::read_replays(&replay_path)?;
     let mut algorithms = BTreeMap::new();
