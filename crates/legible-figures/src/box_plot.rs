@@ -10,6 +10,8 @@ use legible_stats::BoxStats;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::svg_png::err;
+
 /// Where the group labels go.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LabelPlacement {
@@ -129,10 +131,6 @@ pub fn padded_range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
     }
     let span = (hi - lo).max(1e-6);
     (lo - pad * span, hi + pad * span)
-}
-
-fn err<E: std::fmt::Debug>(e: E) -> String {
-    format!("{e:?}")
 }
 
 fn rgb([r, g, b]: [u8; 3]) -> RGBColor {

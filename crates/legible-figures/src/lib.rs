@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
+mod bar_chart;
 mod box_plot;
 mod error;
 mod fonts;
@@ -10,6 +11,7 @@ pub mod pictures;
 mod scatter_chart;
 mod svg_png;
 
+pub use bar_chart::{Bar, BarChart, BarChartStyle, BarSeries, bar_chart, write_bar_chart};
 pub use box_plot::{BoxPlotStyle, LabelPlacement, box_plot};
 pub use box_plot::{padded_range, palette99};
 pub use error::{Error, Result};

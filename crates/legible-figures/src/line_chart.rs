@@ -8,6 +8,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::box_plot::{padded_range, palette99};
+use crate::svg_png::err;
 use crate::{Draw, write_svg_png};
 
 /// A whole figure of one `line_chart.rs` on a white background.
@@ -84,10 +85,6 @@ impl Default for LineChartStyle {
             band_alpha: 0.2,
         }
     }
-}
-
-fn err<E: std::fmt::Debug>(e: E) -> String {
-    format!("{e:?}")
 }
 
 /// Draws `lines` with their bands and a legend. The axes cover every point and band edge. A

@@ -9,6 +9,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::box_plot::padded_range;
+use crate::svg_png::err;
 use crate::{Draw, write_svg_png};
 
 /// A whole figure of one `scatter_chart.rs` on a white background.
@@ -76,10 +77,6 @@ const COLOURS: [[u8; 3]; 6] = [
     [148, 103, 189],
     [140, 86, 75],
 ];
-
-fn err<E: std::fmt::Debug>(e: E) -> String {
-    format!("{e:?}")
-}
 
 /// Draws the groups' points with their bars and labels, and a legend. The axes cover every
 /// point and bar end. A non-finite coordinate is an error naming the group and the point.

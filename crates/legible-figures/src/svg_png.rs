@@ -18,6 +18,11 @@ pub trait Draw {
     ) -> std::result::Result<(), String>;
 }
 
+/// A plotters backend error as the [`Draw`] trait's message (the charts' one conversion).
+pub(crate) fn err<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
 fn with_ext(stem: &Path, ext: &str) -> PathBuf {
     let mut s = stem.as_os_str().to_owned();
     s.push(ext);

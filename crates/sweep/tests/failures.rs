@@ -89,6 +89,8 @@ fn the_failure_anatomy_is_written_exported_and_aggregated() {
             svg.contains("closed on nothing") && svg.contains("VAE"),
             "figure {i}"
         );
+        // grouped bars with whiskers, not the line chart's bands across the kinds
+        assert!(!svg.contains("<polygon"), "figure {i} has bands");
         assert!(out.join(format!("sweep_failure_kinds_{i}.png")).is_file());
     }
     // the thresholds and the analyser's provenance are not results

@@ -3,11 +3,15 @@
 //! category per configuration), one line per algorithm (Busch: per experiment) with its CI band.
 //! A GLMM sweep whose runs have `failure_anatomy.json` also gets `sweep_failure_kinds` (one per
 //! configuration, `_<index>` after the name when there are several): each algorithm's failed
-//! rollouts per run by kind, with their CI bands.
+//! rollouts per run by kind, grouped bars with their CI whiskers (the kinds have no order, so no
+//! lines join them).
 
 use std::path::{Path, PathBuf};
 
-use legible_figures::{Line, LineChart, LineChartStyle, LinePoint, write_line_chart};
+use legible_figures::{
+    Bar, BarChart, BarChartStyle, BarSeries, Line, LineChart, LineChartStyle, LinePoint,
+    write_bar_chart, write_line_chart,
+};
 
 use super::summary::{SweepSummary, series};
 use super::{LEVEL, shape};
@@ -142,36 +146,24 @@ pub(crate) fn failure_figures(summary: &SweepSummary, dir: &Path) -> Result<Vec<
         if algorithms.is_empty() {
             continue;
         }
-        let n = algorithms.len() as f64;
-        let lines: Vec<Line> = algorithms
+        let series: Vec<BarSeries> = algorithms
             .iter()
-            .enumerate()
-            .map(|(k, alg)| {
-                let dodge = if n > 1.0 {
-                    0.4 * (k as f64 / (n - 1.0) - 0.5)
-                } else {
-                    0.0
-                };
-                let points = FAILURE_KINDS
+            .map(|alg| BarSeries {
+                label: (*alg).to_string(),
+                bars: FAILURE_KINDS
                     .iter()
-                    .enumerate()
-                    .filter_map(|(x, kind)| {
+                    .map(|kind| {
                         let m = c.metrics.get(&format!("failure_anatomy.{alg}.{kind}"))?;
-                        Some(LinePoint {
-                            x: x as f64 + dodge,
-                            y: m.mean?,
-                            band: m.ci.map(|ci| (ci.low, ci.high)),
+                        Some(Bar {
+                            value: m.mean?,
+                            interval: m.ci.map(|ci| (ci.low, ci.high)),
                         })
                     })
-                    .collect();
-                Line {
-                    label: (*alg).to_string(),
-                    points,
-                }
+                    .collect(),
             })
-            .filter(|l| !l.points.is_empty())
+            .filter(|s| s.bars.iter().any(Option::is_some))
             .collect();
-        let style = LineChartStyle {
+        let style = BarChartStyle {
             title: format!(
                 "failed rollouts by kind{}: mean and {:.0} % CI over seeds",
                 if several {
@@ -183,15 +175,20 @@ pub(crate) fn failure_figures(summary: &SweepSummary, dir: &Path) -> Result<Vec<
             ),
             x_desc: "kind (glmm_study::failure_anatomy)".into(),
             y_desc: "failed rollouts per run".into(),
-            x_labels: Some(FAILURE_KINDS.iter().map(|k| k.replace('_', " ")).collect()),
             ..Default::default()
         };
+        let categories = FAILURE_KINDS.iter().map(|k| k.replace('_', " ")).collect();
         let stem = if several {
             format!("sweep_failure_kinds_{i}")
         } else {
             "sweep_failure_kinds".to_string()
         };
-        let (svg, png) = write_line_chart(dir.join(stem), (900, 520), &LineChart { lines, style })?;
+        let chart = BarChart {
+            categories,
+            series,
+            style,
+        };
+        let (svg, png) = write_bar_chart(dir.join(stem), (900, 520), &chart)?;
         files.push(svg);
         files.push(png);
     }
