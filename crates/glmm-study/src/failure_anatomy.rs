@@ -20,6 +20,13 @@
 //! closest to) and that **closest approach** (m). For every rollout, failed or not, the nearest
 //! cube is counted too, so each cube has its attempts, failures and failure rate.
 //!
+//! **Where the closest approach was** (format 2, added 2026-12-25 09:45 UTC after reading B's
+//! failed paths at the green cube by hand; the kinds and thresholds above are unchanged): at the
+//! TCP's closest approach to its nearest cube, its offset from that cube's start position
+//! **towards the other cube** (along the x–y line to the nearest other cube; positive: short of
+//! this cube, between the cubes; negative: past it) and **above** it (z). Each cube has the means
+//! of both over its failed and over its successful attempts.
+//!
 //! [`write()`] reads a finished run's folder and writes [`FILE_NAME`] into it atomically: the study
 //! does so after `summary.json` (the run's `provenance.json` names what made it). For a run that
 //! finished before the study wrote it, `sweep failures` calls [`write_later`], which adds the
@@ -36,7 +43,7 @@ use crate::rollouts::Rollout;
 /// The record's file name in a run folder.
 pub const FILE_NAME: &str = "failure_anatomy.json";
 /// The version of [`FailureAnatomy`]'s layout and rule.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// A cube that rose this far above its first-frame height was raised (m).
 pub const RAISED_M: f64 = 0.01;
 /// A cube whose final x–y is this far from its first-frame x–y was pushed (m).
@@ -105,19 +112,51 @@ pub fn classify(frames: &Frames, cube_half_size: f64) -> Option<Failed> {
     Some(Failed { kind, pushed })
 }
 
-/// The cube whose start position the path came closest to, and that distance (m); `None`
-/// without a path or goals.
-pub fn nearest_cube(tcp: &[[f64; 3]], goals: &[[f64; 3]]) -> Option<(usize, f64)> {
-    let mut best: Option<(usize, f64)> = None;
+/// A path's closest approach to the cubes' start positions ([`nearest_cube`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Approach {
+    /// The cube whose start position the path came closest to.
+    pub cube: usize,
+    /// That distance (m).
+    pub distance_m: f64,
+    /// The path's point there.
+    pub at: [f64; 3],
+}
+
+/// The path's closest approach to the cubes' start positions (the first point of the path at
+/// its smallest distance, the lower cube index on a tie); `None` without a path or goals.
+pub fn nearest_cube(tcp: &[[f64; 3]], goals: &[[f64; 3]]) -> Option<Approach> {
+    let mut best: Option<Approach> = None;
     for p in tcp {
         for (k, g) in goals.iter().enumerate() {
             let d = ((p[0] - g[0]).powi(2) + (p[1] - g[1]).powi(2) + (p[2] - g[2]).powi(2)).sqrt();
-            if best.is_none_or(|(_, b)| d < b) {
-                best = Some((k, d));
+            if best.is_none_or(|b| d < b.distance_m) {
+                best = Some(Approach {
+                    cube: k,
+                    distance_m: d,
+                    at: *p,
+                });
             }
         }
     }
     best
+}
+
+/// `point`'s offset from `goals[cube]` along the x–y line towards the nearest other cube (m;
+/// positive: between the cubes, short of this one; negative: past it); `None` with no other
+/// cube or one at the same x–y.
+pub fn toward_other(point: &[f64; 3], goals: &[[f64; 3]], cube: usize) -> Option<f64> {
+    let g = goals.get(cube)?;
+    let other = goals
+        .iter()
+        .enumerate()
+        .filter(|&(j, _)| j != cube)
+        .map(|(_, o)| (o, (o[0] - g[0]).hypot(o[1] - g[1])))
+        .filter(|&(_, d)| d > 0.0)
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let (o, d) = other;
+    let u = [(o[0] - g[0]) / d, (o[1] - g[1]) / d];
+    Some((point[0] - g[0]) * u[0] + (point[1] - g[1]) * u[1])
 }
 
 /// Attempts and failures at one cube (the rollouts whose nearest cube it was).
@@ -129,6 +168,16 @@ pub struct CubeAttempts {
     pub failures: usize,
     /// `failures / attempts` (`None` without attempts).
     pub failure_rate: Option<f64>,
+    /// The failed attempts' mean offset [`toward_other`] at their closest approach (m; `None`
+    /// without failures or another cube).
+    pub failure_toward_other_mean_m: Option<f64>,
+    /// The successful attempts' mean offset [`toward_other`] at their closest approach (m).
+    pub success_toward_other_mean_m: Option<f64>,
+    /// The failed attempts' mean height above the cube's start position at their closest
+    /// approach (m; `None` without failures).
+    pub failure_above_mean_m: Option<f64>,
+    /// The successful attempts' mean height above the cube's start position there (m).
+    pub success_above_mean_m: Option<f64>,
 }
 
 /// One algorithm's failed rollouts, by kind.
@@ -196,6 +245,13 @@ struct SummaryConfig {
     scene: glmm_sim::TwoBlockConfig,
 }
 
+/// Closest approaches' offsets from their cube: [`toward_other`] and above (m).
+#[derive(Default)]
+struct Offsets {
+    toward: Vec<f64>,
+    above: Vec<f64>,
+}
+
 /// One algorithm's anatomy from its rollouts and their frames (in the same order).
 ///
 /// # Errors
@@ -226,17 +282,22 @@ pub fn of_algorithm(
             .insert(k.to_string(), CubeAttempts::default());
     }
     let (mut fail_d, mut ok_d) = (Vec::new(), Vec::new());
+    // per cube, the closest approaches' offsets: [failed, successful]
+    let mut offsets: BTreeMap<String, [Offsets; 2]> = BTreeMap::new();
     for (r, f) in rollouts.iter().zip(frames) {
-        let nearest = nearest_cube(&r.tcp, &r.goals);
-        if let Some((k, d)) = nearest {
-            let c = a.by_nearest_cube.entry(k.to_string()).or_default();
+        if let Some(n) = nearest_cube(&r.tcp, &r.goals) {
+            let key = n.cube.to_string();
+            let c = a.by_nearest_cube.entry(key.clone()).or_default();
             c.attempts += 1;
             if r.success {
-                ok_d.push(d);
+                ok_d.push(n.distance_m);
             } else {
                 c.failures += 1;
-                fail_d.push(d);
+                fail_d.push(n.distance_m);
             }
+            let o = &mut offsets.entry(key).or_default()[usize::from(r.success)];
+            o.toward.extend(toward_other(&n.at, &r.goals, n.cube));
+            o.above.push(n.at[2] - r.goals[n.cube][2]);
         }
         if r.success {
             continue;
@@ -256,10 +317,16 @@ pub fn of_algorithm(
         }
         a.pushed_a_cube += usize::from(failed.pushed);
     }
-    for c in a.by_nearest_cube.values_mut() {
-        c.failure_rate = (c.attempts > 0).then(|| c.failures as f64 / c.attempts as f64);
-    }
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    for (k, c) in &mut a.by_nearest_cube {
+        c.failure_rate = (c.attempts > 0).then(|| c.failures as f64 / c.attempts as f64);
+        if let Some([failed, succeeded]) = offsets.get(k) {
+            c.failure_toward_other_mean_m = mean(&failed.toward);
+            c.failure_above_mean_m = mean(&failed.above);
+            c.success_toward_other_mean_m = mean(&succeeded.toward);
+            c.success_above_mean_m = mean(&succeeded.above);
+        }
+    }
     a.failure_closest_approach_mean_m = mean(&fail_d);
     a.success_closest_approach_mean_m = mean(&ok_d);
     Ok(a)
@@ -424,10 +491,28 @@ mod tests {
     fn nearest_cube_is_the_closest_approach() {
         let goals = [[0.0, 0.1, 0.82], [0.0, -0.1, 0.82]];
         let tcp = [[0.0, 0.0, 1.0], [0.0, -0.08, 0.83], [0.0, 0.05, 0.9]];
-        let (k, d) = nearest_cube(&tcp, &goals).unwrap();
-        assert_eq!(k, 1);
-        assert!((d - (0.02f64.powi(2) + 0.01f64.powi(2)).sqrt()).abs() < 1e-12);
+        let n = nearest_cube(&tcp, &goals).unwrap();
+        assert_eq!((n.cube, n.at), (1, tcp[1]));
+        assert!((n.distance_m - (0.02f64.powi(2) + 0.01f64.powi(2)).sqrt()).abs() < 1e-12);
         assert!(nearest_cube(&[], &goals).is_none());
+    }
+
+    #[test]
+    fn toward_other_is_signed_along_the_line_to_the_nearest_other_cube() {
+        let goals = [[0.0, 0.1, 0.82], [0.0, -0.1, 0.82], [0.3, -0.1, 0.82]];
+        // short of cube 1, towards cube 0 (its nearest other cube, .2 away; cube 2 is .3 away)
+        let short = toward_other(&[0.05, -0.07, 0.9], &goals, 1).unwrap();
+        assert!((short - 0.03).abs() < 1e-12, "{short}");
+        // past it, away from cube 0
+        let past = toward_other(&[0.0, -0.14, 0.82], &goals, 1).unwrap();
+        assert!((past + 0.04).abs() < 1e-12, "{past}");
+        // from cube 2 the nearest other cube is cube 1, along −x
+        let from2 = toward_other(&[0.25, -0.1, 0.82], &goals, 2).unwrap();
+        assert!((from2 - 0.05).abs() < 1e-12, "{from2}");
+        // no other cube, or one at the same x–y, or no such cube
+        assert!(toward_other(&[0.0; 3], &goals[..1], 0).is_none());
+        assert!(toward_other(&[0.0; 3], &[[0.0; 3], [0.0, 0.0, 1.0]], 0).is_none());
+        assert!(toward_other(&[0.0; 3], &goals, 3).is_none());
     }
 
     fn rollout(index: usize, success: bool, tcp: Vec<[f64; 3]>) -> Rollout {
@@ -475,6 +560,17 @@ mod tests {
             (1, 0, Some(0.0))
         );
         assert!((a.failure_closest_approach_mean_m.unwrap() - 0.02).abs() < 1e-12);
+        // the failures at cube 1 stopped .03 and .01 short of it, towards cube 0, at its height
+        assert!((c1.failure_toward_other_mean_m.unwrap() - 0.02).abs() < 1e-12);
+        assert!(c1.failure_above_mean_m.unwrap().abs() < 1e-12);
+        assert_eq!(
+            (c1.success_toward_other_mean_m, c1.success_above_mean_m),
+            (None, None)
+        );
+        // the success at cube 0 was on it, .005 above
+        assert!(c0.success_toward_other_mean_m.unwrap().abs() < 1e-12);
+        assert!((c0.success_above_mean_m.unwrap() - 0.005).abs() < 1e-12);
+        assert_eq!(c0.failure_toward_other_mean_m, None);
         assert!((a.success_closest_approach_mean_m.unwrap() - 0.005).abs() < 1e-12);
         let err = of_algorithm("X", &rs, &fs[..2], H, Path::new("f")).unwrap_err();
         assert!(

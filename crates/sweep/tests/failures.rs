@@ -36,7 +36,10 @@ fn the_failure_anatomy_is_written_exported_and_aggregated() {
     let again = json(&run0.join(anatomy));
     assert_eq!(again["algorithms"], by_study["algorithms"]);
     assert_eq!(again["thresholds"], by_study["thresholds"]);
-    assert_eq!(again["format_version"], 1);
+    assert_eq!(
+        again["format_version"],
+        glmm_study::failure_anatomy::FORMAT_VERSION
+    );
     assert!(
         by_study["made_by"].is_null(),
         "the run's provenance.json names its maker"
