@@ -20,7 +20,7 @@
 //! closest to) and that **closest approach** (m). For every rollout, failed or not, the nearest
 //! cube is counted too, so each cube has its attempts, failures and failure rate.
 //!
-//! **Where the closest approach was** (format 2, added 2026-12-25 09:45 UTC after reading B's
+//! **Where the closest approach was** (format 2, committed 2026-12-25 09:47 UTC after reading B's
 //! failed paths at the green cube by hand; the kinds and thresholds above are unchanged): at the
 //! TCP's closest approach to its nearest cube, its offset from that cube's start position
 //! **towards the other cube** (along the x–y line to the nearest other cube; positive: short of
