@@ -9,7 +9,8 @@ CONFIG_ID is a usage line and skipped) is run from a scratch copy of the reposit
     of the doc;
   * every figure it writes is a committed file: the PNG byte for byte, the SVG but for its date and
     matplotlib's element ids (which older matplotlib runs drew at random);
-  * every committed script figure (`docs/sweeps/*/q<N>_*.{svg,png}`) is written by some command.
+  * every committed script figure (`docs/sweeps/*/q<N>_*.{svg,png}` and `docs/sweeps/*/unet_*.{svg,png}`)
+    is written by some command.
 
 usage: python3 docs/scripts/check.py        (exit 1 naming what differs)
 """
@@ -79,7 +80,9 @@ def main():
                         errors.append(f"{shown}: {rel} differs from the committed figure")
                 elif not filecmp.cmp(new, old, shallow=False):
                     errors.append(f"{shown}: {rel} differs from the committed figure")
-    for f in sorted(glob.glob(os.path.join(ROOT, "docs", "sweeps", "*", "q[0-9]*_*.*"))):
+    script_figures = [f for pattern in ("q[0-9]*_*.*", "unet_*.*")
+                      for f in glob.glob(os.path.join(ROOT, "docs", "sweeps", "*", pattern))]
+    for f in sorted(script_figures):
         rel = os.path.relpath(f, ROOT)
         if rel.endswith((".svg", ".png")) and rel not in written:
             errors.append(f"{rel}: no command in {DOC} makes it")
